@@ -1,0 +1,211 @@
+//! Squared Euclidean distance (the paper's eq. 4), the kernel every search and the training
+//! spend their time in.
+//!
+//! On x86-64 with AVX2 and FMA (probed once at run time) an explicit SIMD kernel with four
+//! independent accumulators is used; elsewhere a portable kernel with eight accumulators that
+//! the compiler vectorises. The portable kernel is the reference the fast one is tested against.
+//! Both are deterministic: the summation order depends only on the vector length.
+
+use std::sync::OnceLock;
+
+type Kernel = fn(&[f32], &[f32], f32) -> f32;
+
+/// Elements summed between two checks of the early-abandon bound.
+const BLOCK: usize = 256;
+
+fn kernel() -> Kernel {
+    static KERNEL: OnceLock<Kernel> = OnceLock::new();
+    *KERNEL.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                return avx2_entry;
+            }
+        }
+        squared_euclidean_bounded_portable
+    })
+}
+
+/// Squared Euclidean distance between `a` and `b` (over the shorter of the two lengths; callers
+/// pass equal lengths).
+#[inline]
+pub fn squared_euclidean(a: &[f32], b: &[f32]) -> f32 {
+    kernel()(a, b, f32::INFINITY)
+}
+
+/// Squared Euclidean distance with early abandon: once the partial sum exceeds `bound` the
+/// computation may stop and return that partial sum (which is then `> bound`). When the result is
+/// `<= bound` it is exactly what [`squared_euclidean`] returns.
+#[inline]
+pub fn squared_euclidean_bounded(a: &[f32], b: &[f32], bound: f32) -> f32 {
+    kernel()(a, b, bound)
+}
+
+/// The portable reference kernel (also the fallback on CPUs without AVX2/FMA).
+pub fn squared_euclidean_portable(a: &[f32], b: &[f32]) -> f32 {
+    squared_euclidean_bounded_portable(a, b, f32::INFINITY)
+}
+
+fn squared_euclidean_bounded_portable(a: &[f32], b: &[f32], bound: f32) -> f32 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut total = 0.0f32;
+    let mut start = 0;
+    while start < n {
+        let end = (start + BLOCK).min(n);
+        let (ca, cb) = (&a[start..end], &b[start..end]);
+        let mut acc = [0.0f32; 8];
+        let mut xa = ca.chunks_exact(8);
+        let mut xb = cb.chunks_exact(8);
+        for (pa, pb) in (&mut xa).zip(&mut xb) {
+            for l in 0..8 {
+                let d = pa[l] - pb[l];
+                acc[l] += d * d;
+            }
+        }
+        let mut s =
+            ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+        for (x, y) in xa.remainder().iter().zip(xb.remainder()) {
+            let d = x - y;
+            s += d * d;
+        }
+        total += s;
+        if total > bound {
+            return total;
+        }
+        start = end;
+    }
+    total
+}
+
+#[cfg(target_arch = "x86_64")]
+fn avx2_entry(a: &[f32], b: &[f32], bound: f32) -> f32 {
+    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX2 and FMA.
+    unsafe { squared_euclidean_avx2(a, b, bound) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn squared_euclidean_avx2(a: &[f32], b: &[f32], bound: f32) -> f32 {
+    use std::arch::x86_64::*;
+    let n = a.len().min(b.len());
+    let (pa, pb) = (a.as_ptr(), b.as_ptr());
+    let mut total = 0.0f32;
+    let mut start = 0;
+    // SAFETY: every load reads 8 floats at offsets `i..i + 8 <= n`, inside both slices.
+    unsafe {
+        while start < n {
+            let end = (start + BLOCK).min(n);
+            let mut acc0 = _mm256_setzero_ps();
+            let mut acc1 = _mm256_setzero_ps();
+            let mut acc2 = _mm256_setzero_ps();
+            let mut acc3 = _mm256_setzero_ps();
+            let mut i = start;
+            while i + 32 <= end {
+                let d0 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i)), _mm256_loadu_ps(pb.add(i)));
+                let d1 = _mm256_sub_ps(
+                    _mm256_loadu_ps(pa.add(i + 8)),
+                    _mm256_loadu_ps(pb.add(i + 8)),
+                );
+                let d2 = _mm256_sub_ps(
+                    _mm256_loadu_ps(pa.add(i + 16)),
+                    _mm256_loadu_ps(pb.add(i + 16)),
+                );
+                let d3 = _mm256_sub_ps(
+                    _mm256_loadu_ps(pa.add(i + 24)),
+                    _mm256_loadu_ps(pb.add(i + 24)),
+                );
+                acc0 = _mm256_fmadd_ps(d0, d0, acc0);
+                acc1 = _mm256_fmadd_ps(d1, d1, acc1);
+                acc2 = _mm256_fmadd_ps(d2, d2, acc2);
+                acc3 = _mm256_fmadd_ps(d3, d3, acc3);
+                i += 32;
+            }
+            while i + 8 <= end {
+                let d0 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i)), _mm256_loadu_ps(pb.add(i)));
+                acc0 = _mm256_fmadd_ps(d0, d0, acc0);
+                i += 8;
+            }
+            let acc = _mm256_add_ps(_mm256_add_ps(acc0, acc1), _mm256_add_ps(acc2, acc3));
+            let lo = _mm256_castps256_ps128(acc);
+            let hi = _mm256_extractf128_ps(acc, 1);
+            let s4 = _mm_add_ps(lo, hi);
+            let s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
+            let s1 = _mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1));
+            let mut s = _mm_cvtss_f32(s1);
+            while i < end {
+                let d = *pa.add(i) - *pb.add(i);
+                s += d * d;
+                i += 1;
+            }
+            total += s;
+            if total > bound {
+                return total;
+            }
+            start = end;
+        }
+    }
+    total
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn data(n: usize, seed: u32) -> Vec<f32> {
+        // A small LCG: independent of the rand crate so the test data never changes.
+        let mut s = seed.wrapping_mul(2_654_435_761).wrapping_add(1);
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (s >> 8) as f32 / (1u32 << 24) as f32 * 4.0 - 2.0
+            })
+            .collect()
+    }
+
+    fn naive(a: &[f32], b: &[f32]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| ((*x as f64) - (*y as f64)).powi(2))
+            .sum()
+    }
+
+    #[test]
+    fn matches_naive_double_precision_for_many_lengths() {
+        for n in [0usize, 1, 7, 8, 9, 31, 32, 33, 255, 256, 257, 1600, 1601] {
+            let a = data(n, 1);
+            let b = data(n, 2);
+            let want = naive(&a, &b);
+            for got in [
+                squared_euclidean(&a, &b),
+                squared_euclidean_portable(&a, &b),
+            ] {
+                assert!(
+                    ((got as f64) - want).abs() <= 1e-5 * want.max(1.0),
+                    "n={n}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn known_value() {
+        let a = [1.0f32, 2.0, 3.0];
+        let b = [4.0f32, 6.0, 3.0];
+        assert_eq!(squared_euclidean(&a, &b), 25.0);
+        assert_eq!(squared_euclidean_portable(&a, &b), 25.0);
+    }
+
+    #[test]
+    fn bounded_is_exact_below_the_bound_and_exceeds_it_otherwise() {
+        let a = data(1600, 3);
+        let b = data(1600, 4);
+        let full = squared_euclidean(&a, &b);
+        assert_eq!(squared_euclidean_bounded(&a, &b, full), full);
+        assert_eq!(squared_euclidean_bounded(&a, &b, f32::INFINITY), full);
+        let early = squared_euclidean_bounded(&a, &b, full * 0.1);
+        assert!(early > full * 0.1 && early <= full);
+    }
+}
