@@ -1,2 +1,27 @@
-//! Higher-order local autocorrelation (HLAC) features: preprocessing, contour extraction and 25-pattern features over a grid of cells.
+#![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
+
+mod binary;
+mod config;
+pub mod contour;
+mod error;
+mod extractor;
+mod grey;
+mod kernel;
+pub mod localise;
+mod masks;
+mod pipeline;
+pub mod reduce;
+pub mod reference;
+mod view;
+
+pub use config::{HlacConfig, MAX_CELLS, MAX_DISTANCE};
+pub use contour::{ContourConfig, ContourExtractor, Segmentation};
+pub use error::HlacError;
+pub use extractor::Hlac;
+pub use kernel::Kernel;
+pub use localise::{LocaliseConfig, Localiser, Located};
+pub use masks::{MASKS, PATTERN_COUNT, order};
+pub use pipeline::{FeaturePipeline, PipelineConfig, frame_features};
+pub use reduce::{ReduceScratch, SquareRegion, reduce_into};
+pub use view::GrayView;

@@ -1,0 +1,85 @@
+//! Prints the HLAC features of an image as one comma-separated line.
+//!
+//! ```text
+//! cargo run --release -p hlac --example hlac -- [--binary] [--raw] IMAGE
+//! ```
+//!
+//! Without `--raw` the image (any size, PNG/JPEG/PGM, converted to grey) goes through the
+//! default pipeline: eq. (1) reduction to 64×64, contour, binary HLAC. `--raw` takes a 64×64
+//! image as it is: grey HLAC (`f = pixel / 255`), or with `--binary` non-zero = 1.
+
+use anyhow::{Context, bail};
+use hlac::{FeaturePipeline, GrayView, Hlac, HlacConfig, PipelineConfig};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+const USAGE: &str = "usage: hlac [--binary] [--raw] IMAGE\n\
+  --raw     take a 64x64 image as it is (no reduction, no contour)\n\
+  --binary  with --raw: binary HLAC (non-zero = 1) instead of grey";
+
+fn main() -> anyhow::Result<()> {
+    let mut binary = false;
+    let mut raw = false;
+    let mut path: Option<PathBuf> = None;
+    for arg in std::env::args_os().skip(1) {
+        match arg.to_str() {
+            Some("--binary") => binary = true,
+            Some("--raw") => raw = true,
+            Some("-h" | "--help") => {
+                println!("{USAGE}");
+                return Ok(());
+            }
+            Some(s) if s.starts_with("--") => bail!("unknown option {s}\n{USAGE}"),
+            _ if path.is_some() => bail!("more than one IMAGE given\n{USAGE}"),
+            _ => path = Some(PathBuf::from(arg)),
+        }
+    }
+    let Some(path) = path else {
+        bail!("no IMAGE given\n{USAGE}");
+    };
+    if binary && !raw {
+        bail!(
+            "--binary applies to --raw images only (the pipeline's contour is always binary)\n{USAGE}"
+        );
+    }
+    let img = image::ImageReader::open(&path)
+        .with_context(|| format!("cannot open {}", path.display()))?
+        .with_guessed_format()
+        .with_context(|| format!("cannot read {}", path.display()))?
+        .decode()
+        .with_context(|| format!("cannot decode {} as PNG, JPEG or PGM", path.display()))?
+        .into_luma8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let view = GrayView::new(img.as_raw(), w, h)?;
+    let mut features = Vec::new();
+    if raw {
+        if (w, h) != (64, 64) {
+            bail!(
+                "{}: --raw needs a 64x64 image, this one is {w}x{h}",
+                path.display()
+            );
+        }
+        let mut hlac = Hlac::new(HlacConfig::default())?;
+        features.resize(hlac.feature_len(), 0.0);
+        if binary {
+            hlac.binary(view, &mut features)?;
+        } else {
+            hlac.grey(view, &mut features)?;
+        }
+    } else {
+        let mut pipeline = FeaturePipeline::new(PipelineConfig::default())?;
+        features.resize(pipeline.feature_len(), 0.0);
+        pipeline
+            .features(view, &mut features)
+            .with_context(|| format!("{}: features", path.display()))?;
+    }
+    let mut line = String::with_capacity(features.len() * 8);
+    for (i, v) in features.iter().enumerate() {
+        if i > 0 {
+            line.push(',');
+        }
+        write!(line, "{v}")?;
+    }
+    println!("{line}");
+    Ok(())
+}

@@ -1,0 +1,382 @@
+//! Bit-parallel binary HLAC: 64 pixels per machine word, patterns as ANDs of shifted rows,
+//! popcounts per cell segment.
+
+use crate::masks::{MASKS, PATTERN_COUNT};
+use crate::{GrayView, Kernel};
+
+/// Packed binary image: bit `x % 64` of word `x / 64` is pixel `x` (1 = non-zero), with
+/// `pad` all-zero rows above and below so that rows `y ± d` never leave the buffer.
+#[derive(Default, Debug)]
+pub(crate) struct BitImage {
+    pub(crate) words: usize,
+    pub(crate) width: usize,
+    pub(crate) height: usize,
+    pub(crate) pad: usize,
+    pub(crate) data: Vec<u64>,
+}
+
+impl BitImage {
+    /// Sets the geometry, zeroing everything (allocates only when it grows).
+    pub(crate) fn reset(&mut self, width: usize, height: usize, pad: usize) {
+        self.width = width;
+        self.height = height;
+        self.pad = pad;
+        self.words = width.div_ceil(64);
+        let len = self.words * (height + 2 * pad);
+        self.data.clear();
+        self.data.resize(len, 0);
+    }
+
+    /// Row `y` of the image (`0 <= y < height`), as `words` words.
+    pub(crate) fn row_mut(&mut self, y: usize) -> &mut [u64] {
+        let start = (y + self.pad) * self.words;
+        &mut self.data[start..start + self.words]
+    }
+
+    /// Packs a grey view (non-zero = 1).
+    pub(crate) fn pack(&mut self, img: &GrayView<'_>, pad: usize, kernel: Kernel) {
+        self.reset(img.width(), img.height(), pad);
+        #[cfg(target_arch = "x86_64")]
+        if kernel == Kernel::Avx512 && img.width() == 64 && kernel.is_supported() {
+            for y in 0..img.height() {
+                let src = img.row(y);
+                // SAFETY: the AVX-512 features were checked just above.
+                let bits = unsafe { avx512::pack64(src) };
+                self.row_mut(y)[0] = bits;
+            }
+            return;
+        }
+        let _ = kernel;
+        for y in 0..img.height() {
+            let src = img.row(y);
+            pack_row(src, self.row_mut(y));
+        }
+    }
+}
+
+/// Packs one row of bytes into bits (non-zero = 1), eight bytes at a time.
+pub(crate) fn pack_row(src: &[u8], dst: &mut [u64]) {
+    const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+    const HIGH: u64 = 0x8080_8080_8080_8080;
+    // Gathers the low bit of each byte into the top byte, byte i to bit 56 + i.
+    const GATHER: u64 = 0x0102_0408_1020_4080;
+    dst.fill(0);
+    let mut chunks = src.chunks_exact(8);
+    for (i, c) in chunks.by_ref().enumerate() {
+        let mut b = [0u8; 8];
+        b.copy_from_slice(c);
+        let x = u64::from_le_bytes(b);
+        // High bit of each byte set exactly when the byte is non-zero.
+        let nz = (((x & LOW7) + LOW7) | x) & HIGH;
+        let bits = ((nz >> 7).wrapping_mul(GATHER)) >> 56;
+        dst[i / 8] |= bits << ((i % 8) * 8);
+    }
+    let base = src.len() - chunks.remainder().len();
+    for (j, &v) in chunks.remainder().iter().enumerate() {
+        let x = base + j;
+        dst[x / 64] |= u64::from(v != 0) << (x % 64);
+    }
+}
+
+/// Row `row` shifted so that bit `x` of the result is pixel `x + s` of the row (0 outside).
+fn shift_row(row: &[u64], s: isize, out: &mut [u64]) {
+    let n = row.len() as isize;
+    let q = s.div_euclid(64);
+    let r = s.rem_euclid(64) as u32;
+    let word = |k: isize| -> u64 {
+        if (0..n).contains(&k) {
+            row[k as usize]
+        } else {
+            0
+        }
+    };
+    for (k, o) in out.iter_mut().enumerate() {
+        let k = k as isize + q;
+        *o = if r == 0 {
+            word(k)
+        } else {
+            (word(k) >> r) | (word(k + 1) << (64 - r))
+        };
+    }
+}
+
+/// Index (0..9) of a neighbour `(dy, dx)` in the 3×3 table of shifted rows.
+const fn nb_index(dy: i8, dx: i8) -> usize {
+    ((dy + 1) * 3 + (dx + 1)) as usize
+}
+
+/// For each pattern, the table indices of the reference pixel and its two neighbours; a
+/// missing neighbour repeats the reference (AND with itself changes nothing).
+const PATTERN_NB: [[usize; 3]; PATTERN_COUNT] = {
+    let mut t = [[4usize; 3]; PATTERN_COUNT];
+    let mut p = 0;
+    while p < PATTERN_COUNT {
+        let m = MASKS[p];
+        let mut k = 0;
+        while k < m.len() {
+            t[p][k + 1] = nb_index(m[k].0, m[k].1);
+            k += 1;
+        }
+        p += 1;
+    }
+    t
+};
+
+/// A cell's share of one row word.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Segment {
+    cell_col: usize,
+    word: usize,
+    mask: u64,
+}
+
+/// Scratch of the general bit-parallel kernel.
+#[derive(Default, Debug)]
+pub(crate) struct GeneralScratch {
+    nb: Vec<u64>,
+    prod: Vec<u64>,
+    segments: Vec<Segment>,
+    key: (usize, usize),
+}
+
+impl GeneralScratch {
+    fn prepare(&mut self, width: usize, cell_width: usize) {
+        let words = width.div_ceil(64);
+        self.nb.resize(9 * words, 0);
+        self.prod.resize(words, 0);
+        if self.key == (width, cell_width) && !self.segments.is_empty() {
+            return;
+        }
+        self.key = (width, cell_width);
+        self.segments.clear();
+        for cell_col in 0..width / cell_width {
+            let (start, end) = (cell_col * cell_width, (cell_col + 1) * cell_width);
+            let mut x = start;
+            while x < end {
+                let word = x / 64;
+                let stop = end.min((word + 1) * 64);
+                let lo = x % 64;
+                let len = stop - x;
+                let mask = if len == 64 {
+                    u64::MAX
+                } else {
+                    ((1u64 << len) - 1) << lo
+                };
+                self.segments.push(Segment {
+                    cell_col,
+                    word,
+                    mask,
+                });
+                x = stop;
+            }
+        }
+    }
+}
+
+/// Any geometry: rows of several words, cells of any width. `counts` is cell-major and
+/// zeroed here.
+pub(crate) fn counts_general(
+    bits: &BitImage,
+    cols: usize,
+    cell_height: usize,
+    distance: usize,
+    scratch: &mut GeneralScratch,
+    counts: &mut [u32],
+) {
+    let (w, h, nw) = (bits.width, bits.height, bits.words);
+    let cell_width = w / cols;
+    scratch.prepare(w, cell_width);
+    counts.fill(0);
+    let d = distance as isize;
+    let GeneralScratch {
+        nb, prod, segments, ..
+    } = scratch;
+    for y in 0..h {
+        let cell_row = y / cell_height;
+        for dy in -1isize..=1 {
+            let ry = (y + bits.pad) as isize + dy * d;
+            let row = &bits.data[ry as usize * nw..][..nw];
+            for dx in -1isize..=1 {
+                let idx = ((dy + 1) * 3 + dx + 1) as usize;
+                shift_row(row, dx * d, &mut nb[idx * nw..][..nw]);
+            }
+        }
+        for (p, &[a, b, c]) in PATTERN_NB.iter().enumerate() {
+            for (k, pr) in prod.iter_mut().enumerate() {
+                *pr = nb[a * nw + k] & nb[b * nw + k] & nb[c * nw + k];
+            }
+            for s in segments.iter() {
+                let cell = cell_row * cols + s.cell_col;
+                counts[cell * PATTERN_COUNT + p] += (prod[s.word] & s.mask).count_ones();
+            }
+        }
+    }
+}
+
+/// Per-byte popcounts of a word (each byte 0..=8).
+#[inline(always)]
+fn byte_popcounts(x: u64) -> u64 {
+    let x = x - ((x >> 1) & 0x5555_5555_5555_5555);
+    let x = (x & 0x3333_3333_3333_3333) + ((x >> 2) & 0x3333_3333_3333_3333);
+    (x + (x >> 4)) & 0x0f0f_0f0f_0f0f_0f0f
+}
+
+#[inline(always)]
+fn shl(x: u64, s: usize) -> u64 {
+    x.checked_shl(s as u32).unwrap_or(0)
+}
+
+#[inline(always)]
+fn shr(x: u64, s: usize) -> u64 {
+    x.checked_shr(s as u32).unwrap_or(0)
+}
+
+/// The common geometry, portably: 64-pixel rows (one word), 8-pixel-wide cells (one byte of
+/// the word each), any cell height. Byte popcounts of a row are summed in byte lanes over up
+/// to 31 rows (31 · 8 < 256) before they are spread into the counts.
+pub(crate) fn counts_64x8(
+    bits: &BitImage,
+    cell_height: usize,
+    distance: usize,
+    counts: &mut [u32],
+) {
+    debug_assert_eq!(bits.width, 64);
+    counts.fill(0);
+    let d = distance;
+    let rows = &bits.data;
+    let cell_rows = bits.height / cell_height;
+    for cy in 0..cell_rows {
+        let mut acc = [0u64; PATTERN_COUNT];
+        let mut pending = 0;
+        let cell_counts = &mut counts[cy * 8 * PATTERN_COUNT..][..8 * PATTERN_COUNT];
+        for y in cy * cell_height..(cy + 1) * cell_height {
+            let ry = y + bits.pad;
+            let (up, mid, down) = (rows[ry - d], rows[ry], rows[ry + d]);
+            // Bit x of the neighbour at dx = -1 is pixel x - d: shift left; dx = +1 right.
+            let nb = [
+                shl(up, d),
+                up,
+                shr(up, d),
+                shl(mid, d),
+                mid,
+                shr(mid, d),
+                shl(down, d),
+                down,
+                shr(down, d),
+            ];
+            for (a, &[i, j, k]) in acc.iter_mut().zip(PATTERN_NB.iter()) {
+                *a += byte_popcounts(nb[i] & nb[j] & nb[k]);
+            }
+            pending += 1;
+            if pending == 31 {
+                spread(&mut acc, cell_counts);
+                pending = 0;
+            }
+        }
+        spread(&mut acc, cell_counts);
+    }
+}
+
+/// Adds byte-lane sums into the cell-major counts of one row of 8 cells, and clears them.
+fn spread(acc: &mut [u64; PATTERN_COUNT], cell_counts: &mut [u32]) {
+    for (p, a) in acc.iter_mut().enumerate() {
+        for b in 0..8 {
+            cell_counts[b * PATTERN_COUNT + p] += ((*a >> (8 * b)) & 0xff) as u32;
+        }
+        *a = 0;
+    }
+}
+
+/// Dispatches the common geometry to the chosen kernel.
+pub(crate) fn counts_64x8_with(
+    kernel: Kernel,
+    bits: &BitImage,
+    cell_height: usize,
+    distance: usize,
+    counts: &mut [u32],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if kernel == Kernel::Avx512 && cell_height == 8 && kernel.is_supported() {
+        // SAFETY: the CPU features were checked just above.
+        unsafe { avx512::counts_64x8(bits, distance, counts) };
+        return;
+    }
+    let _ = kernel;
+    counts_64x8(bits, cell_height, distance, counts);
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::{BitImage, PATTERN_NB};
+    use crate::masks::PATTERN_COUNT;
+    use std::arch::x86_64::*;
+
+    /// One 64-pixel row of bytes to 64 bits (non-zero = 1).
+    #[target_feature(enable = "avx512f,avx512bw")]
+    pub(super) fn pack64(src: &[u8]) -> u64 {
+        assert!(src.len() >= 64);
+        // SAFETY: 64 readable bytes were checked just above; loadu has no alignment need.
+        let v = unsafe { _mm512_loadu_si512(src.as_ptr().cast()) };
+        _mm512_test_epi8_mask(v, v)
+    }
+
+    /// Eight rows per register (lane i = row i of a cell row): the pattern is a three-way
+    /// AND (`vpternlogq`), `vpopcntb` counts each byte (= cell segment), `vpermb` transposes
+    /// the 8×8 bytes so that `vpsadbw` sums each cell's eight rows into one lane.
+    #[target_feature(enable = "avx512f,avx512bw,avx512bitalg,avx512vbmi")]
+    pub(super) fn counts_64x8(bits: &BitImage, distance: usize, counts: &mut [u32]) {
+        let d = distance;
+        let rows = &bits.data;
+        let cell_rows = bits.height / 8;
+        assert!(bits.width == 64 && bits.height % 8 == 0 && bits.pad >= d);
+        assert!(rows.len() >= bits.height + 2 * bits.pad);
+        assert!(counts.len() >= cell_rows * 8 * PATTERN_COUNT);
+        let shift = _mm512_set1_epi64(d as i64);
+        let mut idx = [0u8; 64];
+        for (j, v) in idx.iter_mut().enumerate() {
+            *v = ((j % 8) * 8 + j / 8) as u8;
+        }
+        // SAFETY: 64 bytes read from a 64-byte array.
+        let transpose = unsafe { _mm512_loadu_si512(idx.as_ptr().cast()) };
+        let zero = _mm512_setzero_si512();
+        let mut tmp = [0u32; PATTERN_COUNT * 8];
+        for cy in 0..cell_rows {
+            let ry = cy * 8 + bits.pad;
+            // SAFETY: rows ry - d .. ry + d + 8 lie inside `rows` (asserted above: the image
+            // has `pad >= d` zero rows on each side).
+            let (up, mid, down) = unsafe {
+                (
+                    _mm512_loadu_si512(rows.as_ptr().add(ry - d).cast()),
+                    _mm512_loadu_si512(rows.as_ptr().add(ry).cast()),
+                    _mm512_loadu_si512(rows.as_ptr().add(ry + d).cast()),
+                )
+            };
+            let nb = [
+                _mm512_sllv_epi64(up, shift),
+                up,
+                _mm512_srlv_epi64(up, shift),
+                _mm512_sllv_epi64(mid, shift),
+                mid,
+                _mm512_srlv_epi64(mid, shift),
+                _mm512_sllv_epi64(down, shift),
+                down,
+                _mm512_srlv_epi64(down, shift),
+            ];
+            for (p, &[i, j, k]) in PATTERN_NB.iter().enumerate() {
+                let v = _mm512_ternarylogic_epi64::<0x80>(nb[i], nb[j], nb[k]);
+                let c = _mm512_popcnt_epi8(v);
+                let t = _mm512_permutexvar_epi8(transpose, c);
+                let s = _mm512_sad_epu8(t, zero);
+                let s32 = _mm512_cvtepi64_epi32(s);
+                // SAFETY: 8 u32 written at tmp[p * 8..p * 8 + 8], inside the array.
+                unsafe { _mm256_storeu_si256(tmp.as_mut_ptr().add(p * 8).cast(), s32) };
+            }
+            let out = &mut counts[cy * 8 * PATTERN_COUNT..][..8 * PATTERN_COUNT];
+            for b in 0..8 {
+                for p in 0..PATTERN_COUNT {
+                    out[b * PATTERN_COUNT + p] = tmp[p * 8 + b];
+                }
+            }
+        }
+    }
+}

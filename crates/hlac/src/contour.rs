@@ -1,0 +1,385 @@
+//! Contour extraction: a binary image of fixed line width (1 pixel) and fixed edge value
+//! (1), independent of lighting and skin tone.
+//!
+//! The operator, on the reduced grey image:
+//!
+//! 1. **Segmentation.** Otsu's threshold on the image's histogram splits it into two
+//!    classes. The class holding most of the image border is the background (so a bright
+//!    object on a dark background and a dark one on a light background both work). If the
+//!    two class means differ by less than [`ContourConfig::min_contrast`] there is no object:
+//!    the contour is empty and so are the features.
+//! 2. **Silhouette.** Object pixels with at least one 4-neighbour in the background: an
+//!    8-connected line one pixel wide, inside the object. Outside the image the object is
+//!    taken to continue (edge replication), so an object leaving the image (a forearm) gets
+//!    no line along the image edge.
+//! 3. **Internal edges** (optional). Inside the object (pixels whose eight neighbours are
+//!    all object), Sobel gradient magnitudes of at least
+//!    [`ContourConfig::edge_ratio`] × the object/background contrast (a step of the full
+//!    contrast gives 1.0), thinned to one pixel by non-maximum suppression across the edge.
+//!    These are the discontinuities a finger lying over the palm makes. Both thresholds are
+//!    relative to the contrast Otsu measured, so a brighter light or a darker skin changes
+//!    neither the silhouette nor which internal edges are kept.
+
+use crate::{GrayView, HlacError};
+
+/// Parameters of the contour operator.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContourConfig {
+    /// Draw internal edges as well as the silhouette.
+    pub internal_edges: bool,
+    /// Internal-edge threshold: gradient magnitude as a fraction of the object/background
+    /// contrast (0 < ratio ≤ 4; the default 0.35).
+    pub edge_ratio: f32,
+    /// Smallest difference of the two Otsu class means (grey levels) that counts as an
+    /// object; below it the image is taken as empty (default 12).
+    pub min_contrast: u8,
+}
+
+impl Default for ContourConfig {
+    fn default() -> Self {
+        Self {
+            internal_edges: true,
+            edge_ratio: 0.35,
+            min_contrast: 12,
+        }
+    }
+}
+
+impl ContourConfig {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), HlacError> {
+        if !(self.edge_ratio > 0.0 && self.edge_ratio <= 4.0) {
+            return Err(HlacError::InvalidConfig {
+                field: "ContourConfig.edge_ratio",
+                value: self.edge_ratio.to_string(),
+                reason: "must be in (0, 4]",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What the segmentation found.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Segmentation {
+    /// Otsu threshold: class 0 is `<= threshold`, class 1 `> threshold`.
+    pub threshold: u8,
+    /// Mean of the darker class.
+    pub dark_mean: f32,
+    /// Mean of the brighter class.
+    pub bright_mean: f32,
+    /// Whether the object is the brighter class.
+    pub object_is_bright: bool,
+    /// Whether an object was found (contrast at least `min_contrast`).
+    pub found: bool,
+}
+
+impl Segmentation {
+    /// `bright_mean - dark_mean`.
+    pub fn contrast(&self) -> f32 {
+        self.bright_mean - self.dark_mean
+    }
+
+    /// Whether grey value `v` belongs to the object.
+    #[inline]
+    pub fn is_object(&self, v: u8) -> bool {
+        self.found && ((v > self.threshold) == self.object_is_bright)
+    }
+}
+
+/// Otsu's threshold of a histogram, with the two class means. `None` when the histogram
+/// has fewer than two distinct values.
+pub fn otsu(hist: &[u32; 256]) -> Option<(u8, f32, f32)> {
+    let n: u64 = hist.iter().map(|&h| u64::from(h)).sum();
+    let total: u64 = hist
+        .iter()
+        .enumerate()
+        .map(|(i, &h)| i as u64 * u64::from(h))
+        .sum();
+    let (mut w0, mut s0) = (0u64, 0u64);
+    let mut best: Option<(f64, u8, f64, f64)> = None;
+    for (t, &h) in hist.iter().enumerate().take(255) {
+        w0 += u64::from(h);
+        s0 += t as u64 * u64::from(h);
+        let w1 = n - w0;
+        if w0 == 0 || w1 == 0 {
+            continue;
+        }
+        let m0 = s0 as f64 / w0 as f64;
+        let m1 = (total - s0) as f64 / w1 as f64;
+        let between = w0 as f64 * w1 as f64 * (m1 - m0) * (m1 - m0);
+        // Strictly greater: among equal splits the lowest threshold wins.
+        if best.is_none_or(|b| between > b.0) {
+            best = Some((between, t as u8, m0, m1));
+        }
+    }
+    best.map(|(_, t, m0, m1)| (t, m0 as f32, m1 as f32))
+}
+
+/// Segments a grey image: Otsu threshold, background = the class holding most of the border.
+pub fn segment(img: &GrayView<'_>, min_contrast: u8) -> Segmentation {
+    let mut hist = [0u32; 256];
+    for y in 0..img.height() {
+        for &v in img.row(y) {
+            hist[v as usize] += 1;
+        }
+    }
+    let Some((threshold, dark_mean, bright_mean)) = otsu(&hist) else {
+        return Segmentation::default();
+    };
+    let (w, h) = (img.width(), img.height());
+    let (mut bright, mut border) = (0usize, 0usize);
+    let mut count = |v: u8| {
+        border += 1;
+        bright += usize::from(v > threshold);
+    };
+    for &v in img.row(0).iter().chain(img.row(h - 1)) {
+        count(v);
+    }
+    for y in 1..h.saturating_sub(1) {
+        let r = img.row(y);
+        count(r[0]);
+        count(r[w - 1]);
+    }
+    let object_is_bright = 2 * bright < border;
+    Segmentation {
+        threshold,
+        dark_mean,
+        bright_mean,
+        object_is_bright,
+        found: bright_mean - dark_mean >= f32::from(min_contrast),
+    }
+}
+
+/// Reusable contour extractor.
+#[derive(Debug, Clone)]
+pub struct ContourExtractor {
+    config: ContourConfig,
+    width: usize,
+    height: usize,
+    /// Replicate-padded object mask, `(w + 2) × (h + 2)`.
+    mask: Vec<u8>,
+    /// Replicate-padded grey image as i16.
+    grey: Vec<i16>,
+    /// Sobel magnitudes squared, padded (zero border).
+    mag: Vec<i32>,
+    gx: Vec<i16>,
+    gy: Vec<i16>,
+    tmp: Vec<i16>,
+    last: Segmentation,
+}
+
+impl ContourExtractor {
+    /// A validated extractor.
+    pub fn new(config: ContourConfig) -> Result<Self, HlacError> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            width: 0,
+            height: 0,
+            mask: Vec::new(),
+            grey: Vec::new(),
+            mag: Vec::new(),
+            gx: Vec::new(),
+            gy: Vec::new(),
+            tmp: Vec::new(),
+            last: Segmentation::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ContourConfig {
+        &self.config
+    }
+
+    /// The segmentation of the last image.
+    pub fn segmentation(&self) -> Segmentation {
+        self.last
+    }
+
+    /// Object mask of the last image (1 = object), row-major, `width × height`, copied into
+    /// `out`.
+    pub fn mask_into(&self, out: &mut [u8]) -> Result<(), HlacError> {
+        let (w, h) = (self.width, self.height);
+        if out.len() != w * h {
+            return Err(HlacError::OutputLength {
+                expected: w * h,
+                got: out.len(),
+            });
+        }
+        for y in 0..h {
+            out[y * w..(y + 1) * w].copy_from_slice(&self.mask[(y + 1) * (w + 2) + 1..][..w]);
+        }
+        Ok(())
+    }
+
+    /// Extracts the contour of `img` into `out` (`width × height`, 1 on the contour, 0
+    /// elsewhere).
+    pub fn extract(
+        &mut self,
+        img: GrayView<'_>,
+        out: &mut [u8],
+    ) -> Result<Segmentation, HlacError> {
+        let (w, h) = (img.width(), img.height());
+        if out.len() != w * h {
+            return Err(HlacError::OutputLength {
+                expected: w * h,
+                got: out.len(),
+            });
+        }
+        out.fill(0);
+        self.width = w;
+        self.height = h;
+        let (pw, ph) = (w + 2, h + 2);
+        self.mask.clear();
+        self.mask.resize(pw * ph, 0);
+        if img.is_empty() {
+            self.last = Segmentation::default();
+            return Ok(self.last);
+        }
+        let seg = segment(&img, self.config.min_contrast);
+        self.last = seg;
+        if !seg.found {
+            return Ok(seg);
+        }
+        // Object mask with replicated border.
+        for y in 0..ph {
+            let sy = y.clamp(1, h) - 1;
+            let src = img.row(sy);
+            let row = &mut self.mask[y * pw..(y + 1) * pw];
+            for (o, &v) in row[1..=w].iter_mut().zip(src) {
+                *o = u8::from((v > seg.threshold) == seg.object_is_bright);
+            }
+            row[0] = row[1];
+            row[w + 1] = row[w];
+        }
+        // Silhouette: object with a 4-neighbour in the background.
+        let m = &self.mask;
+        for y in 0..h {
+            let (up, mid, down) = (&m[y * pw..], &m[(y + 1) * pw..], &m[(y + 2) * pw..]);
+            let dst = &mut out[y * w..(y + 1) * w];
+            for x in 0..w {
+                let c = mid[x + 1];
+                let all = up[x + 1] & down[x + 1] & mid[x] & mid[x + 2];
+                dst[x] = c & (all ^ 1);
+            }
+        }
+        if self.config.internal_edges {
+            self.internal_edges(&img, seg, out);
+        }
+        Ok(seg)
+    }
+
+    /// Sobel magnitude, non-maximum suppressed, inside the object; ORed into `out`.
+    fn internal_edges(&mut self, img: &GrayView<'_>, seg: Segmentation, out: &mut [u8]) {
+        let (w, h) = (self.width, self.height);
+        let (pw, ph) = (w + 2, h + 2);
+        self.grey.clear();
+        self.grey.resize(pw * ph, 0);
+        for y in 0..ph {
+            let src = img.row(y.clamp(1, h) - 1);
+            let row = &mut self.grey[y * pw..(y + 1) * pw];
+            for (o, &v) in row[1..=w].iter_mut().zip(src) {
+                *o = i16::from(v);
+            }
+            row[0] = row[1];
+            row[w + 1] = row[w];
+        }
+        // Separable Sobel on the padded image, results for the interior w × h.
+        self.gx.clear();
+        self.gx.resize(w * h, 0);
+        self.gy.clear();
+        self.gy.resize(w * h, 0);
+        self.tmp.clear();
+        self.tmp.resize(pw * ph, 0);
+        let g = &self.grey;
+        // tmp = horizontal difference (for gx), per padded row.
+        for y in 0..ph {
+            let r = &g[y * pw..(y + 1) * pw];
+            let t = &mut self.tmp[y * pw..(y + 1) * pw];
+            for x in 0..w {
+                t[x + 1] = r[x + 2] - r[x];
+            }
+        }
+        for y in 0..h {
+            let (a, b, c) = (
+                &self.tmp[y * pw..],
+                &self.tmp[(y + 1) * pw..],
+                &self.tmp[(y + 2) * pw..],
+            );
+            let gx = &mut self.gx[y * w..(y + 1) * w];
+            for x in 0..w {
+                gx[x] = a[x + 1] + 2 * b[x + 1] + c[x + 1];
+            }
+        }
+        // tmp = horizontal smoothing (for gy).
+        for y in 0..ph {
+            let r = &g[y * pw..(y + 1) * pw];
+            let t = &mut self.tmp[y * pw..(y + 1) * pw];
+            for x in 0..w {
+                t[x + 1] = r[x] + 2 * r[x + 1] + r[x + 2];
+            }
+        }
+        for y in 0..h {
+            let (a, c) = (&self.tmp[y * pw..], &self.tmp[(y + 2) * pw..]);
+            let gy = &mut self.gy[y * w..(y + 1) * w];
+            for x in 0..w {
+                gy[x] = c[x + 1] - a[x + 1];
+            }
+        }
+        self.mag.clear();
+        self.mag.resize(pw * ph, 0);
+        for y in 0..h {
+            let (gx, gy) = (&self.gx[y * w..(y + 1) * w], &self.gy[y * w..(y + 1) * w]);
+            let m = &mut self.mag[(y + 1) * pw + 1..][..w];
+            for x in 0..w {
+                m[x] = i32::from(gx[x]) * i32::from(gx[x]) + i32::from(gy[x]) * i32::from(gy[x]);
+            }
+        }
+        // A step of the full contrast gives a Sobel magnitude of 4 × contrast.
+        let thr = self.config.edge_ratio * 4.0 * seg.contrast();
+        let thr2 = (thr * thr).min(i32::MAX as f32) as i32;
+        let (mask, mag) = (&self.mask, &self.mag);
+        for y in 0..h {
+            let row = (y + 1) * pw + 1;
+            for x in 0..w {
+                let i = row + x;
+                let m = mag[i];
+                if m < thr2 || m == 0 {
+                    continue;
+                }
+                // Interior: all eight neighbours are object.
+                let interior = mask[i - pw - 1]
+                    & mask[i - pw]
+                    & mask[i - pw + 1]
+                    & mask[i - 1]
+                    & mask[i]
+                    & mask[i + 1]
+                    & mask[i + pw - 1]
+                    & mask[i + pw]
+                    & mask[i + pw + 1];
+                if interior == 0 {
+                    continue;
+                }
+                let (gx, gy) = (i32::from(self.gx[y * w + x]), i32::from(self.gy[y * w + x]));
+                // Direction quantised to 4 bins (tan 22.5° ≈ 106/256).
+                let (ax, ay) = (gx.abs() * 256, gy.abs() * 256);
+                let step: isize = if ay <= gx.abs() * 106 {
+                    1
+                } else if ax <= gy.abs() * 106 {
+                    pw as isize
+                } else if (gx > 0) == (gy > 0) {
+                    pw as isize + 1
+                } else {
+                    pw as isize - 1
+                };
+                let i = i as isize;
+                let (before, after) = (mag[(i - step) as usize], mag[(i + step) as usize]);
+                // Strict on one side, so a two-pixel plateau keeps one pixel.
+                if m > before && m >= after {
+                    out[y * w + x] = 1;
+                }
+            }
+        }
+    }
+}
