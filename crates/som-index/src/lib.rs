@@ -1,2 +1,13 @@
-//! A layered, self-organised nearest-neighbour index with coarse-to-fine and neighbourhood (tracking) search.
+#![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
+
+pub mod config;
+pub mod error;
+mod index;
+pub mod storage;
+pub mod synthetic;
+
+pub use config::{IndexConfig, IndexConfigBuilder};
+pub use error::IndexError;
+pub use index::{ClassId, EntryId, Hit, Index, SearchScratch};
+pub use storage::{FORMAT_VERSION, Header, MAGIC, read_header};

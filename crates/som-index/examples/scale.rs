@@ -1,0 +1,214 @@
+//! Builds an index of synthetic clustered data and prints the build time, the class-size
+//! histogram, agreement of the fast searches with the exhaustive one, and search latencies.
+//!
+//! `cargo run --release -p som-index --example scale -- --entries 15000`
+//!
+//! Up to `--build-entries` items (default 15,000) are organised by `Index::build`; the rest are
+//! added with `Index::insert`, generated one at a time so a million entries fit in memory.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use clap::Parser;
+use som_index::synthetic::{Synthetic, SyntheticSpec};
+use som_index::{Index, IndexConfig, SearchScratch};
+
+#[derive(Parser, Debug)]
+struct Args {
+    /// Total entries.
+    #[arg(long, default_value_t = 15_000)]
+    entries: usize,
+    /// Entries organised by the SOM build; the rest are inserted.
+    #[arg(long, default_value_t = 15_000)]
+    build_entries: usize,
+    /// Feature dimension.
+    #[arg(long, default_value_t = 1600)]
+    feature_dim: usize,
+    /// Payload dimension.
+    #[arg(long, default_value_t = 22)]
+    payload_dim: usize,
+    /// Queries for agreement and latency.
+    #[arg(long, default_value_t = 500)]
+    queries: usize,
+    /// Exhaustive searches timed and used as the reference (they are slow at 1 M).
+    #[arg(long, default_value_t = 500)]
+    exhaustive_queries: usize,
+    /// Standard deviation of the query noise per feature.
+    #[arg(long, default_value_t = 0.5)]
+    sigma: f32,
+    /// Maximum SOM epochs per round (default: the configuration's).
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Seed of the data.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+fn report(name: &str, times: &mut [f64]) {
+    let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
+    let med = percentile(times, 0.5);
+    let p99 = percentile(times, 0.99);
+    let max = percentile(times, 1.0);
+    println!(
+        "  {name:<14} mean {mean:>10.2} µs  median {med:>10.2} µs  p99 {p99:>10.2} µs  max {max:>10.2} µs"
+    );
+}
+
+fn main() -> Result<()> {
+    let a = Args::parse();
+    let (fd, pd) = (a.feature_dim, a.payload_dim);
+    let synth = Synthetic::new(SyntheticSpec {
+        feature_dim: fd,
+        payload_dim: pd,
+        seed: a.seed,
+        ..Default::default()
+    });
+    let nb = a.build_entries.min(a.entries);
+    println!(
+        "som-index scale: {} entries ({} built, {} inserted), {fd} features, {pd} payload, {} rayon threads",
+        a.entries,
+        nb,
+        a.entries - nb,
+        rayon::current_num_threads()
+    );
+    let t = Instant::now();
+    let (f, p) = synth.generate(nb);
+    println!("generate {nb}: {:.2} s", t.elapsed().as_secs_f64());
+    let mut cb = IndexConfig::builder();
+    if let Some(e) = a.epochs {
+        cb = cb.max_epochs(e);
+    }
+    let config = cb.check()?;
+    let t = Instant::now();
+    let mut index = Index::build(&f, fd, &p, pd, &config)?;
+    println!("build {nb}: {:.2} s", t.elapsed().as_secs_f64());
+    drop((f, p));
+    if a.entries > nb {
+        index.reserve(a.entries - nb);
+        let t = Instant::now();
+        let mut fb = vec![0.0f32; fd];
+        let mut pb = vec![0.0f32; pd];
+        for i in nb..a.entries {
+            synth.item(i as u64, &mut fb, &mut pb);
+            index.insert(&fb, &pb)?;
+            if (i + 1) % 100_000 == 0 {
+                println!(
+                    "  inserted up to {} ({:.1} s)",
+                    i + 1,
+                    t.elapsed().as_secs_f64()
+                );
+            }
+        }
+        let dt = t.elapsed().as_secs_f64();
+        println!(
+            "insert {}: {:.2} s ({:.1} µs per entry)",
+            a.entries - nb,
+            dt,
+            dt * 1e6 / (a.entries - nb) as f64
+        );
+    }
+    println!("layers (top first): {:?}", index.layer_sizes());
+    for l in 0..index.layer_sizes().len() - 1 {
+        let s = index.upper_class_sizes(l);
+        println!(
+            "  upper layer {l}: members per class min {} max {}",
+            s.iter().min().unwrap_or(&0),
+            s.iter().max().unwrap_or(&0)
+        );
+    }
+    let (lo, hi) = config.class_size_range();
+    println!("bottom class sizes (allowed {lo}..={hi}):");
+    for (size, count) in index.class_size_histogram() {
+        println!(
+            "  {size:>3} entries: {count:>7} classes {}",
+            "#".repeat((count * 60 / index.bottom_class_count()).max(1))
+        );
+    }
+    let out_of_range = index
+        .class_sizes()
+        .iter()
+        .filter(|&&s| s < lo || s > hi)
+        .count();
+    println!("classes out of range: {out_of_range}");
+
+    // Queries: items chosen at random across the whole index, plus noise.
+    let nq = a.queries;
+    let mut queries = Vec::with_capacity(nq * fd);
+    let mut origin = Vec::with_capacity(nq);
+    let mut fb = vec![0.0f32; fd];
+    let mut pb = vec![0.0f32; pd];
+    for j in 0..nq {
+        let i = (j as u64).wrapping_mul(2_654_435_761) % a.entries as u64;
+        synth.item(i, &mut fb, &mut pb);
+        let mut q = vec![0.0f32; fd];
+        synth.query(&fb, j as u64, a.sigma, &mut q);
+        queries.extend_from_slice(&q);
+        origin.push(i as u32);
+    }
+    let mut s = SearchScratch::new();
+    let ne = a.exhaustive_queries.min(nq);
+    let mut t_ex = Vec::new();
+    let mut truth = Vec::new();
+    for q in queries.chunks_exact(fd).take(ne) {
+        let t = Instant::now();
+        let h = index.search_exhaustive(q, 1, &mut s)?[0];
+        t_ex.push(t.elapsed().as_secs_f64() * 1e6);
+        truth.push(h.entry);
+    }
+    let same_as_origin = truth.iter().zip(&origin).filter(|(a, b)| a == b).count();
+    let (mut t_co, mut t_nb) = (Vec::new(), Vec::new());
+    let (mut agree_co, mut agree_nb) = (0usize, 0usize);
+    // Two passes: the first warms caches and scratch buffers, the second is timed.
+    for pass in 0..2 {
+        for (j, q) in queries.chunks_exact(fd).enumerate() {
+            let t = Instant::now();
+            let h = index.search_coarse(q, 1, &mut s)?[0];
+            let dt = t.elapsed().as_secs_f64() * 1e6;
+            if pass == 1 {
+                t_co.push(dt);
+                if j < ne && h.entry == truth[j] {
+                    agree_co += 1;
+                }
+            }
+            let from = index.class_of(origin[j]);
+            let t = Instant::now();
+            let h = index.search_neighbourhood(q, from, 1, &mut s)?[0];
+            let dt = t.elapsed().as_secs_f64() * 1e6;
+            if pass == 1 {
+                t_nb.push(dt);
+                if j < ne && h.entry == truth[j] {
+                    agree_nb += 1;
+                }
+            }
+        }
+    }
+    println!(
+        "queries: {nq} items + N(0, {}²) noise per feature; reference: {ne} exhaustive",
+        a.sigma
+    );
+    println!(
+        "  exhaustive answer is the noisy query's own item: {:.1} %",
+        100.0 * same_as_origin as f64 / ne as f64
+    );
+    println!(
+        "  coarse-to-fine agrees with exhaustive: {:.1} %",
+        100.0 * agree_co as f64 / ne as f64
+    );
+    println!(
+        "  neighbourhood (from the item's class) agrees with exhaustive: {:.1} %",
+        100.0 * agree_nb as f64 / ne as f64
+    );
+    println!("latency (single thread, this machine):");
+    report("exhaustive", &mut t_ex);
+    report("coarse", &mut t_co);
+    report("neighbourhood", &mut t_nb);
+    Ok(())
+}

@@ -1,0 +1,919 @@
+//! The layered index: building, accessors, the three searches and incremental insertion.
+
+use serde::{Deserialize, Serialize};
+use som::distance::{squared_euclidean, squared_euclidean_bounded};
+
+use crate::config::IndexConfig;
+use crate::error::IndexError;
+
+/// Stable id of an entry: the position of the item in the data given to [`Index::build`], then
+/// consecutive ids for inserted entries. Never changes, whatever reorganisation happens.
+pub type EntryId = u32;
+/// Id of a bottom class. Stable across insertions (a split keeps the old id for one half and
+/// appends a new id for the other).
+pub type ClassId = u32;
+
+/// Marks a storage row that holds no entry.
+pub(crate) const DEAD: u32 = u32::MAX;
+
+/// One search result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// The entry found.
+    pub entry: EntryId,
+    /// Squared Euclidean distance from the query to the entry's features (eq. 4).
+    pub distance: f32,
+    /// The entry's bottom class (pass it as `from` to the next neighbourhood search).
+    pub class: ClassId,
+}
+
+/// Where a bottom class's members live: rows `start .. start + len` of the storage, with room
+/// for `cap` rows. Members of a class are always adjacent, so a tracked query reads a few
+/// contiguous blocks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub(crate) struct Block {
+    pub start: u32,
+    pub len: u32,
+    pub cap: u32,
+}
+
+/// An upper layer: classes of classes of the layer below.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub(crate) struct Layer {
+    pub features: Vec<f32>,
+    pub payloads: Vec<f32>,
+    pub children: Vec<Vec<u32>>,
+}
+
+impl Layer {
+    fn len(&self) -> usize {
+        self.children.len()
+    }
+}
+
+/// Everything that is stored; [`Index`] adds derived lookups.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub(crate) struct IndexData {
+    pub config: IndexConfig,
+    pub feature_dim: u32,
+    pub payload_dim: u32,
+    /// Storage rows, class after class.
+    pub features: Vec<f32>,
+    pub payloads: Vec<f32>,
+    pub row_entry: Vec<u32>,
+    /// Per entry.
+    pub entry_row: Vec<u32>,
+    pub entry_class: Vec<u32>,
+    /// Per bottom class.
+    pub blocks: Vec<Block>,
+    pub class_features: Vec<f32>,
+    pub class_payloads: Vec<f32>,
+    pub neighbours: Vec<Vec<u32>>,
+    /// Upper layers, top first.
+    pub upper: Vec<Layer>,
+}
+
+/// A layered, self-organised index of entries (a feature vector paired with a payload vector).
+///
+/// Bottom classes hold about `class_size` entries each, between
+/// [`IndexConfig::class_size_range`] always; each knows its neighbour classes (nearest in
+/// payload space); upper layers cluster the classes below them. See the crate page.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Index {
+    pub(crate) d: IndexData,
+    /// `parents[l][x]`: the class of layer `upper[l]` holding class `x` of the layer below.
+    parents: Vec<Vec<u32>>,
+}
+
+/// Reusable buffers for searches: create one per thread and pass it to every search; after the
+/// first few queries no search allocates.
+#[derive(Clone, Debug, Default)]
+pub struct SearchScratch {
+    hits: Vec<Hit>,
+    a: Vec<(f32, u32)>,
+    b: Vec<(f32, u32)>,
+    stamp: Vec<u32>,
+    tick: u32,
+}
+
+impl SearchScratch {
+    /// Empty buffers; they grow to what the searches need.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn begin(&mut self, k: usize, classes: usize) {
+        self.hits.clear();
+        self.hits.reserve(k + 1);
+        if self.stamp.len() < classes {
+            self.stamp.resize(classes, 0);
+        }
+        self.tick = self.tick.wrapping_add(1);
+        if self.tick == 0 {
+            self.stamp.iter_mut().for_each(|s| *s = 0);
+            self.tick = 1;
+        }
+    }
+
+    /// Marks class `c` visited; false if it already was during this query.
+    #[inline]
+    fn visit(&mut self, c: usize) -> bool {
+        if self.stamp[c] == self.tick {
+            false
+        } else {
+            self.stamp[c] = self.tick;
+            true
+        }
+    }
+}
+
+#[inline]
+fn better(a: (f32, u32), b: (f32, u32)) -> bool {
+    a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+}
+
+#[inline]
+fn offer(hits: &mut Vec<Hit>, k: usize, h: Hit) {
+    if hits.len() == k {
+        let last = hits[k - 1];
+        if !better((h.distance, h.entry), (last.distance, last.entry)) {
+            return;
+        }
+        hits.pop();
+    }
+    let pos = hits.partition_point(|x| better((x.distance, x.entry), (h.distance, h.entry)));
+    hits.insert(pos, h);
+}
+
+fn keep_best(v: &mut Vec<(f32, u32)>, keep: usize) {
+    let cmp = |x: &(f32, u32), y: &(f32, u32)| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1));
+    if v.len() > keep {
+        v.select_nth_unstable_by(keep - 1, cmp);
+        v.truncate(keep);
+    }
+    v.sort_unstable_by(cmp);
+}
+
+fn check_vector(what: &'static str, v: &[f32], dim: usize) -> Result<(), IndexError> {
+    if v.len() != dim {
+        return Err(IndexError::Dimension {
+            what,
+            expected: dim,
+            got: v.len(),
+        });
+    }
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(IndexError::NonFinite {
+            what,
+            component: i,
+            value: v[i],
+        });
+    }
+    Ok(())
+}
+
+fn mean_rows(rows: &[f32], dim: usize, which: impl Iterator<Item = usize>, out: &mut [f32]) {
+    out.iter_mut().for_each(|v| *v = 0.0);
+    let mut n = 0usize;
+    for r in which {
+        for (o, &x) in out.iter_mut().zip(&rows[r * dim..(r + 1) * dim]) {
+            *o += x;
+        }
+        n += 1;
+    }
+    let inv = 1.0 / n.max(1) as f32;
+    out.iter_mut().for_each(|v| *v *= inv);
+}
+
+impl Index {
+    /// Builds the index: self-organises the bottom classes from the data (`features`:
+    /// `n × feature_dim` row-major; `payloads`: `n × payload_dim`), then each upper layer from
+    /// the classes below it, and stores the entries class by class. Entry `i` is item `i`.
+    pub fn build(
+        features: &[f32],
+        feature_dim: usize,
+        payloads: &[f32],
+        payload_dim: usize,
+        config: &IndexConfig,
+    ) -> Result<Index, IndexError> {
+        let (fd, pd) = (feature_dim, payload_dim);
+        let bottom = som::train(features, fd, payloads, pd, config.bottom_som())?;
+        let mut upper = Vec::with_capacity(config.upper_som().len());
+        let (mut lf, mut lp) = (
+            bottom.class_features().to_vec(),
+            bottom.class_payloads().to_vec(),
+        );
+        for cfg in config.upper_som().iter().rev() {
+            let s = som::train(&lf, fd, &lp, pd, cfg)?;
+            lf = s.class_features().to_vec();
+            lp = s.class_payloads().to_vec();
+            upper.push(Layer {
+                features: lf.clone(),
+                payloads: lp.clone(),
+                children: (0..s.class_count())
+                    .map(|c| s.members(c).to_vec())
+                    .collect(),
+            });
+        }
+        upper.reverse();
+
+        let n = features.len() / fd;
+        let c = bottom.class_count();
+        let mut d = IndexData {
+            config: config.clone(),
+            feature_dim: fd as u32,
+            payload_dim: pd as u32,
+            features: Vec::with_capacity(n * fd),
+            payloads: Vec::with_capacity(n * pd),
+            row_entry: Vec::with_capacity(n),
+            entry_row: vec![0; n],
+            entry_class: vec![0; n],
+            blocks: Vec::with_capacity(c),
+            class_features: bottom.class_features().to_vec(),
+            class_payloads: bottom.class_payloads().to_vec(),
+            neighbours: (0..c).map(|k| bottom.neighbours(k).to_vec()).collect(),
+            upper,
+        };
+        for k in 0..c {
+            let m = bottom.members(k);
+            d.blocks.push(Block {
+                start: d.row_entry.len() as u32,
+                len: m.len() as u32,
+                cap: m.len() as u32,
+            });
+            for &i in m {
+                let i = i as usize;
+                d.entry_row[i] = d.row_entry.len() as u32;
+                d.entry_class[i] = k as u32;
+                d.row_entry.push(i as u32);
+                d.features
+                    .extend_from_slice(&features[i * fd..(i + 1) * fd]);
+                d.payloads
+                    .extend_from_slice(&payloads[i * pd..(i + 1) * pd]);
+            }
+        }
+        Index::from_data(d).map_err(|reason| IndexError::Format {
+            origin: "<build>".into(),
+            reason,
+        })
+    }
+
+    /// Checks every invariant of stored data, so that a damaged or hand-made file can never make
+    /// a search panic or return garbage, and derives the parent lookups.
+    pub(crate) fn from_data(d: IndexData) -> Result<Index, String> {
+        let fd = d.feature_dim as usize;
+        let pd = d.payload_dim as usize;
+        if fd == 0 || pd == 0 {
+            return Err("zero dimension".into());
+        }
+        let rows = d.row_entry.len();
+        if d.features.len() != rows as u64 as usize * fd || d.features.len() / fd != rows {
+            return Err(format!(
+                "{} feature values for {rows} rows of {fd}",
+                d.features.len()
+            ));
+        }
+        if d.payloads.len() / pd != rows || d.payloads.len() % pd != 0 {
+            return Err(format!(
+                "{} payload values for {rows} rows of {pd}",
+                d.payloads.len()
+            ));
+        }
+        let e = d.entry_row.len();
+        if e == 0 {
+            return Err("no entries".into());
+        }
+        if e != d.entry_class.len() || e >= DEAD as usize {
+            return Err("entry tables disagree".into());
+        }
+        let c = d.blocks.len();
+        if c == 0
+            || d.class_features.len() != c * fd
+            || d.class_payloads.len() != c * pd
+            || d.neighbours.len() != c
+        {
+            return Err("bottom class tables disagree".into());
+        }
+        for (i, &r) in d.entry_row.iter().enumerate() {
+            if r as usize >= rows || d.row_entry[r as usize] as usize != i {
+                return Err(format!("entry {i} points at a wrong row"));
+            }
+            let k = d.entry_class[i] as usize;
+            let b = d
+                .blocks
+                .get(k)
+                .ok_or_else(|| format!("entry {i} in unknown class {k}"))?;
+            if r < b.start || r - b.start >= b.len {
+                return Err(format!("entry {i} lies outside its class {k}"));
+            }
+        }
+        let mut total = 0usize;
+        for (k, b) in d.blocks.iter().enumerate() {
+            if b.len > b.cap || b.start as u64 + b.cap as u64 > rows as u64 || b.len == 0 {
+                return Err(format!("class {k} has a bad block {b:?}"));
+            }
+            for r in b.start..b.start + b.len {
+                let en = d.row_entry[r as usize];
+                if en == DEAD || en as usize >= e || d.entry_class[en as usize] as usize != k {
+                    return Err(format!("class {k} holds a row of another class"));
+                }
+            }
+            total += b.len as usize;
+        }
+        if total != e {
+            return Err(format!("classes hold {total} entries, the index has {e}"));
+        }
+        let kmax = d.config.neighbour_count();
+        let mut seen = vec![u32::MAX; c];
+        for (k, list) in d.neighbours.iter().enumerate() {
+            if list.len() > kmax {
+                return Err(format!(
+                    "class {k} has {} neighbours, more than {kmax}",
+                    list.len()
+                ));
+            }
+            for &nb in list {
+                if nb as usize >= c || nb as usize == k || seen[nb as usize] == k as u32 {
+                    return Err(format!("class {k} has a bad neighbour {nb}"));
+                }
+                seen[nb as usize] = k as u32;
+            }
+        }
+        for (name, v) in [
+            ("features", &d.features),
+            ("payloads", &d.payloads),
+            ("class features", &d.class_features),
+            ("class payloads", &d.class_payloads),
+        ] {
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(format!("non-finite value in {name}"));
+            }
+        }
+        let layers = d.upper.len();
+        if layers != d.config.upper_som().len() {
+            return Err(format!(
+                "{layers} upper layers, the configuration has {}",
+                d.config.upper_som().len()
+            ));
+        }
+        let mut parents = Vec::with_capacity(layers);
+        for (l, layer) in d.upper.iter().enumerate() {
+            let n = layer.len();
+            if n == 0 || layer.features.len() != n * fd || layer.payloads.len() != n * pd {
+                return Err(format!("upper layer {l} tables disagree"));
+            }
+            if layer
+                .features
+                .iter()
+                .chain(&layer.payloads)
+                .any(|x| !x.is_finite())
+            {
+                return Err(format!("non-finite value in upper layer {l}"));
+            }
+            let below = if l + 1 < layers {
+                d.upper[l + 1].len()
+            } else {
+                c
+            };
+            let mut parent = vec![u32::MAX; below];
+            for (p, ch) in layer.children.iter().enumerate() {
+                if ch.is_empty() {
+                    return Err(format!("upper layer {l} class {p} is empty"));
+                }
+                for &x in ch {
+                    if x as usize >= below || parent[x as usize] != u32::MAX {
+                        return Err(format!("upper layer {l} class {p} has a bad child {x}"));
+                    }
+                    parent[x as usize] = p as u32;
+                }
+            }
+            if parent.contains(&u32::MAX) {
+                return Err(format!("upper layer {l} misses a class of the layer below"));
+            }
+            parents.push(parent);
+        }
+        Ok(Index { d, parents })
+    }
+
+    /// Number of entries.
+    pub fn len(&self) -> usize {
+        self.d.entry_row.len()
+    }
+    /// Always false: an index holds at least one entry.
+    pub fn is_empty(&self) -> bool {
+        self.d.entry_row.is_empty()
+    }
+    /// Feature dimension.
+    pub fn feature_dim(&self) -> usize {
+        self.d.feature_dim as usize
+    }
+    /// Payload dimension.
+    pub fn payload_dim(&self) -> usize {
+        self.d.payload_dim as usize
+    }
+    /// The configuration the index was built with.
+    pub fn config(&self) -> &IndexConfig {
+        &self.d.config
+    }
+    fn row_of(&self, e: EntryId) -> usize {
+        self.d.entry_row[e as usize] as usize
+    }
+    /// Features of entry `e`. Panics if `e` is not an entry id (`e >= len()`); see
+    /// [`try_feature`](Self::try_feature).
+    pub fn feature(&self, e: EntryId) -> &[f32] {
+        let (r, fd) = (self.row_of(e), self.feature_dim());
+        &self.d.features[r * fd..(r + 1) * fd]
+    }
+    /// Payload of entry `e`. Panics if `e >= len()`; see [`try_payload`](Self::try_payload).
+    pub fn payload(&self, e: EntryId) -> &[f32] {
+        let (r, pd) = (self.row_of(e), self.payload_dim());
+        &self.d.payloads[r * pd..(r + 1) * pd]
+    }
+    /// Bottom class of entry `e`. Panics if `e >= len()`.
+    pub fn class_of(&self, e: EntryId) -> ClassId {
+        self.d.entry_class[e as usize]
+    }
+    fn entry_check(&self, e: EntryId) -> Result<(), IndexError> {
+        if (e as usize) < self.len() {
+            Ok(())
+        } else {
+            Err(IndexError::UnknownEntry {
+                entry: e,
+                count: self.len(),
+            })
+        }
+    }
+    /// Features of entry `e`, or an error for an unknown id.
+    pub fn try_feature(&self, e: EntryId) -> Result<&[f32], IndexError> {
+        self.entry_check(e).map(|_| self.feature(e))
+    }
+    /// Payload of entry `e`, or an error for an unknown id.
+    pub fn try_payload(&self, e: EntryId) -> Result<&[f32], IndexError> {
+        self.entry_check(e).map(|_| self.payload(e))
+    }
+    /// Number of bottom classes.
+    pub fn bottom_class_count(&self) -> usize {
+        self.d.blocks.len()
+    }
+    /// Neighbour classes of bottom class `c`, nearest first (payload space). Panics if
+    /// `c >= bottom_class_count()`.
+    pub fn neighbours(&self, c: ClassId) -> &[ClassId] {
+        &self.d.neighbours[c as usize]
+    }
+    /// Entries of bottom class `c`, in storage order. Panics if `c >= bottom_class_count()`.
+    pub fn members(&self, c: ClassId) -> &[EntryId] {
+        let b = self.d.blocks[c as usize];
+        &self.d.row_entry[b.start as usize..(b.start + b.len) as usize]
+    }
+    /// Representative features of bottom class `c`. Panics if out of range.
+    pub fn class_feature(&self, c: ClassId) -> &[f32] {
+        let fd = self.feature_dim();
+        &self.d.class_features[c as usize * fd..(c as usize + 1) * fd]
+    }
+    /// Representative payload of bottom class `c`. Panics if out of range.
+    pub fn class_payload(&self, c: ClassId) -> &[f32] {
+        let pd = self.payload_dim();
+        &self.d.class_payloads[c as usize * pd..(c as usize + 1) * pd]
+    }
+    /// Size of every bottom class.
+    pub fn class_sizes(&self) -> Vec<usize> {
+        self.d.blocks.iter().map(|b| b.len as usize).collect()
+    }
+    /// Number of classes per layer, top first, the bottom layer last.
+    pub fn layer_sizes(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = self.d.upper.iter().map(Layer::len).collect();
+        v.push(self.bottom_class_count());
+        v
+    }
+    /// Number of members of every class of upper layer `l` (0 = top).
+    pub fn upper_class_sizes(&self, l: usize) -> Vec<usize> {
+        self.d
+            .upper
+            .get(l)
+            .map(|x| x.children.iter().map(Vec::len).collect())
+            .unwrap_or_default()
+    }
+    /// `(size, how many bottom classes have it)`, ascending by size.
+    pub fn class_size_histogram(&self) -> Vec<(usize, usize)> {
+        let mut h = std::collections::BTreeMap::new();
+        for b in &self.d.blocks {
+            *h.entry(b.len as usize).or_insert(0usize) += 1;
+        }
+        h.into_iter().collect()
+    }
+
+    fn query_check(&self, q: &[f32], k: usize) -> Result<(), IndexError> {
+        if k == 0 {
+            return Err(IndexError::ZeroK);
+        }
+        check_vector("query", q, self.feature_dim())
+    }
+
+    #[inline]
+    fn scan_class(&self, c: usize, q: &[f32], k: usize, hits: &mut Vec<Hit>) {
+        let fd = self.feature_dim();
+        let b = self.d.blocks[c];
+        let rows = &self.d.features[b.start as usize * fd..(b.start + b.len) as usize * fd];
+        let ids = &self.d.row_entry[b.start as usize..(b.start + b.len) as usize];
+        for (row, &e) in rows.chunks_exact(fd).zip(ids) {
+            let bound = if hits.len() == k {
+                hits[k - 1].distance
+            } else {
+                f32::INFINITY
+            };
+            let dist = squared_euclidean_bounded(q, row, bound);
+            if dist <= bound {
+                offer(
+                    hits,
+                    k,
+                    Hit {
+                        entry: e,
+                        distance: dist,
+                        class: c as u32,
+                    },
+                );
+            }
+        }
+    }
+
+    /// The `k` nearest entries to `q` by eq. (4), best first (ties by entry id), over every
+    /// entry: the reference the other searches are measured against.
+    pub fn search_exhaustive<'s>(
+        &self,
+        q: &[f32],
+        k: usize,
+        scratch: &'s mut SearchScratch,
+    ) -> Result<&'s [Hit], IndexError> {
+        self.query_check(q, k)?;
+        scratch.begin(k, 0);
+        for c in 0..self.bottom_class_count() {
+            self.scan_class(c, q, k, &mut scratch.hits);
+        }
+        Ok(&scratch.hits)
+    }
+
+    /// Coarse-to-fine search for a first frame: descends from the top layer keeping the
+    /// `beam` closest classes per layer, picks the `bottom_beam` closest bottom classes and
+    /// scans their members and their neighbour classes' members. Best first.
+    pub fn search_coarse<'s>(
+        &self,
+        q: &[f32],
+        k: usize,
+        scratch: &'s mut SearchScratch,
+    ) -> Result<&'s [Hit], IndexError> {
+        self.query_check(q, k)?;
+        self.coarse_classes(q, scratch);
+        let c = self.bottom_class_count();
+        scratch.begin(k, c);
+        let picks = std::mem::take(&mut scratch.a);
+        for &(_, cl) in &picks {
+            if scratch.visit(cl as usize) {
+                self.scan_class(cl as usize, q, k, &mut scratch.hits);
+            }
+        }
+        for &(_, cl) in &picks {
+            for &nb in &self.d.neighbours[cl as usize] {
+                if scratch.visit(nb as usize) {
+                    self.scan_class(nb as usize, q, k, &mut scratch.hits);
+                }
+            }
+        }
+        scratch.a = picks;
+        Ok(&scratch.hits)
+    }
+
+    /// Leaves the chosen bottom classes, best first, in `scratch.a`.
+    fn coarse_classes(&self, q: &[f32], scratch: &mut SearchScratch) {
+        let fd = self.feature_dim();
+        let (beam, bottom_beam) = (self.d.config.beam(), self.d.config.bottom_beam());
+        let a = &mut scratch.a;
+        let b = &mut scratch.b;
+        a.clear();
+        if self.d.upper.is_empty() {
+            for (cl, rep) in self.d.class_features.chunks_exact(fd).enumerate() {
+                a.push((squared_euclidean(q, rep), cl as u32));
+            }
+            keep_best(a, bottom_beam);
+            return;
+        }
+        for (t, rep) in self.d.upper[0].features.chunks_exact(fd).enumerate() {
+            a.push((squared_euclidean(q, rep), t as u32));
+        }
+        let last = self.d.upper.len() - 1;
+        keep_best(a, beam);
+        for l in 0..=last {
+            let (reps, keep) = if l < last {
+                (&self.d.upper[l + 1].features, beam)
+            } else {
+                (&self.d.class_features, bottom_beam)
+            };
+            b.clear();
+            for &(_, p) in a.iter() {
+                for &ch in &self.d.upper[l].children[p as usize] {
+                    let ch = ch as usize;
+                    b.push((
+                        squared_euclidean(q, &reps[ch * fd..(ch + 1) * fd]),
+                        ch as u32,
+                    ));
+                }
+            }
+            keep_best(b, keep);
+            std::mem::swap(a, b);
+        }
+    }
+
+    /// Neighbourhood search for tracking: scans the members of class `from` (the previous
+    /// frame's answer class) and of its neighbour classes. Best first.
+    pub fn search_neighbourhood<'s>(
+        &self,
+        q: &[f32],
+        from: ClassId,
+        k: usize,
+        scratch: &'s mut SearchScratch,
+    ) -> Result<&'s [Hit], IndexError> {
+        self.query_check(q, k)?;
+        let c = self.bottom_class_count();
+        if from as usize >= c {
+            return Err(IndexError::UnknownClass {
+                class: from,
+                count: c,
+            });
+        }
+        scratch.begin(k, 0);
+        self.scan_class(from as usize, q, k, &mut scratch.hits);
+        for &nb in &self.d.neighbours[from as usize] {
+            self.scan_class(nb as usize, q, k, &mut scratch.hits);
+        }
+        Ok(&scratch.hits)
+    }
+
+    /// Reserves room for `additional` more entries (avoids reallocation peaks when inserting
+    /// many).
+    pub fn reserve(&mut self, additional: usize) {
+        let (fd, pd) = (self.feature_dim(), self.payload_dim());
+        // Inserted entries land in relocated or split blocks: about 1.5 rows per entry.
+        let rows = additional + additional / 2;
+        self.d.features.reserve(rows * fd);
+        self.d.payloads.reserve(rows * pd);
+        self.d.row_entry.reserve(rows);
+        self.d.entry_row.reserve(additional);
+        self.d.entry_class.reserve(additional);
+    }
+
+    /// Inserts a new entry without rebuilding: it joins the class of its nearest entry
+    /// (coarse-to-fine search); a class growing past 1.5× the ideal size splits in two
+    /// (2-means, both halves in range), the split propagating up the layers when a parent
+    /// grows past its own range; neighbour lists are updated locally (the split class, its
+    /// neighbours and theirs). Returns the new entry's id.
+    pub fn insert(&mut self, feature: &[f32], payload: &[f32]) -> Result<EntryId, IndexError> {
+        check_vector("feature", feature, self.feature_dim())?;
+        check_vector("payload", payload, self.payload_dim())?;
+        let e = self.len();
+        if e + 1 >= DEAD as usize
+            || self.d.row_entry.len() + 2 * self.d.config.class_size() + 4 >= DEAD as usize
+        {
+            return Err(IndexError::Full(e));
+        }
+        let mut scratch = SearchScratch::new();
+        let c = self.search_coarse(feature, 1, &mut scratch)?[0].class as usize;
+        let (_, hi) = self.d.config.class_size_range();
+        let mut b = self.d.blocks[c];
+        if b.len == b.cap {
+            self.relocate(c, hi as u32 + 1);
+            b = self.d.blocks[c];
+        }
+        let r = (b.start + b.len) as usize;
+        let (fd, pd) = (self.feature_dim(), self.payload_dim());
+        self.d.features[r * fd..(r + 1) * fd].copy_from_slice(feature);
+        self.d.payloads[r * pd..(r + 1) * pd].copy_from_slice(payload);
+        self.d.row_entry[r] = e as u32;
+        self.d.entry_row.push(r as u32);
+        self.d.entry_class.push(c as u32);
+        self.d.blocks[c].len += 1;
+        if self.d.blocks[c].len as usize > hi {
+            self.split_bottom(c);
+        }
+        Ok(e as EntryId)
+    }
+
+    /// Appends `cap` empty rows and returns the first.
+    fn grow_rows(&mut self, cap: u32) -> u32 {
+        let (fd, pd) = (self.feature_dim(), self.payload_dim());
+        let start = self.d.row_entry.len() as u32;
+        self.d
+            .features
+            .resize(self.d.features.len() + cap as usize * fd, 0.0);
+        self.d
+            .payloads
+            .resize(self.d.payloads.len() + cap as usize * pd, 0.0);
+        self.d
+            .row_entry
+            .resize(self.d.row_entry.len() + cap as usize, DEAD);
+        start
+    }
+
+    /// Moves class `c`'s block to the end of the storage with room for `cap` rows.
+    fn relocate(&mut self, c: usize, cap: u32) {
+        let (fd, pd) = (self.feature_dim(), self.payload_dim());
+        let old = self.d.blocks[c];
+        let start = self.grow_rows(cap.max(old.len + 1));
+        let (s, n, t) = (old.start as usize, old.len as usize, start as usize);
+        self.d.features.copy_within(s * fd..(s + n) * fd, t * fd);
+        self.d.payloads.copy_within(s * pd..(s + n) * pd, t * pd);
+        for i in 0..n {
+            let en = self.d.row_entry[s + i];
+            self.d.row_entry[t + i] = en;
+            self.d.row_entry[s + i] = DEAD;
+            self.d.entry_row[en as usize] = (t + i) as u32;
+        }
+        self.d.blocks[c] = Block {
+            start,
+            len: old.len,
+            cap: cap.max(old.len + 1),
+        };
+    }
+
+    fn split_bottom(&mut self, c: usize) {
+        let (fd, pd) = (self.feature_dim(), self.payload_dim());
+        let (lo, hi) = self.d.config.class_size_range();
+        let b = self.d.blocks[c];
+        let (s, n) = (b.start as usize, b.len as usize);
+        let local: Vec<u32> = (0..n as u32).collect();
+        let (first, second) =
+            som::split_two(&self.d.features[s * fd..(s + n) * fd], fd, &local, lo, hi);
+        // Copy both halves out, then write them back: the first into this block, the second
+        // into a new block at the end.
+        let take = |idx: &[u32], d: &IndexData| -> (Vec<f32>, Vec<f32>, Vec<u32>) {
+            let mut f = Vec::with_capacity(idx.len() * fd);
+            let mut p = Vec::with_capacity(idx.len() * pd);
+            let mut ids = Vec::with_capacity(idx.len());
+            for &i in idx {
+                let r = s + i as usize;
+                f.extend_from_slice(&d.features[r * fd..(r + 1) * fd]);
+                p.extend_from_slice(&d.payloads[r * pd..(r + 1) * pd]);
+                ids.push(d.row_entry[r]);
+            }
+            (f, p, ids)
+        };
+        let (fa, pa, ia) = take(&first, &self.d);
+        let (fb, pb, ib) = take(&second, &self.d);
+        let nc = self.d.blocks.len();
+        let cap = (hi as u32 + 1).max(ib.len() as u32);
+        let t = self.grow_rows(cap) as usize;
+        let write =
+            |d: &mut IndexData, at: usize, f: &[f32], p: &[f32], ids: &[u32], class: usize| {
+                d.features[at * fd..at * fd + f.len()].copy_from_slice(f);
+                d.payloads[at * pd..at * pd + p.len()].copy_from_slice(p);
+                for (i, &en) in ids.iter().enumerate() {
+                    d.row_entry[at + i] = en;
+                    d.entry_row[en as usize] = (at + i) as u32;
+                    d.entry_class[en as usize] = class as u32;
+                }
+            };
+        write(&mut self.d, s, &fa, &pa, &ia, c);
+        for r in s + ia.len()..s + n {
+            self.d.row_entry[r] = DEAD;
+        }
+        write(&mut self.d, t, &fb, &pb, &ib, nc);
+        self.d.blocks[c].len = ia.len() as u32;
+        self.d.blocks.push(Block {
+            start: t as u32,
+            len: ib.len() as u32,
+            cap,
+        });
+        // Representatives: the halves' means.
+        let mut mf = vec![0.0f32; fd];
+        let mut mp = vec![0.0f32; pd];
+        mean_rows(&fa, fd, 0..ia.len(), &mut mf);
+        mean_rows(&pa, pd, 0..ia.len(), &mut mp);
+        self.d.class_features[c * fd..(c + 1) * fd].copy_from_slice(&mf);
+        self.d.class_payloads[c * pd..(c + 1) * pd].copy_from_slice(&mp);
+        mean_rows(&fb, fd, 0..ib.len(), &mut mf);
+        mean_rows(&pb, pd, 0..ib.len(), &mut mp);
+        self.d.class_features.extend_from_slice(&mf);
+        self.d.class_payloads.extend_from_slice(&mp);
+        self.d.neighbours.push(Vec::new());
+        self.update_neighbours_after_split(c, nc);
+        if !self.d.upper.is_empty() {
+            let last = self.d.upper.len() - 1;
+            self.attach_child(last, c, nc);
+        }
+    }
+
+    /// Class `new` was split off class `old` of the layer below `upper[l]`: give it `old`'s
+    /// parent, splitting that parent when it grows past its range.
+    fn attach_child(&mut self, l: usize, old: usize, new: usize) {
+        let (fd, pd) = (self.feature_dim(), self.payload_dim());
+        let p = self.parents[l][old] as usize;
+        self.d.upper[l].children[p].push(new as u32);
+        self.parents[l].push(p as u32);
+        let (lo, hi) = self.d.config.upper_som()[l].size_range();
+        if self.d.upper[l].children[p].len() <= hi {
+            return;
+        }
+        let children = std::mem::take(&mut self.d.upper[l].children[p]);
+        let last = self.d.upper.len() - 1;
+        let (first, second) = {
+            let (reps, _) = self.layer_below_reps(l, last);
+            som::split_two(reps, fd, &children, lo, hi)
+        };
+        let np = self.d.upper[l].len();
+        let mut mf = vec![0.0f32; fd];
+        let mut mp = vec![0.0f32; pd];
+        for (slot, half) in [(p, &first), (np, &second)] {
+            {
+                let (reps_f, reps_p) = self.layer_below_reps(l, last);
+                mean_rows(reps_f, fd, half.iter().map(|&x| x as usize), &mut mf);
+                mean_rows(reps_p, pd, half.iter().map(|&x| x as usize), &mut mp);
+            }
+            let layer = &mut self.d.upper[l];
+            if slot == p {
+                layer.features[p * fd..(p + 1) * fd].copy_from_slice(&mf);
+                layer.payloads[p * pd..(p + 1) * pd].copy_from_slice(&mp);
+                layer.children[p] = half.clone();
+            } else {
+                layer.features.extend_from_slice(&mf);
+                layer.payloads.extend_from_slice(&mp);
+                layer.children.push(half.clone());
+            }
+            for &x in half.iter() {
+                self.parents[l][x as usize] = slot as u32;
+            }
+        }
+        if l > 0 {
+            self.attach_child(l - 1, p, np);
+        }
+    }
+
+    /// Features and payloads of the classes of the layer below `upper[l]`.
+    fn layer_below_reps(&self, l: usize, last: usize) -> (&[f32], &[f32]) {
+        if l == last {
+            (&self.d.class_features, &self.d.class_payloads)
+        } else {
+            (&self.d.upper[l + 1].features, &self.d.upper[l + 1].payloads)
+        }
+    }
+
+    fn payload_dist(&self, a: usize, b: usize) -> f32 {
+        let pd = self.payload_dim();
+        squared_euclidean(
+            &self.d.class_payloads[a * pd..(a + 1) * pd],
+            &self.d.class_payloads[b * pd..(b + 1) * pd],
+        )
+    }
+
+    /// k nearest of `cands` to class `x` (excluding `x`), nearest first, ties by id.
+    fn nearest_among(&self, x: usize, cands: &[u32], k: usize) -> Vec<u32> {
+        let mut v: Vec<(f32, u32)> = cands
+            .iter()
+            .filter(|&&j| j as usize != x)
+            .map(|&j| (self.payload_dist(x, j as usize), j))
+            .collect();
+        v.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        v.dedup_by_key(|p| p.1);
+        v.truncate(k);
+        v.into_iter().map(|p| p.1).collect()
+    }
+
+    /// Local neighbour update after `old` split into `old` and `new`: the two classes choose
+    /// among `old`'s neighbours and their neighbours; each of those re-chooses among its own
+    /// list plus the two. Small indexes are recomputed exactly.
+    fn update_neighbours_after_split(&mut self, old: usize, new: usize) {
+        let k = self.d.config.neighbour_count();
+        let c = self.bottom_class_count();
+        if c <= 4 * (k + 1) {
+            self.rebuild_neighbours();
+            return;
+        }
+        let mut cand: Vec<u32> = vec![old as u32, new as u32];
+        for &n1 in &self.d.neighbours[old] {
+            cand.push(n1);
+            cand.extend_from_slice(&self.d.neighbours[n1 as usize]);
+        }
+        cand.sort_unstable();
+        cand.dedup();
+        let lo_list = self.nearest_among(old, &cand, k);
+        let new_list = self.nearest_among(new, &cand, k);
+        for &j in &cand {
+            let j = j as usize;
+            if j == old || j == new {
+                continue;
+            }
+            let mut own = self.d.neighbours[j].clone();
+            own.push(old as u32);
+            own.push(new as u32);
+            own.sort_unstable();
+            own.dedup();
+            self.d.neighbours[j] = self.nearest_among(j, &own, k);
+        }
+        self.d.neighbours[old] = lo_list;
+        self.d.neighbours[new] = new_list;
+    }
+
+    /// Recomputes every neighbour list exactly (brute force in payload space, parallel). Call
+    /// after many insertions to replace the local updates by exact lists.
+    pub fn rebuild_neighbours(&mut self) {
+        let k = self.d.config.neighbour_count();
+        self.d.neighbours = som::neighbour_lists(&self.d.class_payloads, self.payload_dim(), k);
+    }
+}
