@@ -1,4 +1,9 @@
-//! `cargo xtask`: project automation (matklad's xtask convention).
+//! `cargo xtask`: project automation (matklad's xtask convention). One module per command.
+
+mod fixtures;
+mod gallery;
+
+use std::path::{Path, PathBuf};
 
 use clap::{Parser, Subcommand};
 
@@ -11,9 +16,35 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// Render every key posture (and a few individuals) to PNGs plus a contact sheet.
+    Gallery(gallery::Args),
+    /// Regenerate fixtures/render-hashes.txt (blake3 of rendered key postures).
+    Fixtures(fixtures::Args),
+}
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
-    match cli.command {}
+    match cli.command {
+        Command::Gallery(a) => gallery::run(&a),
+        Command::Fixtures(a) => fixtures::run(&a),
+    }
+}
+
+/// The workspace root (xtask lives one level below it).
+pub fn workspace_root() -> PathBuf {
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
+    here.parent().unwrap_or(here).to_path_buf()
+}
+
+/// Writes a file atomically: a temporary file beside it, then a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    use anyhow::Context;
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let tmp = path.with_extension("tmp~");
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming onto {}", path.display()))?;
+    Ok(())
 }

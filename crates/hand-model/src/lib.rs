@@ -1,2 +1,27 @@
-//! Parametric human hand: 22 CyberGlove joint angles, joint limits, individual shapes, key postures and forward kinematics.
+#![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
+
+pub mod geom;
+mod joint;
+mod kinematics;
+mod limits;
+mod pose;
+mod postures;
+mod shape;
+
+pub use geom::{Mat3, Vec3};
+pub use joint::{JOINT_COUNT, JOINT_NAMES, Joint};
+pub use kinematics::{
+    Bone, POINT_COUNT, PRIMITIVE_COUNT, PRIMITIVE_SEGMENTS, Primitive, PrimitiveShape, Segment,
+    Skeleton, THUMB_REST_PALMAR, THUMB_REST_PRONATION, THUMB_REST_RADIAL, forward_kinematics,
+    primitives_joined,
+};
+pub use limits::JointLimits;
+pub use pose::{HandPose, PoseError};
+pub use postures::{
+    DEFAULT_POSTURES_ORIGIN, DEFAULT_POSTURES_TOML, KeyPosture, PostureFileError,
+    default_postures, find_posture, load_postures, parse_postures,
+};
+pub use shape::{
+    DEFAULT_HAND_BREADTH, DEFAULT_HAND_LENGTH, Digit, DigitShape, HandShape, ShapeError,
+};

@@ -1,0 +1,402 @@
+//! Forward kinematics: joint angles + hand shape → 3-D joint positions and the geometric
+//! primitives (capsules and ellipsoids) a renderer draws.
+//!
+//! World frame (millimetres): origin at the wrist centre, +Y toward the middle-finger MCP,
+//! +X radial (toward the thumb), +Z palmar. The forearm stays fixed along −Y; the wrist
+//! rotates everything distal to it.
+
+use serde::{Deserialize, Serialize};
+
+use crate::geom::{Frame3, Mat3, Vec3};
+use crate::joint::Joint;
+use crate::pose::HandPose;
+use crate::shape::{Digit, HandShape};
+
+/// Number of skeleton points: the wrist, then four per digit (base, two joints, tip).
+pub const POINT_COUNT: usize = 21;
+/// Number of primitives in every skeleton (the layout is fixed, see [`Skeleton::primitives`]).
+pub const PRIMITIVE_COUNT: usize = 23;
+
+/// Thumb metacarpal at rest: angle radial from +Y in the palm plane, degrees.
+pub const THUMB_REST_RADIAL: f32 = 40.0;
+/// Thumb metacarpal at rest: palmar elevation, degrees.
+pub const THUMB_REST_PALMAR: f32 = 25.0;
+/// Thumb at rest: pronation about its own axis, degrees.
+pub const THUMB_REST_PRONATION: f32 = 60.0;
+/// Fixed rest splay of the index, middle, ring and little fingers, degrees radial.
+const FINGER_REST_SPLAY: [f32; 4] = [1.0, 0.0, -1.5, -4.0];
+/// Share of the palm arch taken by the ring and little metacarpals.
+const ARCH_SHARE: [f32; 4] = [0.0, 0.0, 0.5, 1.0];
+/// Axial position of the MCP heads (fraction of HL), AnyBody convention.
+const MCP_AXIAL: [f32; 4] = [0.447, 0.446, 0.409, 0.368];
+/// Radio-ulnar position of the MCP heads (fraction of HB).
+const MCP_RADIAL: [f32; 4] = [0.251, 0.0, -0.206, -0.402];
+
+/// Which rigid part of the hand a primitive belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Segment {
+    /// The forearm and wrist (fixed).
+    Forearm,
+    /// The palm: palm body, thenar and hypothenar eminences, the finger metacarpals.
+    Palm,
+    /// A bone of a digit.
+    Bone {
+        /// Which digit.
+        digit: Digit,
+        /// Which bone of it.
+        bone: Bone,
+    },
+}
+
+/// Bones of a digit. The thumb has `Metacarpal`, `Proximal`, `Distal`; the fingers
+/// `Proximal`, `Middle`, `Distal` (their metacarpals are part of [`Segment::Palm`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Bone {
+    /// The thumb's metacarpal (moves at the CMC joint).
+    Metacarpal,
+    /// Proximal phalanx.
+    Proximal,
+    /// Middle phalanx (fingers only).
+    Middle,
+    /// Distal phalanx, ending at the tip.
+    Distal,
+}
+
+impl Segment {
+    /// The segment this one hangs from in the kinematic chain (none for the forearm).
+    pub fn parent(self) -> Option<Segment> {
+        match self {
+            Segment::Forearm => None,
+            Segment::Palm => Some(Segment::Forearm),
+            Segment::Bone { digit, bone } => Some(match (digit, bone) {
+                (_, Bone::Metacarpal) => Segment::Palm,
+                (Digit::Thumb, Bone::Proximal) => Segment::Bone {
+                    digit,
+                    bone: Bone::Metacarpal,
+                },
+                (_, Bone::Proximal) => Segment::Palm,
+                (Digit::Thumb, _) => Segment::Bone {
+                    digit,
+                    bone: Bone::Proximal,
+                },
+                (_, Bone::Middle) => Segment::Bone {
+                    digit,
+                    bone: Bone::Proximal,
+                },
+                (_, Bone::Distal) => Segment::Bone {
+                    digit,
+                    bone: Bone::Middle,
+                },
+            }),
+        }
+    }
+
+    /// True when the two are the same segment or one is the other's parent: a renderer
+    /// draws no internal contour between such primitives (the skin is continuous there).
+    pub fn joined(self, other: Segment) -> bool {
+        self == other || self.parent() == Some(other) || other.parent() == Some(self)
+    }
+}
+
+/// The segment of every primitive id, in the fixed primitive order.
+pub const PRIMITIVE_SEGMENTS: [Segment; PRIMITIVE_COUNT] = {
+    const fn b(digit: Digit, bone: Bone) -> Segment {
+        Segment::Bone { digit, bone }
+    }
+    [
+        Segment::Forearm,
+        Segment::Palm,
+        Segment::Palm,
+        Segment::Palm,
+        Segment::Palm,
+        Segment::Palm,
+        Segment::Palm,
+        Segment::Palm,
+        b(Digit::Thumb, Bone::Metacarpal),
+        b(Digit::Thumb, Bone::Proximal),
+        b(Digit::Thumb, Bone::Distal),
+        b(Digit::Index, Bone::Proximal),
+        b(Digit::Index, Bone::Middle),
+        b(Digit::Index, Bone::Distal),
+        b(Digit::Middle, Bone::Proximal),
+        b(Digit::Middle, Bone::Middle),
+        b(Digit::Middle, Bone::Distal),
+        b(Digit::Ring, Bone::Proximal),
+        b(Digit::Ring, Bone::Middle),
+        b(Digit::Ring, Bone::Distal),
+        b(Digit::Little, Bone::Proximal),
+        b(Digit::Little, Bone::Middle),
+        b(Digit::Little, Bone::Distal),
+    ]
+};
+
+/// True when primitives `a` and `b` (ids into [`Skeleton::primitives`]) belong to the same
+/// segment or to parent and child; unknown ids are never joined.
+pub fn primitives_joined(a: usize, b: usize) -> bool {
+    match (PRIMITIVE_SEGMENTS.get(a), PRIMITIVE_SEGMENTS.get(b)) {
+        (Some(x), Some(y)) => x.joined(*y),
+        _ => false,
+    }
+}
+
+/// The geometry of one primitive, in world millimetres.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum PrimitiveShape {
+    /// All points within `radius` of the segment `a`–`b`.
+    Capsule {
+        /// One end of the axis.
+        a: Vec3,
+        /// The other end of the axis.
+        b: Vec3,
+        /// Radius, mm.
+        radius: f32,
+    },
+    /// An ellipsoid with semi-axes `radii` along the columns of `axes`.
+    Ellipsoid {
+        /// Centre.
+        centre: Vec3,
+        /// Orthonormal axes (columns).
+        axes: Mat3,
+        /// Semi-axis lengths along each column, mm.
+        radii: Vec3,
+    },
+}
+
+/// One drawable primitive and the segment it belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Primitive {
+    /// Its geometry.
+    pub shape: PrimitiveShape,
+    /// The rigid part it moves with.
+    pub segment: Segment,
+}
+
+/// The posed hand: skeleton points and primitives in world millimetres.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Skeleton {
+    /// The wrist centre (index 0), then for each digit in [`Digit::ALL`] order four points:
+    /// base (thumb CMC / finger MCP), the next two joints, the tip (the MediaPipe layout).
+    pub points: [Vec3; POINT_COUNT],
+    /// Primitives in a fixed order whose segments are [`PRIMITIVE_SEGMENTS`]: forearm; palm
+    /// body, thenar, hypothenar, index…little metacarpals; thumb metacarpal, proximal,
+    /// distal; then proximal, middle, distal of index, middle, ring, little.
+    pub primitives: [Primitive; PRIMITIVE_COUNT],
+}
+
+impl Skeleton {
+    /// The wrist centre.
+    pub fn wrist(&self) -> Vec3 {
+        self.points[0]
+    }
+    /// Point `k` (0 = base, 1, 2 = joints, 3 = tip) of a digit.
+    pub fn point(&self, digit: Digit, k: usize) -> Vec3 {
+        self.points[1 + 4 * digit.index() + k.min(3)]
+    }
+    /// The tip of a digit.
+    pub fn fingertip(&self, digit: Digit) -> Vec3 {
+        self.point(digit, 3)
+    }
+}
+
+/// Poses the hand: the kinematic chain of `docs/hand-model.md` §2.
+///
+/// Angles are used as given (clamp them first with [`crate::JointLimits::clamp`] if they may
+/// be out of range); every finite input gives finite output.
+pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
+    let a = |j: Joint| pose.get(j);
+    let hl = shape.hand_length;
+    let hb = shape.hand_breadth;
+
+    // Wrist: Rx(pitch)·Rz(yaw); yaw is radial-positive, and Rz turns +Y toward −X, hence −yaw.
+    let wrist = Frame3 {
+        rot: Mat3::rot_x(a(Joint::WristPitch)).mul(&Mat3::rot_z(-a(Joint::WristYaw))),
+        origin: Vec3::ZERO,
+    };
+
+    let mut points = [Vec3::ZERO; POINT_COUNT];
+    let placeholder = Primitive {
+        shape: PrimitiveShape::Capsule {
+            a: Vec3::ZERO,
+            b: Vec3::ZERO,
+            radius: 0.0,
+        },
+        segment: Segment::Forearm,
+    };
+    let mut prims = [placeholder; PRIMITIVE_COUNT];
+    let mut set = |i: usize, shape: PrimitiveShape| {
+        prims[i] = Primitive {
+            shape,
+            segment: PRIMITIVE_SEGMENTS[i],
+        };
+    };
+    let capsule = |f: &Frame3, a: Vec3, b: Vec3, radius: f32| PrimitiveShape::Capsule {
+        a: f.point(a),
+        b: f.point(b),
+        radius,
+    };
+    let ellipsoid = |f: &Frame3, centre: Vec3, axes: Mat3, radii: Vec3| PrimitiveShape::Ellipsoid {
+        centre: f.point(centre),
+        axes: f.rot.mul(&axes),
+        radii,
+    };
+
+    points[0] = Vec3::ZERO;
+    // Forearm: fixed, leaving the bottom of any frame that shows the hand.
+    let fore_r = 0.29 * hb;
+    set(
+        0,
+        PrimitiveShape::Capsule {
+            a: Vec3::new(-0.03 * hb, 0.02 * hl, -0.1 * shape.palm_thickness),
+            b: Vec3::new(-0.03 * hb, -400.0, -0.1 * shape.palm_thickness),
+            radius: fore_r,
+        },
+    );
+
+    // Palm arch: ring and little metacarpals rotate about a Y-parallel axis between the
+    // middle and ring rays, cupping the ulnar side palmward (+Z).
+    let arch_axis_x = -0.1 * hb;
+    let arched = |share: f32| {
+        let pivot = Vec3::new(arch_axis_x, 0.0, 0.0);
+        let r = Mat3::rot_y(share * a(Joint::PalmArch));
+        wrist.then(&Frame3 {
+            rot: r,
+            origin: pivot - r.mul_vec(pivot),
+        })
+    };
+    let half_t = 0.5 * shape.palm_thickness;
+
+    // Palm body, thenar and hypothenar eminences.
+    set(
+        1,
+        ellipsoid(
+            &wrist,
+            Vec3::new(-0.06 * hb, 0.25 * hl, 0.0),
+            Mat3::IDENTITY,
+            Vec3::new(0.44 * hb, 0.245 * hl, half_t),
+        ),
+    );
+    let th = shape.thenar_scale;
+    set(
+        2,
+        ellipsoid(
+            &wrist,
+            Vec3::new(0.22 * hb, 0.2 * hl, 0.2 * shape.palm_thickness),
+            Mat3::rot_z(-30.0),
+            Vec3::new(0.2 * hb * th, 0.14 * hl * th, 0.4 * shape.palm_thickness * th),
+        ),
+    );
+    set(
+        3,
+        ellipsoid(
+            &arched(0.6),
+            Vec3::new(-0.33 * hb, 0.21 * hl, 0.1 * shape.palm_thickness),
+            Mat3::rot_z(5.0),
+            Vec3::new(0.15 * hb, 0.16 * hl, 0.4 * shape.palm_thickness),
+        ),
+    );
+
+    // Fingers.
+    let spreads = [
+        a(Joint::MiddleIndexAbduction),
+        0.0,
+        -a(Joint::RingMiddleAbduction),
+        -(a(Joint::RingMiddleAbduction) + a(Joint::LittleRingAbduction)),
+    ];
+    let flex = [
+        [Joint::IndexMcp, Joint::IndexPip, Joint::IndexDip],
+        [Joint::MiddleMcp, Joint::MiddlePip, Joint::MiddleDip],
+        [Joint::RingMcp, Joint::RingPip, Joint::RingDip],
+        [Joint::LittleMcp, Joint::LittlePip, Joint::LittleDip],
+    ];
+    let y_mid = MCP_AXIAL[1] * hl;
+    for (f, digit) in Digit::FINGERS.iter().enumerate() {
+        let ds = shape.digit(*digit);
+        let base = arched(ARCH_SHARE[f]);
+        let mcp_local = Vec3::new(
+            MCP_RADIAL[f] * hb,
+            y_mid + shape.mcp_arc * (MCP_AXIAL[f] * hl - y_mid),
+            shape.arch_offsets[f],
+        );
+        let r0 = 0.5 * ds.breadth;
+        // Metacarpal: from the carpus (rays converge toward the wrist) to the MCP head.
+        let carpal = Vec3::new(0.55 * mcp_local.x - 0.03 * hb, 0.17 * hl, 0.0);
+        set(4 + f, capsule(&base, carpal, mcp_local, 1.12 * r0));
+
+        let mut fr = base.then(&Frame3 {
+            rot: Mat3::rot_z(-(FINGER_REST_SPLAY[f] + spreads[f])).mul(&Mat3::rot_x(a(flex[f][0]))),
+            origin: mcp_local,
+        });
+        let p0 = 1 + 4 * digit.index();
+        points[p0] = fr.origin;
+        let lens = [ds.proximal, ds.middle, ds.distal];
+        let radii = [r0, 0.92 * r0, 0.85 * r0];
+        for k in 0..3 {
+            let start = fr.origin;
+            let end_frame = fr.advanced(lens[k]);
+            points[p0 + k + 1] = end_frame.origin;
+            // The distal capsule stops one radius short so its cap ends at the fingertip.
+            let end = if k == 2 {
+                fr.point(Vec3::new(0.0, (lens[k] - radii[k]).max(0.0), 0.0))
+            } else {
+                end_frame.origin
+            };
+            set(
+                11 + 3 * f + k,
+                PrimitiveShape::Capsule {
+                    a: start,
+                    b: end,
+                    radius: radii[k],
+                },
+            );
+            if k < 2 {
+                fr = end_frame.rotated(&Mat3::rot_x(a(flex[f][k + 1])));
+            }
+        }
+    }
+
+    // Thumb: CMC → metacarpal → MCP → proximal → IP → distal.
+    let ts = shape.digit(Digit::Thumb);
+    let cmc = Vec3::new(
+        0.196 * hb + shape.thumb_base_offset[0],
+        0.073 * hl,
+        0.25 * shape.palm_thickness + shape.thumb_base_offset[1],
+    );
+    // Opposition swings the thumb palmar about a Y-parallel axis (Ry(−rot) turns +X toward +Z);
+    // abduction adds to the rest radial angle about the palm normal.
+    let rot = Mat3::rot_y(-a(Joint::ThumbRotation))
+        .mul(&Mat3::rot_z(-(THUMB_REST_RADIAL + a(Joint::ThumbAbduction))))
+        .mul(&Mat3::rot_x(THUMB_REST_PALMAR))
+        .mul(&Mat3::rot_y(-THUMB_REST_PRONATION));
+    let mut fr = wrist.then(&Frame3 { rot, origin: cmc });
+    let tr = 0.5 * ts.breadth;
+    let lens = [ts.metacarpal, ts.proximal, ts.distal];
+    let radii = [1.05 * tr, tr, 0.9 * tr];
+    let tflex = [Joint::ThumbMcp, Joint::ThumbIp];
+    points[1] = fr.origin;
+    for k in 0..3 {
+        let start = fr.origin;
+        let end_frame = fr.advanced(lens[k]);
+        points[2 + k] = end_frame.origin;
+        let end = if k == 2 {
+            fr.point(Vec3::new(0.0, (lens[k] - radii[k]).max(0.0), 0.0))
+        } else {
+            end_frame.origin
+        };
+        set(
+            8 + k,
+            PrimitiveShape::Capsule {
+                a: start,
+                b: end,
+                radius: radii[k],
+            },
+        );
+        if k < 2 {
+            fr = end_frame.rotated(&Mat3::rot_x(a(tflex[k])));
+        }
+    }
+
+    Skeleton {
+        points,
+        primitives: prims,
+    }
+}

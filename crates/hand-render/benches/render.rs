@@ -1,0 +1,34 @@
+//! Rendering speed: one 320×240 frame, and a batch over rayon.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use hand_model::{HandShape, default_postures};
+use hand_render::{Appearance, RenderConfig, Renderer, Frame};
+
+fn bench_render(c: &mut Criterion) {
+    let postures = default_postures().expect("compiled-in postures parse");
+    let renderer = Renderer::new(RenderConfig::default());
+    let shape = HandShape::default();
+    let look = Appearance::database();
+    let mut frame = Frame::new(320, 240);
+    let mut i = 0usize;
+    c.bench_function("render_320x240_database", |b| {
+        b.iter(|| {
+            let p = &postures[i % postures.len()].pose;
+            i += 1;
+            renderer.render_into(p, &shape, &look, &mut frame);
+            std::hint::black_box(&frame);
+        })
+    });
+    let cam_look = Appearance::sample(3, 1);
+    c.bench_function("render_320x240_camera_like", |b| {
+        b.iter(|| {
+            let p = &postures[i % postures.len()].pose;
+            i += 1;
+            renderer.render_into(p, &shape, &cam_look, &mut frame);
+            std::hint::black_box(&frame);
+        })
+    });
+}
+
+criterion_group!(benches, bench_render);
+criterion_main!(benches);

@@ -1,0 +1,422 @@
+//! The ray caster: analytic capsules and ellipsoids, each traced only inside its projected
+//! bounding box, into a z-buffer and a primitive-id buffer, with Lambert shading.
+
+use hand_model::{
+    HandPose, HandShape, PRIMITIVE_COUNT, PrimitiveShape, Skeleton, Vec3, forward_kinematics,
+};
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::appearance::Appearance;
+use crate::camera::Camera;
+
+/// Default image width, pixels.
+pub const WIDTH: usize = 320;
+/// Default image height, pixels.
+pub const HEIGHT: usize = 240;
+/// Primitive id of background pixels in [`Frame::prim`].
+pub const NO_PRIMITIVE: u16 = u16::MAX;
+
+/// Camera geometry shared by every frame a renderer draws.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RenderConfig {
+    /// Image width, pixels.
+    pub width: usize,
+    /// Image height, pixels.
+    pub height: usize,
+    /// Vertical field of view, degrees.
+    pub fov_y_deg: f32,
+    /// Camera distance from the target point, mm.
+    pub distance_mm: f32,
+    /// The point the camera looks at (hand frame, mm): above the wrist so the fingers fit
+    /// and the forearm leaves the bottom of the frame.
+    pub target: [f32; 3],
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        RenderConfig {
+            width: WIDTH,
+            height: HEIGHT,
+            fov_y_deg: 15.0,
+            distance_mm: 1000.0,
+            target: [0.0, 88.0, 0.0],
+        }
+    }
+}
+
+/// One rendered image with its buffers, all row-major with stride `width`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// 8-bit grey image.
+    pub grey: Vec<u8>,
+    /// Depth along the viewing axis, mm; `f32::INFINITY` on the background.
+    pub depth: Vec<f32>,
+    /// Id of the primitive seen at each pixel (index into
+    /// [`hand_model::Skeleton::primitives`]), [`NO_PRIMITIVE`] on the background.
+    pub prim: Vec<u16>,
+}
+
+impl Frame {
+    /// A blank frame (background everywhere, grey 0).
+    pub fn new(width: usize, height: usize) -> Frame {
+        let n = width * height;
+        Frame {
+            width,
+            height,
+            grey: vec![0; n],
+            depth: vec![f32::INFINITY; n],
+            prim: vec![NO_PRIMITIVE; n],
+        }
+    }
+
+    /// Number of pixels showing the hand (or forearm).
+    pub fn hand_pixels(&self) -> usize {
+        self.prim.iter().filter(|&&p| p != NO_PRIMITIVE).count()
+    }
+
+    /// blake3 hash of the grey image, depth and primitive buffers (little-endian bytes), as hex.
+    pub fn content_hash(&self) -> String {
+        let mut h = blake3::Hasher::new();
+        h.update(&(self.width as u64).to_le_bytes());
+        h.update(&(self.height as u64).to_le_bytes());
+        h.update(&self.grey);
+        for d in &self.depth {
+            h.update(&d.to_le_bytes());
+        }
+        for p in &self.prim {
+            h.update(&p.to_le_bytes());
+        }
+        h.finalize().to_hex().to_string()
+    }
+
+    fn reset(&mut self, width: usize, height: usize) {
+        let n = width * height;
+        self.width = width;
+        self.height = height;
+        self.grey.clear();
+        self.grey.resize(n, 0);
+        self.depth.clear();
+        self.depth.resize(n, f32::INFINITY);
+        self.prim.clear();
+        self.prim.resize(n, NO_PRIMITIVE);
+    }
+}
+
+/// One item of a batch: what to draw and how it looks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderJob {
+    /// The pose.
+    pub pose: HandPose,
+    /// The individual.
+    pub shape: HandShape,
+    /// The look.
+    pub look: Appearance,
+}
+
+/// The deterministic CPU renderer. Cheap to share across threads (`&Renderer` is `Sync`).
+#[derive(Clone, Debug)]
+pub struct Renderer {
+    config: RenderConfig,
+}
+
+/// A primitive prepared for ray casting, coordinates relative to `mid`.
+#[derive(Clone, Copy)]
+enum Prepared {
+    Capsule {
+        mid: Vec3,
+        pa: Vec3,
+        pb: Vec3,
+        ba: Vec3,
+        baba: f32,
+        r2: f32,
+        inv_r: f32,
+    },
+    Ellipsoid {
+        mid: Vec3,
+        /// Rows: axes scaled by 1/radius (world → unit-sphere coordinates).
+        rows: [Vec3; 3],
+    },
+}
+
+impl Renderer {
+    /// A renderer with this camera geometry.
+    pub fn new(config: RenderConfig) -> Renderer {
+        Renderer { config }
+    }
+
+    /// The camera geometry.
+    pub fn config(&self) -> &RenderConfig {
+        &self.config
+    }
+
+    /// The camera used for a frame with this look.
+    pub fn camera(&self, look: &Appearance) -> Camera {
+        let c = &self.config;
+        Camera::new(
+            Vec3::new(c.target[0], c.target[1], c.target[2]),
+            c.distance_mm,
+            c.fov_y_deg,
+            c.width,
+            c.height,
+            look.shift,
+            look.scale,
+            look.rotation_deg,
+            look.mirror,
+        )
+    }
+
+    /// Renders one frame.
+    pub fn render(&self, pose: &HandPose, shape: &HandShape, look: &Appearance) -> Frame {
+        let mut f = Frame::new(self.config.width, self.config.height);
+        self.render_into(pose, shape, look, &mut f);
+        f
+    }
+
+    /// Renders into an existing frame, reusing its buffers (no allocation when the size
+    /// matches).
+    pub fn render_into(&self, pose: &HandPose, shape: &HandShape, look: &Appearance, out: &mut Frame) {
+        let sk = forward_kinematics(pose, shape);
+        self.render_skeleton_into(&sk, look, out);
+    }
+
+    /// Renders an already posed skeleton.
+    pub fn render_skeleton_into(&self, sk: &Skeleton, look: &Appearance, out: &mut Frame) {
+        let (w, h) = (self.config.width, self.config.height);
+        out.reset(w, h);
+        let cam = self.camera(look);
+        let (ax, ay) = cam.ray_basis();
+        let light = Vec3::new(look.light_dir[0], look.light_dir[1], look.light_dir[2]).normalized();
+        let lit = look.skin * look.light_intensity;
+        let diffuse = lit * (1.0 - look.ambient);
+        let ambient = lit * look.ambient;
+        let bg = quantise(look.background);
+        out.grey.fill(bg);
+
+        for (id, prim) in sk.primitives.iter().enumerate().take(PRIMITIVE_COUNT) {
+            let Some((prep, bbox)) = prepare(&prim.shape, &cam, w, h) else {
+                continue;
+            };
+            let rel_eye = cam.eye - prep_mid(&prep);
+            let [x0, y0, x1, y1] = bbox;
+            for y in y0..y1 {
+                let py = cam.centre[1] - (y as f32 + 0.5);
+                let row = cam.forward + ay * py;
+                for x in x0..x1 {
+                    let px = x as f32 + 0.5 - cam.centre[0];
+                    let d = (row + ax * px).normalized();
+                    // Re-centre the ray origin near the primitive: f32 keeps its precision.
+                    let t0 = -rel_eye.dot(d);
+                    let o = rel_eye + d * t0;
+                    let Some((t, n)) = intersect(&prep, o, d) else {
+                        continue;
+                    };
+                    let z = (t0 + t) * d.dot(cam.forward);
+                    let i = y * w + x;
+                    if z > 0.0 && z < out.depth[i] {
+                        out.depth[i] = z;
+                        out.prim[i] = id as u16;
+                        let lambert = n.dot(light).max(0.0);
+                        out.grey[i] = quantise(ambient + diffuse * lambert);
+                    }
+                }
+            }
+        }
+
+        if look.noise_sigma > 0.0 {
+            add_noise(&mut out.grey, look.noise_sigma, look.noise_seed);
+        }
+    }
+
+    /// Renders a batch in parallel with rayon. Each frame depends only on its own job, so the
+    /// output is bit-identical for any number of threads.
+    pub fn render_batch(&self, jobs: &[RenderJob]) -> Vec<Frame> {
+        jobs.par_iter()
+            .map(|j| self.render(&j.pose, &j.shape, &j.look))
+            .collect()
+    }
+}
+
+fn prep_mid(p: &Prepared) -> Vec3 {
+    match p {
+        Prepared::Capsule { mid, .. } | Prepared::Ellipsoid { mid, .. } => *mid,
+    }
+}
+
+/// Grey level → u8, rounding; NaN becomes 0 (`as` saturates), never a panic.
+#[inline]
+fn quantise(v: f32) -> u8 {
+    (v + 0.5).clamp(0.0, 255.0) as u8
+}
+
+/// Sensor noise: per pixel an approximately normal deviate (the sum of four 16-bit uniforms
+/// of one ChaCha8 word), cheap and identical on every platform.
+fn add_noise(grey: &mut [u8], sigma: f32, seed: u64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // Sum of 4 U(0,1) has mean 2 and variance 1/3.
+    let k = sigma * libm::sqrtf(3.0) / 65536.0;
+    for g in grey.iter_mut() {
+        let r = rng.next_u64();
+        let s = (r & 0xffff) + ((r >> 16) & 0xffff) + ((r >> 32) & 0xffff) + (r >> 48);
+        let n = (s as f32 - 2.0 * 65535.5) * k;
+        *g = quantise(*g as f32 + n);
+    }
+}
+
+/// Prepares a primitive and its clamped pixel bounding box `[x0, y0, x1, y1)`; `None` when it
+/// is degenerate or entirely outside the image.
+fn prepare(shape: &PrimitiveShape, cam: &Camera, w: usize, h: usize) -> Option<(Prepared, [usize; 4])> {
+    let fpx = cam.pixel_scale();
+    let (prep, lo, hi) = match *shape {
+        PrimitiveShape::Capsule { a, b, radius } => {
+            if !(radius > 0.0) {
+                return None;
+            }
+            let za = cam.depth(a);
+            let zb = cam.depth(b);
+            let zmin = za.min(zb) - radius;
+            let pa = cam.project(a)?;
+            let pb = cam.project(b)?;
+            if !(zmin > 0.0) {
+                return None;
+            }
+            // A sphere of radius r at depth z projects within f·r/(z−r) of its centre's
+            // image (≈ 3 % more off-axis in a 15° field: hence the 1.05).
+            let rp = 1.05 * fpx * radius / zmin + 1.0;
+            let lo = [pa[0].min(pb[0]) - rp, pa[1].min(pb[1]) - rp];
+            let hi = [pa[0].max(pb[0]) + rp, pa[1].max(pb[1]) + rp];
+            let mid = a.lerp(b, 0.5);
+            let ba = b - a;
+            (
+                Prepared::Capsule {
+                    mid,
+                    pa: a - mid,
+                    pb: b - mid,
+                    ba,
+                    baba: ba.dot(ba),
+                    r2: radius * radius,
+                    inv_r: 1.0 / radius,
+                },
+                lo,
+                hi,
+            )
+        }
+        PrimitiveShape::Ellipsoid { centre, axes, radii } => {
+            if !(radii.x > 0.0 && radii.y > 0.0 && radii.z > 0.0) {
+                return None;
+            }
+            let rmax = radii.x.max(radii.y).max(radii.z);
+            let z = cam.depth(centre) - rmax;
+            let pc = cam.project(centre)?;
+            if !(z > 0.0) {
+                return None;
+            }
+            let rp = 1.05 * fpx * rmax / z + 1.0;
+            (
+                Prepared::Ellipsoid {
+                    mid: centre,
+                    rows: [
+                        axes.cols[0] * (1.0 / radii.x),
+                        axes.cols[1] * (1.0 / radii.y),
+                        axes.cols[2] * (1.0 / radii.z),
+                    ],
+                },
+                [pc[0] - rp, pc[1] - rp],
+                [pc[0] + rp, pc[1] + rp],
+            )
+        }
+    };
+    // `as usize` saturates (NaN → 0): a bad box is empty, never out of bounds.
+    let x0 = lo[0].floor().max(0.0) as usize;
+    let y0 = lo[1].floor().max(0.0) as usize;
+    let x1 = (hi[0].ceil().max(0.0) as usize).min(w);
+    let y1 = (hi[1].ceil().max(0.0) as usize).min(h);
+    if x0 >= x1 || y0 >= y1 {
+        return None;
+    }
+    Some((prep, [x0, y0, x1, y1]))
+}
+
+/// Nearest hit of the unit ray `o + t·d` (coordinates relative to the primitive's `mid`):
+/// `(t, unit normal)`.
+#[inline]
+fn intersect(p: &Prepared, o: Vec3, d: Vec3) -> Option<(f32, Vec3)> {
+    match *p {
+        Prepared::Capsule {
+            pa,
+            pb,
+            ba,
+            baba,
+            r2,
+            inv_r,
+            ..
+        } => {
+            // Inigo Quilez's capsule intersection.
+            let oa = o - pa;
+            let bard = ba.dot(d);
+            let baoa = ba.dot(oa);
+            let rdoa = d.dot(oa);
+            let oaoa = oa.dot(oa);
+            let a = baba - bard * bard;
+            let b = baba * rdoa - baoa * bard;
+            let c = baba * oaoa - baoa * baoa - r2 * baba;
+            let hh = b * b - a * c;
+            if hh < 0.0 {
+                // Misses the infinite cylinder, hence the capsule.
+                return None;
+            }
+            let mut which_cap = 0u8; // 0: both, 1: a, 2: b
+            if a > 1e-6 * baba {
+                let t = (-b - libm::sqrtf(hh)) / a;
+                let y = baoa + t * bard;
+                if y > 0.0 && y < baba {
+                    let n = (oa + d * t - ba * (y / baba)) * inv_r;
+                    return Some((t, n));
+                }
+                which_cap = if y <= 0.0 { 1 } else { 2 };
+            }
+            let sphere = |oc: Vec3| {
+                let b = d.dot(oc);
+                let c = oc.dot(oc) - r2;
+                let h = b * b - c;
+                if h > 0.0 {
+                    let t = -b - libm::sqrtf(h);
+                    Some((t, (oc + d * t) * inv_r))
+                } else {
+                    None
+                }
+            };
+            match which_cap {
+                1 => sphere(oa),
+                2 => sphere(o - pb),
+                _ => match (sphere(oa), sphere(o - pb)) {
+                    (Some(x), Some(y)) => Some(if y.0 < x.0 { y } else { x }),
+                    (x, None) => x,
+                    (None, y) => y,
+                },
+            }
+        }
+        Prepared::Ellipsoid { rows, .. } => {
+            let lo = Vec3::new(rows[0].dot(o), rows[1].dot(o), rows[2].dot(o));
+            let ld = Vec3::new(rows[0].dot(d), rows[1].dot(d), rows[2].dot(d));
+            let a = ld.dot(ld);
+            let b = lo.dot(ld);
+            let c = lo.dot(lo) - 1.0;
+            let hh = b * b - a * c;
+            if hh < 0.0 || !(a > 0.0) {
+                return None;
+            }
+            let t = (-b - libm::sqrtf(hh)) / a;
+            let q = lo + ld * t;
+            // Gradient of |M x|² is Mᵀ M x: rows scaled by the local point.
+            let n = (rows[0] * q.x + rows[1] * q.y + rows[2] * q.z).normalized();
+            Some((t, n))
+        }
+    }
+}
