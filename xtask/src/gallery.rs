@@ -21,10 +21,14 @@ pub struct Args {
     /// Posture file to render instead of the compiled-in fixtures/postures.toml.
     #[arg(long)]
     postures: Option<PathBuf>,
+    /// Only these postures (comma-separated names), without individuals or camera looks.
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
+    /// Contact-sheet thumbnails at full size instead of half size.
+    #[arg(long)]
+    full: bool,
 }
 
-/// Thumbnail scale of the contact sheet (1/2 of 320×240).
-const THUMB_DIV: usize = 2;
 /// Thumbnails per contact-sheet row.
 const SHEET_COLUMNS: usize = 6;
 /// Postures shown for each sampled individual.
@@ -37,6 +41,17 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     };
     let renderer = Renderer::new(RenderConfig::default());
     let mut tiles: Vec<(String, Frame)> = Vec::new();
+    if !args.only.is_empty() {
+        for name in &args.only {
+            let p = postures
+                .iter()
+                .find(|p| &p.name == name)
+                .with_context(|| format!("no posture named `{name}`"))?;
+            let f = renderer.render(&p.pose, &HandShape::default(), &Appearance::database());
+            tiles.push((p.name.clone(), f));
+        }
+        return write_all(args, &tiles);
+    }
     for p in &postures {
         let f = renderer.render(&p.pose, &HandShape::default(), &Appearance::database());
         tiles.push((p.name.clone(), f));
@@ -63,12 +78,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let f = renderer.render(&p.pose, &HandShape::default(), &look);
         tiles.push(("mirrored_paper".into(), f));
     }
+    write_all(args, &tiles)
+}
 
-    for (name, f) in &tiles {
+fn write_all(args: &Args, tiles: &[(String, Frame)]) -> anyhow::Result<()> {
+
+    for (name, f) in tiles {
         let path = args.out.join(format!("{name}.png"));
         write_atomic(&path, &png(f.width, f.height, &f.grey)?)?;
     }
-    let (w, h, sheet) = contact_sheet(&tiles);
+    let (w, h, sheet) = contact_sheet(tiles, if args.full { 1 } else { 2 });
     let sheet_png = png(w, h, &sheet)?;
     write_atomic(&args.out.join("contact-sheet.png"), &sheet_png)?;
     if let Some(s) = &args.sheet {
@@ -91,15 +110,15 @@ fn png(w: usize, h: usize, grey: &[u8]) -> anyhow::Result<Vec<u8>> {
 }
 
 /// Thumbnails (box-filtered) in a grid, each labelled with its name.
-fn contact_sheet(tiles: &[(String, Frame)]) -> (usize, usize, Vec<u8>) {
+fn contact_sheet(tiles: &[(String, Frame)], div: usize) -> (usize, usize, Vec<u8>) {
     let (tw, th) = match tiles.first() {
-        Some((_, f)) => (f.width / THUMB_DIV, f.height / THUMB_DIV),
+        Some((_, f)) => (f.width / div, f.height / div),
         None => (1, 1),
     };
     let label_h = 10;
     let cell_w = tw + 2;
     let cell_h = th + label_h + 2;
-    let cols = SHEET_COLUMNS.min(tiles.len().max(1));
+    let cols = (if div == 1 { 3 } else { SHEET_COLUMNS }).min(tiles.len().max(1));
     let rows = tiles.len().div_ceil(cols);
     let (w, h) = (cols * cell_w, rows.max(1) * cell_h);
     let mut out = vec![255u8; w * h];
@@ -109,14 +128,14 @@ fn contact_sheet(tiles: &[(String, Frame)]) -> (usize, usize, Vec<u8>) {
         for y in 0..th {
             for x in 0..tw {
                 let mut s = 0u32;
-                for dy in 0..THUMB_DIV {
-                    for dx in 0..THUMB_DIV {
-                        let sx = x * THUMB_DIV + dx;
-                        let sy = y * THUMB_DIV + dy;
+                for dy in 0..div {
+                    for dx in 0..div {
+                        let sx = x * div + dx;
+                        let sy = y * div + dy;
                         s += f.grey[sy * f.width + sx] as u32;
                     }
                 }
-                out[(oy + y) * w + ox + x] = (s / (THUMB_DIV * THUMB_DIV) as u32) as u8;
+                out[(oy + y) * w + ox + x] = (s / (div * div) as u32) as u8;
             }
         }
         font::draw_text(&mut out, w, ox + 1, oy + th + 2, name, 0);

@@ -15,14 +15,18 @@ use crate::shape::{Digit, HandShape};
 /// Number of skeleton points: the wrist, then four per digit (base, two joints, tip).
 pub const POINT_COUNT: usize = 21;
 /// Number of primitives in every skeleton (the layout is fixed, see [`Skeleton::primitives`]).
-pub const PRIMITIVE_COUNT: usize = 23;
+pub const PRIMITIVE_COUNT: usize = 24;
 
 /// Thumb metacarpal at rest: angle radial from +Y in the palm plane, degrees.
-pub const THUMB_REST_RADIAL: f32 = 40.0;
+pub const THUMB_REST_RADIAL: f32 = 15.0;
 /// Thumb metacarpal at rest: palmar elevation, degrees.
-pub const THUMB_REST_PALMAR: f32 = 25.0;
+pub const THUMB_REST_PALMAR: f32 = 15.0;
 /// Thumb at rest: pronation about its own axis, degrees.
 pub const THUMB_REST_PRONATION: f32 = 60.0;
+/// Axial rotation of the thumb about its own axis per degree of opposition: without it the
+/// swing toward the palm would turn the thumb's flexion plane dorsal, and the pad could not
+/// meet the fingertips.
+pub const THUMB_AXIAL_COUPLING: f32 = 0.7;
 /// Fixed rest splay of the index, middle, ring and little fingers, degrees radial.
 const FINGER_REST_SPLAY: [f32; 4] = [1.0, 0.0, -1.5, -4.0];
 /// Share of the palm arch taken by the ring and little metacarpals.
@@ -112,6 +116,7 @@ pub const PRIMITIVE_SEGMENTS: [Segment; PRIMITIVE_COUNT] = {
         Segment::Palm,
         Segment::Palm,
         Segment::Palm,
+        Segment::Palm,
         b(Digit::Thumb, Bone::Metacarpal),
         b(Digit::Thumb, Bone::Proximal),
         b(Digit::Thumb, Bone::Distal),
@@ -178,7 +183,7 @@ pub struct Skeleton {
     /// base (thumb CMC / finger MCP), the next two joints, the tip (the MediaPipe layout).
     pub points: [Vec3; POINT_COUNT],
     /// Primitives in a fixed order whose segments are [`PRIMITIVE_SEGMENTS`]: forearm; palm
-    /// body, thenar, hypothenar, index…little metacarpals; thumb metacarpal, proximal,
+    /// body, heel of the palm, thenar, hypothenar, index…little metacarpals; thumb metacarpal, proximal,
     /// distal; then proximal, middle, distal of index, middle, ring, little.
     pub primitives: [Primitive; PRIMITIVE_COUNT],
 }
@@ -242,7 +247,7 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
 
     points[0] = Vec3::ZERO;
     // Forearm: fixed, leaving the bottom of any frame that shows the hand.
-    let fore_r = 0.29 * hb;
+    let fore_r = 0.33 * hb;
     set(
         0,
         PrimitiveShape::Capsule {
@@ -270,28 +275,38 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
         1,
         ellipsoid(
             &wrist,
-            Vec3::new(-0.06 * hb, 0.25 * hl, 0.0),
+            Vec3::new(-0.04 * hb, 0.28 * hl, 0.03 * shape.palm_thickness),
             Mat3::IDENTITY,
-            Vec3::new(0.44 * hb, 0.245 * hl, half_t),
+            Vec3::new(0.5 * hb, 0.215 * hl, half_t),
         ),
     );
-    let th = shape.thenar_scale;
+    // The heel of the palm fills the narrowing body ellipsoid toward the wrist.
     set(
         2,
         ellipsoid(
             &wrist,
-            Vec3::new(0.22 * hb, 0.2 * hl, 0.2 * shape.palm_thickness),
-            Mat3::rot_z(-30.0),
-            Vec3::new(0.2 * hb * th, 0.14 * hl * th, 0.4 * shape.palm_thickness * th),
+            Vec3::new(-0.02 * hb, 0.12 * hl, 0.0),
+            Mat3::IDENTITY,
+            Vec3::new(0.38 * hb, 0.14 * hl, 0.45 * shape.palm_thickness),
         ),
     );
+    let th = shape.thenar_scale;
     set(
         3,
         ellipsoid(
+            &wrist,
+            Vec3::new(0.27 * hb, 0.17 * hl, 0.15 * shape.palm_thickness),
+            Mat3::rot_z(-40.0),
+            Vec3::new(0.24 * hb * th, 0.17 * hl * th, 0.45 * shape.palm_thickness * th),
+        ),
+    );
+    set(
+        4,
+        ellipsoid(
             &arched(0.6),
-            Vec3::new(-0.33 * hb, 0.21 * hl, 0.1 * shape.palm_thickness),
+            Vec3::new(-0.3 * hb, 0.25 * hl, 0.08 * shape.palm_thickness),
             Mat3::rot_z(5.0),
-            Vec3::new(0.15 * hb, 0.16 * hl, 0.4 * shape.palm_thickness),
+            Vec3::new(0.16 * hb, 0.2 * hl, 0.42 * shape.palm_thickness),
         ),
     );
 
@@ -320,7 +335,7 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
         let r0 = 0.5 * ds.breadth;
         // Metacarpal: from the carpus (rays converge toward the wrist) to the MCP head.
         let carpal = Vec3::new(0.55 * mcp_local.x - 0.03 * hb, 0.17 * hl, 0.0);
-        set(4 + f, capsule(&base, carpal, mcp_local, 1.12 * r0));
+        set(5 + f, capsule(&base, carpal, mcp_local, r0));
 
         let mut fr = base.then(&Frame3 {
             rot: Mat3::rot_z(-(FINGER_REST_SPLAY[f] + spreads[f])).mul(&Mat3::rot_x(a(flex[f][0]))),
@@ -329,7 +344,7 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
         let p0 = 1 + 4 * digit.index();
         points[p0] = fr.origin;
         let lens = [ds.proximal, ds.middle, ds.distal];
-        let radii = [r0, 0.92 * r0, 0.85 * r0];
+        let radii = [1.05 * r0, 0.95 * r0, 0.88 * r0];
         for k in 0..3 {
             let start = fr.origin;
             let end_frame = fr.advanced(lens[k]);
@@ -341,7 +356,7 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
                 end_frame.origin
             };
             set(
-                11 + 3 * f + k,
+                12 + 3 * f + k,
                 PrimitiveShape::Capsule {
                     a: start,
                     b: end,
@@ -366,11 +381,13 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
     let rot = Mat3::rot_y(-a(Joint::ThumbRotation))
         .mul(&Mat3::rot_z(-(THUMB_REST_RADIAL + a(Joint::ThumbAbduction))))
         .mul(&Mat3::rot_x(THUMB_REST_PALMAR))
-        .mul(&Mat3::rot_y(-THUMB_REST_PRONATION));
+        .mul(&Mat3::rot_y(
+            -THUMB_REST_PRONATION + THUMB_AXIAL_COUPLING * a(Joint::ThumbRotation),
+        ));
     let mut fr = wrist.then(&Frame3 { rot, origin: cmc });
     let tr = 0.5 * ts.breadth;
     let lens = [ts.metacarpal, ts.proximal, ts.distal];
-    let radii = [1.05 * tr, tr, 0.9 * tr];
+    let radii = [1.25 * tr, tr, 0.9 * tr];
     let tflex = [Joint::ThumbMcp, Joint::ThumbIp];
     points[1] = fr.origin;
     for k in 0..3 {
@@ -383,7 +400,7 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
             end_frame.origin
         };
         set(
-            8 + k,
+            9 + k,
             PrimitiveShape::Capsule {
                 a: start,
                 b: end,

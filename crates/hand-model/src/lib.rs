@@ -13,7 +13,7 @@ pub use geom::{Mat3, Vec3};
 pub use joint::{JOINT_COUNT, JOINT_NAMES, Joint};
 pub use kinematics::{
     Bone, POINT_COUNT, PRIMITIVE_COUNT, PRIMITIVE_SEGMENTS, Primitive, PrimitiveShape, Segment,
-    Skeleton, THUMB_REST_PALMAR, THUMB_REST_PRONATION, THUMB_REST_RADIAL, forward_kinematics,
+    Skeleton, THUMB_AXIAL_COUPLING, THUMB_REST_PALMAR, THUMB_REST_PRONATION, THUMB_REST_RADIAL, forward_kinematics,
     primitives_joined,
 };
 pub use limits::JointLimits;

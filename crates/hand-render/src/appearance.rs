@@ -50,7 +50,7 @@ impl Appearance {
     pub fn database() -> Appearance {
         Appearance {
             skin: 225.0,
-            ambient: 0.4,
+            ambient: 0.5,
             light_dir: [0.0, 0.35, 1.0],
             light_intensity: 1.0,
             background: 30.0,
