@@ -1,0 +1,251 @@
+//! The builder: key postures → interpolation → individuals → render → features → index.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use hand_model::KeyPosture;
+use hand_render::{Appearance, Frame, RenderConfig, Renderer};
+use hlac::{FeaturePipeline, GrayView, PipelineConfig};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use som_index::{Index, IndexConfig};
+
+use crate::sampling::{Sampling, entry_pose, individual_shape};
+use crate::{Database, DbError, DbHeader, FORMAT_VERSION, PAYLOAD_DIM};
+
+/// What to build.
+#[derive(Clone, Debug)]
+pub struct BuildConfig {
+    /// Number of entries (the paper: 15,000).
+    pub entries: usize,
+    /// Seed: the same seed gives a byte-identical file whatever the thread count.
+    pub seed: u64,
+    /// How poses and individuals are drawn.
+    pub sampling: Sampling,
+    /// The frame-to-features pipeline (position correction on by default).
+    pub pipeline: PipelineConfig,
+    /// The index (self-organised classes) configuration.
+    pub index: IndexConfig,
+    /// The key postures.
+    pub postures: Vec<KeyPosture>,
+    /// Entries rendered per parallel chunk (bounds the memory of in-flight images).
+    pub chunk: usize,
+    /// Draw a progress bar on stderr.
+    pub progress: bool,
+}
+
+impl BuildConfig {
+    /// The defaults: 15,000 entries, seed 1, the default key postures, the default pipeline
+    /// with position correction, the paper's index.
+    pub fn new(postures: Vec<KeyPosture>) -> Self {
+        Self {
+            entries: 15_000,
+            seed: 1,
+            sampling: Sampling::default(),
+            pipeline: default_pipeline(),
+            index: IndexConfig::default(),
+            postures,
+            chunk: 4096,
+            progress: false,
+        }
+    }
+}
+
+/// The pipeline the database uses by default: hlac's paper defaults plus position correction.
+pub fn default_pipeline() -> PipelineConfig {
+    PipelineConfig::localised()
+}
+
+/// Time spent in each stage. Render and features are summed over worker threads (CPU time);
+/// `parallel_wall` is the wall time of the section running them.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageTimes {
+    /// Pose sampling (CPU, summed over threads).
+    pub poses: Duration,
+    /// Rendering (CPU, summed over threads).
+    pub render: Duration,
+    /// Features: localisation, downscale, contour, HLAC (CPU, summed over threads).
+    pub features: Duration,
+    /// Wall time of the parallel poses+render+features section.
+    pub parallel_wall: Duration,
+    /// Building the index (self-organisation, layers, neighbours).
+    pub index: Duration,
+}
+
+/// What a build cost.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BuildReport {
+    /// Entries built.
+    pub entries: usize,
+    /// Worker threads used.
+    pub threads: usize,
+    /// Wall time of the whole build (excluding writing the file).
+    pub wall: Duration,
+    /// Per-stage times.
+    pub stages: StageTimes,
+    /// Peak resident memory of the process (VmHWM), KiB, where /proc is available.
+    pub peak_rss_kib: Option<u64>,
+}
+
+/// The peak resident set size of this process (VmHWM of /proc/self/status), in KiB.
+pub fn peak_rss_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+}
+
+struct Worker {
+    renderer: Renderer,
+    frame: Frame,
+    pipeline: FeaturePipeline,
+}
+
+/// Builds a database in memory.
+pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
+    let start = Instant::now();
+    if config.entries == 0 {
+        return Err(DbError::Config("entries must be at least 1".into()));
+    }
+    if u32::try_from(config.entries).is_err() {
+        return Err(DbError::Config(format!(
+            "{} entries exceed the index's 32-bit entry ids",
+            config.entries
+        )));
+    }
+    if config.chunk == 0 {
+        return Err(DbError::Config("chunk must be at least 1".into()));
+    }
+    config.sampling.validate(config.postures.len())?;
+    let probe = FeaturePipeline::new(config.pipeline)?;
+    let dim = probe.feature_len();
+    drop(probe);
+
+    let n = config.entries;
+    let mut features = vec![0f32; n * dim];
+    let mut payloads = vec![0f32; n * PAYLOAD_DIM];
+    let mut individuals = vec![0u32; n];
+    let shapes: Vec<_> = (0..config.sampling.individuals as u32)
+        .map(|i| individual_shape(config.seed, i))
+        .collect();
+    let look = Appearance::database();
+
+    let bar = if config.progress {
+        ProgressBar::with_draw_target(Some(n as u64), ProgressDrawTarget::stderr())
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} ({per_sec}, eta {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_message("render+features");
+
+    let t_poses = AtomicU64::new(0);
+    let t_render = AtomicU64::new(0);
+    let t_features = AtomicU64::new(0);
+    let par_start = Instant::now();
+    let chunk = config.chunk;
+    for (c, ((feat_chunk, pay_chunk), ind_chunk)) in features
+        .chunks_mut(chunk * dim)
+        .zip(payloads.chunks_mut(chunk * PAYLOAD_DIM))
+        .zip(individuals.chunks_mut(chunk))
+        .enumerate()
+    {
+        let base = c * chunk;
+        feat_chunk
+            .par_chunks_mut(dim)
+            .zip(pay_chunk.par_chunks_mut(PAYLOAD_DIM))
+            .zip(ind_chunk.par_iter_mut())
+            .enumerate()
+            .try_for_each_init(
+                || -> Result<Worker, DbError> {
+                    Ok(Worker {
+                        renderer: Renderer::new(RenderConfig::default()),
+                        frame: Frame {
+                            width: 0,
+                            height: 0,
+                            grey: Vec::new(),
+                            depth: Vec::new(),
+                            prim: Vec::new(),
+                        },
+                        pipeline: FeaturePipeline::new(config.pipeline)?,
+                    })
+                },
+                |worker, (i, ((f, p), ind))| -> Result<(), DbError> {
+                    let w = worker
+                        .as_mut()
+                        .map_err(|e| DbError::Config(e.to_string()))?;
+                    let index = (base + i) as u64;
+                    let t0 = Instant::now();
+                    let (pose, individual, _) = entry_pose(
+                        config.seed,
+                        index,
+                        &config.sampling,
+                        &config.postures,
+                        |k| shapes[k as usize].clone(),
+                    )?;
+                    let t1 = Instant::now();
+                    w.renderer.render_into(
+                        &pose,
+                        &shapes[individual as usize],
+                        &look,
+                        &mut w.frame,
+                    );
+                    let t2 = Instant::now();
+                    let view = GrayView::new(&w.frame.grey, w.frame.width, w.frame.height)?;
+                    w.pipeline.features(view, f)?;
+                    let t3 = Instant::now();
+                    p.copy_from_slice(pose.angles());
+                    *ind = individual;
+                    t_poses.fetch_add((t1 - t0).as_nanos() as u64, Ordering::Relaxed);
+                    t_render.fetch_add((t2 - t1).as_nanos() as u64, Ordering::Relaxed);
+                    t_features.fetch_add((t3 - t2).as_nanos() as u64, Ordering::Relaxed);
+                    Ok(())
+                },
+            )?;
+        bar.inc(ind_chunk.len() as u64);
+    }
+    let parallel_wall = par_start.elapsed();
+    bar.set_message("index");
+    let t_index = Instant::now();
+    let index = Index::build(&features, dim, &payloads, PAYLOAD_DIM, &config.index)?;
+    drop(features);
+    let index_time = t_index.elapsed();
+    bar.finish_and_clear();
+
+    let header = DbHeader {
+        format_version: FORMAT_VERSION,
+        entries: n,
+        feature_dim: dim,
+        payload_dim: PAYLOAD_DIM,
+        seed: config.seed,
+        pipeline: config.pipeline.into(),
+        sampling: config.sampling.clone(),
+        postures: config
+            .postures
+            .iter()
+            .map(|p| (p.name.clone(), p.pose.angles().to_vec()))
+            .collect(),
+        builder: format!("hand-db {}", env!("CARGO_PKG_VERSION")),
+    };
+    let db = Database::new(header, index, individuals)?;
+    let report = BuildReport {
+        entries: n,
+        threads: rayon::current_num_threads(),
+        wall: start.elapsed(),
+        stages: StageTimes {
+            poses: Duration::from_nanos(t_poses.into_inner()),
+            render: Duration::from_nanos(t_render.into_inner()),
+            features: Duration::from_nanos(t_features.into_inner()),
+            parallel_wall,
+            index: index_time,
+        },
+        peak_rss_kib: peak_rss_kib(),
+    };
+    Ok((db, report))
+}

@@ -1,0 +1,155 @@
+//! The database file: one self-checking binary file.
+//!
+//! ```text
+//! offset  size  field
+//! 0       8     magic  b"CCHANDDB"
+//! 8       4     format version, u32 little-endian (FORMAT_VERSION)
+//! 12      4     header length H, u32 LE
+//! 16      H     header, UTF-8 JSON (DbHeader: dims, entries, seed, pipeline config, sampling)
+//! ..      8     index length L, u64 LE
+//! ..      L     the som-index (its own to_bytes format, itself versioned and checksummed)
+//! ..      4·N   individual id of every entry, u32 LE
+//! end−32  32    BLAKE3 of every byte before it
+//! ```
+
+use std::io::Write;
+use std::path::Path;
+
+use crate::DbError;
+
+/// The file's first eight bytes.
+pub const MAGIC: [u8; 8] = *b"CCHANDDB";
+/// The format version this build writes and reads.
+pub const FORMAT_VERSION: u32 = 1;
+const CHECKSUM_LEN: usize = 32;
+
+/// The three sections of a file, still encoded.
+pub(crate) struct Sections<'a> {
+    pub header: &'a [u8],
+    pub index: &'a [u8],
+    pub individuals: &'a [u8],
+}
+
+/// Streams the sections into `w` with magic, version and a trailing checksum (no second copy
+/// of the index in memory, which matters for a million entries).
+pub(crate) fn encode_to<W: Write>(
+    w: &mut W,
+    header: &[u8],
+    index: &[u8],
+    individuals: &[u32],
+) -> std::io::Result<()> {
+    let mut hasher = blake3::Hasher::new();
+    let mut put = |w: &mut W, b: &[u8]| -> std::io::Result<()> {
+        hasher.update(b);
+        w.write_all(b)
+    };
+    put(w, &MAGIC)?;
+    put(w, &FORMAT_VERSION.to_le_bytes())?;
+    put(w, &(header.len() as u32).to_le_bytes())?;
+    put(w, header)?;
+    put(w, &(index.len() as u64).to_le_bytes())?;
+    put(w, index)?;
+    let mut buf = Vec::with_capacity(4096);
+    for chunk in individuals.chunks(1024) {
+        buf.clear();
+        for id in chunk {
+            buf.extend_from_slice(&id.to_le_bytes());
+        }
+        put(w, &buf)?;
+    }
+    let sum = hasher.finalize();
+    w.write_all(sum.as_bytes())
+}
+
+/// Checks magic, version and checksum and splits the file image into its sections.
+pub(crate) fn decode<'a>(bytes: &'a [u8], origin: &str) -> Result<Sections<'a>, DbError> {
+    let corrupt = |what: String| DbError::Corrupt {
+        origin: origin.to_string(),
+        what,
+    };
+    if bytes.len() < 8 || bytes[..8] != MAGIC {
+        return Err(DbError::NotADatabase {
+            origin: origin.to_string(),
+        });
+    }
+    if bytes.len() < 16 + 8 + CHECKSUM_LEN {
+        return Err(corrupt(format!(
+            "truncated: {} bytes is shorter than the smallest database",
+            bytes.len()
+        )));
+    }
+    let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
+    if version != FORMAT_VERSION {
+        return Err(DbError::Version {
+            origin: origin.to_string(),
+            found: version,
+            supported: FORMAT_VERSION,
+        });
+    }
+    let body_len = bytes.len() - CHECKSUM_LEN;
+    let (body, sum) = bytes.split_at(body_len);
+    if blake3::hash(body).as_bytes() != sum {
+        return Err(corrupt(
+            "checksum mismatch (the file is truncated or damaged)".to_string(),
+        ));
+    }
+    let header_len = u32::from_le_bytes([bytes[12], bytes[13], bytes[14], bytes[15]]) as usize;
+    let header_end = 16usize
+        .checked_add(header_len)
+        .filter(|&e| e + 8 <= body_len)
+        .ok_or_else(|| corrupt(format!("header length {header_len} runs past the end")))?;
+    let header = &body[16..header_end];
+    let mut len8 = [0u8; 8];
+    len8.copy_from_slice(&body[header_end..header_end + 8]);
+    let index_len = u64::from_le_bytes(len8);
+    let index_start = header_end + 8;
+    let index_end = usize::try_from(index_len)
+        .ok()
+        .and_then(|l| index_start.checked_add(l))
+        .filter(|&e| e <= body_len)
+        .ok_or_else(|| corrupt(format!("index length {index_len} runs past the end")))?;
+    let individuals = &body[index_end..];
+    if individuals.len() % 4 != 0 {
+        return Err(corrupt(format!(
+            "individual ids section has {} bytes, not a multiple of 4",
+            individuals.len()
+        )));
+    }
+    Ok(Sections {
+        header,
+        index: &body[index_start..index_end],
+        individuals,
+    })
+}
+
+/// Writes to `path` atomically: `fill` writes a temporary file in the same directory, which is
+/// flushed and synced, then renamed over the target.
+pub(crate) fn write_atomic(
+    path: &Path,
+    fill: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), DbError> {
+    let io = |source: std::io::Error| DbError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "database".into());
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp)?);
+        fill(&mut f)?;
+        let f = f.into_inner().map_err(|e| e.into_error())?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}

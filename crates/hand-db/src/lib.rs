@@ -1,0 +1,252 @@
+#![doc = include_str!("../README.md")]
+#![deny(missing_docs)]
+
+mod build;
+mod format;
+mod sampling;
+mod spec;
+
+use std::path::{Path, PathBuf};
+
+use hlac::{FeaturePipeline, PipelineConfig};
+use serde::{Deserialize, Serialize};
+use som_index::{EntryId, Index};
+
+pub use build::{BuildConfig, BuildReport, StageTimes, build, default_pipeline, peak_rss_kib};
+pub use format::{FORMAT_VERSION, MAGIC};
+pub use sampling::{Sampling, entry_pose, individual_shape, mix_seed};
+pub use spec::{ContourSpec, LocaliseSpec, PipelineSpec};
+
+/// Number of payload values per entry: the 22 joint angles.
+pub const PAYLOAD_DIM: usize = hand_model::JOINT_COUNT;
+
+/// Errors of building, saving and loading a database.
+#[derive(Debug, thiserror::Error)]
+pub enum DbError {
+    /// A build option is invalid.
+    #[error("invalid database configuration: {0}")]
+    Config(String),
+    /// A generated pose was rejected by the hand model.
+    #[error("entry {index}: invalid pose: {message}")]
+    Pose {
+        /// The entry.
+        index: u64,
+        /// Why.
+        message: String,
+    },
+    /// The feature pipeline failed.
+    #[error("features: {0}")]
+    Features(#[from] hlac::HlacError),
+    /// The index could not be built or decoded.
+    #[error("index: {0}")]
+    Index(#[from] som_index::IndexError),
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The bytes do not start with the database magic.
+    #[error("{origin}: not a copycat hand database (bad magic)")]
+    NotADatabase {
+        /// The file (or "bytes").
+        origin: String,
+    },
+    /// The file was written by an incompatible format version.
+    #[error("{origin}: database format version {found}, this build reads version {supported}")]
+    Version {
+        /// The file.
+        origin: String,
+        /// The version in the file.
+        found: u32,
+        /// The version this build reads.
+        supported: u32,
+    },
+    /// The file is damaged or truncated.
+    #[error("{origin}: corrupt database: {what}")]
+    Corrupt {
+        /// The file.
+        origin: String,
+        /// What is wrong.
+        what: String,
+    },
+}
+
+/// The database file's header: everything needed to reproduce it and to treat camera frames
+/// exactly as the database's images were treated.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DbHeader {
+    /// The file format version.
+    pub format_version: u32,
+    /// Number of entries.
+    pub entries: usize,
+    /// Features per entry.
+    pub feature_dim: usize,
+    /// Payload values per entry (22 joint angles).
+    pub payload_dim: usize,
+    /// The build seed.
+    pub seed: u64,
+    /// The frame-to-features pipeline used for every database image; the tracker must use the
+    /// same on camera frames.
+    pub pipeline: PipelineSpec,
+    /// How poses and individuals were drawn.
+    pub sampling: Sampling,
+    /// The key postures the entries interpolate (name, 22 angles).
+    pub postures: Vec<(String, Vec<f32>)>,
+    /// The software that wrote the file.
+    pub builder: String,
+}
+
+/// A loaded (or freshly built) database: header, index and each entry's individual.
+#[derive(Debug)]
+pub struct Database {
+    header: DbHeader,
+    index: Index,
+    individuals: Vec<u32>,
+}
+
+impl Database {
+    /// Assembles a database, checking that the parts agree.
+    pub fn new(header: DbHeader, index: Index, individuals: Vec<u32>) -> Result<Self, DbError> {
+        let origin = "database";
+        let mismatch = |what: String| DbError::Corrupt {
+            origin: origin.into(),
+            what,
+        };
+        if index.len() != header.entries || individuals.len() != header.entries {
+            return Err(mismatch(format!(
+                "header says {} entries, index has {}, individual ids {}",
+                header.entries,
+                index.len(),
+                individuals.len()
+            )));
+        }
+        if index.feature_dim() != header.feature_dim || index.payload_dim() != header.payload_dim {
+            return Err(mismatch(format!(
+                "header dims {}x{}, index dims {}x{}",
+                header.feature_dim,
+                header.payload_dim,
+                index.feature_dim(),
+                index.payload_dim()
+            )));
+        }
+        let expect = FeaturePipeline::new(header.pipeline.into())?.feature_len();
+        if expect != header.feature_dim {
+            return Err(mismatch(format!(
+                "the stored pipeline makes {expect} features, the header says {}",
+                header.feature_dim
+            )));
+        }
+        Ok(Self {
+            header,
+            index,
+            individuals,
+        })
+    }
+
+    /// The header.
+    pub fn header(&self) -> &DbHeader {
+        &self.header
+    }
+
+    /// The search index (features, payloads = 22 angles, classes).
+    pub fn index(&self) -> &Index {
+        &self.index
+    }
+
+    /// Number of entries.
+    pub fn len(&self) -> usize {
+        self.index.len()
+    }
+
+    /// True for a database without entries.
+    pub fn is_empty(&self) -> bool {
+        self.index.len() == 0
+    }
+
+    /// The individual id of every entry.
+    pub fn individuals(&self) -> &[u32] {
+        &self.individuals
+    }
+
+    /// The 22 joint angles of an entry.
+    pub fn angles(&self, entry: EntryId) -> &[f32] {
+        self.index.payload(entry)
+    }
+
+    /// The pipeline configuration the database was built with.
+    pub fn pipeline_config(&self) -> PipelineConfig {
+        self.header.pipeline.into()
+    }
+
+    /// A feature pipeline configured exactly as the database's, for camera frames.
+    pub fn feature_pipeline(&self) -> Result<FeaturePipeline, DbError> {
+        Ok(FeaturePipeline::new(self.header.pipeline.into())?)
+    }
+
+    /// Writes the database to `path` atomically (temporary file, then rename).
+    pub fn save(&self, path: &Path) -> Result<(), DbError> {
+        let header = serde_json::to_vec(&self.header).map_err(|e| DbError::Corrupt {
+            origin: path.display().to_string(),
+            what: format!("cannot encode header: {e}"),
+        })?;
+        let index = self.index.to_bytes();
+        format::write_atomic(path, |w| {
+            format::encode_to(w, &header, &index, &self.individuals)
+        })
+    }
+
+    /// The whole file image in memory.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        // Encoding the header cannot fail: it holds only plain data.
+        let header = serde_json::to_vec(&self.header).unwrap_or_default();
+        let index = self.index.to_bytes();
+        let mut out = Vec::new();
+        // Writing into a Vec cannot fail.
+        let _ = format::encode_to(&mut out, &header, &index, &self.individuals);
+        out
+    }
+
+    /// Reads a database file, checking magic, version, checksum and consistency.
+    pub fn load(path: &Path) -> Result<Self, DbError> {
+        let bytes = std::fs::read(path).map_err(|source| DbError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_bytes_named(&bytes, &path.display().to_string())
+    }
+
+    /// Decodes a file image.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, DbError> {
+        Self::from_bytes_named(bytes, "bytes")
+    }
+
+    fn from_bytes_named(bytes: &[u8], origin: &str) -> Result<Self, DbError> {
+        let s = format::decode(bytes, origin)?;
+        let corrupt = |what: String| DbError::Corrupt {
+            origin: origin.to_string(),
+            what,
+        };
+        let header: DbHeader =
+            serde_json::from_slice(s.header).map_err(|e| corrupt(format!("header: {e}")))?;
+        if header.format_version != FORMAT_VERSION {
+            return Err(DbError::Version {
+                origin: origin.to_string(),
+                found: header.format_version,
+                supported: FORMAT_VERSION,
+            });
+        }
+        let index = Index::from_bytes(s.index).map_err(|e| corrupt(format!("index: {e}")))?;
+        let individuals = s
+            .individuals
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        Self::new(header, index, individuals).map_err(|e| match e {
+            DbError::Corrupt { what, .. } => corrupt(what),
+            other => other,
+        })
+    }
+}

@@ -1,0 +1,136 @@
+//! Which pose and individual every database entry gets: a pure function of (seed, index), so
+//! the database is the same whatever the thread count or chunk size.
+
+use hand_model::{HandPose, HandShape, JOINT_COUNT, KeyPosture};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::DbError;
+
+/// Domain tags: the database's seeds never coincide with the held-out evaluation's (the
+/// camera crate uses other tags with the same mixing function).
+const TAG_ENTRY: u64 = 0x4442_454e_5452_5900; // "DBENTRY"
+const TAG_INDIVIDUAL: u64 = 0x4442_494e_4449_5600; // "DBINDIV"
+
+/// Mixes a seed, a domain tag and an index into one 64-bit seed (splitmix64 finaliser).
+pub fn mix_seed(seed: u64, tag: u64, index: u64) -> u64 {
+    let mut z =
+        seed ^ tag.rotate_left(17) ^ index.wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(31);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// How poses are drawn from the key postures.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sampling {
+    /// Number of distinct individuals (hand shapes); entry `i` belongs to `i % individuals`.
+    pub individuals: usize,
+    /// Largest number of key postures blended into one entry: 2 is the paper's linear
+    /// interpolation between two postures; 3 also fills the triangles between them.
+    pub max_blend: usize,
+    /// Fraction of entries that blend `max_blend` postures (when it is 3); the rest blend 2.
+    pub triple_fraction: f32,
+    /// Per-joint jitter (degrees, uniform in ±this) added before clamping to the limits.
+    pub jitter_deg: f32,
+}
+
+impl Default for Sampling {
+    fn default() -> Self {
+        Self {
+            individuals: 32,
+            max_blend: 2,
+            triple_fraction: 0.5,
+            jitter_deg: 0.0,
+        }
+    }
+}
+
+impl Sampling {
+    /// Checks the ranges against the number of key postures.
+    pub fn validate(&self, postures: usize) -> Result<(), DbError> {
+        let bad = |m: String| Err(DbError::Config(m));
+        if self.individuals == 0 {
+            return bad("individuals must be at least 1".into());
+        }
+        if !(2..=3).contains(&self.max_blend) {
+            return bad(format!("max_blend must be 2 or 3, not {}", self.max_blend));
+        }
+        if postures < self.max_blend {
+            return bad(format!(
+                "{} key postures cannot make blends of {}",
+                postures, self.max_blend
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.triple_fraction) {
+            return bad("triple_fraction must lie in [0, 1]".into());
+        }
+        if !(self.jitter_deg.is_finite() && self.jitter_deg >= 0.0) {
+            return bad("jitter_deg must be finite and >= 0".into());
+        }
+        Ok(())
+    }
+}
+
+/// The individual (index and shape) of a database built from `seed`.
+pub fn individual_shape(seed: u64, individual: u32) -> HandShape {
+    HandShape::sample(mix_seed(seed, TAG_INDIVIDUAL, 0), individual as u64)
+}
+
+/// The pose and individual of entry `index` of a database built from `seed`.
+pub fn entry_pose(
+    seed: u64,
+    index: u64,
+    sampling: &Sampling,
+    postures: &[KeyPosture],
+    shape_of: impl FnOnce(u32) -> HandShape,
+) -> Result<(HandPose, u32, HandShape), DbError> {
+    let individual = (index % sampling.individuals as u64) as u32;
+    let shape = shape_of(individual);
+    let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, TAG_ENTRY, index));
+    let n = if sampling.max_blend == 3 && rng.random::<f32>() < sampling.triple_fraction {
+        3
+    } else {
+        2
+    };
+    let mut picks = [0usize; 3];
+    let mut chosen = 0;
+    while chosen < n {
+        let p = rng.random_range(0..postures.len());
+        if !picks[..chosen].contains(&p) {
+            picks[chosen] = p;
+            chosen += 1;
+        }
+    }
+    let mut angles = [0f32; JOINT_COUNT];
+    if n == 2 {
+        // The paper: linear interpolation between two keys in an arbitrary proportion.
+        let t: f32 = rng.random();
+        let pose = postures[picks[0]].pose.lerp(&postures[picks[1]].pose, t);
+        angles = *pose.angles();
+    } else {
+        // Uniform over the triangle (barycentric coordinates from sorted uniforms).
+        let (mut u, mut v): (f32, f32) = (rng.random(), rng.random());
+        if u > v {
+            std::mem::swap(&mut u, &mut v);
+        }
+        let w = [u, v - u, 1.0 - v];
+        for (wi, p) in w.iter().zip(picks) {
+            for (a, b) in angles.iter_mut().zip(postures[p].pose.angles()) {
+                *a += wi * b;
+            }
+        }
+    }
+    if sampling.jitter_deg > 0.0 {
+        let j = sampling.jitter_deg;
+        for a in angles.iter_mut() {
+            *a += rng.random_range(-j..=j);
+        }
+    }
+    let pose = HandPose::from_degrees(angles).map_err(|e| DbError::Pose {
+        index,
+        message: e.to_string(),
+    })?;
+    Ok((shape.limits().clamp(&pose), individual, shape))
+}

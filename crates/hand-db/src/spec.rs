@@ -1,0 +1,121 @@
+//! The pipeline configuration as stored in the file header. `hlac` knows nothing of files, so
+//! this mirror gives it a stable, readable (JSON) form; every field is stored, and adding a
+//! field to hlac's configuration breaks this file's build on purpose (the format must follow).
+
+use hlac::{ContourConfig, HlacConfig, LocaliseConfig, PipelineConfig};
+use serde::{Deserialize, Serialize};
+
+/// [`PipelineConfig`] in storable form.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PipelineSpec {
+    /// Side of the square working image.
+    pub size: usize,
+    /// HLAC cells across.
+    pub cols: usize,
+    /// HLAC cells down.
+    pub rows: usize,
+    /// HLAC displacement.
+    pub distance: usize,
+    /// The paper's normalisation.
+    pub normalise: bool,
+    /// The contour stage.
+    pub contour: Option<ContourSpec>,
+    /// The localisation (position correction) stage.
+    pub localise: Option<LocaliseSpec>,
+}
+
+/// [`ContourConfig`] in storable form.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ContourSpec {
+    /// Internal edges as well as the silhouette.
+    pub internal_edges: bool,
+    /// Internal-edge threshold ratio.
+    pub edge_ratio: f32,
+    /// Smallest object/background contrast.
+    pub min_contrast: u8,
+}
+
+/// [`LocaliseConfig`] in storable form.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LocaliseSpec {
+    /// Free space around the object, fraction of its size.
+    pub margin: f32,
+    /// Cap on the extent along a border-touching axis.
+    pub along_cap: f32,
+    /// Smallest object/background contrast.
+    pub min_contrast: u8,
+}
+
+impl From<PipelineConfig> for PipelineSpec {
+    fn from(c: PipelineConfig) -> Self {
+        let PipelineConfig {
+            size,
+            hlac:
+                HlacConfig {
+                    cols,
+                    rows,
+                    distance,
+                    normalise,
+                },
+            contour,
+            localise,
+        } = c;
+        Self {
+            size,
+            cols,
+            rows,
+            distance,
+            normalise,
+            contour: contour.map(
+                |ContourConfig {
+                     internal_edges,
+                     edge_ratio,
+                     min_contrast,
+                 }| {
+                    ContourSpec {
+                        internal_edges,
+                        edge_ratio,
+                        min_contrast,
+                    }
+                },
+            ),
+            localise: localise.map(
+                |LocaliseConfig {
+                     margin,
+                     along_cap,
+                     min_contrast,
+                 }| {
+                    LocaliseSpec {
+                        margin,
+                        along_cap,
+                        min_contrast,
+                    }
+                },
+            ),
+        }
+    }
+}
+
+impl From<PipelineSpec> for PipelineConfig {
+    fn from(s: PipelineSpec) -> Self {
+        PipelineConfig {
+            size: s.size,
+            hlac: HlacConfig {
+                cols: s.cols,
+                rows: s.rows,
+                distance: s.distance,
+                normalise: s.normalise,
+            },
+            contour: s.contour.map(|c| ContourConfig {
+                internal_edges: c.internal_edges,
+                edge_ratio: c.edge_ratio,
+                min_contrast: c.min_contrast,
+            }),
+            localise: s.localise.map(|l| LocaliseConfig {
+                margin: l.margin,
+                along_cap: l.along_cap,
+                min_contrast: l.min_contrast,
+            }),
+        }
+    }
+}

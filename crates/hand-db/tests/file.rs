@@ -1,0 +1,128 @@
+//! The database file: round trip, determinism, and clear errors on damaged files.
+
+use hand_db::{BuildConfig, Database, DbError, FORMAT_VERSION, MAGIC};
+
+fn small_config(entries: usize, seed: u64) -> BuildConfig {
+    let mut c = BuildConfig::new(hand_model::default_postures().unwrap());
+    c.entries = entries;
+    c.seed = seed;
+    c.sampling.individuals = 4;
+    c.chunk = 37; // several chunks, an odd size
+    c
+}
+
+fn build_bytes(entries: usize, seed: u64, threads: usize) -> Vec<u8> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let (db, _) = pool
+        .install(|| hand_db::build(&small_config(entries, seed)))
+        .unwrap();
+    db.to_bytes()
+}
+
+#[test]
+fn same_seed_gives_identical_bytes_whatever_the_thread_count() {
+    let a = build_bytes(150, 7, 1);
+    let b = build_bytes(150, 7, 3);
+    assert_eq!(a, b);
+    let c = build_bytes(150, 8, 2);
+    assert_ne!(a, c, "another seed gives another database");
+}
+
+#[test]
+fn save_load_round_trip_and_contents() {
+    let (db, report) = hand_db::build(&small_config(120, 3)).unwrap();
+    assert_eq!(report.entries, 120);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("db.ccdb");
+    db.save(&path).unwrap();
+    let back = Database::load(&path).unwrap();
+    assert_eq!(back.to_bytes(), db.to_bytes());
+    assert_eq!(back.header(), db.header());
+    assert_eq!(back.len(), 120);
+    assert_eq!(back.header().seed, 3);
+    assert_eq!(back.individuals().len(), 120);
+    assert!(back.individuals().iter().all(|&i| i < 4));
+    // Entry poses are the sampler's, within the individual's limits.
+    for e in 0..120u32 {
+        let (pose, ind, shape) = hand_db::entry_pose(
+            3,
+            e as u64,
+            &back.header().sampling,
+            &hand_model::default_postures().unwrap(),
+            |k| hand_db::individual_shape(3, k),
+        )
+        .unwrap();
+        assert_eq!(ind, back.individuals()[e as usize]);
+        assert_eq!(back.angles(e), pose.angles());
+        shape.limits().check(&pose).unwrap();
+    }
+    // The stored pipeline gives the stored feature length.
+    let pipe = back.feature_pipeline().unwrap();
+    assert_eq!(pipe.feature_len(), back.header().feature_dim);
+    // No temporary file is left behind.
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert_eq!(names.len(), 1);
+}
+
+#[test]
+fn damaged_files_give_clear_errors() {
+    let (db, _) = hand_db::build(&small_config(40, 1)).unwrap();
+    let good = db.to_bytes();
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, bytes: &[u8]| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, bytes).unwrap();
+        p
+    };
+
+    // Truncated.
+    let p = write("truncated.ccdb", &good[..good.len() / 2]);
+    let err = Database::load(&p).unwrap_err();
+    assert!(matches!(err, DbError::Corrupt { .. }), "{err}");
+    assert!(err.to_string().contains("truncated.ccdb"), "{err}");
+
+    // One flipped byte in the middle.
+    let mut flipped = good.clone();
+    let mid = flipped.len() / 2;
+    flipped[mid] ^= 0x40;
+    let err = Database::load(&write("flipped.ccdb", &flipped)).unwrap_err();
+    assert!(err.to_string().contains("checksum"), "{err}");
+
+    // Wrong magic.
+    let mut other = good.clone();
+    other[0] = b'X';
+    let err = Database::load(&write("magic.ccdb", &other)).unwrap_err();
+    assert!(matches!(err, DbError::NotADatabase { .. }), "{err}");
+
+    // Another version (checksum fixed up so only the version is wrong).
+    let mut v2 = good[..good.len() - 32].to_vec();
+    v2[8..12].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
+    let sum = blake3::hash(&v2);
+    v2.extend_from_slice(sum.as_bytes());
+    let err = Database::load(&write("v2.ccdb", &v2)).unwrap_err();
+    assert!(
+        matches!(err, DbError::Version { found, .. } if found == FORMAT_VERSION + 1),
+        "{err}"
+    );
+
+    // Empty and tiny files, a missing file.
+    assert!(Database::load(&write("empty.ccdb", b"")).is_err());
+    assert!(Database::load(&write("tiny.ccdb", &MAGIC)).is_err());
+    let err = Database::load(&dir.path().join("missing.ccdb")).unwrap_err();
+    assert!(matches!(err, DbError::Io { .. }) && err.to_string().contains("missing.ccdb"));
+}
+
+#[test]
+fn invalid_build_options_are_errors() {
+    let mut c = small_config(0, 1);
+    assert!(matches!(hand_db::build(&c), Err(DbError::Config(_))));
+    c.entries = 10;
+    c.sampling.max_blend = 4;
+    assert!(matches!(hand_db::build(&c), Err(DbError::Config(_))));
+    c.sampling.max_blend = 2;
+    c.sampling.individuals = 0;
+    assert!(matches!(hand_db::build(&c), Err(DbError::Config(_))));
+}

@@ -1,0 +1,297 @@
+#![doc = include_str!("../README.md")]
+#![deny(missing_docs)]
+
+use serde::{Deserialize, Serialize};
+use som_index::{ClassId, EntryId, Hit, Index, IndexError, SearchScratch};
+
+/// How the tracker searches. All counts are fixed, so every frame costs the same.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrackerConfig {
+    /// Candidates kept from each search (the best first; the rest feed the ambiguity measure).
+    pub candidates: usize,
+    /// Run a coarse-to-fine probe every this many frames (1 = every frame, which keeps the
+    /// per-frame work constant and re-acquires within one frame; 0 = only on detected loss).
+    pub probe_every: usize,
+    /// Tracking is declared lost when the neighbourhood's best distance exceeds this multiple of
+    /// the running typical distance; a coarse-to-fine search then re-acquires.
+    pub loss_ratio: f32,
+    /// Weight of the newest frame in the running typical distance (exponential average).
+    pub typical_weight: f32,
+    /// Frames after a reset during which the typical distance is only learnt, not used to
+    /// declare a loss.
+    pub warmup_frames: u64,
+    /// Two payloads are "clearly different" when their RMS difference per component exceeds
+    /// this (degrees for hand angles); used by the ambiguity measure.
+    pub different_payload_rms: f32,
+    /// A probe's winner replaces the neighbourhood's only when its distance is below this
+    /// fraction of the neighbourhood's best (hysteresis against flicker).
+    pub switch_ratio: f32,
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        Self {
+            candidates: 16,
+            probe_every: 1,
+            loss_ratio: 2.0,
+            typical_weight: 0.05,
+            warmup_frames: 5,
+            different_payload_rms: 10.0,
+            switch_ratio: 1.0,
+        }
+    }
+}
+
+/// Errors of the tracker.
+#[derive(Debug, thiserror::Error)]
+pub enum TrackerError {
+    /// The configuration is invalid.
+    #[error("invalid tracker configuration: {0}")]
+    Config(String),
+    /// The index refused a query (wrong dimension, NaN, ...).
+    #[error("search failed: {0}")]
+    Index(#[from] IndexError),
+    /// The index returned no candidate (an empty database).
+    #[error("the database returned no candidate")]
+    Empty,
+}
+
+/// How the answer of a frame was found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SearchMode {
+    /// First frame (or after `reset`): coarse-to-fine over the whole database.
+    Initial,
+    /// The neighbour classes of the previous winner.
+    Neighbourhood,
+    /// A coarse-to-fine probe found a better match than the neighbourhood (a re-acquisition).
+    Reacquired,
+}
+
+/// The answer for one frame. The payload is `index.payload(estimate.entry)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// The winning database entry.
+    pub entry: EntryId,
+    /// Its bottom class (the next frame searches its neighbourhood).
+    pub class: ClassId,
+    /// Squared feature distance of the winner.
+    pub distance: f32,
+    /// Distance of the best candidate whose payload is clearly different, if any was seen.
+    pub rival_distance: Option<f32>,
+    /// 1 − distance / rival_distance in [0, 1]: 0 = ambiguous (a clearly different answer fits
+    /// as well), 1 = unambiguous (no clearly different candidate seen).
+    pub confidence: f32,
+    /// True when the frame's answer came from a coarse-to-fine re-acquisition.
+    pub reacquired: bool,
+    /// True when the neighbourhood's best distance was far worse than the running typical one.
+    pub loss_detected: bool,
+    /// How the answer was found.
+    pub mode: SearchMode,
+}
+
+/// Follows a target through an [`Index`] frame by frame. Owns every buffer it needs: no
+/// allocation per frame after the first.
+pub struct Tracker {
+    config: TrackerConfig,
+    local: SearchScratch,
+    probe: SearchScratch,
+    kept: Vec<Hit>,
+    previous: Option<ClassId>,
+    typical: Option<f32>,
+    frames: u64,
+    reacquisitions: u64,
+}
+
+impl Tracker {
+    /// A tracker with the given configuration.
+    pub fn new(config: TrackerConfig) -> Result<Self, TrackerError> {
+        if config.candidates == 0 {
+            return Err(TrackerError::Config("candidates must be at least 1".into()));
+        }
+        if !(config.loss_ratio.is_finite() && config.loss_ratio > 1.0) {
+            return Err(TrackerError::Config(
+                "loss_ratio must be finite and > 1".into(),
+            ));
+        }
+        if !(config.typical_weight > 0.0 && config.typical_weight <= 1.0) {
+            return Err(TrackerError::Config(
+                "typical_weight must lie in (0, 1]".into(),
+            ));
+        }
+        if !(config.different_payload_rms.is_finite() && config.different_payload_rms >= 0.0) {
+            return Err(TrackerError::Config(
+                "different_payload_rms must be finite and >= 0".into(),
+            ));
+        }
+        if !(config.switch_ratio.is_finite()
+            && config.switch_ratio > 0.0
+            && config.switch_ratio <= 1.0)
+        {
+            return Err(TrackerError::Config(
+                "switch_ratio must lie in (0, 1]".into(),
+            ));
+        }
+        let kept = Vec::with_capacity(2 * config.candidates);
+        Ok(Self {
+            config,
+            local: SearchScratch::new(),
+            probe: SearchScratch::new(),
+            kept,
+            previous: None,
+            typical: None,
+            frames: 0,
+            reacquisitions: 0,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TrackerConfig {
+        &self.config
+    }
+
+    /// Forgets the history: the next frame is searched coarse-to-fine.
+    pub fn reset(&mut self) {
+        self.previous = None;
+        self.typical = None;
+        self.frames = 0;
+    }
+
+    /// Frames stepped since the last reset.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Re-acquisitions since the tracker was made.
+    pub fn reacquisitions(&self) -> u64 {
+        self.reacquisitions
+    }
+
+    /// The running typical match distance, once there is one.
+    pub fn typical_distance(&self) -> Option<f32> {
+        self.typical
+    }
+
+    /// Finds the entry for one frame's features.
+    pub fn step(&mut self, index: &Index, features: &[f32]) -> Result<Estimate, TrackerError> {
+        let k = self.config.candidates;
+        self.kept.clear();
+        let (mode, loss_detected) = match self.previous {
+            None => {
+                let hits = index.search_coarse(features, k, &mut self.probe)?;
+                self.kept.extend_from_slice(hits);
+                (SearchMode::Initial, false)
+            }
+            Some(prev) => {
+                let hits = index.search_neighbourhood(features, prev, k, &mut self.local)?;
+                self.kept.extend_from_slice(hits);
+                let local_best = self
+                    .kept
+                    .first()
+                    .map(|h| h.distance)
+                    .unwrap_or(f32::INFINITY);
+                let lost = self.frames >= self.config.warmup_frames
+                    && self.typical.is_some_and(|t| {
+                        local_best > self.config.loss_ratio * t.max(f32::MIN_POSITIVE)
+                    });
+                let periodic = self.config.probe_every > 0
+                    && self.frames % self.config.probe_every as u64 == 0;
+                let mut mode = SearchMode::Neighbourhood;
+                if lost || periodic {
+                    let probe = index.search_coarse(features, k, &mut self.probe)?;
+                    let probe_best = probe.first().map(|h| h.distance).unwrap_or(f32::INFINITY);
+                    let wins = if lost {
+                        probe_best < local_best
+                    } else {
+                        probe_best < self.config.switch_ratio * local_best
+                    };
+                    if wins && probe.first().map(|h| h.entry) != self.kept.first().map(|h| h.entry)
+                    {
+                        mode = SearchMode::Reacquired;
+                    }
+                    merge(&mut self.kept, probe, 2 * k);
+                    if mode != SearchMode::Reacquired && !wins {
+                        // Keep the neighbourhood's winner first (hysteresis).
+                        promote_best_local(&mut self.kept, local_best);
+                    }
+                }
+                (mode, lost)
+            }
+        };
+        let best = *self.kept.first().ok_or(TrackerError::Empty)?;
+        let rival = self.rival(index, &best);
+        let confidence = match rival {
+            Some(r) if r > 0.0 => (1.0 - best.distance / r).clamp(0.0, 1.0),
+            Some(_) => 0.0,
+            None => 1.0,
+        };
+        let reacquired = mode == SearchMode::Reacquired;
+        if reacquired {
+            self.reacquisitions += 1;
+        }
+        let w = self.config.typical_weight;
+        // Loss frames do not feed the typical distance, so one bad frame does not raise it.
+        if !loss_detected || reacquired {
+            self.typical = Some(match self.typical {
+                None => best.distance,
+                // Faster learning while warming up, so the first frames set the scale.
+                Some(t) if self.frames < self.config.warmup_frames => {
+                    let n = self.frames as f32 + 1.0;
+                    t + (best.distance - t) / n
+                }
+                Some(t) => (1.0 - w) * t + w * best.distance,
+            });
+        }
+        self.previous = Some(best.class);
+        self.frames += 1;
+        Ok(Estimate {
+            entry: best.entry,
+            class: best.class,
+            distance: best.distance,
+            rival_distance: rival,
+            confidence,
+            reacquired,
+            loss_detected,
+            mode,
+        })
+    }
+
+    /// The best kept candidate whose payload differs clearly from the winner's.
+    fn rival(&self, index: &Index, best: &Hit) -> Option<f32> {
+        let a = index.payload(best.entry);
+        let limit = self.config.different_payload_rms;
+        let limit_sq = limit * limit * a.len().max(1) as f32;
+        self.kept.iter().skip(1).find_map(|h| {
+            let b = index.payload(h.entry);
+            let d: f32 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+            (d > limit_sq).then_some(h.distance)
+        })
+    }
+}
+
+/// Merges `extra` (sorted) into `kept` (sorted), dropping duplicate entries, keeping at most
+/// `cap` hits, without allocating (capacity reserved at construction).
+fn merge(kept: &mut Vec<Hit>, extra: &[Hit], cap: usize) {
+    for h in extra {
+        if kept.iter().any(|k| k.entry == h.entry) {
+            continue;
+        }
+        let pos = kept
+            .iter()
+            .position(|k| h.distance < k.distance)
+            .unwrap_or(kept.len());
+        if pos >= cap {
+            continue;
+        }
+        if kept.len() == cap {
+            kept.pop();
+        }
+        kept.insert(pos, *h);
+    }
+}
+
+/// Moves the neighbourhood's best hit (distance `local_best`) back to the front.
+fn promote_best_local(kept: &mut [Hit], local_best: f32) {
+    if let Some(pos) = kept.iter().position(|h| h.distance == local_best) {
+        kept[..=pos].rotate_right(1);
+    }
+}

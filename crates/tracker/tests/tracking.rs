@@ -1,0 +1,119 @@
+//! Tracking behaviour on a toy index: agreement with exhaustive search, re-acquisition after a
+//! jump, errors.
+
+mod common;
+
+use common::{DIM, embed, path, toy_index};
+use som_index::SearchScratch;
+use tracker::{SearchMode, Tracker, TrackerConfig, TrackerError};
+
+#[test]
+fn follows_a_smooth_path_like_exhaustive_search_and_reacquires_after_a_jump() {
+    let index = toy_index();
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let mut scratch = SearchScratch::new();
+    let frames = 200;
+    let jump = 120;
+    let mut agree = 0;
+    let mut f = [0f32; DIM];
+    for (t, &(u, v)) in path(frames, jump).iter().enumerate() {
+        embed(u, v, &mut f);
+        let est = tracker.step(&index, &f).unwrap();
+        if t == 0 {
+            assert_eq!(est.mode, SearchMode::Initial);
+        }
+        let best = index.search_exhaustive(&f, 1, &mut scratch).unwrap()[0];
+        agree += (best.entry == est.entry) as usize;
+        let p = index.payload(est.entry);
+        if t == jump + 1 || t == jump + 2 {
+            // Found again within a frame or two.
+            assert!(
+                (p[0] - 100.0 * u).abs() < 6.0 && (p[1] - 100.0 * v).abs() < 6.0,
+                "frame {t}: {p:?} vs ({u}, {v})"
+            );
+        }
+        assert!((0.0..=1.0).contains(&est.confidence));
+        assert!(est.distance >= 0.0);
+    }
+    assert!(
+        agree as f32 >= 0.95 * frames as f32,
+        "agreement {agree}/{frames}"
+    );
+    assert!(tracker.reacquisitions() >= 1);
+    assert_eq!(tracker.frames(), frames as u64);
+}
+
+#[test]
+fn neighbourhood_only_tracker_detects_loss_and_reacquires() {
+    let index = toy_index();
+    let config = TrackerConfig {
+        probe_every: 0,
+        ..TrackerConfig::default()
+    };
+    let mut tracker = Tracker::new(config).unwrap();
+    let mut f = [0f32; DIM];
+    let jump = 60;
+    let mut reacquired_at = None;
+    let mut early = 0;
+    for (t, &(u, v)) in path(100, jump).iter().enumerate() {
+        embed(u, v, &mut f);
+        let est = tracker.step(&index, &f).unwrap();
+        if t < jump && t > 0 {
+            // Smooth motion: the neighbourhood nearly always suffices.
+            early += (est.mode != SearchMode::Neighbourhood) as usize;
+        }
+        if t >= jump && est.reacquired && reacquired_at.is_none() {
+            reacquired_at = Some(t);
+            assert!(est.loss_detected);
+        }
+    }
+    assert!(early <= jump / 10, "{early} probes won before the jump");
+    let at = reacquired_at.expect("the jump is detected");
+    assert!(at <= jump + 1, "re-acquired at {at}");
+}
+
+#[test]
+fn bad_queries_and_configs_are_errors() {
+    let index = toy_index();
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let err = tracker.step(&index, &[0.0; 3]).unwrap_err();
+    assert!(matches!(err, TrackerError::Index(_)), "{err}");
+    let mut nan = [0f32; DIM];
+    nan[4] = f32::NAN;
+    assert!(tracker.step(&index, &nan).is_err());
+    for bad in [
+        TrackerConfig {
+            candidates: 0,
+            ..TrackerConfig::default()
+        },
+        TrackerConfig {
+            loss_ratio: 0.5,
+            ..TrackerConfig::default()
+        },
+        TrackerConfig {
+            typical_weight: 0.0,
+            ..TrackerConfig::default()
+        },
+        TrackerConfig {
+            switch_ratio: f32::NAN,
+            ..TrackerConfig::default()
+        },
+    ] {
+        assert!(matches!(Tracker::new(bad), Err(TrackerError::Config(_))));
+    }
+}
+
+#[test]
+fn reset_starts_coarse_to_fine_again() {
+    let index = toy_index();
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let mut f = [0f32; DIM];
+    embed(0.5, 0.5, &mut f);
+    tracker.step(&index, &f).unwrap();
+    assert_eq!(
+        tracker.step(&index, &f).unwrap().mode,
+        SearchMode::Neighbourhood
+    );
+    tracker.reset();
+    assert_eq!(tracker.step(&index, &f).unwrap().mode, SearchMode::Initial);
+}
