@@ -27,5 +27,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         text.lines().filter(|l| !l.starts_with('#')).count(),
         path.display()
     );
+    if args.out.is_none() {
+        // The small database the tests and benches use.
+        crate::train::write_fixture_db()?;
+    }
     Ok(())
 }

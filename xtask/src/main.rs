@@ -1,7 +1,9 @@
 //! `cargo xtask`: project automation (matklad's xtask convention). One module per command.
 
 mod fixtures;
+mod eval;
 mod gallery;
+mod train;
 
 use std::path::{Path, PathBuf};
 
@@ -21,6 +23,10 @@ enum Command {
     Gallery(gallery::Args),
     /// Regenerate fixtures/render-hashes.txt (blake3 of rendered key postures).
     Fixtures(fixtures::Args),
+    /// Build the hand database (key postures -> render -> features -> index -> one file).
+    Train(train::TrainArgs),
+    /// Evaluate accuracy and latency on held-out sequences (tracker, exhaustive, oracle).
+    Eval(eval::EvalArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -28,6 +34,8 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Command::Gallery(a) => gallery::run(&a),
         Command::Fixtures(a) => fixtures::run(&a),
+        Command::Train(a) => train::run(&a),
+        Command::Eval(a) => eval::run(&a),
     }
 }
 

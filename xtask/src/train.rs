@@ -1,0 +1,141 @@
+//! `cargo xtask train`: builds the hand database file.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use hand_db::{BuildConfig, BuildReport, Sampling};
+
+use crate::workspace_root;
+
+/// Options of `cargo xtask train`.
+#[derive(clap::Args, Debug)]
+pub struct TrainArgs {
+    /// Number of database entries.
+    #[arg(long, default_value_t = 15_000)]
+    pub entries: usize,
+    /// Build seed (the same seed gives a byte-identical file).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output file.
+    #[arg(long, default_value = "target/copycat-db.bin")]
+    pub out: PathBuf,
+    /// Key-posture file (default: the workspace's fixtures/postures.toml).
+    #[arg(long)]
+    pub postures: Option<PathBuf>,
+    /// Number of individuals (hand shapes).
+    #[arg(long, default_value_t = Sampling::default().individuals)]
+    pub individuals: usize,
+    /// Largest number of key postures blended into one entry (2 = the paper, 3 = triangles).
+    #[arg(long, default_value_t = Sampling::default().max_blend)]
+    pub max_blend: usize,
+    /// Per-joint jitter in degrees added to each entry.
+    #[arg(long, default_value_t = Sampling::default().jitter_deg)]
+    pub jitter: f32,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Entries per parallel chunk.
+    #[arg(long, default_value_t = 4096)]
+    pub chunk: usize,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// The build configuration the options describe.
+pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
+    let postures_path = args
+        .postures
+        .clone()
+        .unwrap_or_else(|| workspace_root().join("fixtures/postures.toml"));
+    let postures = hand_model::load_postures(&postures_path)
+        .with_context(|| format!("loading key postures from {}", postures_path.display()))?;
+    let mut cfg = BuildConfig::new(postures);
+    cfg.entries = args.entries;
+    cfg.seed = args.seed;
+    cfg.sampling.individuals = args.individuals;
+    cfg.sampling.max_blend = args.max_blend;
+    cfg.sampling.jitter_deg = args.jitter;
+    cfg.chunk = args.chunk;
+    cfg.progress = !args.quiet;
+    Ok(cfg)
+}
+
+/// Builds and writes the database; returns the build report.
+pub fn build_to(cfg: &BuildConfig, out: &Path, threads: Option<usize>) -> anyhow::Result<BuildReport> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        pool = pool.num_threads(t);
+    }
+    let pool = pool.build().context("starting the worker threads")?;
+    let (db, report) = pool.install(|| hand_db::build(cfg))?;
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    db.save(out)?;
+    Ok(report)
+}
+
+/// Prints a build report.
+pub fn print_report(report: &BuildReport, out: &Path, write_secs: f64) {
+    let s = &report.stages;
+    let size = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
+    println!(
+        "built {} entries with {} threads in {:.1} s (+ {:.1} s writing) -> {} ({:.1} MB)",
+        report.entries,
+        report.threads,
+        report.wall.as_secs_f64(),
+        write_secs,
+        out.display(),
+        size as f64 / 1e6
+    );
+    println!(
+        "  render+features: {:.1} s wall (CPU: poses {:.1} s, render {:.1} s, features {:.1} s)",
+        s.parallel_wall.as_secs_f64(),
+        s.poses.as_secs_f64(),
+        s.render.as_secs_f64(),
+        s.features.as_secs_f64()
+    );
+    println!("  index (self-organisation): {:.1} s", s.index.as_secs_f64());
+    match hand_db::peak_rss_kib() {
+        Some(k) => println!("  peak memory (VmHWM): {:.1} MiB", k as f64 / 1024.0),
+        None => println!("  peak memory: not available (no /proc/self/status)"),
+    }
+}
+
+/// `cargo xtask train`.
+pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
+    let cfg = config(args)?;
+    let t = Instant::now();
+    let report = build_to(&cfg, &args.out, args.threads)?;
+    let write = t.elapsed().as_secs_f64() - report.wall.as_secs_f64();
+    print_report(&report, &args.out, write.max(0.0));
+    Ok(())
+}
+
+/// The small database the tests use: `fixtures/db/small.ccdb` (kept under ~2 MB).
+pub const FIXTURE_DB: &str = "fixtures/db/small.ccdb";
+/// Entries of the fixture database.
+pub const FIXTURE_ENTRIES: usize = 240;
+
+/// Regenerates the fixture database deterministically (fixed seed, all defaults otherwise).
+pub fn write_fixture_db() -> anyhow::Result<()> {
+    let root = workspace_root();
+    let postures = hand_model::load_postures(&root.join("fixtures/postures.toml"))?;
+    let mut cfg = BuildConfig::new(postures);
+    cfg.entries = FIXTURE_ENTRIES;
+    cfg.seed = 1;
+    cfg.sampling.individuals = 4;
+    let out = root.join(FIXTURE_DB);
+    let report = build_to(&cfg, &out, None)?;
+    let size = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
+    println!(
+        "wrote the fixture database ({} entries, {:.2} MB) to {} in {:.1} s",
+        report.entries,
+        size as f64 / 1e6,
+        out.display(),
+        report.wall.as_secs_f64()
+    );
+    Ok(())
+}
