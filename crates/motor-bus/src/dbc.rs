@@ -74,8 +74,9 @@ pub fn generate(hands: &[&RobotHand]) -> Result<String, DbcError> {
     let mut replies: BTreeMap<u16, BTreeMap<u16, (String, MitRanges, String)>> = BTreeMap::new();
     let add = |msgs: &mut BTreeMap<u32, Msg>, id: u32, m: Msg| -> Result<(), DbcError> {
         if let Some(prev) = msgs.get(&id) {
-            if prev.name == m.name && prev.text == m.text {
-                return Ok(()); // the same broadcast message (NMT, SYNC) from two hands
+            let broadcast = m.name == "NMT" || m.name == "SYNC";
+            if broadcast && prev.name == m.name && prev.text == m.text {
+                return Ok(()); // the same broadcast message from two hands
             }
             return Err(DbcError { id, first: prev.owner.clone(), second: m.owner });
         }

@@ -84,8 +84,11 @@ impl RateLimiter {
         let e = goal - self.position;
         let a = self.max_acceleration;
         // Fastest speed from which the goal can still be reached without overshoot, in
-        // discrete time: after this step the remaining distance must allow braking at `a`.
-        let v_brake = (2.0 * a * e.abs()).sqrt();
+        // discrete time: from v = n·a·dt, braking by a·dt per step covers a·dt²·n(n+1)/2, so
+        // n = (√(1 + 8|e|/(a·dt²)) − 1)/2. (The continuous √(2a|e|) overshoots by ~a·dt².)
+        let adt2 = a * dt * dt;
+        let n = 0.5 * ((1.0 + 8.0 * e.abs() / adt2).sqrt() - 1.0);
+        let v_brake = n * a * dt;
         let v_reach = e.abs() / dt;
         let v_des = e.signum() * v_brake.min(v_reach).min(self.max_velocity);
         let dv = (v_des - self.velocity).clamp(-a * dt, a * dt);

@@ -165,8 +165,8 @@ pub fn decode_reply(r: &MitRanges, id: u32, d: &[u8]) -> Result<MitReply, Protoc
         position: uint_to_float(p, r.position, 16),
         velocity: uint_to_float(v, r.velocity, 12),
         torque: uint_to_float(t, r.torque, 12),
-        temperature: (d.len() == 8).then_some(d[6]),
-        error_code: (d.len() == 8).then_some(d[7]),
+        temperature: d.get(6).copied(),
+        error_code: d.get(7).copied(),
     })
 }
 
