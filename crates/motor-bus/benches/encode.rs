@@ -1,10 +1,10 @@
 //! Encoding one MIT command frame for each of 22 joints (target: ≤ 1 µs in all).
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use motor_bus::CanFrame;
 use motor_bus::config::{MitRanges, Span};
 use motor_bus::protocol::mit::{self, MitMotor};
 use motor_bus::protocol::{MotorCommand, MotorProtocol};
-use motor_bus::CanFrame;
 
 const AK80_9: MitRanges = MitRanges {
     position: Span::new(-12.5, 12.5),
@@ -16,7 +16,13 @@ const AK80_9: MitRanges = MitRanges {
 
 fn bench(c: &mut Criterion) {
     let cmds: Vec<MotorCommand> = (0..22)
-        .map(|i| MotorCommand { position: 0.05 * i as f32 - 0.5, velocity: 0.3 * i as f32 - 3.0, kp: 10.0 + i as f32, kd: 0.3, torque_ff: 0.0 })
+        .map(|i| MotorCommand {
+            position: 0.05 * i as f32 - 0.5,
+            velocity: 0.3 * i as f32 - 3.0,
+            kp: 10.0 + i as f32,
+            kd: 0.3,
+            torque_ff: 0.0,
+        })
         .collect();
     c.bench_function("mit_encode_22_frames", |b| {
         let mut out = [[0u8; 8]; 22];
@@ -27,7 +33,9 @@ fn bench(c: &mut Criterion) {
             black_box(&out);
         })
     });
-    let mut motors: Vec<MitMotor> = (1..=22).map(|id| MitMotor::new(id, 0x7F, "AK80-9", AK80_9)).collect();
+    let mut motors: Vec<MitMotor> = (1..=22)
+        .map(|id| MitMotor::new(id, 0x7F, "AK80-9", AK80_9))
+        .collect();
     c.bench_function("mit_motor_encode_22_frames_into_vec", |b| {
         let mut out: Vec<CanFrame> = Vec::with_capacity(22);
         b.iter(|| {
@@ -40,5 +48,10 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+#[allow(missing_docs)] // the macro generates an undocumented function
+mod group {
+    use super::*;
+    criterion_group!(benches, bench);
+}
+
+criterion_main!(group::benches);

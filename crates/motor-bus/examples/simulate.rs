@@ -48,17 +48,74 @@ fn set(a: &mut [f32; 22], pairs: &[(&str, f32)]) {
 
 fn key_poses() -> Vec<(&'static str, [f32; 22])> {
     let mut open = [0.0; 22];
-    set(&mut open, &[("thumb_rotation", 10.0), ("thumb_abduction", 50.0), ("middle_index_abduction", 15.0), ("ring_middle_abduction", 12.0), ("little_ring_abduction", 25.0)]);
+    set(
+        &mut open,
+        &[
+            ("thumb_rotation", 10.0),
+            ("thumb_abduction", 50.0),
+            ("middle_index_abduction", 15.0),
+            ("ring_middle_abduction", 12.0),
+            ("little_ring_abduction", 25.0),
+        ],
+    );
     let mut fist = [0.0; 22];
-    set(&mut fist, &[("thumb_rotation", 50.0), ("thumb_abduction", 15.0), ("thumb_mcp", 40.0), ("thumb_ip", 35.0), ("palm_arch", 20.0)]);
+    set(
+        &mut fist,
+        &[
+            ("thumb_rotation", 50.0),
+            ("thumb_abduction", 15.0),
+            ("thumb_mcp", 40.0),
+            ("thumb_ip", 35.0),
+            ("palm_arch", 20.0),
+        ],
+    );
     for f in ["index", "middle", "ring", "little"] {
-        set(&mut fist, &[(&format!("{f}_mcp"), 85.0), (&format!("{f}_pip"), 100.0), (&format!("{f}_dip"), 65.0)]);
+        set(
+            &mut fist,
+            &[
+                (&format!("{f}_mcp"), 85.0),
+                (&format!("{f}_pip"), 100.0),
+                (&format!("{f}_dip"), 65.0),
+            ],
+        );
     }
     let mut point = fist;
-    set(&mut point, &[("index_mcp", 0.0), ("index_pip", 0.0), ("index_dip", 0.0), ("palm_arch", 15.0)]);
+    set(
+        &mut point,
+        &[
+            ("index_mcp", 0.0),
+            ("index_pip", 0.0),
+            ("index_dip", 0.0),
+            ("palm_arch", 15.0),
+        ],
+    );
     let mut ok = [0.0; 22];
-    set(&mut ok, &[("thumb_rotation", 60.0), ("thumb_abduction", 30.0), ("thumb_mcp", 20.0), ("thumb_ip", 20.0), ("index_mcp", 45.0), ("index_pip", 60.0), ("index_dip", 40.0), ("middle_mcp", 5.0), ("middle_pip", 5.0), ("middle_dip", 3.0), ("middle_index_abduction", 15.0), ("ring_middle_abduction", 8.0), ("little_ring_abduction", 12.0), ("palm_arch", 5.0)]);
-    vec![("open", open), ("fist", fist), ("pointing", point), ("OK", ok), ("open", open)]
+    set(
+        &mut ok,
+        &[
+            ("thumb_rotation", 60.0),
+            ("thumb_abduction", 30.0),
+            ("thumb_mcp", 20.0),
+            ("thumb_ip", 20.0),
+            ("index_mcp", 45.0),
+            ("index_pip", 60.0),
+            ("index_dip", 40.0),
+            ("middle_mcp", 5.0),
+            ("middle_pip", 5.0),
+            ("middle_dip", 3.0),
+            ("middle_index_abduction", 15.0),
+            ("ring_middle_abduction", 8.0),
+            ("little_ring_abduction", 12.0),
+            ("palm_arch", 5.0),
+        ],
+    );
+    vec![
+        ("open", open),
+        ("fist", fist),
+        ("pointing", point),
+        ("OK", ok),
+        ("open", open),
+    ]
 }
 
 /// Smooth (cosine) interpolation through the key poses over `len` seconds.
@@ -75,32 +132,55 @@ fn sequence(t: f32, len: f32, keys: &[(&str, [f32; 22])]) -> [f32; 22] {
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into())).init();
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .init();
     let args = Args::parse();
     let hand = RobotHand::load(&args.hand)?;
-    let epoch = Timestamp { secs: args.epoch.unwrap_or_else(|| Timestamp::now().secs), micros: 0 };
+    let epoch = Timestamp {
+        secs: args.epoch.unwrap_or_else(|| Timestamp::now().secs),
+        micros: 0,
+    };
     let mut sim = SimBus::for_hand(&hand, 4.0);
     sim.record = false;
-    let log = CandumpWriter::create(&args.log, &hand.bus.interface, epoch).with_context(|| format!("creating {}", args.log.display()))?;
+    let log = CandumpWriter::create(&args.log, &hand.bus.interface, epoch)
+        .with_context(|| format!("creating {}", args.log.display()))?;
     let mut ctl = Controller::new(hand.clone(), LoggingBus::new(sim, log)).guard();
     let keys = key_poses();
     let period = hand.period();
     let cycles = (args.seconds / period.as_secs_f32()).ceil() as u32;
     let lost_from = Duration::from_secs_f32(0.4 * args.seconds);
     let lost_to = lost_from + Duration::from_millis(args.lost_ms);
-    println!("{}: {} joints at {} Hz for {} s; hand lost from {:.2} s to {:.2} s", hand.name, hand.joints.len(), hand.control.rate_hz, args.seconds, lost_from.as_secs_f32(), lost_to.as_secs_f32());
+    println!(
+        "{}: {} joints at {} Hz for {} s; hand lost from {:.2} s to {:.2} s",
+        hand.name,
+        hand.joints.len(),
+        hand.control.rate_hz,
+        args.seconds,
+        lost_from.as_secs_f32(),
+        lost_to.as_secs_f32()
+    );
     let mut worst = 0.0f32;
     for k in 0..cycles {
         let now = period * k;
         let t = now.as_secs_f32();
-        let est = if now >= lost_from && now < lost_to { HandEstimate::lost() } else { HandEstimate::tracked(sequence(t, args.seconds, &keys)) };
+        let est = if now >= lost_from && now < lost_to {
+            HandEstimate::lost()
+        } else {
+            HandEstimate::tracked(sequence(t, args.seconds, &keys))
+        };
         let r = ctl.step(now, Some(&est))?;
         let sim = ctl.bus().inner();
         for (i, (j, tgt)) in hand.joints.iter().zip(ctl.targets()).enumerate() {
             worst = worst.max((j.joint_deg(sim.nodes()[i].position()) - tgt.position_deg).abs());
         }
         if k % (hand.control.rate_hz as u32 / 2) == 0 {
-            println!("t = {t:5.2} s  {:?}  {:?}  max |joint − target| over the last 0.5 s = {worst:.2}°", r.phase, r.mode);
+            println!(
+                "t = {t:5.2} s  {:?}  {:?}  max |joint − target| over the last 0.5 s = {worst:.2}°",
+                r.phase, r.mode
+            );
             worst = 0.0;
         }
     }
@@ -109,6 +189,12 @@ fn main() -> anyhow::Result<()> {
     let stats = ctl.stats();
     let ctl = ctl.into_inner();
     ctl.into_bus().finish()?;
-    println!("sent {} frames, received {}, bus errors {}; log: {}", stats.sent, stats.received, stats.no_buffer_space + stats.io_errors + stats.error_frames, args.log.display());
+    println!(
+        "sent {} frames, received {}, bus errors {}; log: {}",
+        stats.sent,
+        stats.received,
+        stats.no_buffer_space + stats.io_errors + stats.error_frames,
+        args.log.display()
+    );
     Ok(())
 }

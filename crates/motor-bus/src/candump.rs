@@ -29,13 +29,21 @@ impl Timestamp {
     /// `base + offset`, to the microsecond.
     pub fn offset(base: Timestamp, offset: Duration) -> Self {
         let total = base.micros as u128 + offset.as_micros();
-        Self { secs: base.secs + (total / 1_000_000) as u64, micros: (total % 1_000_000) as u32 }
+        Self {
+            secs: base.secs + (total / 1_000_000) as u64,
+            micros: (total % 1_000_000) as u32,
+        }
     }
 
     /// The current wall-clock time.
     pub fn now() -> Self {
-        let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
-        Self { secs: d.as_secs(), micros: d.subsec_micros() }
+        let d = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap_or_default();
+        Self {
+            secs: d.as_secs(),
+            micros: d.subsec_micros(),
+        }
     }
 }
 
@@ -77,7 +85,11 @@ pub enum LogError {
 
 /// Formats one log line (without the newline).
 pub fn format_line(out: &mut String, ts: Timestamp, interface: &str, frame: &CanFrame) {
-    let _ = write!(out, "({:010}.{:06}) {} {}", ts.secs, ts.micros, interface, frame);
+    let _ = write!(
+        out,
+        "({:010}.{:06}) {} {}",
+        ts.secs, ts.micros, interface, frame
+    );
 }
 
 /// Parses one log line.
@@ -87,8 +99,13 @@ pub fn parse_line(line: &str) -> Result<LogEntry, String> {
     let iface = parts.next().ok_or("missing interface")?;
     let frame = parts.next().ok_or("missing frame")?;
     // candump -x appends a direction/flags field; anything beyond is ignored like canplayer does.
-    let ts = ts.strip_prefix('(').and_then(|t| t.strip_suffix(')')).ok_or("timestamp must be `(secs.micros)`")?;
-    let (s, us) = ts.split_once('.').ok_or("timestamp must be `(secs.micros)`")?;
+    let ts = ts
+        .strip_prefix('(')
+        .and_then(|t| t.strip_suffix(')'))
+        .ok_or("timestamp must be `(secs.micros)`")?;
+    let (s, us) = ts
+        .split_once('.')
+        .ok_or("timestamp must be `(secs.micros)`")?;
     let secs: u64 = s.parse().map_err(|_| format!("bad seconds `{s}`"))?;
     if us.len() != 6 {
         return Err(format!("timestamp needs 6 microsecond digits, got `{us}`"));
@@ -100,7 +117,12 @@ pub fn parse_line(line: &str) -> Result<LogEntry, String> {
     }
     let raw = u32::from_str_radix(id, 16).map_err(|_| format!("bad CAN id `{id}`"))?;
     let frame = if let Some(r) = data.strip_prefix('R').or_else(|| data.strip_prefix('r')) {
-        let len = if r.is_empty() { 0 } else { r.parse::<u8>().map_err(|_| format!("bad remote length `{r}`"))? };
+        let len = if r.is_empty() {
+            0
+        } else {
+            r.parse::<u8>()
+                .map_err(|_| format!("bad remote length `{r}`"))?
+        };
         CanFrame::new_remote(raw & CAN_EFF_MAX, id.len() == 8, len).map_err(|e| e.to_string())?
     } else {
         let data = data.split('_').next().unwrap_or(data); // `_<len8_dlc>` suffix
@@ -110,7 +132,10 @@ pub fn parse_line(line: &str) -> Result<LogEntry, String> {
         }
         let mut bytes = Vec::with_capacity(clean.len() / 2);
         for i in (0..clean.len()).step_by(2) {
-            bytes.push(u8::from_str_radix(&clean[i..i + 2], 16).map_err(|_| format!("bad data byte `{}`", &clean[i..i + 2]))?);
+            bytes.push(
+                u8::from_str_radix(&clean[i..i + 2], 16)
+                    .map_err(|_| format!("bad data byte `{}`", &clean[i..i + 2]))?,
+            );
         }
         match id.len() {
             3 => CanFrame::new(raw, &bytes).map_err(|e| e.to_string())?,
@@ -123,16 +148,27 @@ pub fn parse_line(line: &str) -> Result<LogEntry, String> {
                 CanFrame::new_error(raw & !CAN_ERR_FLAG, d)
             }
             8 => CanFrame::new_extended(raw, &bytes).map_err(|e| e.to_string())?,
-            n => return Err(format!("CAN id must have 3 (standard) or 8 (extended) hex digits, got {n}")),
+            n => {
+                return Err(format!(
+                    "CAN id must have 3 (standard) or 8 (extended) hex digits, got {n}"
+                ));
+            }
         }
     };
-    Ok(LogEntry { timestamp: Timestamp { secs, micros }, interface: iface.to_string(), frame })
+    Ok(LogEntry {
+        timestamp: Timestamp { secs, micros },
+        interface: iface.to_string(),
+        frame,
+    })
 }
 
 /// Reads a whole log file.
 pub fn read_log(path: impl AsRef<Path>) -> Result<Vec<LogEntry>, LogError> {
     let path = path.as_ref();
-    let io = |source| LogError::Io { path: path.to_path_buf(), source };
+    let io = |source| LogError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     let f = File::open(path).map_err(io)?;
     read_log_from(BufReader::new(f), path)
 }
@@ -141,11 +177,19 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<Vec<LogEntry>, LogError> {
 pub fn read_log_from(r: impl BufRead, path: &Path) -> Result<Vec<LogEntry>, LogError> {
     let mut out = Vec::new();
     for (i, line) in r.lines().enumerate() {
-        let line = line.map_err(|source| LogError::Io { path: path.to_path_buf(), source })?;
+        let line = line.map_err(|source| LogError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         if line.trim().is_empty() {
             continue;
         }
-        let e = parse_line(&line).map_err(|message| LogError::Parse { path: path.to_path_buf(), line: i + 1, message, text: line.clone() })?;
+        let e = parse_line(&line).map_err(|message| LogError::Parse {
+            path: path.to_path_buf(),
+            line: i + 1,
+            message,
+            text: line.clone(),
+        })?;
         out.push(e);
     }
     Ok(out)
@@ -164,24 +208,48 @@ pub struct CandumpWriter {
 
 impl CandumpWriter {
     /// A log file at `path`, frames stamped `base + now`.
-    pub fn create(path: impl AsRef<Path>, interface: &str, base: Timestamp) -> Result<Self, LogError> {
+    pub fn create(
+        path: impl AsRef<Path>,
+        interface: &str,
+        base: Timestamp,
+    ) -> Result<Self, LogError> {
         let path = path.as_ref().to_path_buf();
         let mut tmp = path.clone().into_os_string();
         tmp.push(".partial");
         let tmp = PathBuf::from(tmp);
-        let f = File::create(&tmp).map_err(|source| LogError::Io { path: tmp.clone(), source })?;
-        Ok(Self { out: BufWriter::new(Box::new(f)), interface: interface.into(), base, line: String::new(), rename: Some((tmp, path)) })
+        let f = File::create(&tmp).map_err(|source| LogError::Io {
+            path: tmp.clone(),
+            source,
+        })?;
+        Ok(Self {
+            out: BufWriter::new(Box::new(f)),
+            interface: interface.into(),
+            base,
+            line: String::new(),
+            rename: Some((tmp, path)),
+        })
     }
 
     /// A log written to any writer.
     pub fn new(w: impl Write + Send + 'static, interface: &str, base: Timestamp) -> Self {
-        Self { out: BufWriter::new(Box::new(w)), interface: interface.into(), base, line: String::new(), rename: None }
+        Self {
+            out: BufWriter::new(Box::new(w)),
+            interface: interface.into(),
+            base,
+            line: String::new(),
+            rename: None,
+        }
     }
 
     /// Appends one frame seen at `now` (time since the loop started).
     pub fn write(&mut self, now: Duration, frame: &CanFrame) -> std::io::Result<()> {
         self.line.clear();
-        format_line(&mut self.line, Timestamp::offset(self.base, now), &self.interface, frame);
+        format_line(
+            &mut self.line,
+            Timestamp::offset(self.base, now),
+            &self.interface,
+            frame,
+        );
         self.line.push('\n');
         self.out.write_all(self.line.as_bytes())
     }
@@ -194,7 +262,10 @@ impl CandumpWriter {
     fn close(&mut self) -> Result<(), LogError> {
         let flushed = self.out.flush();
         if let Some((tmp, path)) = self.rename.take() {
-            flushed.map_err(|source| LogError::Io { path: tmp.clone(), source })?;
+            flushed.map_err(|source| LogError::Io {
+                path: tmp.clone(),
+                source,
+            })?;
             std::fs::rename(&tmp, &path).map_err(|source| LogError::Io { path, source })?;
         }
         Ok(())
@@ -219,7 +290,11 @@ pub struct LoggingBus<B> {
 impl<B: CanBus> LoggingBus<B> {
     /// Wraps `inner`, logging to `log`.
     pub fn new(inner: B, log: CandumpWriter) -> Self {
-        Self { inner, log: Some(log), failed: false }
+        Self {
+            inner,
+            log: Some(log),
+            failed: false,
+        }
     }
 
     /// The wrapped bus.
@@ -281,9 +356,18 @@ mod tests {
     #[test]
     fn parses_the_documented_example() {
         let e = parse_line("(1700000000.123456) can0 001#FFFFFFFFFFFFFFFC").unwrap();
-        assert_eq!(e.timestamp, Timestamp { secs: 1_700_000_000, micros: 123_456 });
+        assert_eq!(
+            e.timestamp,
+            Timestamp {
+                secs: 1_700_000_000,
+                micros: 123_456
+            }
+        );
         assert_eq!(e.interface, "can0");
-        assert_eq!(e.frame, CanFrame::new(1, &crate::protocol::mit::ENTER_MOTOR_MODE).unwrap());
+        assert_eq!(
+            e.frame,
+            CanFrame::new(1, &crate::protocol::mit::ENTER_MOTOR_MODE).unwrap()
+        );
         let mut s = String::new();
         format_line(&mut s, e.timestamp, &e.interface, &e.frame);
         assert_eq!(s, "(1700000000.123456) can0 001#FFFFFFFFFFFFFFFC");
@@ -296,7 +380,10 @@ mod tests {
             CanFrame::new_extended(0x1ABC_DEF0, &[1, 2, 3]).unwrap(),
             CanFrame::new_remote(0x123, false, 0).unwrap(),
             CanFrame::new_remote(0x123, false, 6).unwrap(),
-            CanFrame::new_error(error_class::BUS_OFF | error_class::CONTROLLER, [0, 4, 0, 0, 0, 0, 0, 0]),
+            CanFrame::new_error(
+                error_class::BUS_OFF | error_class::CONTROLLER,
+                [0, 4, 0, 0, 0, 0, 0, 0],
+            ),
         ];
         for f in frames {
             let mut s = String::new();
@@ -308,18 +395,39 @@ mod tests {
     #[test]
     fn bad_lines_are_errors_with_line_numbers() {
         let text = "(1.000000) can0 001#00\n(1.000001) can0 0012#00\n";
-        let e = read_log_from(text.as_bytes(), Path::new("x.log")).unwrap_err().to_string();
+        let e = read_log_from(text.as_bytes(), Path::new("x.log"))
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("x.log:2:"), "{e}");
-        for bad in ["1.000000 can0 001#00", "(1.0) can0 001#00", "(1.000000) can0 001", "(1.000000) can0 001#0",
-                    "(1.000000) can0 001##100", "(1.000000) can0 800#00", "(1.000000) can0 001#0011223344556677889"] {
+        for bad in [
+            "1.000000 can0 001#00",
+            "(1.0) can0 001#00",
+            "(1.000000) can0 001",
+            "(1.000000) can0 001#0",
+            "(1.000000) can0 001##100",
+            "(1.000000) can0 800#00",
+            "(1.000000) can0 001#0011223344556677889",
+        ] {
             assert!(parse_line(bad).is_err(), "{bad}");
         }
     }
 
     #[test]
     fn timestamps_add_exactly() {
-        let t = Timestamp::offset(Timestamp { secs: 10, micros: 999_999 }, Duration::from_micros(2));
-        assert_eq!(t, Timestamp { secs: 11, micros: 1 });
+        let t = Timestamp::offset(
+            Timestamp {
+                secs: 10,
+                micros: 999_999,
+            },
+            Duration::from_micros(2),
+        );
+        assert_eq!(
+            t,
+            Timestamp {
+                secs: 11,
+                micros: 1
+            }
+        );
     }
 
     proptest::proptest! {

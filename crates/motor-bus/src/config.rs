@@ -68,11 +68,21 @@ impl Source<'_> {
         let offset = offset.min(self.text.len());
         let before = &self.text.as_bytes()[..offset];
         let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
-        let col = offset - before.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1) + 1;
+        let col = offset
+            - before
+                .iter()
+                .rposition(|&b| b == b'\n')
+                .map_or(0, |p| p + 1)
+            + 1;
         (line, col)
     }
 
-    pub(crate) fn err(&self, span: Range<usize>, field: &str, message: impl Into<String>) -> ConfigError {
+    pub(crate) fn err(
+        &self,
+        span: Range<usize>,
+        field: &str,
+        message: impl Into<String>,
+    ) -> ConfigError {
         let (line, column) = self.line_col(span.start);
         ConfigError::Invalid {
             path: self.path.to_path_buf(),
@@ -88,14 +98,18 @@ impl Source<'_> {
     fn toml_err(&self, e: &toml::de::Error) -> ConfigError {
         let span = e.span().unwrap_or(0..0);
         let msg = e.message().to_string();
-        let field = backticked(&msg).or_else(|| self.key_at(span.start)).unwrap_or_else(|| "-".into());
+        let field = backticked(&msg)
+            .or_else(|| self.key_at(span.start))
+            .unwrap_or_else(|| "-".into());
         self.err(span, &field, msg)
     }
 
     fn key_at(&self, offset: usize) -> Option<String> {
         let offset = offset.min(self.text.len());
         let start = self.text[..offset].rfind('\n').map_or(0, |p| p + 1);
-        let end = self.text[start..].find('\n').map_or(self.text.len(), |p| start + p);
+        let end = self.text[start..]
+            .find('\n')
+            .map_or(self.text.len(), |p| start + p);
         let line = &self.text[start..end];
         let trimmed = line.trim();
         if let Some(eq) = trimmed.find('=') {
@@ -106,7 +120,12 @@ impl Source<'_> {
             }
         }
         if trimmed.starts_with('[') {
-            return Some(trimmed.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+            return Some(
+                trimmed
+                    .trim_matches(|c| c == '[' || c == ']')
+                    .trim()
+                    .to_string(),
+            );
         }
         None
     }
@@ -119,7 +138,10 @@ fn backticked(msg: &str) -> Option<String> {
 }
 
 fn read(path: &Path) -> Result<String, ConfigError> {
-    std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })
+    std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -186,14 +208,21 @@ impl MotorModels {
     /// Parses motor-model TOML; `path` is used in error messages.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ConfigError> {
         let src = Source { path, text };
-        let raw: BTreeMap<String, Spanned<RawModel>> = toml::from_str(text).map_err(|e| src.toml_err(&e))?;
+        let raw: BTreeMap<String, Spanned<RawModel>> =
+            toml::from_str(text).map_err(|e| src.toml_err(&e))?;
         let mut models = BTreeMap::new();
         for (name, m) in raw {
             let m = m.into_inner();
             let span = |s: &Spanned<[f32; 2]>, field: &str| -> Result<Span, ConfigError> {
                 let [lo, hi] = *s.get_ref();
                 if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                    return Err(src.err(s.span(), field, format!("model {name}: need finite [min, max] with min < max, got [{lo}, {hi}]")));
+                    return Err(src.err(
+                        s.span(),
+                        field,
+                        format!(
+                            "model {name}: need finite [min, max] with min < max, got [{lo}, {hi}]"
+                        ),
+                    ));
                 }
                 Ok(Span::new(lo, hi))
             };
@@ -205,7 +234,11 @@ impl MotorModels {
                 torque: span(&m.torque, "torque")?,
             };
             if r.kp.min < 0.0 || r.kd.min < 0.0 {
-                return Err(src.err(m.kp.span(), "kp", format!("model {name}: gain ranges cannot be negative")));
+                return Err(src.err(
+                    m.kp.span(),
+                    "kp",
+                    format!("model {name}: gain ranges cannot be negative"),
+                ));
             }
             models.insert(name, r);
         }
@@ -265,7 +298,11 @@ impl JointLimits {
     /// Clamps a position (degrees) into the limits. NaN maps to the midpoint.
     #[inline]
     pub fn clamp(&self, deg: f32) -> f32 {
-        if deg.is_nan() { 0.5 * (self.min_deg + self.max_deg) } else { deg.clamp(self.min_deg, self.max_deg) }
+        if deg.is_nan() {
+            0.5 * (self.min_deg + self.max_deg)
+        } else {
+            deg.clamp(self.min_deg, self.max_deg)
+        }
     }
 }
 
@@ -604,7 +641,11 @@ pub const DEFAULT_RATE_HZ: f32 = 150.0;
 fn finite_pos(src: &Source, v: &Spanned<f32>, field: &str) -> Result<f32, ConfigError> {
     let x = *v.get_ref();
     if !(x.is_finite() && x > 0.0) {
-        return Err(src.err(v.span(), field, format!("must be a finite number > 0, got {x}")));
+        return Err(src.err(
+            v.span(),
+            field,
+            format!("must be a finite number > 0, got {x}"),
+        ));
     }
     Ok(x)
 }
@@ -612,7 +653,11 @@ fn finite_pos(src: &Source, v: &Spanned<f32>, field: &str) -> Result<f32, Config
 fn finite_nonneg(src: &Source, v: &Spanned<f32>, field: &str) -> Result<f32, ConfigError> {
     let x = *v.get_ref();
     if !(x.is_finite() && x >= 0.0) {
-        return Err(src.err(v.span(), field, format!("must be a finite number ≥ 0, got {x}")));
+        return Err(src.err(
+            v.span(),
+            field,
+            format!("must be a finite number ≥ 0, got {x}"),
+        ));
     }
     Ok(x)
 }
@@ -621,7 +666,11 @@ fn sign_of(src: &Source, v: &Option<Spanned<f32>>) -> Result<f32, ConfigError> {
     match v {
         None => Ok(1.0),
         Some(s) if *s.get_ref() == 1.0 || *s.get_ref() == -1.0 => Ok(*s.get_ref()),
-        Some(s) => Err(src.err(s.span(), "sign", format!("must be 1 or -1, got {}", s.get_ref()))),
+        Some(s) => Err(src.err(
+            s.span(),
+            "sign",
+            format!("must be 1 or -1, got {}", s.get_ref()),
+        )),
     }
 }
 
@@ -630,7 +679,11 @@ fn human_source(src: &Source, s: &Spanned<String>) -> Result<usize, ConfigError>
         src.err(
             s.span(),
             "source",
-            format!("unknown human joint `{}`; expected one of: {}", s.get_ref(), HUMAN_JOINT_NAMES.join(", ")),
+            format!(
+                "unknown human joint `{}`; expected one of: {}",
+                s.get_ref(),
+                HUMAN_JOINT_NAMES.join(", ")
+            ),
         )
     })
 }
@@ -644,12 +697,17 @@ impl RobotHand {
         let src = Source { path, text: &text };
         let raw: RawHand = toml::from_str(&text).map_err(|e| src.toml_err(&e))?;
         let dir = path.parent().unwrap_or(Path::new("."));
-        let models_rel = raw.motor_models.as_ref().map_or("../motor-models.toml", |s| s.get_ref().as_str());
+        let models_rel = raw
+            .motor_models
+            .as_ref()
+            .map_or("../motor-models.toml", |s| s.get_ref().as_str());
         let models_path = dir.join(models_rel);
         let models = MotorModels::load(&models_path).map_err(|e| match (e, &raw.motor_models) {
-            (ConfigError::Io { source, .. }, Some(s)) => {
-                src.err(s.span(), "motor_models", format!("cannot read {}: {source}", models_path.display()))
-            }
+            (ConfigError::Io { source, .. }, Some(s)) => src.err(
+                s.span(),
+                "motor_models",
+                format!("cannot read {}: {source}", models_path.display()),
+            ),
             (e, _) => e,
         })?;
         let urdf = match &raw.urdf {
@@ -673,7 +731,12 @@ impl RobotHand {
         Self::from_raw(raw, &src, models, None)
     }
 
-    fn from_raw(raw: RawHand, src: &Source, models: &MotorModels, urdf: Option<&crate::urdf::Urdf>) -> Result<Self, ConfigError> {
+    fn from_raw(
+        raw: RawHand,
+        src: &Source,
+        models: &MotorModels,
+        urdf: Option<&crate::urdf::Urdf>,
+    ) -> Result<Self, ConfigError> {
         let name = raw.name.get_ref().trim().to_string();
         if name.is_empty() {
             return Err(src.err(raw.name.span(), "name", "must not be empty"));
@@ -682,9 +745,18 @@ impl RobotHand {
         let mit_reply_id = match &bus_raw.mit_reply_id {
             None => 0,
             Some(s) if *s.get_ref() <= 0x7FF => *s.get_ref() as u16,
-            Some(s) => return Err(src.err(s.span(), "mit_reply_id", format!("{:#X} is not an 11-bit CAN id", s.get_ref()))),
+            Some(s) => {
+                return Err(src.err(
+                    s.span(),
+                    "mit_reply_id",
+                    format!("{:#X} is not an 11-bit CAN id", s.get_ref()),
+                ));
+            }
         };
-        let bus = BusConfig { interface: bus_raw.interface.unwrap_or_else(|| "can0".into()), mit_reply_id };
+        let bus = BusConfig {
+            interface: bus_raw.interface.unwrap_or_else(|| "can0".into()),
+            mit_reply_id,
+        };
 
         let (c, _cspan) = split(raw.control);
         let rate_hz = match &c.rate_hz {
@@ -692,7 +764,9 @@ impl RobotHand {
             None => DEFAULT_RATE_HZ,
         };
         let max_step_ms = match &c.max_step_ms {
-            Some(m) if *m.get_ref() == 0 => return Err(src.err(m.span(), "max_step_ms", "must be > 0")),
+            Some(m) if *m.get_ref() == 0 => {
+                return Err(src.err(m.span(), "max_step_ms", "must be > 0"));
+            }
             Some(m) => *m.get_ref(),
             None => 50,
         };
@@ -706,9 +780,18 @@ impl RobotHand {
         let (f, _) = split(raw.filter);
         let filter = OneEuroConfig {
             enabled: f.enabled.unwrap_or(true),
-            min_cutoff_hz: f.min_cutoff_hz.as_ref().map_or(Ok(1.5), |v| finite_pos(src, v, "min_cutoff_hz"))?,
-            beta: f.beta.as_ref().map_or(Ok(0.02), |v| finite_nonneg(src, v, "beta"))?,
-            d_cutoff_hz: f.d_cutoff_hz.as_ref().map_or(Ok(1.0), |v| finite_pos(src, v, "d_cutoff_hz"))?,
+            min_cutoff_hz: f
+                .min_cutoff_hz
+                .as_ref()
+                .map_or(Ok(1.5), |v| finite_pos(src, v, "min_cutoff_hz"))?,
+            beta: f
+                .beta
+                .as_ref()
+                .map_or(Ok(0.02), |v| finite_nonneg(src, v, "beta"))?,
+            d_cutoff_hz: f
+                .d_cutoff_hz
+                .as_ref()
+                .map_or(Ok(1.0), |v| finite_pos(src, v, "d_cutoff_hz"))?,
         };
 
         let (t, _) = split(raw.tracking);
@@ -718,13 +801,25 @@ impl RobotHand {
                 "hold" => LostPolicy::Hold,
                 "relax" => LostPolicy::Relax,
                 "home" => LostPolicy::Home,
-                other => return Err(src.err(p.span(), "policy", format!("unknown policy `{other}`; expected hold, relax or home"))),
+                other => {
+                    return Err(src.err(
+                        p.span(),
+                        "policy",
+                        format!("unknown policy `{other}`; expected hold, relax or home"),
+                    ));
+                }
             },
         };
         let min_confidence = match &t.min_confidence {
             None => 0.5,
             Some(v) if (0.0..=1.0).contains(v.get_ref()) => *v.get_ref(),
-            Some(v) => return Err(src.err(v.span(), "min_confidence", format!("must be in [0, 1], got {}", v.get_ref()))),
+            Some(v) => {
+                return Err(src.err(
+                    v.span(),
+                    "min_confidence",
+                    format!("must be in [0, 1], got {}", v.get_ref()),
+                ));
+            }
         };
         let tracking = TrackingConfig {
             min_confidence,
@@ -732,23 +827,47 @@ impl RobotHand {
             policy,
             relax_after_ms: t.relax_after_ms,
             relax_ramp_ms: t.relax_ramp_ms.unwrap_or(200),
-            relax_kp_scale: t.relax_kp_scale.as_ref().map_or(Ok(0.0), |v| finite_nonneg(src, v, "relax_kp_scale"))?,
-            relax_kd_scale: t.relax_kd_scale.as_ref().map_or(Ok(0.5), |v| finite_nonneg(src, v, "relax_kd_scale"))?,
+            relax_kp_scale: t
+                .relax_kp_scale
+                .as_ref()
+                .map_or(Ok(0.0), |v| finite_nonneg(src, v, "relax_kp_scale"))?,
+            relax_kd_scale: t
+                .relax_kd_scale
+                .as_ref()
+                .map_or(Ok(0.5), |v| finite_nonneg(src, v, "relax_kd_scale"))?,
         };
 
         let (s, _) = split(raw.simulation);
         let reply_len = match &s.reply_len {
             None => 8,
             Some(v) if *v.get_ref() == 6 || *v.get_ref() == 8 => *v.get_ref(),
-            Some(v) => return Err(src.err(v.span(), "reply_len", format!("MIT replies are 6 or 8 bytes, got {}", v.get_ref()))),
+            Some(v) => {
+                return Err(src.err(
+                    v.span(),
+                    "reply_len",
+                    format!("MIT replies are 6 or 8 bytes, got {}", v.get_ref()),
+                ));
+            }
         };
         let simulation = SimulationConfig {
-            inertia: s.inertia.as_ref().map_or(Ok(0.002), |v| finite_pos(src, v, "inertia"))?,
-            damping: s.damping.as_ref().map_or(Ok(0.02), |v| finite_nonneg(src, v, "damping"))?,
+            inertia: s
+                .inertia
+                .as_ref()
+                .map_or(Ok(0.002), |v| finite_pos(src, v, "inertia"))?,
+            damping: s
+                .damping
+                .as_ref()
+                .map_or(Ok(0.02), |v| finite_nonneg(src, v, "damping"))?,
             quiet_timeout_ms: s.quiet_timeout_ms.unwrap_or(50),
             reply_len,
-            drive_kp: s.drive_kp.as_ref().map_or(Ok(20.0), |v| finite_pos(src, v, "drive_kp"))?,
-            drive_kd: s.drive_kd.as_ref().map_or(Ok(0.5), |v| finite_nonneg(src, v, "drive_kd"))?,
+            drive_kp: s
+                .drive_kp
+                .as_ref()
+                .map_or(Ok(20.0), |v| finite_pos(src, v, "drive_kp"))?,
+            drive_kd: s
+                .drive_kd
+                .as_ref()
+                .map_or(Ok(0.5), |v| finite_nonneg(src, v, "drive_kd"))?,
         };
 
         if raw.joint.is_empty() {
@@ -762,7 +881,11 @@ impl RobotHand {
             let j = rj.get_ref();
             let jname = j.name.get_ref().clone();
             if names.insert(jname.clone(), joints.len()).is_some() {
-                return Err(src.err(j.name.span(), "name", format!("joint `{jname}` is defined twice")));
+                return Err(src.err(
+                    j.name.span(),
+                    "name",
+                    format!("joint `{jname}` is defined twice"),
+                ));
             }
             let joint = parse_joint(src, rj, models)?;
             for id in can_ids_of(&joint.motor) {
@@ -771,25 +894,46 @@ impl RobotHand {
                         MotorConfig::Mit { .. } => "motor_id",
                         MotorConfig::Canopen { .. } => "node_id",
                     };
-                    let span = j.motor_id.as_ref().or(j.node_id.as_ref()).map_or(rj.span(), |s| s.span());
-                    return Err(src.err(span, field, format!("CAN id {id:#05X} of joint `{jname}` is already used by `{other}`")));
+                    let span = j
+                        .motor_id
+                        .as_ref()
+                        .or(j.node_id.as_ref())
+                        .map_or(rj.span(), |s| s.span());
+                    return Err(src.err(
+                        span,
+                        field,
+                        format!("CAN id {id:#05X} of joint `{jname}` is already used by `{other}`"),
+                    ));
                 }
             }
             joints.push(joint);
         }
-        if joints.iter().any(|j| matches!(j.motor, MotorConfig::Mit { .. })) {
+        if joints
+            .iter()
+            .any(|j| matches!(j.motor, MotorConfig::Mit { .. }))
+        {
             if let Some(other) = ids.get(&(mit_reply_id as u32)) {
                 let span = bus_raw.mit_reply_id.as_ref().map_or(0..0, |s| s.span());
-                return Err(src.err(span, "mit_reply_id", format!("MIT reply id {mit_reply_id:#05X} is already used by joint `{other}`")));
+                return Err(src.err(
+                    span,
+                    "mit_reply_id",
+                    format!("MIT reply id {mit_reply_id:#05X} is already used by joint `{other}`"),
+                ));
             }
         }
         // NMT (0x000) and SYNC (0x080) are broadcast: an MIT motor or reply id must avoid them
         // whenever a CANopen drive shares the bus.
-        let any_canopen = joints.iter().any(|j| matches!(j.motor, MotorConfig::Canopen { .. }));
+        let any_canopen = joints
+            .iter()
+            .any(|j| matches!(j.motor, MotorConfig::Canopen { .. }));
         if any_canopen {
             for (rj, j) in raw.joint.iter().zip(&joints) {
                 if let MotorConfig::Mit { motor_id, .. } = j.motor {
-                    if motor_id == 0 || motor_id == 0x080 || mit_reply_id == 0 || mit_reply_id == 0x080 {
+                    if motor_id == 0
+                        || motor_id == 0x080
+                        || mit_reply_id == 0
+                        || mit_reply_id == 0x080
+                    {
                         return Err(src.err(rj.span(), "motor_id", "an MIT id or mit_reply_id of 0x000 or 0x080 collides with CANopen NMT/SYNC on this bus"));
                     }
                 }
@@ -800,18 +944,48 @@ impl RobotHand {
         for rm in &raw.mimic {
             let m = rm.get_ref();
             let follows = *names.get(m.follows.get_ref()).ok_or_else(|| {
-                src.err(m.follows.span(), "follows", format!("no motorised joint named `{}`", m.follows.get_ref()))
+                src.err(
+                    m.follows.span(),
+                    "follows",
+                    format!("no motorised joint named `{}`", m.follows.get_ref()),
+                )
             })?;
             if names.contains_key(m.name.get_ref()) {
-                return Err(src.err(m.name.span(), "name", format!("`{}` is a motorised joint, it cannot also be a mimic", m.name.get_ref())));
+                return Err(src.err(
+                    m.name.span(),
+                    "name",
+                    format!(
+                        "`{}` is a motorised joint, it cannot also be a mimic",
+                        m.name.get_ref()
+                    ),
+                ));
             }
             if !m.multiplier.is_finite() || !m.offset_deg.is_finite() {
-                return Err(src.err(rm.span(), "multiplier", "multiplier and offset_deg must be finite"));
+                return Err(src.err(
+                    rm.span(),
+                    "multiplier",
+                    "multiplier and offset_deg must be finite",
+                ));
             }
-            mimics.push(MimicJoint { name: m.name.get_ref().clone(), follows, multiplier: m.multiplier, offset_deg: m.offset_deg });
+            mimics.push(MimicJoint {
+                name: m.name.get_ref().clone(),
+                follows,
+                multiplier: m.multiplier,
+                offset_deg: m.offset_deg,
+            });
         }
 
-        let mut hand = RobotHand { name, path: None, bus, control, filter, tracking, simulation, joints, mimics };
+        let mut hand = RobotHand {
+            name,
+            path: None,
+            bus,
+            control,
+            filter,
+            tracking,
+            simulation,
+            joints,
+            mimics,
+        };
         if let Some(u) = urdf {
             // URDF errors keep the URDF's own path and line.
             hand.apply_urdf(u)?;
@@ -827,20 +1001,38 @@ impl RobotHand {
             if let Some(u) = urdf.joints.iter().find(|u| u.name == j.name) {
                 if let Some(l) = u.limit {
                     let (lo, hi) = (l.lower.to_degrees() as f32, l.upper.to_degrees() as f32);
-                    if !(lo < hi) {
-                        return Err(ConfigError::Invalid { path: path.clone(), line: u.line, column: 1, field: "limit".into(), message: format!("joint `{}`: lower {} ≥ upper {}", u.name, l.lower, l.upper) });
+                    if lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less) {
+                        return Err(ConfigError::Invalid {
+                            path: path.clone(),
+                            line: u.line,
+                            column: 1,
+                            field: "limit".into(),
+                            message: format!(
+                                "joint `{}`: lower {} ≥ upper {}",
+                                u.name, l.lower, l.upper
+                            ),
+                        });
                     }
-                    let vel = if l.velocity > 0.0 { l.velocity.to_degrees() as f32 } else { j.limits.velocity_deg_s };
+                    let vel = if l.velocity > 0.0 {
+                        l.velocity.to_degrees() as f32
+                    } else {
+                        j.limits.velocity_deg_s
+                    };
                     if let MotorConfig::Mit { ranges, model, .. } = &j.motor {
                         let at_motor = |deg: f32| (deg - j.zero_deg).to_radians() * j.ratio;
-                        let out_of_range = [lo, hi].iter().any(|&d| !(ranges.position.min..=ranges.position.max).contains(&at_motor(d)));
+                        let out_of_range = [lo, hi].iter().any(|&d| {
+                            !(ranges.position.min..=ranges.position.max).contains(&at_motor(d))
+                        });
                         if out_of_range || vel.to_radians() * j.ratio.abs() > ranges.velocity.max {
                             return Err(ConfigError::Invalid {
                                 path: path.clone(),
                                 line: u.line,
                                 column: 1,
                                 field: "limit".into(),
-                                message: format!("joint `{}`: URDF limits [{lo:.1}°, {hi:.1}°] at {vel:.0}°/s exceed {model}'s range", u.name),
+                                message: format!(
+                                    "joint `{}`: URDF limits [{lo:.1}°, {hi:.1}°] at {vel:.0}°/s exceed {model}'s range",
+                                    u.name
+                                ),
                             });
                         }
                     }
@@ -856,15 +1048,20 @@ impl RobotHand {
                 if self.mimics.iter().any(|x| x.name == u.name) {
                     continue;
                 }
-                let follows = self.joints.iter().position(|j| j.name == m.joint).ok_or_else(|| {
-                    ConfigError::Invalid {
+                let follows = self
+                    .joints
+                    .iter()
+                    .position(|j| j.name == m.joint)
+                    .ok_or_else(|| ConfigError::Invalid {
                         path: path.clone(),
                         line: u.line,
                         column: 1,
                         field: "mimic".into(),
-                        message: format!("joint `{}` mimics `{}`, which is not a motorised joint of the hand", u.name, m.joint),
-                    }
-                })?;
+                        message: format!(
+                            "joint `{}` mimics `{}`, which is not a motorised joint of the hand",
+                            u.name, m.joint
+                        ),
+                    })?;
                 self.mimics.push(MimicJoint {
                     name: u.name.clone(),
                     follows,
@@ -903,54 +1100,120 @@ pub(crate) fn can_ids_of(m: &MotorConfig) -> Vec<u32> {
         MotorConfig::Mit { motor_id, .. } => vec![*motor_id as u32],
         MotorConfig::Canopen { node_id, .. } => {
             let n = *node_id as u32;
-            vec![0x080 + n, 0x180 + n, 0x200 + n, 0x580 + n, 0x600 + n, 0x700 + n]
+            vec![
+                0x080 + n,
+                0x180 + n,
+                0x200 + n,
+                0x580 + n,
+                0x600 + n,
+                0x700 + n,
+            ]
         }
     }
 }
 
-fn parse_joint(src: &Source, rj: &Spanned<RawJoint>, models: &MotorModels) -> Result<JointConfig, ConfigError> {
+fn parse_joint(
+    src: &Source,
+    rj: &Spanned<RawJoint>,
+    models: &MotorModels,
+) -> Result<JointConfig, ConfigError> {
     let j = rj.get_ref();
     let jname = j.name.get_ref().clone();
     let whole = rj.span();
-    let need = |field: &str| src.err(whole.clone(), field, format!("joint `{jname}`: missing field `{field}`"));
+    let need = |field: &str| {
+        src.err(
+            whole.clone(),
+            field,
+            format!("joint `{jname}`: missing field `{field}`"),
+        )
+    };
     let protocol = j.protocol.as_ref().map_or("mit", |p| p.get_ref().as_str());
     let motor = match protocol {
         "mit" => {
             let id = j.motor_id.as_ref().ok_or_else(|| need("motor_id"))?;
             // The reply carries the id in one byte, so MIT ids stop at 255.
             if !(1..=0xFF).contains(id.get_ref()) {
-                return Err(src.err(id.span(), "motor_id", format!("MIT motor ids are 1..=255, got {}", id.get_ref())));
+                return Err(src.err(
+                    id.span(),
+                    "motor_id",
+                    format!("MIT motor ids are 1..=255, got {}", id.get_ref()),
+                ));
             }
             let model = j.model.as_ref().ok_or_else(|| need("model"))?;
             let ranges = *models.get(model.get_ref()).ok_or_else(|| {
                 let known: Vec<&str> = models.names().collect();
-                src.err(model.span(), "model", format!("unknown motor model `{}`; known: {}", model.get_ref(), known.join(", ")))
+                src.err(
+                    model.span(),
+                    "model",
+                    format!(
+                        "unknown motor model `{}`; known: {}",
+                        model.get_ref(),
+                        known.join(", ")
+                    ),
+                )
             })?;
-            MotorConfig::Mit { motor_id: *id.get_ref() as u16, model: model.get_ref().clone(), ranges }
+            MotorConfig::Mit {
+                motor_id: *id.get_ref() as u16,
+                model: model.get_ref().clone(),
+                ranges,
+            }
         }
         "canopen" => {
             let node = j.node_id.as_ref().ok_or_else(|| need("node_id"))?;
             if !(1..=127).contains(node.get_ref()) {
-                return Err(src.err(node.span(), "node_id", format!("CANopen node ids are 1..=127, got {}", node.get_ref())));
+                return Err(src.err(
+                    node.span(),
+                    "node_id",
+                    format!("CANopen node ids are 1..=127, got {}", node.get_ref()),
+                ));
             }
-            let cpr = j.counts_per_rad.as_ref().ok_or_else(|| need("counts_per_rad"))?;
+            let cpr = j
+                .counts_per_rad
+                .as_ref()
+                .ok_or_else(|| need("counts_per_rad"))?;
             if !(cpr.get_ref().is_finite() && *cpr.get_ref() > 0.0) {
                 return Err(src.err(cpr.span(), "counts_per_rad", "must be a finite number > 0"));
             }
-            MotorConfig::Canopen { node_id: *node.get_ref() as u8, counts_per_rad: *cpr.get_ref() }
+            MotorConfig::Canopen {
+                node_id: *node.get_ref() as u8,
+                counts_per_rad: *cpr.get_ref(),
+            }
         }
         other => {
             let span = j.protocol.as_ref().map_or(whole.clone(), |p| p.span());
-            return Err(src.err(span, "protocol", format!("unknown protocol `{other}`; expected mit or canopen")));
+            return Err(src.err(
+                span,
+                "protocol",
+                format!("unknown protocol `{other}`; expected mit or canopen"),
+            ));
         }
     };
-    let lim = j.position_limits_deg.as_ref().ok_or_else(|| need("position_limits_deg"))?;
+    let lim = j
+        .position_limits_deg
+        .as_ref()
+        .ok_or_else(|| need("position_limits_deg"))?;
     let [lo, hi] = *lim.get_ref();
     if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-        return Err(src.err(lim.span(), "position_limits_deg", format!("need finite [min, max] with min < max, got [{lo}, {hi}]")));
+        return Err(src.err(
+            lim.span(),
+            "position_limits_deg",
+            format!("need finite [min, max] with min < max, got [{lo}, {hi}]"),
+        ));
     }
-    let vel = finite_pos(src, j.velocity_limit_deg_s.as_ref().ok_or_else(|| need("velocity_limit_deg_s"))?, "velocity_limit_deg_s")?;
-    let acc = finite_pos(src, j.acceleration_limit_deg_s2.as_ref().ok_or_else(|| need("acceleration_limit_deg_s2"))?, "acceleration_limit_deg_s2")?;
+    let vel = finite_pos(
+        src,
+        j.velocity_limit_deg_s
+            .as_ref()
+            .ok_or_else(|| need("velocity_limit_deg_s"))?,
+        "velocity_limit_deg_s",
+    )?;
+    let acc = finite_pos(
+        src,
+        j.acceleration_limit_deg_s2
+            .as_ref()
+            .ok_or_else(|| need("acceleration_limit_deg_s2"))?,
+        "acceleration_limit_deg_s2",
+    )?;
     let ratio = match &j.ratio {
         None => 1.0,
         Some(r) if r.get_ref().is_finite() && *r.get_ref() != 0.0 => *r.get_ref(),
@@ -964,10 +1227,24 @@ fn parse_joint(src: &Source, rj: &Spanned<RawJoint>, models: &MotorModels) -> Re
             let kp = finite_nonneg(src, kp_s, "kp")?;
             let kd = finite_nonneg(src, kd_s, "kd")?;
             if kp < ranges.kp.min || kp > ranges.kp.max {
-                return Err(src.err(kp_s.span(), "kp", format!("{kp} is outside {model}'s Kp range [{}, {}]", ranges.kp.min, ranges.kp.max)));
+                return Err(src.err(
+                    kp_s.span(),
+                    "kp",
+                    format!(
+                        "{kp} is outside {model}'s Kp range [{}, {}]",
+                        ranges.kp.min, ranges.kp.max
+                    ),
+                ));
             }
             if kd < ranges.kd.min || kd > ranges.kd.max {
-                return Err(src.err(kd_s.span(), "kd", format!("{kd} is outside {model}'s Kd range [{}, {}]", ranges.kd.min, ranges.kd.max)));
+                return Err(src.err(
+                    kd_s.span(),
+                    "kd",
+                    format!(
+                        "{kd} is outside {model}'s Kd range [{}, {}]",
+                        ranges.kd.min, ranges.kd.max
+                    ),
+                ));
             }
             // The whole joint range, seen at the motor, must be encodable.
             for deg in [lo, hi] {
@@ -978,42 +1255,86 @@ fn parse_joint(src: &Source, rj: &Spanned<RawJoint>, models: &MotorModels) -> Re
             }
             let vm = vel.to_radians() * ratio.abs();
             if vm > ranges.velocity.max {
-                let span = j.velocity_limit_deg_s.as_ref().map_or(whole.clone(), |s| s.span());
-                return Err(src.err(span, "velocity_limit_deg_s", format!("{vel}°/s is {vm:.2} rad/s at the motor, above {model}'s {} rad/s", ranges.velocity.max)));
+                let span = j
+                    .velocity_limit_deg_s
+                    .as_ref()
+                    .map_or(whole.clone(), |s| s.span());
+                return Err(src.err(
+                    span,
+                    "velocity_limit_deg_s",
+                    format!(
+                        "{vel}°/s is {vm:.2} rad/s at the motor, above {model}'s {} rad/s",
+                        ranges.velocity.max
+                    ),
+                ));
             }
             (kp, kd)
         }
         MotorConfig::Canopen { .. } => (
-            j.kp.as_ref().map_or(Ok(0.0), |v| finite_nonneg(src, v, "kp"))?,
-            j.kd.as_ref().map_or(Ok(0.0), |v| finite_nonneg(src, v, "kd"))?,
+            j.kp.as_ref()
+                .map_or(Ok(0.0), |v| finite_nonneg(src, v, "kp"))?,
+            j.kd.as_ref()
+                .map_or(Ok(0.0), |v| finite_nonneg(src, v, "kd"))?,
         ),
     };
     let home_deg = match &j.home_deg {
         None => 0.0f32.clamp(lo, hi),
         Some(h) if (lo..=hi).contains(h.get_ref()) => *h.get_ref(),
-        Some(h) => return Err(src.err(h.span(), "home_deg", format!("{} is outside the position limits [{lo}, {hi}]", h.get_ref()))),
+        Some(h) => {
+            return Err(src.err(
+                h.span(),
+                "home_deg",
+                format!(
+                    "{} is outside the position limits [{lo}, {hi}]",
+                    h.get_ref()
+                ),
+            ));
+        }
     };
     let mapping = match (&j.source, &j.terms) {
         (Some(_), Some(t)) => {
             let span = t.first().map_or(whole.clone(), |x| x.span());
-            return Err(src.err(span, "terms", "give either `source` (with sign/scale) or `terms`, not both"));
+            return Err(src.err(
+                span,
+                "terms",
+                "give either `source` (with sign/scale) or `terms`, not both",
+            ));
         }
         (Some(s), None) => {
             let gain = sign_of(src, &j.sign)? * j.scale.unwrap_or(1.0);
-            Mapping { terms: vec![MappingTerm { source: human_source(src, s)?, gain }], offset_deg: j.offset_deg.unwrap_or(0.0) }
+            Mapping {
+                terms: vec![MappingTerm {
+                    source: human_source(src, s)?,
+                    gain,
+                }],
+                offset_deg: j.offset_deg.unwrap_or(0.0),
+            }
         }
         (None, Some(ts)) => {
             let mut terms = Vec::new();
             for t in ts {
                 let t = t.get_ref();
-                terms.push(MappingTerm { source: human_source(src, &t.source)?, gain: sign_of(src, &t.sign)? * t.scale.unwrap_or(1.0) });
+                terms.push(MappingTerm {
+                    source: human_source(src, &t.source)?,
+                    gain: sign_of(src, &t.sign)? * t.scale.unwrap_or(1.0),
+                });
             }
             if j.sign.is_some() || j.scale.is_some() {
-                return Err(src.err(whole, "sign", "with `terms`, put sign and scale inside each term"));
+                return Err(src.err(
+                    whole,
+                    "sign",
+                    "with `terms`, put sign and scale inside each term",
+                ));
             }
-            Mapping { terms, offset_deg: j.offset_deg.unwrap_or(0.0) }
+            Mapping {
+                terms,
+                offset_deg: j.offset_deg.unwrap_or(0.0),
+            }
         }
-        (None, None) => Mapping { terms: Vec::new(), offset_deg: j.offset_deg.unwrap_or(home_deg) },
+        (None, None) => Mapping {
+            terms: Vec::new(),
+            offset_deg: j.offset_deg.unwrap_or(home_deg),
+        },
     };
     if mapping.terms.iter().any(|t| !t.gain.is_finite()) || !mapping.offset_deg.is_finite() {
         return Err(src.err(whole, "scale", "scale and offset_deg must be finite"));
@@ -1021,7 +1342,12 @@ fn parse_joint(src: &Source, rj: &Spanned<RawJoint>, models: &MotorModels) -> Re
     Ok(JointConfig {
         name: jname,
         motor,
-        limits: JointLimits { min_deg: lo, max_deg: hi, velocity_deg_s: vel, acceleration_deg_s2: acc },
+        limits: JointLimits {
+            min_deg: lo,
+            max_deg: hi,
+            velocity_deg_s: vel,
+            acceleration_deg_s2: acc,
+        },
         kp,
         kd,
         ratio,

@@ -158,8 +158,20 @@ impl<B: CanBus> Controller<B> {
             .iter()
             .map(|j| -> Box<dyn MotorProtocol> {
                 match &j.motor {
-                    MotorConfig::Mit { motor_id, model, ranges } => Box::new(MitMotor::new(*motor_id, hand.bus.mit_reply_id, model.clone(), *ranges)),
-                    MotorConfig::Canopen { node_id, counts_per_rad } => Box::new(Cia402Motor::new(*node_id, *counts_per_rad)),
+                    MotorConfig::Mit {
+                        motor_id,
+                        model,
+                        ranges,
+                    } => Box::new(MitMotor::new(
+                        *motor_id,
+                        hand.bus.mit_reply_id,
+                        model.clone(),
+                        *ranges,
+                    )),
+                    MotorConfig::Canopen {
+                        node_id,
+                        counts_per_rad,
+                    } => Box::new(Cia402Motor::new(*node_id, *counts_per_rad)),
                 }
             })
             .collect();
@@ -182,7 +194,14 @@ impl<B: CanBus> Controller<B> {
             out: Vec::with_capacity(2 * n + 4),
             critical: VecDeque::new(),
             measured: vec![None; n],
-            health: vec![MotorHealth { responding: false, position_deg: None, error_code: 0 }; n],
+            health: vec![
+                MotorHealth {
+                    responding: false,
+                    position_deg: None,
+                    error_code: 0
+                };
+                n
+            ],
             stats: BusStats::default(),
             last_step: None,
             shutdown_flag: None,
@@ -198,8 +217,17 @@ impl<B: CanBus> Controller<B> {
 
     /// One cycle at time `now` (monotonic, since any fixed origin). `estimate` is the estimate
     /// that arrived since the last step, if any.
-    pub fn step(&mut self, now: Duration, estimate: Option<&HandEstimate>) -> Result<StepReport, ControlError> {
-        if self.shutdown_flag.as_ref().is_some_and(|f| f.load(Ordering::SeqCst)) && self.phase != LoopPhase::Disabled {
+    pub fn step(
+        &mut self,
+        now: Duration,
+        estimate: Option<&HandEstimate>,
+    ) -> Result<StepReport, ControlError> {
+        if self
+            .shutdown_flag
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::SeqCst))
+            && self.phase != LoopPhase::Disabled
+        {
             tracing::info!("shutdown requested: disabling motors");
             self.shutdown(now)?;
             return Err(ControlError::Interrupted);
@@ -209,7 +237,12 @@ impl<B: CanBus> Controller<B> {
             if gap > self.hand.period() * 3 {
                 self.stats.overruns += 1;
                 if should_log(self.stats.overruns) {
-                    tracing::warn!("control loop late: {:.1} ms between cycles (period {:.1} ms), {} times", gap.as_secs_f64() * 1e3, self.hand.period().as_secs_f64() * 1e3, self.stats.overruns);
+                    tracing::warn!(
+                        "control loop late: {:.1} ms between cycles (period {:.1} ms), {} times",
+                        gap.as_secs_f64() * 1e3,
+                        self.hand.period().as_secs_f64() * 1e3,
+                        self.stats.overruns
+                    );
                 }
             }
         }
@@ -221,7 +254,11 @@ impl<B: CanBus> Controller<B> {
         match self.phase {
             LoopPhase::Disabled => return Err(ControlError::Disabled),
             LoopPhase::Idle => {
-                tracing::info!("enabling {} motors of `{}`", self.motors.len(), self.hand.name);
+                tracing::info!(
+                    "enabling {} motors of `{}`",
+                    self.motors.len(),
+                    self.hand.name
+                );
                 let mut out = std::mem::take(&mut self.out);
                 for m in &mut self.motors {
                     m.begin_enable(now, &mut out);
@@ -242,7 +279,11 @@ impl<B: CanBus> Controller<B> {
         if self.any_sync && self.phase != LoopPhase::Disabled {
             self.send_stream(now, &[canopen::sync()]);
         }
-        Ok(StepReport { phase: self.phase, mode: self.retarget.mode(), frames_sent: (self.stats.sent - sent_before) as usize })
+        Ok(StepReport {
+            phase: self.phase,
+            mode: self.retarget.mode(),
+            frames_sent: (self.stats.sent - sent_before) as usize,
+        })
     }
 
     fn poll_enable(&mut self, now: Duration) -> Result<(), ControlError> {
@@ -276,14 +317,26 @@ impl<B: CanBus> Controller<B> {
             self.update_measured();
             self.retarget.reset_to(now, &self.measured);
             self.phase = LoopPhase::Running;
-            tracing::info!("all motors enabled; streaming at {} Hz", self.hand.control.rate_hz);
+            tracing::info!(
+                "all motors enabled; streaming at {} Hz",
+                self.hand.control.rate_hz
+            );
             return Ok(());
         }
         let timeout = Duration::from_millis(self.hand.control.enable_timeout_ms as u64);
         if now.saturating_sub(self.enable_started) > timeout {
-            let waiting: Vec<String> = self.motors.iter().zip(&self.enabled).filter(|(_, e)| !**e).map(|(m, _)| m.label()).collect();
+            let waiting: Vec<String> = self
+                .motors
+                .iter()
+                .zip(&self.enabled)
+                .filter(|(_, e)| !**e)
+                .map(|(m, _)| m.label())
+                .collect();
             let _ = self.shutdown(now);
-            return Err(ControlError::EnableTimeout { ms: self.hand.control.enable_timeout_ms, waiting: waiting.join(", ") });
+            return Err(ControlError::EnableTimeout {
+                ms: self.hand.control.enable_timeout_ms,
+                waiting: waiting.join(", "),
+            });
         }
         Ok(())
     }
@@ -322,12 +375,18 @@ impl<B: CanBus> Controller<B> {
     fn watchdog(&mut self, now: Duration) {
         let silent = Duration::from_millis(self.hand.control.motor_silent_ms as u64);
         for (m, h) in self.motors.iter().zip(&mut self.health) {
-            let ok = m.last_heard().is_some_and(|t| now.saturating_sub(t) <= silent);
+            let ok = m
+                .last_heard()
+                .is_some_and(|t| now.saturating_sub(t) <= silent);
             if ok != h.responding {
                 if ok {
                     tracing::info!("{} is responding again", m.label());
                 } else {
-                    tracing::warn!("{} has not replied for {} ms", m.label(), self.hand.control.motor_silent_ms);
+                    tracing::warn!(
+                        "{} has not replied for {} ms",
+                        m.label(),
+                        self.hand.control.motor_silent_ms
+                    );
                 }
                 h.responding = ok;
             }
@@ -345,9 +404,14 @@ impl<B: CanBus> Controller<B> {
                         self.stats.error_frames += 1;
                         if f.id() & error_class::BUS_OFF != 0 {
                             self.stats.bus_off_events += 1;
-                            tracing::error!("CAN bus-off reported (error frame {f}); sends are retried until the controller restarts");
+                            tracing::error!(
+                                "CAN bus-off reported (error frame {f}); sends are retried until the controller restarts"
+                            );
                         } else if should_log(self.stats.error_frames) {
-                            tracing::warn!("CAN error frame {f} ({} so far)", self.stats.error_frames);
+                            tracing::warn!(
+                                "CAN error frame {f} ({} so far)",
+                                self.stats.error_frames
+                            );
                         }
                         continue;
                     }
@@ -358,7 +422,10 @@ impl<B: CanBus> Controller<B> {
                             Err(e) => {
                                 self.stats.protocol_errors += 1;
                                 if should_log(self.stats.protocol_errors) {
-                                    tracing::warn!("{e} ({} protocol errors so far)", self.stats.protocol_errors);
+                                    tracing::warn!(
+                                        "{e} ({} protocol errors so far)",
+                                        self.stats.protocol_errors
+                                    );
                                 }
                                 break;
                             }
@@ -474,7 +541,11 @@ impl<B: CanBus> Controller<B> {
                 unsent += 1;
             }
         }
-        tracing::info!("motors disabled ({} frames, {} unsent)", frames.len(), unsent);
+        tracing::info!(
+            "motors disabled ({} frames, {} unsent)",
+            frames.len(),
+            unsent
+        );
         match last {
             Some(last) if unsent > 0 => Err(ControlError::DisableIncomplete { unsent, last }),
             _ => Ok(()),
@@ -484,7 +555,10 @@ impl<B: CanBus> Controller<B> {
     /// Wraps the controller so that dropping it (including during a panic) disables the
     /// motors.
     pub fn guard(self) -> ControllerGuard<B> {
-        ControllerGuard { inner: Some(self), last_now: Duration::ZERO }
+        ControllerGuard {
+            inner: Some(self),
+            last_now: Duration::ZERO,
+        }
     }
 
     /// Where the loop is.
@@ -538,7 +612,11 @@ impl<B: CanBus + 'static> Controller<B> {
     /// [`LoopHandle::submit`]; stop with [`LoopHandle::stop`] (dropping the handle also stops
     /// and disables). A panic in the loop thread disables through the guard while unwinding.
     pub fn spawn(self) -> LoopHandle<B> {
-        let shared = Arc::new(Shared { estimate: Mutex::new(None), stop: AtomicBool::new(false), status: Mutex::new(None) });
+        let shared = Arc::new(Shared {
+            estimate: Mutex::new(None),
+            stop: AtomicBool::new(false),
+            status: Mutex::new(None),
+        });
         let s = shared.clone();
         let period = self.hand.period();
         let thread = std::thread::spawn(move || -> Result<Controller<B>, ControlError> {
@@ -554,7 +632,11 @@ impl<B: CanBus + 'static> Controller<B> {
                 let est = s.estimate.lock().map(|mut e| e.take()).unwrap_or(None);
                 let report = guard.step(now, est.as_ref());
                 if let Ok(mut st) = s.status.lock() {
-                    *st = Some(LoopStatus { report: report.as_ref().ok().copied(), stats: guard.stats(), health: guard.health().to_vec() });
+                    *st = Some(LoopStatus {
+                        report: report.as_ref().ok().copied(),
+                        stats: guard.stats(),
+                        health: guard.health().to_vec(),
+                    });
                 }
                 match report {
                     Ok(_) => {}
@@ -571,7 +653,10 @@ impl<B: CanBus + 'static> Controller<B> {
             }
             Ok(guard.into_inner())
         });
-        LoopHandle { shared, thread: Some(thread) }
+        LoopHandle {
+            shared,
+            thread: Some(thread),
+        }
     }
 }
 
@@ -583,7 +668,11 @@ pub struct ControllerGuard<B: CanBus> {
 
 impl<B: CanBus> ControllerGuard<B> {
     /// One cycle (see [`Controller::step`]); remembers `now` for the disable on drop.
-    pub fn step(&mut self, now: Duration, estimate: Option<&HandEstimate>) -> Result<StepReport, ControlError> {
+    pub fn step(
+        &mut self,
+        now: Duration,
+        estimate: Option<&HandEstimate>,
+    ) -> Result<StepReport, ControlError> {
         self.last_now = now;
         match &mut self.inner {
             Some(c) => c.step(now, estimate),

@@ -21,7 +21,11 @@ pub struct OneEuro {
 impl OneEuro {
     /// A filter with this tuning.
     pub fn new(cfg: OneEuroConfig) -> Self {
-        Self { cfg, x: None, dx: 0.0 }
+        Self {
+            cfg,
+            x: None,
+            dx: 0.0,
+        }
     }
 
     /// Forgets the history; the next sample passes through unchanged.
@@ -72,7 +76,12 @@ pub struct RateLimiter {
 impl RateLimiter {
     /// A limiter at rest at `position`.
     pub fn new(position: f32, max_velocity: f32, max_acceleration: f32) -> Self {
-        Self { position, velocity: 0.0, max_velocity, max_acceleration }
+        Self {
+            position,
+            velocity: 0.0,
+            max_velocity,
+            max_acceleration,
+        }
     }
 
     /// Moves toward `goal` for `dt` seconds. Per call, |Δposition| ≤ max_velocity·dt and
@@ -110,7 +119,12 @@ impl RateLimiter {
 mod tests {
     use super::*;
 
-    const CFG: OneEuroConfig = OneEuroConfig { enabled: true, min_cutoff_hz: 1.0, beta: 0.0, d_cutoff_hz: 1.0 };
+    const CFG: OneEuroConfig = OneEuroConfig {
+        enabled: true,
+        min_cutoff_hz: 1.0,
+        beta: 0.0,
+        d_cutoff_hz: 1.0,
+    };
 
     #[test]
     fn one_euro_with_zero_beta_is_a_first_order_low_pass() {
@@ -133,7 +147,10 @@ mod tests {
             ya = a.filter(x, 1.0 / 150.0);
             yb = b.filter(x, 1.0 / 150.0);
         }
-        assert!(87.0 - yb < 0.5 * (87.0 - ya), "beta should cut the lag: {ya} vs {yb}");
+        assert!(
+            87.0 - yb < 0.5 * (87.0 - ya),
+            "beta should cut the lag: {ya} vs {yb}"
+        );
     }
 
     #[test]

@@ -86,25 +86,46 @@ impl CanFrame {
     pub fn new_remote(id: u32, extended: bool, len: u8) -> Result<Self, FrameError> {
         let max = if extended { CAN_EFF_MAX } else { CAN_SFF_MAX };
         if id > max {
-            return Err(FrameError::IdOutOfRange { id, bits: if extended { 29 } else { 11 } });
+            return Err(FrameError::IdOutOfRange {
+                id,
+                bits: if extended { 29 } else { 11 },
+            });
         }
         if len > 8 {
             return Err(FrameError::TooLong(len as usize));
         }
-        Ok(Self { id, extended, kind: FrameKind::Remote, len, data: [0; 8] })
+        Ok(Self {
+            id,
+            extended,
+            kind: FrameKind::Remote,
+            len,
+            data: [0; 8],
+        })
     }
 
     /// An error frame as the Linux CAN stack reports it: `class` is a set of
     /// [`error_class`] bits, `data` the details (always 8 bytes).
     pub fn new_error(class: u32, data: [u8; 8]) -> Self {
-        Self { id: class & CAN_EFF_MAX, extended: true, kind: FrameKind::Error, len: 8, data }
+        Self {
+            id: class & CAN_EFF_MAX,
+            extended: true,
+            kind: FrameKind::Error,
+            len: 8,
+            data,
+        }
     }
 
     /// An 8-byte data frame with a standard identifier, for the hot path: the identifier is
     /// masked to 11 bits rather than checked.
     #[inline]
     pub const fn standard8(id: u16, data: [u8; 8]) -> Self {
-        Self { id: (id as u32) & CAN_SFF_MAX, extended: false, kind: FrameKind::Data, len: 8, data }
+        Self {
+            id: (id as u32) & CAN_SFF_MAX,
+            extended: false,
+            kind: FrameKind::Data,
+            len: 8,
+            data,
+        }
     }
 
     fn build(id: u32, extended: bool, kind: FrameKind, data: &[u8]) -> Result<Self, FrameError> {
@@ -113,7 +134,13 @@ impl CanFrame {
         }
         let mut d = [0u8; 8];
         d[..data.len()].copy_from_slice(data);
-        Ok(Self { id, extended, kind, len: data.len() as u8, data: d })
+        Ok(Self {
+            id,
+            extended,
+            kind,
+            len: data.len() as u8,
+            data: d,
+        })
     }
 
     /// The identifier (for error frames: the error-class bits).
@@ -196,7 +223,13 @@ mod tests {
 
     #[test]
     fn rejects_bad_ids_and_lengths() {
-        assert_eq!(CanFrame::new(0x800, &[]), Err(FrameError::IdOutOfRange { id: 0x800, bits: 11 }));
+        assert_eq!(
+            CanFrame::new(0x800, &[]),
+            Err(FrameError::IdOutOfRange {
+                id: 0x800,
+                bits: 11
+            })
+        );
         assert_eq!(CanFrame::new(1, &[0; 9]), Err(FrameError::TooLong(9)));
         assert!(CanFrame::new_extended(0x2000_0000, &[]).is_err());
         assert!(CanFrame::new_remote(0x7FF, false, 9).is_err());

@@ -15,7 +15,9 @@ pub mod urdf;
 
 pub use candump::{CandumpWriter, LogEntry, LoggingBus, Timestamp, read_log};
 pub use config::{ConfigError, JointConfig, LostPolicy, MotorConfig, MotorModels, RobotHand};
-pub use control::{ControlError, Controller, ControllerGuard, LoopHandle, LoopPhase, StepReport, install_ctrlc};
+pub use control::{
+    ControlError, Controller, ControllerGuard, LoopHandle, LoopPhase, StepReport, install_ctrlc,
+};
 pub use frame::{CanFrame, FrameKind};
 pub use names::{HUMAN_JOINT_NAMES, HUMAN_JOINTS, human_joint_index};
 pub use protocol::{MotorCommand, MotorFeedback, MotorProtocol, ProtocolError};

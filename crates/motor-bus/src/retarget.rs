@@ -37,12 +37,20 @@ pub struct HandEstimate {
 impl HandEstimate {
     /// A tracked estimate with full confidence.
     pub fn tracked(angles_deg: [f32; HUMAN_JOINTS]) -> Self {
-        Self { angles_deg, confidence: 1.0, tracking: TrackingState::Tracking }
+        Self {
+            angles_deg,
+            confidence: 1.0,
+            tracking: TrackingState::Tracking,
+        }
     }
 
     /// A "hand lost" estimate (angles zero, confidence zero).
     pub fn lost() -> Self {
-        Self { angles_deg: [0.0; HUMAN_JOINTS], confidence: 0.0, tracking: TrackingState::Lost }
+        Self {
+            angles_deg: [0.0; HUMAN_JOINTS],
+            confidence: 0.0,
+            tracking: TrackingState::Lost,
+        }
     }
 }
 
@@ -95,12 +103,23 @@ impl Retargeter {
         let filters = joints.iter().map(|_| OneEuro::new(hand.filter)).collect();
         let limiters = joints
             .iter()
-            .map(|j| RateLimiter::new(j.home_deg, j.limits.velocity_deg_s, j.limits.acceleration_deg_s2))
+            .map(|j| {
+                RateLimiter::new(
+                    j.home_deg,
+                    j.limits.velocity_deg_s,
+                    j.limits.acceleration_deg_s2,
+                )
+            })
             .collect();
         let goals = joints.iter().map(|j| j.home_deg).collect();
         let targets = joints
             .iter()
-            .map(|j| JointTarget { position_deg: j.home_deg, velocity_deg_s: 0.0, kp: j.kp, kd: j.kd })
+            .map(|j| JointTarget {
+                position_deg: j.home_deg,
+                velocity_deg_s: 0.0,
+                kp: j.kp,
+                kd: j.kd,
+            })
             .collect();
         Self {
             joints,
@@ -123,12 +142,22 @@ impl Retargeter {
     /// the first targets continue from where the hand really is.
     pub fn reset_to(&mut self, now: Duration, measured_deg: &[Option<f32>]) {
         for (i, j) in self.joints.iter().enumerate() {
-            let m = measured_deg.get(i).copied().flatten().filter(|x| x.is_finite()).unwrap_or(j.home_deg);
+            let m = measured_deg
+                .get(i)
+                .copied()
+                .flatten()
+                .filter(|x| x.is_finite())
+                .unwrap_or(j.home_deg);
             let p = j.limits.clamp(m);
             self.limiters[i].reset(p);
             self.goals[i] = p;
             self.filters[i].reset();
-            self.targets[i] = JointTarget { position_deg: p, velocity_deg_s: 0.0, kp: j.kp, kd: j.kd };
+            self.targets[i] = JointTarget {
+                position_deg: p,
+                velocity_deg_s: 0.0,
+                kp: j.kp,
+                kd: j.kd,
+            };
         }
         self.last_now = Some(now);
         self.last_good = None;
@@ -155,14 +184,26 @@ impl Retargeter {
         e.tracking == TrackingState::Tracking
             && e.confidence.is_finite()
             && e.confidence >= self.tracking.min_confidence
-            && self.joints.iter().all(|j| j.mapping.terms.iter().all(|t| e.angles_deg[t.source].is_finite()))
+            && self.joints.iter().all(|j| {
+                j.mapping
+                    .terms
+                    .iter()
+                    .all(|t| e.angles_deg[t.source].is_finite())
+            })
     }
 
     /// Advances to `now`. `estimate` is the estimate that arrived since the last step (`None`
     /// if none did); `measured_deg` the joints' measured positions, used while relaxed so the
     /// target follows a limp finger (and a later re-grip starts where it is).
-    pub fn step(&mut self, now: Duration, estimate: Option<&HandEstimate>, measured_deg: &[Option<f32>]) -> &[JointTarget] {
-        let dt_raw = self.last_now.map_or(0.0, |t| now.saturating_sub(t).as_secs_f32());
+    pub fn step(
+        &mut self,
+        now: Duration,
+        estimate: Option<&HandEstimate>,
+        measured_deg: &[Option<f32>],
+    ) -> &[JointTarget] {
+        let dt_raw = self
+            .last_now
+            .map_or(0.0, |t| now.saturating_sub(t).as_secs_f32());
         // A stalled caller must not turn into one large (if rate-limited) jump.
         let dt = dt_raw.min(self.max_step);
         self.last_now = Some(now);
@@ -191,7 +232,10 @@ impl Retargeter {
             } else {
                 let policy = self.tracking.policy;
                 self.mode = RetargetMode::Lost(policy);
-                let relax_at = self.tracking.relax_after_ms.map(|ms| lost_after + Duration::from_millis(ms as u64));
+                let relax_at = self
+                    .tracking
+                    .relax_after_ms
+                    .map(|ms| lost_after + Duration::from_millis(ms as u64));
                 relaxing = policy == LostPolicy::Relax || relax_at.is_some_and(|t| age >= t);
                 if policy == LostPolicy::Home {
                     for (g, j) in self.goals.iter_mut().zip(&self.joints) {
@@ -200,7 +244,11 @@ impl Retargeter {
                 }
             }
         }
-        self.gain_blend = if relaxing { (self.gain_blend - blend_step).max(0.0) } else { (self.gain_blend + blend_step).min(1.0) };
+        self.gain_blend = if relaxing {
+            (self.gain_blend - blend_step).max(0.0)
+        } else {
+            (self.gain_blend + blend_step).min(1.0)
+        };
 
         let (rk, rd) = (self.tracking.relax_kp_scale, self.tracking.relax_kd_scale);
         let b = self.gain_blend;
@@ -208,7 +256,12 @@ impl Retargeter {
             let lim = &mut self.limiters[i];
             if relaxing {
                 // Limp: the target follows the finger so that gains coming back do not yank it.
-                if let Some(m) = measured_deg.get(i).copied().flatten().filter(|x| x.is_finite()) {
+                if let Some(m) = measured_deg
+                    .get(i)
+                    .copied()
+                    .flatten()
+                    .filter(|x| x.is_finite())
+                {
                     lim.reset(j.limits.clamp(m));
                     self.goals[i] = lim.position;
                 }
@@ -253,7 +306,12 @@ impl Retargeter {
 
 /// The full robot pose: motorised joint values followed by the mimic joints derived from them.
 pub fn robot_pose(hand: &RobotHand, joint_deg: &[f32]) -> Vec<(String, f32)> {
-    let mut v: Vec<(String, f32)> = hand.joints.iter().zip(joint_deg).map(|(j, &d)| (j.name.clone(), d)).collect();
+    let mut v: Vec<(String, f32)> = hand
+        .joints
+        .iter()
+        .zip(joint_deg)
+        .map(|(j, &d)| (j.name.clone(), d))
+        .collect();
     for m in &hand.mimics {
         let src = joint_deg.get(m.follows).copied().unwrap_or(f32::NAN);
         v.push((m.name.clone(), m.multiplier * src + m.offset_deg));

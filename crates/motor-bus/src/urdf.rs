@@ -62,7 +62,10 @@ impl Urdf {
     /// Reads a URDF file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::parse(&text, path)
     }
 
@@ -82,28 +85,58 @@ impl Urdf {
         let root = doc.root_element();
         if root.tag_name().name() != "robot" {
             let p = doc.text_pos_at(root.range().start);
-            return Err(bad(p.row as usize, p.col as usize, "robot", format!("root element is <{}>, expected <robot>", root.tag_name().name())));
+            return Err(bad(
+                p.row as usize,
+                p.col as usize,
+                "robot",
+                format!(
+                    "root element is <{}>, expected <robot>",
+                    root.tag_name().name()
+                ),
+            ));
         }
         let pos = |n: roxmltree::Node| {
             let p = doc.text_pos_at(n.range().start);
             (p.row as usize, p.col as usize)
         };
-        let num = |n: roxmltree::Node, attr: &str, default: Option<f64>| -> Result<f64, ConfigError> {
-            match n.attribute(attr) {
-                Some(v) => v.trim().parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| {
-                    let (l, c) = pos(n);
-                    bad(l, c, attr, format!("<{}> attribute `{attr}`: `{v}` is not a finite number", n.tag_name().name()))
-                }),
-                None => default.ok_or_else(|| {
-                    let (l, c) = pos(n);
-                    bad(l, c, attr, format!("<{}> is missing attribute `{attr}`", n.tag_name().name()))
-                }),
-            }
-        };
+        let num =
+            |n: roxmltree::Node, attr: &str, default: Option<f64>| -> Result<f64, ConfigError> {
+                match n.attribute(attr) {
+                    Some(v) => v
+                        .trim()
+                        .parse::<f64>()
+                        .ok()
+                        .filter(|x| x.is_finite())
+                        .ok_or_else(|| {
+                            let (l, c) = pos(n);
+                            bad(
+                                l,
+                                c,
+                                attr,
+                                format!(
+                                    "<{}> attribute `{attr}`: `{v}` is not a finite number",
+                                    n.tag_name().name()
+                                ),
+                            )
+                        }),
+                    None => default.ok_or_else(|| {
+                        let (l, c) = pos(n);
+                        bad(
+                            l,
+                            c,
+                            attr,
+                            format!("<{}> is missing attribute `{attr}`", n.tag_name().name()),
+                        )
+                    }),
+                }
+            };
         let mut joints = Vec::new();
         for j in root.children().filter(|n| n.has_tag_name("joint")) {
             let (line, col) = pos(j);
-            let name = j.attribute("name").ok_or_else(|| bad(line, col, "name", "<joint> has no name".into()))?.to_string();
+            let name = j
+                .attribute("name")
+                .ok_or_else(|| bad(line, col, "name", "<joint> has no name".into()))?
+                .to_string();
             let kind = j.attribute("type").unwrap_or("fixed").to_string();
             let mut limit = None;
             let mut mimic = None;
@@ -119,7 +152,9 @@ impl Urdf {
                     }
                     "mimic" => {
                         let (l, cc) = pos(c);
-                        let joint = c.attribute("joint").ok_or_else(|| bad(l, cc, "joint", "<mimic> has no `joint` attribute".into()))?;
+                        let joint = c.attribute("joint").ok_or_else(|| {
+                            bad(l, cc, "joint", "<mimic> has no `joint` attribute".into())
+                        })?;
                         mimic = Some(UrdfMimic {
                             joint: joint.to_string(),
                             multiplier: num(c, "multiplier", Some(1.0))?,
@@ -130,10 +165,25 @@ impl Urdf {
                 }
             }
             if kind == "revolute" && limit.is_none() {
-                return Err(bad(line, col, "limit", format!("revolute joint `{name}` has no <limit>")));
+                return Err(bad(
+                    line,
+                    col,
+                    "limit",
+                    format!("revolute joint `{name}` has no <limit>"),
+                ));
             }
-            joints.push(UrdfJoint { name, kind, limit, mimic, line });
+            joints.push(UrdfJoint {
+                name,
+                kind,
+                limit,
+                mimic,
+                line,
+            });
         }
-        Ok(Urdf { robot: root.attribute("name").unwrap_or("").to_string(), joints, path: path.to_path_buf() })
+        Ok(Urdf {
+            robot: root.attribute("name").unwrap_or("").to_string(),
+            joints,
+            path: path.to_path_buf(),
+        })
     }
 }

@@ -13,7 +13,8 @@ use motor_bus::{HUMAN_JOINT_NAMES, human_joint_index};
 fn joint_names_match_the_hand_model_doc() {
     // The project's hand-model document (shared docs beside the checkout) when present, else
     // the doc's §1 list quoted verbatim.
-    const QUOTED: &str = "thumb_rotation, thumb_mcp, thumb_ip, thumb_abduction, index_mcp, index_pip, index_dip,
+    const QUOTED: &str =
+        "thumb_rotation, thumb_mcp, thumb_ip, thumb_abduction, index_mcp, index_pip, index_dip,
 middle_mcp, middle_pip, middle_dip, middle_index_abduction, ring_mcp, ring_pip, ring_dip,
 ring_middle_abduction, little_mcp, little_pip, little_dip, little_ring_abduction, palm_arch,
 wrist_pitch, wrist_yaw";
@@ -31,7 +32,10 @@ wrist_pitch, wrist_yaw";
                 lists.push(rest[a..b].to_string());
                 // The numbered table of §1 is a second, independent statement of the order.
                 let mut table = vec![String::new(); 22];
-                for line in text.lines().filter(|l| l.starts_with("| ") && l.matches('|').count() == 5) {
+                for line in text
+                    .lines()
+                    .filter(|l| l.starts_with("| ") && l.matches('|').count() == 5)
+                {
                     let cells: Vec<&str> = line.split('|').map(str::trim).collect();
                     for (num, name) in [(cells[1], cells[2]), (cells[3], cells[4])] {
                         if let Ok(k) = num.parse::<usize>() {
@@ -48,7 +52,11 @@ wrist_pitch, wrist_yaw";
     }
     for list in &lists {
         let names: Vec<String> = list.split(',').map(|s| s.trim().to_string()).collect();
-        assert_eq!(names, HUMAN_JOINT_NAMES.to_vec(), "order differs from the doc");
+        assert_eq!(
+            names,
+            HUMAN_JOINT_NAMES.to_vec(),
+            "order differs from the doc"
+        );
     }
     assert_eq!(human_joint_index("wrist_yaw"), Some(21));
     assert_eq!(human_joint_index("pinky_mcp"), None);
@@ -60,7 +68,9 @@ fn fixture_hands_load() {
     assert_eq!(h22.joints.len(), 22);
     assert_eq!(h22.control.rate_hz, 150.0);
     assert_eq!(h22.bus.mit_reply_id, 0x07F);
-    assert!(matches!(&h22.joints[20].motor, MotorConfig::Mit { model, motor_id: 21, .. } if model == "AK80-64"));
+    assert!(
+        matches!(&h22.joints[20].motor, MotorConfig::Mit { model, motor_id: 21, .. } if model == "AK80-64")
+    );
     for (j, name) in h22.joints.iter().zip(HUMAN_JOINT_NAMES) {
         assert_eq!(j.mapping.terms[0].source, human_joint_index(name).unwrap());
     }
@@ -69,7 +79,11 @@ fn fixture_hands_load() {
     assert_eq!(h11.tracking.policy, LostPolicy::Relax);
     assert_eq!(h11.simulation.reply_len, 6);
     let h6 = hand("canopen-6.toml");
-    assert!(h6.joints.iter().all(|j| matches!(j.motor, MotorConfig::Canopen { .. })));
+    assert!(
+        h6.joints
+            .iter()
+            .all(|j| matches!(j.motor, MotorConfig::Canopen { .. }))
+    );
     assert_eq!(h6.tracking.policy, LostPolicy::Home);
 }
 
@@ -78,13 +92,17 @@ fn urdf_import_sets_limits_and_mimic_joints() {
     let h = hand("mit-11-coupled.toml");
     // The TOML says MCP ≥ −30°; the URDF says −20° (−0.349066 rad).
     let mcp = &h.joints[h.joint_index("index_mcp").unwrap()];
-    assert!((mcp.limits.min_deg + 20.0).abs() < 1e-3, "{}", mcp.limits.min_deg);
+    assert!(
+        (mcp.limits.min_deg + 20.0).abs() < 1e-3,
+        "{}",
+        mcp.limits.min_deg
+    );
     assert!((mcp.limits.velocity_deg_s - 600.0).abs() < 1e-2);
     assert_eq!(h.mimics.len(), 4);
     let dip = h.mimics.iter().find(|m| m.name == "index_dip").unwrap();
     assert_eq!(h.joints[dip.follows].name, "index_pip");
     assert!((dip.multiplier - 0.666_667).abs() < 1e-6);
-    let pose = motor_bus::retarget::robot_pose(&h, &vec![60.0; 11]);
+    let pose = motor_bus::retarget::robot_pose(&h, &[60.0; 11]);
     let v = pose.iter().find(|(n, _)| n == "ring_dip").unwrap().1;
     assert!((v - 40.0).abs() < 1e-3);
 }
@@ -96,7 +114,11 @@ fn urdf_errors_name_file_and_line() {
     let msg = e.to_string();
     assert!(msg.starts_with("r.urdf:3:"), "{msg}");
     assert_eq!(e.field(), Some("lower"));
-    let e = Urdf::parse("<robot><joint name=\"a\" type=\"revolute\"/>\n</robot>", Path::new("r.urdf")).unwrap_err();
+    let e = Urdf::parse(
+        "<robot><joint name=\"a\" type=\"revolute\"/>\n</robot>",
+        Path::new("r.urdf"),
+    )
+    .unwrap_err();
     assert_eq!(e.field(), Some("limit"));
     let e = Urdf::parse("<robot><joint", Path::new("r.urdf")).unwrap_err();
     assert_eq!(e.field(), Some("xml"));
@@ -131,10 +153,31 @@ fn parse_err(text: &str) -> ConfigError {
 fn motor_models_file_has_the_documented_ranges() {
     let m = models();
     let ak = m.get("AK80-9").unwrap();
-    assert_eq!((ak.position.max, ak.velocity.max, ak.kp.max, ak.kd.max, ak.torque.max), (12.5, 50.0, 500.0, 5.0, 18.0));
+    assert_eq!(
+        (
+            ak.position.max,
+            ak.velocity.max,
+            ak.kp.max,
+            ak.kd.max,
+            ak.torque.max
+        ),
+        (12.5, 50.0, 500.0, 5.0, 18.0)
+    );
     assert_eq!(m.get("AK10-9").unwrap().torque.max, 65.0);
-    assert_eq!((m.get("AK80-6").unwrap().velocity.max, m.get("AK80-6").unwrap().torque.max), (76.0, 12.0));
-    assert_eq!((m.get("AK80-64").unwrap().velocity.max, m.get("AK80-64").unwrap().torque.max), (8.0, 144.0));
+    assert_eq!(
+        (
+            m.get("AK80-6").unwrap().velocity.max,
+            m.get("AK80-6").unwrap().torque.max
+        ),
+        (76.0, 12.0)
+    );
+    assert_eq!(
+        (
+            m.get("AK80-64").unwrap().velocity.max,
+            m.get("AK80-64").unwrap().torque.max
+        ),
+        (8.0, 144.0)
+    );
     let e = MotorModels::parse("[X]\nposition = [1.0, -1.0]\nvelocity=[0.0,1.0]\nkp=[0.0,1.0]\nkd=[0.0,1.0]\ntorque=[0.0,1.0]\n", Path::new("m.toml")).unwrap_err();
     assert_eq!((e.line(), e.field()), (Some(2), Some("position")));
 }
@@ -144,33 +187,81 @@ fn malformed_hands_name_file_line_and_field() {
     RobotHand::parse(GOOD, Path::new("hand.toml"), &models()).unwrap();
     // (replace, with, expected line, expected field)
     let cases: &[(&str, &str, usize, &str)] = &[
-        ("source = \"index_mcp\"", "source = \"index_knuckle\"", 13, "source"),
+        (
+            "source = \"index_mcp\"",
+            "source = \"index_knuckle\"",
+            13,
+            "source",
+        ),
         ("model = \"AK80-9\"", "model = \"AK99\"", 7, "model"),
         ("kp = 20.0", "kp = 900.0", 11, "kp"),
         ("kd = 0.5", "kd = \"soft\"", 12, "kd"),
-        ("position_limits_deg = [-30.0, 90.0]", "position_limits_deg = [90.0, -30.0]", 8, "position_limits_deg"),
-        ("position_limits_deg = [-30.0, 90.0]", "position_limits_deg = [-30.0, 900.0]", 8, "position_limits_deg"),
-        ("velocity_limit_deg_s = 600.0", "velocity_limit_deg_s = 6000.0", 9, "velocity_limit_deg_s"),
-        ("velocity_limit_deg_s = 600.0", "velocity_limit_deg_s = -1.0", 9, "velocity_limit_deg_s"),
+        (
+            "position_limits_deg = [-30.0, 90.0]",
+            "position_limits_deg = [90.0, -30.0]",
+            8,
+            "position_limits_deg",
+        ),
+        (
+            "position_limits_deg = [-30.0, 90.0]",
+            "position_limits_deg = [-30.0, 900.0]",
+            8,
+            "position_limits_deg",
+        ),
+        (
+            "velocity_limit_deg_s = 600.0",
+            "velocity_limit_deg_s = 6000.0",
+            9,
+            "velocity_limit_deg_s",
+        ),
+        (
+            "velocity_limit_deg_s = 600.0",
+            "velocity_limit_deg_s = -1.0",
+            9,
+            "velocity_limit_deg_s",
+        ),
         ("kd = 0.5", "kd = 0.5\nkq = 1.0", 13, "kq"),
         ("motor_id = 1", "motor_id = 300", 6, "motor_id"),
-        ("mit_reply_id = 0x7F", "mit_reply_id = 0x1", 3, "mit_reply_id"),
-        ("source = \"index_mcp\"", "source = \"index_mcp\"\nsign = 2", 14, "sign"),
-        ("name = \"t\"", "name = \"t\"\n[tracking]\npolicy = \"panic\"", 3, "policy"),
+        (
+            "mit_reply_id = 0x7F",
+            "mit_reply_id = 0x1",
+            3,
+            "mit_reply_id",
+        ),
+        (
+            "source = \"index_mcp\"",
+            "source = \"index_mcp\"\nsign = 2",
+            14,
+            "sign",
+        ),
+        (
+            "name = \"t\"",
+            "name = \"t\"\n[tracking]\npolicy = \"panic\"",
+            3,
+            "policy",
+        ),
     ];
     for (from, to, line, field) in cases {
         assert!(GOOD.contains(from), "{from}");
         let e = parse_err(&GOOD.replace(from, to));
         let msg = e.to_string();
         assert!(msg.starts_with("hand.toml:"), "{msg}");
-        assert_eq!((e.line(), e.field()), (Some(*line), Some(*field)), "{to}: {msg}");
+        assert_eq!(
+            (e.line(), e.field()),
+            (Some(*line), Some(*field)),
+            "{to}: {msg}"
+        );
     }
     // Missing field: reported on the joint table, naming the field.
     let e = parse_err(&GOOD.replace("kp = 20.0\n", ""));
     assert_eq!(e.field(), Some("kp"));
     assert!(e.to_string().contains("missing"), "{e}");
     // Duplicate motor id across joints.
-    let two = format!("{GOOD}\n{}", &GOOD[GOOD.find("[[joint]]").unwrap()..].replace("index_mcp\"\nmotor", "index_pip\"\nmotor"));
+    let two = format!(
+        "{GOOD}\n{}",
+        &GOOD[GOOD.find("[[joint]]").unwrap()..]
+            .replace("index_mcp\"\nmotor", "index_pip\"\nmotor")
+    );
     let e = parse_err(&two);
     assert_eq!((e.field(), e.line()), (Some("motor_id"), Some(17)), "{e}");
     // Syntax error.
@@ -199,7 +290,10 @@ source = "wrist_pitch"
     let e = parse_err(&text);
     assert_eq!(e.field(), Some("node_id"), "{e}");
     // MIT reply on 0x000 with a CANopen node on the bus collides with NMT.
-    let text = format!("{}{cano}", GOOD.replace("mit_reply_id = 0x7F", "mit_reply_id = 0"));
+    let text = format!(
+        "{}{cano}",
+        GOOD.replace("mit_reply_id = 0x7F", "mit_reply_id = 0")
+    );
     assert!(parse_err(&text).to_string().contains("NMT"));
     RobotHand::parse(&format!("{GOOD}{cano}"), Path::new("hand.toml"), &models()).unwrap();
 }

@@ -19,7 +19,10 @@ fn ctrl_c_disables_the_motors() {
     ctl.watch_shutdown(flag.clone());
     let k = enable(&mut ctl);
     let k = run(&mut ctl, k, 5, Some(&HandEstimate::tracked(fist())));
-    let status = std::process::Command::new("kill").args(["-INT", &std::process::id().to_string()]).status().unwrap();
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &std::process::id().to_string()])
+        .status()
+        .unwrap();
     assert!(status.success());
     let t0 = std::time::Instant::now();
     while !flag.load(std::sync::atomic::Ordering::SeqCst) && t0.elapsed() < Duration::from_secs(5) {
@@ -27,7 +30,13 @@ fn ctrl_c_disables_the_motors() {
     }
     assert!(again.load(std::sync::atomic::Ordering::SeqCst));
     let n = ctl.bus().sent.len();
-    assert!(matches!(ctl.step(h.period() * k, None), Err(ControlError::Interrupted)));
-    let exits = ctl.bus().sent[n..].iter().filter(|(_, f)| mit::special(f.data()) == Some(mit::Special::ExitMotorMode)).count();
+    assert!(matches!(
+        ctl.step(h.period() * k, None),
+        Err(ControlError::Interrupted)
+    ));
+    let exits = ctl.bus().sent[n..]
+        .iter()
+        .filter(|(_, f)| mit::special(f.data()) == Some(mit::Special::ExitMotorMode))
+        .count();
     assert_eq!(exits, 22);
 }

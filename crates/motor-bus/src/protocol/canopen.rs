@@ -223,7 +223,10 @@ pub fn sdo_abort(node: u8, index: u16, sub: u8, code: u32, from_server: bool) ->
     let i = index.to_le_bytes();
     let c = code.to_le_bytes();
     let base = if from_server { 0x580 } else { 0x600 };
-    CanFrame::standard8(base + node as u16, [0x80, i[0], i[1], sub, c[0], c[1], c[2], c[3]])
+    CanFrame::standard8(
+        base + node as u16,
+        [0x80, i[0], i[1], sub, c[0], c[1], c[2], c[3]],
+    )
 }
 
 /// Abort code: object does not exist.
@@ -319,7 +322,10 @@ pub enum SdoResponse {
 fn sdo_fields(frame: &CanFrame) -> Result<([u8; 8], u16, u8), ProtocolError> {
     let d = frame.data();
     if d.len() != 8 {
-        return Err(ProtocolError::BadReply { id: frame.id(), reason: format!("SDO frames are 8 bytes, got {}", d.len()) });
+        return Err(ProtocolError::BadReply {
+            id: frame.id(),
+            reason: format!("SDO frames are 8 bytes, got {}", d.len()),
+        });
     }
     let mut a = [0u8; 8];
     a.copy_from_slice(d);
@@ -330,7 +336,11 @@ fn expedited_value(cmd: u8, a: &[u8; 8]) -> (u32, Option<u8>) {
     let raw = u32::from_le_bytes([a[4], a[5], a[6], a[7]]);
     if cmd & 0x01 != 0 {
         let size = 4 - ((cmd >> 2) & 0x3);
-        let mask = if size == 4 { u32::MAX } else { (1u32 << (8 * size)) - 1 };
+        let mask = if size == 4 {
+            u32::MAX
+        } else {
+            (1u32 << (8 * size)) - 1
+        };
         (raw & mask, Some(size))
     } else {
         (raw, None)
@@ -344,11 +354,23 @@ pub fn parse_sdo_request(frame: &CanFrame) -> Result<SdoRequest, ProtocolError> 
     match cmd >> 5 {
         1 if cmd & 0x02 != 0 => {
             let (value, size) = expedited_value(cmd, &a);
-            Ok(SdoRequest::Download { index, sub, value, size: size.unwrap_or(4) })
+            Ok(SdoRequest::Download {
+                index,
+                sub,
+                value,
+                size: size.unwrap_or(4),
+            })
         }
         2 => Ok(SdoRequest::Upload { index, sub }),
-        4 => Ok(SdoRequest::Abort { index, sub, code: u32::from_le_bytes([a[4], a[5], a[6], a[7]]) }),
-        _ => Err(ProtocolError::BadReply { id: frame.id(), reason: format!("unsupported SDO command {cmd:#04X} (only expedited transfers)") }),
+        4 => Ok(SdoRequest::Abort {
+            index,
+            sub,
+            code: u32::from_le_bytes([a[4], a[5], a[6], a[7]]),
+        }),
+        _ => Err(ProtocolError::BadReply {
+            id: frame.id(),
+            reason: format!("unsupported SDO command {cmd:#04X} (only expedited transfers)"),
+        }),
     }
 }
 
@@ -360,10 +382,22 @@ pub fn parse_sdo_response(frame: &CanFrame) -> Result<SdoResponse, ProtocolError
         3 => Ok(SdoResponse::DownloadAck { index, sub }),
         2 if cmd & 0x02 != 0 => {
             let (value, size) = expedited_value(cmd, &a);
-            Ok(SdoResponse::Upload { index, sub, value, size })
+            Ok(SdoResponse::Upload {
+                index,
+                sub,
+                value,
+                size,
+            })
         }
-        4 => Ok(SdoResponse::Abort { index, sub, code: u32::from_le_bytes([a[4], a[5], a[6], a[7]]) }),
-        _ => Err(ProtocolError::BadReply { id: frame.id(), reason: format!("unsupported SDO response {cmd:#04X} (only expedited transfers)") }),
+        4 => Ok(SdoResponse::Abort {
+            index,
+            sub,
+            code: u32::from_le_bytes([a[4], a[5], a[6], a[7]]),
+        }),
+        _ => Err(ProtocolError::BadReply {
+            id: frame.id(),
+            reason: format!("unsupported SDO response {cmd:#04X} (only expedited transfers)"),
+        }),
     }
 }
 
@@ -378,9 +412,15 @@ pub fn rpdo1(node: u8, controlword: u16, target: i32) -> CanFrame {
 pub fn parse_rpdo1(frame: &CanFrame) -> Result<(u16, i32), ProtocolError> {
     let d = frame.data();
     if d.len() != 6 {
-        return Err(ProtocolError::BadReply { id: frame.id(), reason: format!("RPDO1 is 6 bytes, got {}", d.len()) });
+        return Err(ProtocolError::BadReply {
+            id: frame.id(),
+            reason: format!("RPDO1 is 6 bytes, got {}", d.len()),
+        });
     }
-    Ok((u16::from_le_bytes([d[0], d[1]]), i32::from_le_bytes([d[2], d[3], d[4], d[5]])))
+    Ok((
+        u16::from_le_bytes([d[0], d[1]]),
+        i32::from_le_bytes([d[2], d[3], d[4], d[5]]),
+    ))
 }
 
 /// TPDO1: statusword + position actual value (6 bytes, little-endian).
@@ -394,9 +434,15 @@ pub fn tpdo1(node: u8, statusword: u16, position: i32) -> CanFrame {
 pub fn parse_tpdo1(frame: &CanFrame) -> Result<(u16, i32), ProtocolError> {
     let d = frame.data();
     if d.len() != 6 {
-        return Err(ProtocolError::BadReply { id: frame.id(), reason: format!("TPDO1 is 6 bytes, got {}", d.len()) });
+        return Err(ProtocolError::BadReply {
+            id: frame.id(),
+            reason: format!("TPDO1 is 6 bytes, got {}", d.len()),
+        });
     }
-    Ok((u16::from_le_bytes([d[0], d[1]]), i32::from_le_bytes([d[2], d[3], d[4], d[5]])))
+    Ok((
+        u16::from_le_bytes([d[0], d[1]]),
+        i32::from_le_bytes([d[2], d[3], d[4], d[5]]),
+    ))
 }
 
 /// The SDO writes that configure a node for this driver: PDO mapping and CSP mode.
@@ -432,13 +478,17 @@ const TRIES: u32 = 5;
 enum Phase {
     Idle,
     /// Sent configuration entry `step`, waiting for its ack.
-    Config { step: usize },
+    Config {
+        step: usize,
+    },
     /// Sent the 0x6061 upload, waiting for the value.
     Verify,
     /// Sent NMT start, waiting for the first TPDO1.
     Started,
     /// Sent this controlword, waiting for the state it leads to.
-    Walk { cw: u16 },
+    Walk {
+        cw: u16,
+    },
     Enabled,
 }
 
@@ -501,7 +551,11 @@ impl Cia402Motor {
             Phase::Walk { cw } => {
                 // Fault reset acts on a rising edge of bit 7: a resend needs a low first.
                 if retry && cw == controlword::FAULT_RESET {
-                    out.push(rpdo1(self.node, controlword::DISABLE_VOLTAGE, self.last_target));
+                    out.push(rpdo1(
+                        self.node,
+                        controlword::DISABLE_VOLTAGE,
+                        self.last_target,
+                    ));
                 }
                 out.push(rpdo1(self.node, cw, self.last_target));
             }
@@ -567,15 +621,24 @@ impl MotorProtocol for Cia402Motor {
         self.enter(now, Phase::Config { step: 0 }, out);
     }
 
-    fn poll_enable(&mut self, now: Duration, out: &mut Vec<CanFrame>) -> Result<EnableStatus, ProtocolError> {
-        match self.phase {
+    fn poll_enable(
+        &mut self,
+        now: Duration,
+        out: &mut Vec<CanFrame>,
+    ) -> Result<EnableStatus, ProtocolError> {
+        let phase = self.phase;
+        match phase {
             Phase::Idle => {
                 self.begin_enable(now, out);
                 return Ok(EnableStatus::Pending);
             }
             Phase::Enabled => return Ok(EnableStatus::Enabled),
             Phase::Config { step } if self.answered => {
-                let next = if step + 1 < configuration(self.node).len() { Phase::Config { step: step + 1 } } else { Phase::Verify };
+                let next = if step + 1 < configuration(self.node).len() {
+                    Phase::Config { step: step + 1 }
+                } else {
+                    Phase::Verify
+                };
                 self.enter(now, next, out);
                 return Ok(EnableStatus::Pending);
             }
@@ -598,16 +661,18 @@ impl MotorProtocol for Cia402Motor {
                 self.last_target = self.position_counts.unwrap_or(0);
                 return Ok(self.walk(now, out));
             }
-            Phase::Walk { .. } => {
-                if self.walk(now, out) == EnableStatus::Enabled {
-                    return Ok(EnableStatus::Enabled);
-                }
+            Phase::Walk { .. } if self.walk(now, out) == EnableStatus::Enabled => {
+                return Ok(EnableStatus::Enabled);
             }
             _ => {}
         }
         if now.saturating_sub(self.sent_at) >= RETRY {
             if self.tries >= TRIES {
-                return Err(ProtocolError::NoAnswer { motor: self.label(), tries: self.tries, stage: self.stage() });
+                return Err(ProtocolError::NoAnswer {
+                    motor: self.label(),
+                    tries: self.tries,
+                    stage: self.stage(),
+                });
             }
             self.tries += 1;
             self.sent_at = now;
@@ -616,12 +681,20 @@ impl MotorProtocol for Cia402Motor {
         Ok(EnableStatus::Pending)
     }
 
-    fn encode_command(&mut self, cmd: &MotorCommand, out: &mut Vec<CanFrame>) -> Result<(), ProtocolError> {
+    fn encode_command(
+        &mut self,
+        cmd: &MotorCommand,
+        out: &mut Vec<CanFrame>,
+    ) -> Result<(), ProtocolError> {
         if !cmd.position.is_finite() {
             return Err(ProtocolError::NonFinite("position"));
         }
         self.last_target = self.counts(cmd.position);
-        out.push(rpdo1(self.node, controlword::ENABLE_OPERATION, self.last_target));
+        out.push(rpdo1(
+            self.node,
+            controlword::ENABLE_OPERATION,
+            self.last_target,
+        ));
         Ok(())
     }
 
@@ -642,7 +715,10 @@ impl MotorProtocol for Cia402Motor {
             if self.phase == Phase::Enabled && self.state != Some(Cia402State::OperationEnabled) {
                 let code = self.error_code;
                 self.phase = Phase::Idle;
-                return Err(ProtocolError::DriveFault { motor: format!("{} left operation enabled ({:?})", self.label(), self.state), code });
+                return Err(ProtocolError::DriveFault {
+                    motor: format!("{} left operation enabled ({:?})", self.label(), self.state),
+                    code,
+                });
             }
             return Ok(true);
         }
@@ -650,7 +726,12 @@ impl MotorProtocol for Cia402Motor {
             self.last_heard = Some(now);
             match parse_sdo_response(frame)? {
                 SdoResponse::Abort { index, sub, code } => {
-                    return Err(ProtocolError::SdoAbort { node: self.node, index, sub, code });
+                    return Err(ProtocolError::SdoAbort {
+                        node: self.node,
+                        index,
+                        sub,
+                        code,
+                    });
                 }
                 SdoResponse::DownloadAck { index, sub } => {
                     if let Phase::Config { step } = self.phase {
@@ -673,7 +754,10 @@ impl MotorProtocol for Cia402Motor {
             if d.len() >= 2 {
                 self.error_code = u16::from_le_bytes([d[0], d[1]]);
                 if self.error_code != 0 {
-                    return Err(ProtocolError::DriveFault { motor: self.label(), code: self.error_code });
+                    return Err(ProtocolError::DriveFault {
+                        motor: self.label(),
+                        code: self.error_code,
+                    });
                 }
             }
             return Ok(true);
@@ -703,7 +787,13 @@ impl MotorProtocol for Cia402Motor {
         // PDO first (fast path), SDO as a second route in case the PDO is not mapped, then
         // leave operational so the drive stops acting on PDOs.
         out.push(rpdo1(self.node, controlword::SHUTDOWN, self.last_target));
-        out.push(sdo_download(self.node, object::CONTROLWORD, 0, controlword::SHUTDOWN as u32, 2));
+        out.push(sdo_download(
+            self.node,
+            object::CONTROLWORD,
+            0,
+            controlword::SHUTDOWN as u32,
+            2,
+        ));
         out.push(nmt(NmtCommand::PreOperational, self.node));
         self.phase = Phase::Idle;
     }
@@ -734,25 +824,58 @@ mod tests {
     fn golden_sdo() {
         // Download 0x6060:00 = 8, 1 byte → 0x2F; index LE 60 60; sub 00; data 08 00 00 00.
         let f = sdo_download(10, 0x6060, 0, 8, 1);
-        assert_eq!((f.id(), f.data()), (0x60A, &[0x2F, 0x60, 0x60, 0x00, 0x08, 0, 0, 0][..]));
+        assert_eq!(
+            (f.id(), f.data()),
+            (0x60A, &[0x2F, 0x60, 0x60, 0x00, 0x08, 0, 0, 0][..])
+        );
         // Download 0x1600:01 = 0x60400010, 4 bytes → 0x23; data LE 10 00 40 60.
         let f = sdo_download(10, 0x1600, 1, 0x6040_0010, 4);
         assert_eq!(f.data(), &[0x23, 0x00, 0x16, 0x01, 0x10, 0x00, 0x40, 0x60]);
         // Controlword 0x6040 = 0x0006, 2 bytes → 0x2B; 3 bytes → 0x27.
-        assert_eq!(sdo_download(1, 0x6040, 0, 6, 2).data(), &[0x2B, 0x40, 0x60, 0x00, 0x06, 0x00, 0, 0]);
-        assert_eq!(sdo_download(1, 0x2000, 5, 0x00AB_CDEF, 3).data(), &[0x27, 0x00, 0x20, 0x05, 0xEF, 0xCD, 0xAB, 0]);
+        assert_eq!(
+            sdo_download(1, 0x6040, 0, 6, 2).data(),
+            &[0x2B, 0x40, 0x60, 0x00, 0x06, 0x00, 0, 0]
+        );
+        assert_eq!(
+            sdo_download(1, 0x2000, 5, 0x00AB_CDEF, 3).data(),
+            &[0x27, 0x00, 0x20, 0x05, 0xEF, 0xCD, 0xAB, 0]
+        );
         // Upload request 0x6061:00 → 0x40 61 60 00.
         let f = sdo_upload(10, 0x6061, 0);
-        assert_eq!((f.id(), f.data()), (0x60A, &[0x40, 0x61, 0x60, 0x00, 0, 0, 0, 0][..]));
+        assert_eq!(
+            (f.id(), f.data()),
+            (0x60A, &[0x40, 0x61, 0x60, 0x00, 0, 0, 0, 0][..])
+        );
         // Download ack from the drive: 0x58A, 0x60 + index + sub.
         let ack = CanFrame::new(0x58A, &[0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0]).unwrap();
-        assert_eq!(parse_sdo_response(&ack).unwrap(), SdoResponse::DownloadAck { index: 0x6060, sub: 0 });
+        assert_eq!(
+            parse_sdo_response(&ack).unwrap(),
+            SdoResponse::DownloadAck {
+                index: 0x6060,
+                sub: 0
+            }
+        );
         // Expedited upload reply, 1 byte (0x4F) value 8.
         let up = CanFrame::new(0x58A, &[0x4F, 0x61, 0x60, 0x00, 0x08, 0xAA, 0xBB, 0xCC]).unwrap();
-        assert_eq!(parse_sdo_response(&up).unwrap(), SdoResponse::Upload { index: 0x6061, sub: 0, value: 8, size: Some(1) });
+        assert_eq!(
+            parse_sdo_response(&up).unwrap(),
+            SdoResponse::Upload {
+                index: 0x6061,
+                sub: 0,
+                value: 8,
+                size: Some(1)
+            }
+        );
         // Abort 0x06020000 "object does not exist": data LE 00 00 02 06.
         let ab = CanFrame::new(0x58A, &[0x80, 0x34, 0x12, 0x01, 0x00, 0x00, 0x02, 0x06]).unwrap();
-        assert_eq!(parse_sdo_response(&ab).unwrap(), SdoResponse::Abort { index: 0x1234, sub: 1, code: ABORT_NO_OBJECT });
+        assert_eq!(
+            parse_sdo_response(&ab).unwrap(),
+            SdoResponse::Abort {
+                index: 0x1234,
+                sub: 1,
+                code: ABORT_NO_OBJECT
+            }
+        );
         assert!(parse_sdo_response(&CanFrame::new(0x58A, &[0x60]).unwrap()).is_err());
     }
 
@@ -760,22 +883,39 @@ mod tests {
     fn golden_pdo() {
         // RPDO1 cw 0x000F, target 100000 = 0x000186A0 → 0F 00 A0 86 01 00 on 0x20A.
         let f = rpdo1(10, 0x000F, 100_000);
-        assert_eq!((f.id(), f.data()), (0x20A, &[0x0F, 0x00, 0xA0, 0x86, 0x01, 0x00][..]));
+        assert_eq!(
+            (f.id(), f.data()),
+            (0x20A, &[0x0F, 0x00, 0xA0, 0x86, 0x01, 0x00][..])
+        );
         // TPDO1 statusword 0x0627 (operation enabled, bits 9/10 set), position −100000 =
         // 0xFFFE7960 → 27 06 60 79 FE FF.
         let t = CanFrame::new(0x18A, &[0x27, 0x06, 0x60, 0x79, 0xFE, 0xFF]).unwrap();
         let (sw, pos) = parse_tpdo1(&t).unwrap();
         assert_eq!((sw, pos), (0x0627, -100_000));
-        assert_eq!(Cia402State::from_statusword(sw), Some(Cia402State::OperationEnabled));
+        assert_eq!(
+            Cia402State::from_statusword(sw),
+            Some(Cia402State::OperationEnabled)
+        );
     }
 
     #[test]
     fn statusword_states_match_the_profile() {
         use Cia402State::*;
-        for (sw, st) in [(0x0000, NotReadyToSwitchOn), (0x0250, SwitchOnDisabled), (0x0231, ReadyToSwitchOn),
-                         (0x0233, SwitchedOn), (0x0237, OperationEnabled), (0x0217, QuickStopActive),
-                         (0x021F, FaultReactionActive), (0x0218, Fault)] {
-            assert_eq!(Cia402State::from_statusword(sw), Some(st), "statusword {sw:#06X}");
+        for (sw, st) in [
+            (0x0000, NotReadyToSwitchOn),
+            (0x0250, SwitchOnDisabled),
+            (0x0231, ReadyToSwitchOn),
+            (0x0233, SwitchedOn),
+            (0x0237, OperationEnabled),
+            (0x0217, QuickStopActive),
+            (0x021F, FaultReactionActive),
+            (0x0218, Fault),
+        ] {
+            assert_eq!(
+                Cia402State::from_statusword(sw),
+                Some(st),
+                "statusword {sw:#06X}"
+            );
             assert_eq!(Cia402State::from_statusword(st.statusword_bits()), Some(st));
         }
     }

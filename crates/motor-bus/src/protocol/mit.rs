@@ -155,7 +155,10 @@ pub struct MitReply {
 /// Decodes a 6- or 8-byte reply.
 pub fn decode_reply(r: &MitRanges, id: u32, d: &[u8]) -> Result<MitReply, ProtocolError> {
     if d.len() != 6 && d.len() != 8 {
-        return Err(ProtocolError::BadReply { id, reason: format!("MIT replies are 6 or 8 bytes, got {}", d.len()) });
+        return Err(ProtocolError::BadReply {
+            id,
+            reason: format!("MIT replies are 6 or 8 bytes, got {}", d.len()),
+        });
     }
     let p = (d[1] as u16) << 8 | d[2] as u16;
     let v = (d[3] as u16) << 4 | (d[4] as u16) >> 4;
@@ -200,7 +203,11 @@ const ENTER_TRIES: u32 = 5;
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum State {
     Rest,
-    Entering { sent_at: Duration, tries: u32, heard: bool },
+    Entering {
+        sent_at: Duration,
+        tries: u32,
+        heard: bool,
+    },
     Enabled,
 }
 
@@ -219,7 +226,15 @@ pub struct MitMotor {
 impl MitMotor {
     /// A motor with this CAN id, replying on `reply_id`, with its model's ranges.
     pub fn new(motor_id: u16, reply_id: u16, model: impl Into<String>, ranges: MitRanges) -> Self {
-        Self { motor_id, reply_id, model: model.into(), ranges, state: State::Rest, feedback: None, last_heard: None }
+        Self {
+            motor_id,
+            reply_id,
+            model: model.into(),
+            ranges,
+            state: State::Rest,
+            feedback: None,
+            last_heard: None,
+        }
     }
 
     /// The set-zero frame for this motor (not sent by the control loop: zeroing is a set-up
@@ -241,10 +256,18 @@ impl MotorProtocol for MitMotor {
 
     fn begin_enable(&mut self, now: Duration, out: &mut Vec<CanFrame>) {
         out.push(CanFrame::standard8(self.motor_id, ENTER_MOTOR_MODE));
-        self.state = State::Entering { sent_at: now, tries: 1, heard: false };
+        self.state = State::Entering {
+            sent_at: now,
+            tries: 1,
+            heard: false,
+        };
     }
 
-    fn poll_enable(&mut self, now: Duration, out: &mut Vec<CanFrame>) -> Result<EnableStatus, ProtocolError> {
+    fn poll_enable(
+        &mut self,
+        now: Duration,
+        out: &mut Vec<CanFrame>,
+    ) -> Result<EnableStatus, ProtocolError> {
         match self.state {
             State::Enabled => Ok(EnableStatus::Enabled),
             State::Rest => {
@@ -256,13 +279,25 @@ impl MotorProtocol for MitMotor {
                 self.state = State::Enabled;
                 Ok(EnableStatus::Enabled)
             }
-            State::Entering { sent_at, tries, heard: false } => {
+            State::Entering {
+                sent_at,
+                tries,
+                heard: false,
+            } => {
                 if now.saturating_sub(sent_at) >= ENTER_RETRY {
                     if tries >= ENTER_TRIES {
-                        return Err(ProtocolError::NoAnswer { motor: self.label(), tries, stage: "enter motor mode" });
+                        return Err(ProtocolError::NoAnswer {
+                            motor: self.label(),
+                            tries,
+                            stage: "enter motor mode",
+                        });
                     }
                     out.push(CanFrame::standard8(self.motor_id, ENTER_MOTOR_MODE));
-                    self.state = State::Entering { sent_at: now, tries: tries + 1, heard: false };
+                    self.state = State::Entering {
+                        sent_at: now,
+                        tries: tries + 1,
+                        heard: false,
+                    };
                 }
                 Ok(EnableStatus::Pending)
             }
@@ -270,14 +305,20 @@ impl MotorProtocol for MitMotor {
     }
 
     #[inline]
-    fn encode_command(&mut self, cmd: &MotorCommand, out: &mut Vec<CanFrame>) -> Result<(), ProtocolError> {
+    fn encode_command(
+        &mut self,
+        cmd: &MotorCommand,
+        out: &mut Vec<CanFrame>,
+    ) -> Result<(), ProtocolError> {
         let d = encode_command(&self.ranges, cmd)?;
         out.push(CanFrame::standard8(self.motor_id, d));
         Ok(())
     }
 
     fn handle_frame(&mut self, now: Duration, frame: &CanFrame) -> Result<bool, ProtocolError> {
-        if !frame.is_standard_data(self.reply_id as u32) || frame.data().first() != Some(&(self.motor_id as u8)) {
+        if !frame.is_standard_data(self.reply_id as u32)
+            || frame.data().first() != Some(&(self.motor_id as u8))
+        {
             return Ok(false);
         }
         let r = decode_reply(&self.ranges, frame.id(), frame.data())?;
@@ -291,10 +332,17 @@ impl MotorProtocol for MitMotor {
             error_code: code,
         });
         if let State::Entering { sent_at, tries, .. } = self.state {
-            self.state = State::Entering { sent_at, tries, heard: true };
+            self.state = State::Entering {
+                sent_at,
+                tries,
+                heard: true,
+            };
         }
         if code != 0 {
-            return Err(ProtocolError::DriveFault { motor: self.label(), code });
+            return Err(ProtocolError::DriveFault {
+                motor: self.label(),
+                code,
+            });
         }
         Ok(true)
     }
@@ -343,8 +391,17 @@ mod tests {
         // t = 1.0 N·m:   (1 + 18)·4095/36    = 2161.25  → 2161  = 0x871
         // d0 = 0x8A, d1 = 0x3D, d2 = v[11:4] = 0x85, d3 = v[3:0]<<4 | kp[11:8] = 0x10,
         // d4 = kp[7:0] = 0xA4, d5 = kd[11:4] = 0x33, d6 = kd[3:0]<<4 | t[11:8] = 0x38, d7 = 0x71
-        let cmd = MotorCommand { position: 1.0, velocity: 2.0, kp: 20.0, kd: 1.0, torque_ff: 1.0 };
-        assert_eq!(encode_command(&AK80_9, &cmd).unwrap(), [0x8A, 0x3D, 0x85, 0x10, 0xA4, 0x33, 0x38, 0x71]);
+        let cmd = MotorCommand {
+            position: 1.0,
+            velocity: 2.0,
+            kp: 20.0,
+            kd: 1.0,
+            torque_ff: 1.0,
+        };
+        assert_eq!(
+            encode_command(&AK80_9, &cmd).unwrap(),
+            [0x8A, 0x3D, 0x85, 0x10, 0xA4, 0x33, 0x38, 0x71]
+        );
     }
 
     #[test]
@@ -355,8 +412,17 @@ mod tests {
         // kd = 5 (max) → 4095 = 0xFFF
         // t = −36 N·m: (−36 + 144)·4095/288 = 1535.625 → 1536 = 0x600
         // d0 0x7A d1 0xE1 d2 0x00 d3 0x0<<4|0x3 = 0x03 d4 0x33 d5 0xFF d6 0xF<<4|0x6 = 0xF6 d7 0x00
-        let cmd = MotorCommand { position: -0.5, velocity: -10.0, kp: 100.0, kd: 5.0, torque_ff: -36.0 };
-        assert_eq!(encode_command(&AK80_64, &cmd).unwrap(), [0x7A, 0xE1, 0x00, 0x03, 0x33, 0xFF, 0xF6, 0x00]);
+        let cmd = MotorCommand {
+            position: -0.5,
+            velocity: -10.0,
+            kp: 100.0,
+            kd: 5.0,
+            torque_ff: -36.0,
+        };
+        assert_eq!(
+            encode_command(&AK80_64, &cmd).unwrap(),
+            [0x7A, 0xE1, 0x00, 0x03, 0x33, 0xFF, 0xF6, 0x00]
+        );
     }
 
     #[test]
@@ -382,7 +448,13 @@ mod tests {
         assert_eq!(special(&EXIT_MOTOR_MODE), Some(Special::ExitMotorMode));
         assert_eq!(special(&SET_ZERO), Some(Special::SetZero));
         assert_eq!(special(&[0xFF; 8]), None);
-        let max = MotorCommand { position: 99.0, velocity: 99.0, kp: 500.0, kd: 5.0, torque_ff: 99.0 };
+        let max = MotorCommand {
+            position: 99.0,
+            velocity: 99.0,
+            kp: 500.0,
+            kd: 5.0,
+            torque_ff: 99.0,
+        };
         let d = encode_command(&AK80_9, &max).unwrap();
         assert_eq!(special(&d), None);
         assert_eq!(d[7], 0xFB);
@@ -391,13 +463,34 @@ mod tests {
     #[test]
     fn nan_is_refused() {
         for i in 0..5 {
-            let mut c = MotorCommand { position: 0.0, velocity: 0.0, kp: 1.0, kd: 0.1, torque_ff: 0.0 };
-            let f = [&mut c.position, &mut c.velocity, &mut c.kp, &mut c.kd, &mut c.torque_ff];
+            let mut c = MotorCommand {
+                position: 0.0,
+                velocity: 0.0,
+                kp: 1.0,
+                kd: 0.1,
+                torque_ff: 0.0,
+            };
+            let f = [
+                &mut c.position,
+                &mut c.velocity,
+                &mut c.kp,
+                &mut c.kd,
+                &mut c.torque_ff,
+            ];
             *f.into_iter().nth(i).unwrap() = f32::NAN;
-            assert!(matches!(encode_command(&AK80_9, &c), Err(ProtocolError::NonFinite(_))));
+            assert!(matches!(
+                encode_command(&AK80_9, &c),
+                Err(ProtocolError::NonFinite(_))
+            ));
         }
-        let inf = MotorCommand { position: f32::INFINITY, ..Default::default() };
-        assert_eq!(encode_command(&AK80_9, &inf), Err(ProtocolError::NonFinite("position")));
+        let inf = MotorCommand {
+            position: f32::INFINITY,
+            ..Default::default()
+        };
+        assert_eq!(
+            encode_command(&AK80_9, &inf),
+            Err(ProtocolError::NonFinite("position"))
+        );
     }
 
     proptest::proptest! {

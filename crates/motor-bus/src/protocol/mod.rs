@@ -142,10 +142,18 @@ pub trait MotorProtocol: Send {
     fn begin_enable(&mut self, now: Duration, out: &mut Vec<CanFrame>);
 
     /// Advances the handshake; may resend or send the next request.
-    fn poll_enable(&mut self, now: Duration, out: &mut Vec<CanFrame>) -> Result<EnableStatus, ProtocolError>;
+    fn poll_enable(
+        &mut self,
+        now: Duration,
+        out: &mut Vec<CanFrame>,
+    ) -> Result<EnableStatus, ProtocolError>;
 
     /// Encodes one cycle's command. Fails (and appends nothing) on a non-finite field.
-    fn encode_command(&mut self, cmd: &MotorCommand, out: &mut Vec<CanFrame>) -> Result<(), ProtocolError>;
+    fn encode_command(
+        &mut self,
+        cmd: &MotorCommand,
+        out: &mut Vec<CanFrame>,
+    ) -> Result<(), ProtocolError>;
 
     /// Offers a received frame. `Ok(true)` if it was this motor's, `Ok(false)` if not;
     /// an error if it was this motor's and reports a problem (malformed, fault, abort).

@@ -52,7 +52,15 @@ impl<B: CanBus> FaultyBus<B> {
     /// Wraps `inner`.
     pub fn new(inner: B, plan: FaultPlan) -> Self {
         let n = plan.error_frames.len();
-        Self { inner, plan, sends: 0, recvs: 0, delivered: vec![false; n], bus_off_announced: (false, false), counts: FaultCounts::default() }
+        Self {
+            inner,
+            plan,
+            sends: 0,
+            recvs: 0,
+            delivered: vec![false; n],
+            bus_off_announced: (false, false),
+            counts: FaultCounts::default(),
+        }
     }
 
     /// The wrapped bus.
@@ -78,8 +86,14 @@ impl<B: CanBus> CanBus for FaultyBus<B> {
             self.counts.bus_off += 1;
             return Err(BusError::BusOff);
         }
-        let every = self.plan.enobufs_every.is_some_and(|n| n > 0 && (i + 1) % n as u64 == 0);
-        let burst = self.plan.enobufs_burst.is_some_and(|(a, b)| i >= a && i < b);
+        let every = self
+            .plan
+            .enobufs_every
+            .is_some_and(|n| n > 0 && (i + 1) % n as u64 == 0);
+        let burst = self
+            .plan
+            .enobufs_burst
+            .is_some_and(|(a, b)| i >= a && i < b);
         if every || burst {
             self.counts.enobufs += 1;
             return Err(BusError::NoBufferSpace);
@@ -90,9 +104,16 @@ impl<B: CanBus> CanBus for FaultyBus<B> {
 
     fn try_recv(&mut self, now: Duration) -> Result<Option<CanFrame>, BusError> {
         self.recvs += 1;
-        if self.plan.recv_error_every.is_some_and(|n| n > 0 && self.recvs % n as u64 == 0) {
+        if self
+            .plan
+            .recv_error_every
+            .is_some_and(|n| n > 0 && self.recvs % n as u64 == 0)
+        {
             self.counts.recv_errors += 1;
-            return Err(BusError::Io { op: "receiving", source: std::io::Error::other("injected receive error") });
+            return Err(BusError::Io {
+                op: "receiving",
+                source: std::io::Error::other("injected receive error"),
+            });
         }
         if let Some((a, b)) = self.plan.bus_off {
             if now >= a && !self.bus_off_announced.0 {

@@ -28,7 +28,9 @@ pub enum BusError {
         source: std::io::Error,
     },
     /// The kernel has no CAN support at all.
-    #[error("cannot open CAN interface `{interface}`: CAN support is missing in this kernel ({detail}); load the `can` and `can_raw` modules, or use the simulated bus or a candump log")]
+    #[error(
+        "cannot open CAN interface `{interface}`: CAN support is missing in this kernel ({detail}); load the `can` and `can_raw` modules, or use the simulated bus or a candump log"
+    )]
     NoCanSupport {
         /// Interface asked for.
         interface: String,
@@ -36,7 +38,9 @@ pub enum BusError {
         detail: String,
     },
     /// CAN works but there is no such interface.
-    #[error("cannot open CAN interface `{interface}`: no such interface ({detail}); `ip link show type can` lists the ones there are")]
+    #[error(
+        "cannot open CAN interface `{interface}`: no such interface ({detail}); `ip link show type can` lists the ones there are"
+    )]
     NoSuchInterface {
         /// Interface asked for.
         interface: String,

@@ -18,9 +18,9 @@ use std::time::Duration;
 
 use crate::config::{MitRanges, MotorConfig, RobotHand};
 use crate::frame::{CanFrame, FrameKind};
+use crate::protocol::MotorCommand;
 use crate::protocol::canopen::{self, Cia402State, NmtCommand, NmtState, SdoRequest, object};
 use crate::protocol::mit::{self, MitReply, Special};
-use crate::protocol::MotorCommand;
 use crate::transport::{BusError, CanBus};
 
 /// Physics time step.
@@ -73,7 +73,15 @@ pub struct SimMitMotor {
 
 impl SimMitMotor {
     /// A drive at rest at `position` (rad).
-    pub fn new(id: u16, reply_id: u16, ranges: MitRanges, plant: Plant, quiet_timeout: Duration, reply_len: usize, position: f32) -> Self {
+    pub fn new(
+        id: u16,
+        reply_id: u16,
+        ranges: MitRanges,
+        plant: Plant,
+        quiet_timeout: Duration,
+        reply_len: usize,
+        position: f32,
+    ) -> Self {
         Self {
             id,
             reply_id,
@@ -137,7 +145,10 @@ impl SimMitMotor {
     }
 
     fn physics(&mut self, now: Duration, dt: f32) {
-        if self.motor_mode && now.saturating_sub(self.last_rx) > self.quiet_timeout && self.command != MotorCommand::default() {
+        if self.motor_mode
+            && now.saturating_sub(self.last_rx) > self.quiet_timeout
+            && self.command != MotorCommand::default()
+        {
             // Firmware behaviour: a quiet bus zeroes the command, the joint goes limp.
             self.command = MotorCommand::default();
             self.timeouts += 1;
@@ -145,11 +156,13 @@ impl SimMitMotor {
         let c = &self.command;
         self.torque = if self.motor_mode {
             let p = self.reported_position();
-            (c.kp * (c.position - p) + c.kd * (c.velocity - self.velocity) + c.torque_ff).clamp(self.ranges.torque.min, self.ranges.torque.max)
+            (c.kp * (c.position - p) + c.kd * (c.velocity - self.velocity) + c.torque_ff)
+                .clamp(self.ranges.torque.min, self.ranges.torque.max)
         } else {
             0.0
         };
-        self.plant.step(&mut self.position, &mut self.velocity, self.torque, dt);
+        self.plant
+            .step(&mut self.position, &mut self.velocity, self.torque, dt);
     }
 }
 
@@ -188,7 +201,15 @@ impl SimCia402Drive {
     /// A drive, pre-operational and switch-on-disabled, at `position` (rad). Its boot-up
     /// heartbeat is queued on `rx`.
     #[allow(clippy::too_many_arguments)]
-    pub fn new(node: u8, counts_per_rad: f64, plant: Plant, kp: f32, kd: f32, quiet_timeout: Duration, position: f32) -> Self {
+    pub fn new(
+        node: u8,
+        counts_per_rad: f64,
+        plant: Plant,
+        kp: f32,
+        kd: f32,
+        quiet_timeout: Duration,
+        position: f32,
+    ) -> Self {
         let n = node as u32;
         let mut od = HashMap::new();
         od.insert((object::RPDO1_COMM, 1), 0x200 + n);
@@ -261,7 +282,8 @@ impl SimCia402Drive {
             (OperationEnabled, x) if x & 0x06 == 0x02 => QuickStopActive,
             (_, x) if x & 0x06 == 0x02 => SwitchOnDisabled,
             (SwitchOnDisabled, 0x06) | (SwitchOnDisabled, 0x0E) => ReadyToSwitchOn,
-            (ReadyToSwitchOn | SwitchedOn | OperationEnabled, 0x06) | (ReadyToSwitchOn | SwitchedOn | OperationEnabled, 0x0E) => ReadyToSwitchOn,
+            (ReadyToSwitchOn | SwitchedOn | OperationEnabled, 0x06)
+            | (ReadyToSwitchOn | SwitchedOn | OperationEnabled, 0x0E) => ReadyToSwitchOn,
             (ReadyToSwitchOn, 0x07) => SwitchedOn,
             (OperationEnabled, 0x07) => SwitchedOn,
             (SwitchedOn, 0x0F) => OperationEnabled,
@@ -295,7 +317,15 @@ impl SimCia402Drive {
                 Some(NmtCommand::PreOperational) => self.nmt = NmtState::PreOperational,
                 Some(NmtCommand::ResetNode) | Some(NmtCommand::ResetCommunication) => {
                     let keep = (self.position, self.velocity);
-                    *self = Self::new(self.node, self.counts_per_rad, self.plant, self.kp, self.kd, self.quiet_timeout, keep.0);
+                    *self = Self::new(
+                        self.node,
+                        self.counts_per_rad,
+                        self.plant,
+                        self.kp,
+                        self.kd,
+                        self.quiet_timeout,
+                        keep.0,
+                    );
                     self.velocity = keep.1;
                     rx.push_back(canopen::heartbeat(self.node, NmtState::BootUp));
                 }
@@ -313,17 +343,39 @@ impl SimCia402Drive {
                 return;
             };
             match req {
-                SdoRequest::Download { index, sub, value, .. } => {
-                    let known = self.od.contains_key(&(index, sub)) || matches!(index, object::CONTROLWORD | object::MODES_OF_OPERATION | object::TARGET_POSITION);
+                SdoRequest::Download {
+                    index, sub, value, ..
+                } => {
+                    let known = self.od.contains_key(&(index, sub))
+                        || matches!(
+                            index,
+                            object::CONTROLWORD
+                                | object::MODES_OF_OPERATION
+                                | object::TARGET_POSITION
+                        );
                     if !known {
-                        rx.push_back(canopen::sdo_abort(self.node, index, sub, canopen::ABORT_NO_OBJECT, true));
+                        rx.push_back(canopen::sdo_abort(
+                            self.node,
+                            index,
+                            sub,
+                            canopen::ABORT_NO_OBJECT,
+                            true,
+                        ));
                         return;
                     }
                     match index {
                         object::CONTROLWORD => self.apply_controlword(now, value as u16),
                         object::MODES_OF_OPERATION => {
-                            if value != canopen::MODE_CSP as u32 && value != canopen::MODE_PROFILE_POSITION as u32 {
-                                rx.push_back(canopen::sdo_abort(self.node, index, sub, canopen::ABORT_VALUE_RANGE, true));
+                            if value != canopen::MODE_CSP as u32
+                                && value != canopen::MODE_PROFILE_POSITION as u32
+                            {
+                                rx.push_back(canopen::sdo_abort(
+                                    self.node,
+                                    index,
+                                    sub,
+                                    canopen::ABORT_VALUE_RANGE,
+                                    true,
+                                ));
                                 return;
                             }
                             self.mode = value as u8;
@@ -331,8 +383,16 @@ impl SimCia402Drive {
                         object::TARGET_POSITION => self.target = value as i32,
                         _ => {
                             // PDO parameters may only change in pre-operational.
-                            if (0x1400..0x1C00).contains(&index) && self.nmt == NmtState::Operational {
-                                rx.push_back(canopen::sdo_abort(self.node, index, sub, canopen::ABORT_DEVICE_STATE, true));
+                            if (0x1400..0x1C00).contains(&index)
+                                && self.nmt == NmtState::Operational
+                            {
+                                rx.push_back(canopen::sdo_abort(
+                                    self.node,
+                                    index,
+                                    sub,
+                                    canopen::ABORT_DEVICE_STATE,
+                                    true,
+                                ));
                                 return;
                             }
                             self.od.insert((index, sub), value);
@@ -343,14 +403,23 @@ impl SimCia402Drive {
                 SdoRequest::Upload { index, sub } => {
                     let v = match (index, sub) {
                         (object::STATUSWORD, 0) => Some((self.statusword() as u32, 2)),
-                        (object::MODES_OF_OPERATION_DISPLAY, 0) | (object::MODES_OF_OPERATION, 0) => Some((self.mode as u32, 1)),
+                        (object::MODES_OF_OPERATION_DISPLAY, 0)
+                        | (object::MODES_OF_OPERATION, 0) => Some((self.mode as u32, 1)),
                         (object::POSITION_ACTUAL, 0) => Some((self.counts() as u32, 4)),
                         (object::CONTROLWORD, 0) => Some((self.last_cw as u32, 2)),
                         k => self.od.get(&k).map(|v| (*v, 4)),
                     };
                     match v {
-                        Some((v, size)) => rx.push_back(canopen::sdo_upload_reply(self.node, index, sub, v, size)),
-                        None => rx.push_back(canopen::sdo_abort(self.node, index, sub, canopen::ABORT_NO_OBJECT, true)),
+                        Some((v, size)) => {
+                            rx.push_back(canopen::sdo_upload_reply(self.node, index, sub, v, size))
+                        }
+                        None => rx.push_back(canopen::sdo_abort(
+                            self.node,
+                            index,
+                            sub,
+                            canopen::ABORT_NO_OBJECT,
+                            true,
+                        )),
                     }
                 }
                 SdoRequest::Abort { .. } => {}
@@ -360,7 +429,10 @@ impl SimCia402Drive {
         if self.nmt != NmtState::Operational {
             return;
         }
-        let rpdo_valid = self.od.get(&(object::RPDO1_COMM, 1)).is_some_and(|v| v & 0x8000_0000 == 0);
+        let rpdo_valid = self
+            .od
+            .get(&(object::RPDO1_COMM, 1))
+            .is_some_and(|v| v & 0x8000_0000 == 0);
         if id == 0x200 + n && rpdo_valid {
             if let Ok((cw, target)) = canopen::parse_rpdo1(f) {
                 self.last_rpdo = now;
@@ -371,7 +443,10 @@ impl SimCia402Drive {
             }
             return;
         }
-        let tpdo_valid = self.od.get(&(object::TPDO1_COMM, 1)).is_some_and(|v| v & 0x8000_0000 == 0);
+        let tpdo_valid = self
+            .od
+            .get(&(object::TPDO1_COMM, 1))
+            .is_some_and(|v| v & 0x8000_0000 == 0);
         if id == 0x080 && d.is_empty() && tpdo_valid {
             rx.push_back(canopen::tpdo1(self.node, self.statusword(), self.counts()));
         }
@@ -384,12 +459,14 @@ impl SimCia402Drive {
                 0.0
             } else {
                 let goal = (self.target as f64 / self.counts_per_rad) as f32;
-                (self.kp * (goal - self.position) - self.kd * self.velocity).clamp(-self.max_torque, self.max_torque)
+                (self.kp * (goal - self.position) - self.kd * self.velocity)
+                    .clamp(-self.max_torque, self.max_torque)
             }
         } else {
             0.0
         };
-        self.plant.step(&mut self.position, &mut self.velocity, torque, dt);
+        self.plant
+            .step(&mut self.position, &mut self.velocity, torque, dt);
     }
 }
 
@@ -427,7 +504,13 @@ pub struct SimBus {
 impl SimBus {
     /// An empty bus.
     pub fn new() -> Self {
-        Self { time: Duration::ZERO, nodes: Vec::new(), rx: VecDeque::new(), sent: Vec::new(), record: true }
+        Self {
+            time: Duration::ZERO,
+            nodes: Vec::new(),
+            rx: VecDeque::new(),
+            sent: Vec::new(),
+            record: true,
+        }
     }
 
     /// A bus with one simulated motor per joint of `hand`, each starting at the joint's
@@ -435,12 +518,17 @@ impl SimBus {
     pub fn for_hand(hand: &RobotHand, start_offset_deg: f32) -> Self {
         let mut bus = Self::new();
         let s = &hand.simulation;
-        let plant = Plant { inertia: s.inertia, damping: s.damping };
+        let plant = Plant {
+            inertia: s.inertia,
+            damping: s.damping,
+        };
         let quiet = Duration::from_millis(s.quiet_timeout_ms as u64);
         for j in &hand.joints {
             let start = j.motor_rad(j.limits.clamp(j.home_deg + start_offset_deg));
             match &j.motor {
-                MotorConfig::Mit { motor_id, ranges, .. } => bus.add(SimNode::Mit(SimMitMotor::new(
+                MotorConfig::Mit {
+                    motor_id, ranges, ..
+                } => bus.add(SimNode::Mit(SimMitMotor::new(
                     *motor_id,
                     hand.bus.mit_reply_id,
                     *ranges,
@@ -449,9 +537,21 @@ impl SimBus {
                     s.reply_len as usize,
                     start,
                 ))),
-                MotorConfig::Canopen { node_id, counts_per_rad } => {
-                    bus.add(SimNode::Cia402(SimCia402Drive::new(*node_id, *counts_per_rad, plant, s.drive_kp, s.drive_kd, quiet, start)));
-                    bus.rx.push_back(canopen::heartbeat(*node_id, NmtState::BootUp));
+                MotorConfig::Canopen {
+                    node_id,
+                    counts_per_rad,
+                } => {
+                    bus.add(SimNode::Cia402(SimCia402Drive::new(
+                        *node_id,
+                        *counts_per_rad,
+                        plant,
+                        s.drive_kp,
+                        s.drive_kd,
+                        quiet,
+                        start,
+                    )));
+                    bus.rx
+                        .push_back(canopen::heartbeat(*node_id, NmtState::BootUp));
                 }
             }
         }
@@ -533,19 +633,37 @@ mod tests {
         kd: Span::new(0.0, 5.0),
         torque: Span::new(-18.0, 18.0),
     };
-    const PLANT: Plant = Plant { inertia: 0.002, damping: 0.02 };
+    const PLANT: Plant = Plant {
+        inertia: 0.002,
+        damping: 0.02,
+    };
 
     fn cmd(p: f32) -> CanFrame {
-        let c = MotorCommand { position: p, velocity: 0.0, kp: 20.0, kd: 0.5, torque_ff: 0.0 };
+        let c = MotorCommand {
+            position: p,
+            velocity: 0.0,
+            kp: 20.0,
+            kd: 0.5,
+            torque_ff: 0.0,
+        };
         CanFrame::standard8(1, mit::encode_command(&R, &c).unwrap())
     }
 
     #[test]
     fn mit_motor_follows_pd_and_goes_limp_on_a_quiet_bus() {
         let mut bus = SimBus::new();
-        bus.add(SimNode::Mit(SimMitMotor::new(1, 0x7F, R, PLANT, Duration::from_millis(50), 8, 0.0)));
+        bus.add(SimNode::Mit(SimMitMotor::new(
+            1,
+            0x7F,
+            R,
+            PLANT,
+            Duration::from_millis(50),
+            8,
+            0.0,
+        )));
         let mut t = Duration::ZERO;
-        bus.send(t, &CanFrame::standard8(1, mit::ENTER_MOTOR_MODE)).unwrap();
+        bus.send(t, &CanFrame::standard8(1, mit::ENTER_MOTOR_MODE))
+            .unwrap();
         let reply = bus.try_recv(t).unwrap().unwrap();
         assert_eq!((reply.id(), reply.data()[0], reply.len()), (0x7F, 1, 8));
         for _ in 0..150 {
@@ -553,26 +671,47 @@ mod tests {
             bus.send(t, &cmd(1.0)).unwrap();
             while bus.try_recv(t).unwrap().is_some() {}
         }
-        let SimNode::Mit(m) = &bus.nodes()[0] else { unreachable!() };
-        assert!((m.position - 1.0).abs() < 0.002, "PD settles on the command: {}", m.position);
+        let SimNode::Mit(m) = &bus.nodes()[0] else {
+            unreachable!()
+        };
+        assert!(
+            (m.position - 1.0).abs() < 0.002,
+            "PD settles on the command: {}",
+            m.position
+        );
         // Quiet bus: after the timeout the command is zeroed and nothing holds the joint.
         bus.advance(t + Duration::from_millis(49));
-        let SimNode::Mit(m) = &bus.nodes()[0] else { unreachable!() };
+        let SimNode::Mit(m) = &bus.nodes()[0] else {
+            unreachable!()
+        };
         assert_eq!(m.timeouts, 0);
         bus.advance(t + Duration::from_millis(60));
-        let SimNode::Mit(m) = &bus.nodes()[0] else { unreachable!() };
+        let SimNode::Mit(m) = &bus.nodes()[0] else {
+            unreachable!()
+        };
         assert_eq!((m.timeouts, m.command), (1, MotorCommand::default()));
     }
 
     #[test]
     fn mit_motor_ignores_commands_in_rest_mode_and_zeroes() {
         let mut bus = SimBus::new();
-        bus.add(SimNode::Mit(SimMitMotor::new(1, 0, R, PLANT, Duration::from_millis(50), 6, 0.3)));
+        bus.add(SimNode::Mit(SimMitMotor::new(
+            1,
+            0,
+            R,
+            PLANT,
+            Duration::from_millis(50),
+            6,
+            0.3,
+        )));
         bus.send(Duration::ZERO, &cmd(1.0)).unwrap();
         assert_eq!(bus.try_recv(Duration::ZERO).unwrap().unwrap().len(), 6);
-        let SimNode::Mit(m) = &bus.nodes()[0] else { unreachable!() };
+        let SimNode::Mit(m) = &bus.nodes()[0] else {
+            unreachable!()
+        };
         assert_eq!(m.commands_received, 0);
-        bus.send(Duration::ZERO, &CanFrame::standard8(1, mit::SET_ZERO)).unwrap();
+        bus.send(Duration::ZERO, &CanFrame::standard8(1, mit::SET_ZERO))
+            .unwrap();
         let r = bus.try_recv(Duration::ZERO).unwrap().unwrap();
         let dec = mit::decode_reply(&R, r.id(), r.data()).unwrap();
         assert!(dec.position.abs() <= mit::lsb(R.position, 16));
@@ -581,36 +720,67 @@ mod tests {
     #[test]
     fn cia402_drive_walks_the_state_machine() {
         let mut bus = SimBus::new();
-        bus.add(SimNode::Cia402(SimCia402Drive::new(10, 1000.0, PLANT, 20.0, 0.5, Duration::from_millis(100), 0.25)));
+        bus.add(SimNode::Cia402(SimCia402Drive::new(
+            10,
+            1000.0,
+            PLANT,
+            20.0,
+            0.5,
+            Duration::from_millis(100),
+            0.25,
+        )));
         let t = Duration::ZERO;
         let st = |bus: &SimBus| match &bus.nodes()[0] {
             SimNode::Cia402(d) => d.state,
             _ => unreachable!(),
         };
         // PDOs are ignored before NMT start.
-        bus.send(t, &canopen::rpdo1(10, controlword::SHUTDOWN, 0)).unwrap();
+        bus.send(t, &canopen::rpdo1(10, controlword::SHUTDOWN, 0))
+            .unwrap();
         assert_eq!(st(&bus), Cia402State::SwitchOnDisabled);
-        bus.send(t, &canopen::sdo_download(10, 0x6060, 0, 8, 1)).unwrap();
-        assert_eq!(canopen::parse_sdo_response(&bus.try_recv(t).unwrap().unwrap()).unwrap(), canopen::SdoResponse::DownloadAck { index: 0x6060, sub: 0 });
+        bus.send(t, &canopen::sdo_download(10, 0x6060, 0, 8, 1))
+            .unwrap();
+        assert_eq!(
+            canopen::parse_sdo_response(&bus.try_recv(t).unwrap().unwrap()).unwrap(),
+            canopen::SdoResponse::DownloadAck {
+                index: 0x6060,
+                sub: 0
+            }
+        );
         bus.send(t, &canopen::sdo_upload(10, 0x9999, 0)).unwrap();
-        assert!(matches!(canopen::parse_sdo_response(&bus.try_recv(t).unwrap().unwrap()).unwrap(), canopen::SdoResponse::Abort { code: canopen::ABORT_NO_OBJECT, .. }));
+        assert!(matches!(
+            canopen::parse_sdo_response(&bus.try_recv(t).unwrap().unwrap()).unwrap(),
+            canopen::SdoResponse::Abort {
+                code: canopen::ABORT_NO_OBJECT,
+                ..
+            }
+        ));
         bus.send(t, &canopen::nmt(NmtCommand::Start, 10)).unwrap();
         // Switch on straight from "switch on disabled" is not a valid transition.
-        bus.send(t, &canopen::rpdo1(10, controlword::SWITCH_ON, 0)).unwrap();
+        bus.send(t, &canopen::rpdo1(10, controlword::SWITCH_ON, 0))
+            .unwrap();
         assert_eq!(st(&bus), Cia402State::SwitchOnDisabled);
-        for (cw, want) in [(controlword::SHUTDOWN, Cia402State::ReadyToSwitchOn), (controlword::SWITCH_ON, Cia402State::SwitchedOn), (controlword::ENABLE_OPERATION, Cia402State::OperationEnabled)] {
+        for (cw, want) in [
+            (controlword::SHUTDOWN, Cia402State::ReadyToSwitchOn),
+            (controlword::SWITCH_ON, Cia402State::SwitchedOn),
+            (controlword::ENABLE_OPERATION, Cia402State::OperationEnabled),
+        ] {
             bus.send(t, &canopen::rpdo1(10, cw, 250)).unwrap();
             assert_eq!(st(&bus), want);
         }
         bus.send(t, &canopen::sync()).unwrap();
         let (sw, pos) = canopen::parse_tpdo1(&bus.try_recv(t).unwrap().unwrap()).unwrap();
-        assert_eq!((Cia402State::from_statusword(sw), pos), (Some(Cia402State::OperationEnabled), 250));
+        assert_eq!(
+            (Cia402State::from_statusword(sw), pos),
+            (Some(Cia402State::OperationEnabled), 250)
+        );
         // No RPDO for longer than the timeout → fault with EMCY.
         bus.advance(Duration::from_millis(150));
         assert_eq!(st(&bus), Cia402State::Fault);
         let e = bus.try_recv(bus.time()).unwrap().unwrap();
         assert_eq!((e.id(), e.data()[0], e.data()[1]), (0x08A, 0x30, 0x81));
-        bus.send(bus.time(), &canopen::rpdo1(10, controlword::FAULT_RESET, 0)).unwrap();
+        bus.send(bus.time(), &canopen::rpdo1(10, controlword::FAULT_RESET, 0))
+            .unwrap();
         assert_eq!(st(&bus), Cia402State::SwitchOnDisabled);
     }
 }

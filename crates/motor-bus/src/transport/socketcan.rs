@@ -30,9 +30,16 @@ impl SocketCanBus {
             Err(e) => return Err(classify_open_error(interface, e)),
         };
         let io = |op| move |source| BusError::Io { op, source };
-        socket.set_nonblocking(true).map_err(io("setting non-blocking mode"))?;
-        socket.set_error_filter_accept_all().map_err(io("enabling error frames"))?;
-        Ok(Self { socket, interface: interface.to_string() })
+        socket
+            .set_nonblocking(true)
+            .map_err(io("setting non-blocking mode"))?;
+        socket
+            .set_error_filter_accept_all()
+            .map_err(io("enabling error frames"))?;
+        Ok(Self {
+            socket,
+            interface: interface.to_string(),
+        })
     }
 
     /// The interface name.
@@ -46,17 +53,27 @@ impl SocketCanBus {
 /// probe socket bound to all interfaces (index 0) tells the two cases apart.
 fn classify_open_error(interface: &str, e: std::io::Error) -> BusError {
     if e.raw_os_error() == Some(EAFNOSUPPORT) {
-        return BusError::NoCanSupport { interface: interface.into(), detail: e.to_string() };
+        return BusError::NoCanSupport {
+            interface: interface.into(),
+            detail: e.to_string(),
+        };
     }
     if e.kind() == ErrorKind::NotFound || e.raw_os_error() == Some(19) {
         return match CanSocket::open_iface(0) {
-            Err(p) if p.raw_os_error() == Some(EAFNOSUPPORT) => {
-                BusError::NoCanSupport { interface: interface.into(), detail: p.to_string() }
-            }
-            _ => BusError::NoSuchInterface { interface: interface.into(), detail: e.to_string() },
+            Err(p) if p.raw_os_error() == Some(EAFNOSUPPORT) => BusError::NoCanSupport {
+                interface: interface.into(),
+                detail: p.to_string(),
+            },
+            _ => BusError::NoSuchInterface {
+                interface: interface.into(),
+                detail: e.to_string(),
+            },
         };
     }
-    BusError::Io { op: "opening the CAN interface", source: e }
+    BusError::Io {
+        op: "opening the CAN interface",
+        source: e,
+    }
 }
 
 fn to_socketcan(f: &CanFrame) -> Option<socketcan::CanFrame> {
@@ -80,7 +97,9 @@ fn from_socketcan(f: &socketcan::CanFrame) -> Option<CanFrame> {
             d[..src.len().min(8)].copy_from_slice(&src[..src.len().min(8)]);
             Some(CanFrame::new_error(e.error_bits(), d))
         }
-        socketcan::CanFrame::Remote(r) => CanFrame::new_remote(r.raw_id(), r.is_extended(), r.dlc() as u8).ok(),
+        socketcan::CanFrame::Remote(r) => {
+            CanFrame::new_remote(r.raw_id(), r.is_extended(), r.dlc() as u8).ok()
+        }
         socketcan::CanFrame::Data(d) => {
             if d.is_extended() {
                 CanFrame::new_extended(d.raw_id(), d.data()).ok()
@@ -95,13 +114,21 @@ impl CanBus for SocketCanBus {
     fn send(&mut self, _now: Duration, frame: &CanFrame) -> Result<(), BusError> {
         let f = to_socketcan(frame).ok_or_else(|| BusError::Io {
             op: "sending",
-            source: std::io::Error::new(ErrorKind::InvalidInput, format!("frame {frame} cannot be sent")),
+            source: std::io::Error::new(
+                ErrorKind::InvalidInput,
+                format!("frame {frame} cannot be sent"),
+            ),
         })?;
         match self.socket.write_frame(&f) {
             Ok(()) => Ok(()),
-            Err(e) if e.raw_os_error() == Some(ENOBUFS) || e.kind() == ErrorKind::WouldBlock => Err(BusError::NoBufferSpace),
+            Err(e) if e.raw_os_error() == Some(ENOBUFS) || e.kind() == ErrorKind::WouldBlock => {
+                Err(BusError::NoBufferSpace)
+            }
             Err(e) if e.raw_os_error() == Some(ENETDOWN) => Err(BusError::BusOff),
-            Err(source) => Err(BusError::Io { op: "sending", source }),
+            Err(source) => Err(BusError::Io {
+                op: "sending",
+                source,
+            }),
         }
     }
 
@@ -109,7 +136,10 @@ impl CanBus for SocketCanBus {
         match self.socket.read_frame() {
             Ok(f) => Ok(from_socketcan(&f)),
             Err(e) if e.kind() == ErrorKind::WouldBlock => Ok(None),
-            Err(source) => Err(BusError::Io { op: "receiving", source }),
+            Err(source) => Err(BusError::Io {
+                op: "receiving",
+                source,
+            }),
         }
     }
 }
@@ -136,7 +166,10 @@ mod tests {
             assert!(matches!(e, BusError::NoCanSupport { .. }), "{e:?}");
             assert!(msg.contains("CAN support is missing"), "{msg}");
         } else {
-            assert!(matches!(e, BusError::NoSuchInterface { .. } | BusError::Io { .. }), "{e:?}");
+            assert!(
+                matches!(e, BusError::NoSuchInterface { .. } | BusError::Io { .. }),
+                "{e:?}"
+            );
         }
     }
 

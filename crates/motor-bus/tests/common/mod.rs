@@ -7,7 +7,9 @@ use std::time::Duration;
 use motor_bus::{CanBus, Controller, HandEstimate, LoopPhase, RobotHand, human_joint_index};
 
 pub fn fixture(rel: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures").join(rel)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures")
+        .join(rel)
 }
 
 pub fn hand(name: &str) -> RobotHand {
@@ -25,7 +27,13 @@ pub fn pose(pairs: &[(&str, f32)]) -> [f32; 22] {
 
 /// A fist (hand-model.md §6 "rock": Tf thumb, C fingers, arch 20).
 pub fn fist() -> [f32; 22] {
-    let mut pairs = vec![("thumb_rotation", 50.0), ("thumb_abduction", 15.0), ("thumb_mcp", 40.0), ("thumb_ip", 35.0), ("palm_arch", 20.0)];
+    let mut pairs = vec![
+        ("thumb_rotation", 50.0),
+        ("thumb_abduction", 15.0),
+        ("thumb_mcp", 40.0),
+        ("thumb_ip", 35.0),
+        ("palm_arch", 20.0),
+    ];
     for f in ["index", "middle", "ring", "little"] {
         pairs.push((Box::leak(format!("{f}_mcp").into_boxed_str()), 85.0));
         pairs.push((Box::leak(format!("{f}_pip").into_boxed_str()), 100.0));
@@ -38,7 +46,8 @@ pub fn fist() -> [f32; 22] {
 pub fn run<B: CanBus>(ctl: &mut Controller<B>, k0: u32, n: u32, est: Option<&HandEstimate>) -> u32 {
     let p = ctl.hand().period();
     for k in k0..k0 + n {
-        ctl.step(p * k, est).unwrap_or_else(|e| panic!("step {k}: {e}"));
+        ctl.step(p * k, est)
+            .unwrap_or_else(|e| panic!("step {k}: {e}"));
     }
     k0 + n
 }
@@ -47,7 +56,8 @@ pub fn run<B: CanBus>(ctl: &mut Controller<B>, k0: u32, n: u32, est: Option<&Han
 pub fn enable<B: CanBus>(ctl: &mut Controller<B>) -> u32 {
     let p = ctl.hand().period();
     for k in 0..1000 {
-        ctl.step(p * k, None).unwrap_or_else(|e| panic!("enable step {k}: {e}"));
+        ctl.step(p * k, None)
+            .unwrap_or_else(|e| panic!("enable step {k}: {e}"));
         if ctl.phase() == LoopPhase::Running {
             return k + 1;
         }
