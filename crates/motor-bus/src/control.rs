@@ -316,6 +316,9 @@ impl<B: CanBus> Controller<B> {
         if self.enabled.iter().all(|&e| e) {
             self.update_measured();
             self.retarget.reset_to(now, &self.measured);
+            for h in &mut self.health {
+                h.responding = true; // every motor answered the handshake
+            }
             self.phase = LoopPhase::Running;
             tracing::info!(
                 "all motors enabled; streaming at {} Hz",
