@@ -34,7 +34,7 @@ struct Args {
     #[arg(long, default_value_t = 500)]
     exhaustive_queries: usize,
     /// Standard deviation of the query noise per feature.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 8.0)]
     sigma: f32,
     /// Maximum SOM epochs per round (default: the configuration's).
     #[arg(long)]
@@ -42,6 +42,17 @@ struct Args {
     /// Seed of the data.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+}
+
+/// CPU seconds used by this process so far (user + system, all threads), from /proc on Linux:
+/// on a shared machine this says what a build costs when wall time is inflated by others.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let after = stat.rsplit_once(')')?.1;
+    let fields: Vec<&str> = after.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    // USER_HZ is 100 on Linux.
+    Some(ticks / 100.0)
 }
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
@@ -88,8 +99,13 @@ fn main() -> Result<()> {
     }
     let config = cb.check()?;
     let t = Instant::now();
+    let cpu0 = cpu_seconds();
     let mut index = Index::build(&f, fd, &p, pd, &config)?;
-    println!("build {nb}: {:.2} s", t.elapsed().as_secs_f64());
+    let cpu = match (cpu0, cpu_seconds()) {
+        (Some(a), Some(b)) => format!(", {:.2} s of CPU", b - a),
+        _ => String::new(),
+    };
+    println!("build {nb}: {:.2} s wall{cpu}", t.elapsed().as_secs_f64());
     drop((f, p));
     if a.entries > nb {
         index.reserve(a.entries - nb);

@@ -31,8 +31,8 @@ pub struct SomConfigBuilder {
     pub neighbour_count: usize,
     /// Maximum epochs (passes over the data) per self-organisation round.
     pub max_epochs: usize,
-    /// Convergence: a round stops once no representative moved more than this (Euclidean
-    /// distance in the [0, 1]-scaled feature space) during an epoch.
+    /// Convergence: a round stops once no representative moved, during an epoch, more than
+    /// this fraction of the mean distance between an item and its winner.
     pub tolerance: f32,
     /// Maximum rounds of self-organisation followed by self-multiplication and self-extinction.
     pub max_rounds: usize,
@@ -49,9 +49,9 @@ impl Default for SomConfigBuilder {
             winner_rate: 0.01,
             neighbour_rate: 0.0001,
             neighbour_count: 8,
-            max_epochs: 20,
-            tolerance: 1e-3,
-            max_rounds: 4,
+            max_epochs: 6,
+            tolerance: 0.01,
+            max_rounds: 3,
             seed: 0,
             initialisation: Initialisation::DataSamples,
         }
@@ -141,7 +141,7 @@ impl SomConfigBuilder {
 
 /// Validated hyper-parameters. [`SomConfig::default`] is the paper's reading in
 /// `docs/som-index.md`: ideal class size 10, winner rate 0.01, neighbour rate 0.0001, k = 8.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Default)]
 pub struct SomConfig {
     p: SomConfigBuilder,
 }
@@ -150,14 +150,6 @@ impl<'de> Deserialize<'de> for SomConfig {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         let p = SomConfigBuilder::deserialize(d)?;
         p.check().map_err(serde::de::Error::custom)
-    }
-}
-
-impl Default for SomConfig {
-    fn default() -> Self {
-        SomConfig {
-            p: SomConfigBuilder::default(),
-        }
     }
 }
 
@@ -279,7 +271,7 @@ mod tests {
             let (lo, hi) = size_range(ideal);
             assert!(lo <= ideal && ideal <= hi, "ideal {ideal}");
             // Splitting a class of hi + 1 items in two halves keeps both halves >= lo.
-            assert!((hi + 1) / 2 >= lo, "ideal {ideal}");
+            assert!(hi.div_ceil(2) >= lo, "ideal {ideal}");
         }
     }
 }

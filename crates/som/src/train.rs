@@ -281,6 +281,8 @@ pub fn train(
         let mut converged = false;
         for _ in 0..config.max_epochs() {
             assign(&xs, fd, &cf, &mut bounds);
+            // Scale of the convergence test: the mean item-to-winner distance (upper bounds).
+            let spread = bounds.iter().map(|b| b.upper as f64).sum::<f64>() / n as f64;
             let moved = update_epoch(&xs, &ps, fd, pd, &bounds, &mut cf, &mut cp, &neigh, config);
             report.epochs += 1;
             let (max1, arg1, max2) = top_two(&moved);
@@ -289,7 +291,7 @@ pub fn train(
                 b.upper += moved[b.class as usize];
                 b.lower -= if b.class as usize == arg1 { max2 } else { max1 };
             }
-            if max1 <= config.tolerance() {
+            if (max1 as f64) <= config.tolerance() as f64 * spread {
                 converged = true;
                 break;
             }
@@ -382,6 +384,7 @@ fn top_two(v: &[f32]) -> (f32, usize, f32) {
 /// Hamerly bounds; items are independent, so this runs in parallel without changing results.
 fn assign(xs: &[f32], fd: usize, cf: &[f32], bounds: &mut [Bound]) {
     let c = cf.len() / fd;
+    // First the cheap test of the bounds; items that fail it need a full search.
     bounds
         .par_iter_mut()
         .zip(xs.par_chunks_exact(fd))
@@ -396,23 +399,48 @@ fn assign(xs: &[f32], fd: usize, cf: &[f32], bounds: &mut [Bound]) {
                     return;
                 }
             }
-            let (mut best, mut bi, mut second) = (f32::INFINITY, 0usize, f32::INFINITY);
+            b.class = u32::MAX;
+        });
+    let todo: Vec<u32> = bounds
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| b.class == u32::MAX)
+        .map(|(i, _)| i as u32)
+        .collect();
+    // Full searches in tiles of items: each representative is read once per tile (from L3)
+    // and then compared with every item of the tile (from L2), instead of streaming all
+    // representatives once per item. Each item's result does not depend on the tiling.
+    const TILE: usize = 32;
+    let results: Vec<Bound> = todo
+        .par_chunks(TILE)
+        .flat_map_iter(|tile| {
+            let mut best = [(f32::INFINITY, 0u32, f32::INFINITY); TILE];
             for (j, row) in cf.chunks_exact(fd).enumerate() {
-                let d = squared_euclidean_bounded(x, row, second);
-                if d < best {
-                    second = best;
-                    best = d;
-                    bi = j;
-                } else if d < second {
-                    second = d;
+                for (t, &i) in tile.iter().enumerate() {
+                    let x = &xs[i as usize * fd..(i as usize + 1) * fd];
+                    let (b, bi, second) = &mut best[t];
+                    let d = squared_euclidean_bounded(x, row, *second);
+                    if d < *b {
+                        *second = *b;
+                        *b = d;
+                        *bi = j as u32;
+                    } else if d < *second {
+                        *second = d;
+                    }
                 }
             }
-            *b = Bound {
-                class: bi as u32,
-                upper: best.sqrt(),
-                lower: second.sqrt(),
-            };
-        });
+            best.into_iter()
+                .take(tile.len())
+                .map(|(b, bi, second)| Bound {
+                    class: bi,
+                    upper: b.sqrt(),
+                    lower: second.sqrt(),
+                })
+        })
+        .collect();
+    for (&i, r) in todo.iter().zip(results) {
+        bounds[i as usize] = r;
+    }
 }
 
 /// One pass of eq. (3) over the data in data order: each item pulls its winner with the

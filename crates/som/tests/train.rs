@@ -88,9 +88,9 @@ fn neighbour_lists_match_brute_force() {
     let config = SomConfig::builder().neighbour_count(8).check().unwrap();
     let som = train(&f, 16, &p, 4, &config).unwrap();
     let want = brute_neighbours(&som, 8);
-    for c in 0..som.class_count() {
+    for (c, w) in want.iter().enumerate() {
         // Float ties aside, the lists agree exactly.
-        assert_eq!(som.neighbours(c), &want[c][..], "class {c}");
+        assert_eq!(som.neighbours(c), &w[..], "class {c}");
     }
 }
 
