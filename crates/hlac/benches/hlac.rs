@@ -104,5 +104,10 @@ fn bench_pipeline(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_hlac, bench_pipeline);
-criterion_main!(benches);
+// The macros generate undocumented functions.
+#[allow(missing_docs)]
+mod group {
+    use super::*;
+    criterion_group!(benches, bench_hlac, bench_pipeline);
+}
+criterion_main!(group::benches);

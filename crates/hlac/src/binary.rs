@@ -36,7 +36,7 @@ impl BitImage {
     /// Packs a grey view (non-zero = 1).
     pub(crate) fn pack(&mut self, img: &GrayView<'_>, pad: usize, kernel: Kernel) {
         self.reset(img.width(), img.height(), pad);
-        #[cfg(target_arch = "x86_64")]
+        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
         if kernel == Kernel::Avx512 && img.width() == 64 && kernel.is_supported() {
             for y in 0..img.height() {
                 let src = img.row(y);
@@ -99,6 +99,38 @@ fn shift_row(row: &[u64], s: isize, out: &mut [u64]) {
         };
     }
 }
+
+/// Expands `$m!(p)` for the 25 patterns, so kernels are unrolled with constant indices.
+macro_rules! for_each_pattern {
+    ($m:ident) => {
+        $m!(0);
+        $m!(1);
+        $m!(2);
+        $m!(3);
+        $m!(4);
+        $m!(5);
+        $m!(6);
+        $m!(7);
+        $m!(8);
+        $m!(9);
+        $m!(10);
+        $m!(11);
+        $m!(12);
+        $m!(13);
+        $m!(14);
+        $m!(15);
+        $m!(16);
+        $m!(17);
+        $m!(18);
+        $m!(19);
+        $m!(20);
+        $m!(21);
+        $m!(22);
+        $m!(23);
+        $m!(24);
+    };
+}
+pub(crate) use for_each_pattern;
 
 /// Index (0..9) of a neighbour `(dy, dx)` in the 3×3 table of shifted rows.
 const fn nb_index(dy: i8, dx: i8) -> usize {
@@ -264,9 +296,13 @@ pub(crate) fn counts_64x8(
                 down,
                 shr(down, d),
             ];
-            for (a, &[i, j, k]) in acc.iter_mut().zip(PATTERN_NB.iter()) {
-                *a += byte_popcounts(nb[i] & nb[j] & nb[k]);
+            macro_rules! step {
+                ($p:literal) => {
+                    let [i, j, k] = PATTERN_NB[$p];
+                    acc[$p] += byte_popcounts(nb[i] & nb[j] & nb[k]);
+                };
             }
+            for_each_pattern!(step);
             pending += 1;
             if pending == 31 {
                 spread(&mut acc, cell_counts);
@@ -295,7 +331,7 @@ pub(crate) fn counts_64x8_with(
     distance: usize,
     counts: &mut [u32],
 ) {
-    #[cfg(target_arch = "x86_64")]
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
     if kernel == Kernel::Avx512 && cell_height == 8 && kernel.is_supported() {
         // SAFETY: the CPU features were checked just above.
         unsafe { avx512::counts_64x8(bits, distance, counts) };
@@ -305,8 +341,12 @@ pub(crate) fn counts_64x8_with(
     counts_64x8(bits, cell_height, distance, counts);
 }
 
-#[cfg(target_arch = "x86_64")]
+// AVX-512 intrinsics are stable since Rust 1.89; build.rs sets `hlac_avx512` only there.
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
+#[allow(clippy::incompatible_msrv)]
 mod avx512 {
+    #[allow(unused_imports)]
+    use super::for_each_pattern;
     use super::{BitImage, PATTERN_NB};
     use crate::masks::PATTERN_COUNT;
     use std::arch::x86_64::*;
@@ -362,15 +402,19 @@ mod avx512 {
                 down,
                 _mm512_srlv_epi64(down, shift),
             ];
-            for (p, &[i, j, k]) in PATTERN_NB.iter().enumerate() {
-                let v = _mm512_ternarylogic_epi64::<0x80>(nb[i], nb[j], nb[k]);
-                let c = _mm512_popcnt_epi8(v);
-                let t = _mm512_permutexvar_epi8(transpose, c);
-                let s = _mm512_sad_epu8(t, zero);
-                let s32 = _mm512_cvtepi64_epi32(s);
-                // SAFETY: 8 u32 written at tmp[p * 8..p * 8 + 8], inside the array.
-                unsafe { _mm256_storeu_si256(tmp.as_mut_ptr().add(p * 8).cast(), s32) };
+            macro_rules! step {
+                ($p:literal) => {
+                    let [i, j, k] = PATTERN_NB[$p];
+                    let v = _mm512_ternarylogic_epi64::<0x80>(nb[i], nb[j], nb[k]);
+                    let c = _mm512_popcnt_epi8(v);
+                    let t = _mm512_permutexvar_epi8(transpose, c);
+                    let s = _mm512_sad_epu8(t, zero);
+                    let s32 = _mm512_cvtepi64_epi32(s);
+                    // SAFETY: 8 u32 written at tmp[p * 8..p * 8 + 8], inside the array.
+                    unsafe { _mm256_storeu_si256(tmp.as_mut_ptr().add($p * 8).cast(), s32) };
+                };
             }
+            super::for_each_pattern!(step);
             let out = &mut counts[cy * 8 * PATTERN_COUNT..][..8 * PATTERN_COUNT];
             for b in 0..8 {
                 for p in 0..PATTERN_COUNT {

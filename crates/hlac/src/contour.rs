@@ -8,6 +8,8 @@
 //!    object on a dark background and a dark one on a light background both work). If the
 //!    two class means differ by less than [`ContourConfig::min_contrast`] there is no object:
 //!    the contour is empty and so are the features.
+//!    Object components (8-connected) smaller than [`ContourConfig::min_component`] of the
+//!    largest are dropped (specks, a shaded corner).
 //! 2. **Silhouette.** Object pixels with at least one 4-neighbour in the background: an
 //!    8-connected line one pixel wide, inside the object. Outside the image the object is
 //!    taken to continue (edge replication), so an object leaving the image (a forearm) gets
@@ -20,6 +22,7 @@
 //!    relative to the contrast Otsu measured, so a brighter light or a darker skin changes
 //!    neither the silhouette nor which internal edges are kept.
 
+use crate::components::Components;
 use crate::{GrayView, HlacError};
 
 /// Parameters of the contour operator.
@@ -33,6 +36,9 @@ pub struct ContourConfig {
     /// Smallest difference of the two Otsu class means (grey levels) that counts as an
     /// object; below it the image is taken as empty (default 12).
     pub min_contrast: u8,
+    /// Object components (8-connected) smaller than this fraction of the largest are
+    /// dropped before the contour is drawn: specks, shading in a corner (default 0.05).
+    pub min_component: f32,
 }
 
 impl Default for ContourConfig {
@@ -41,6 +47,7 @@ impl Default for ContourConfig {
             internal_edges: true,
             edge_ratio: 0.35,
             min_contrast: 12,
+            min_component: 0.05,
         }
     }
 }
@@ -53,6 +60,13 @@ impl ContourConfig {
                 field: "ContourConfig.edge_ratio",
                 value: self.edge_ratio.to_string(),
                 reason: "must be in (0, 4]",
+            });
+        }
+        if !(0.0..=1.0).contains(&self.min_component) {
+            return Err(HlacError::InvalidConfig {
+                field: "ContourConfig.min_component",
+                value: self.min_component.to_string(),
+                reason: "must be in [0, 1]",
             });
         }
         Ok(())
@@ -96,8 +110,11 @@ pub fn otsu(hist: &[u32; 256]) -> Option<(u8, f32, f32)> {
         .enumerate()
         .map(|(i, &h)| i as u64 * u64::from(h))
         .sum();
+    let (nf, tf) = (n as f64, total as f64);
     let (mut w0, mut s0) = (0u64, 0u64);
-    let mut best: Option<(f64, u8, f64, f64)> = None;
+    // Between-class variance ∝ (total·w0 − n·s0)² / (w0·w1): compared as fractions, so the
+    // loop has no division.
+    let mut best: Option<(f64, f64, usize, u64, u64)> = None;
     for (t, &h) in hist.iter().enumerate().take(255) {
         w0 += u64::from(h);
         s0 += t as u64 * u64::from(h);
@@ -105,25 +122,52 @@ pub fn otsu(hist: &[u32; 256]) -> Option<(u8, f32, f32)> {
         if w0 == 0 || w1 == 0 {
             continue;
         }
-        let m0 = s0 as f64 / w0 as f64;
-        let m1 = (total - s0) as f64 / w1 as f64;
-        let between = w0 as f64 * w1 as f64 * (m1 - m0) * (m1 - m0);
+        let diff = tf * w0 as f64 - nf * s0 as f64;
+        let (num, den) = (diff * diff, w0 as f64 * w1 as f64);
         // Strictly greater: among equal splits the lowest threshold wins.
-        if best.is_none_or(|b| between > b.0) {
-            best = Some((between, t as u8, m0, m1));
+        if best.is_none_or(|(bn, bd, ..)| num * bd > bn * den) {
+            best = Some((num, den, t, w0, s0));
         }
     }
-    best.map(|(_, t, m0, m1)| (t, m0 as f32, m1 as f32))
+    best.map(|(_, _, t, w0, s0)| {
+        let m0 = s0 as f64 / w0 as f64;
+        let m1 = (total - s0) as f64 / (n - w0) as f64;
+        (t as u8, m0 as f32, m1 as f32)
+    })
+}
+
+/// Histogram of an image, with four interleaved tables so that runs of one grey level (a
+/// plain background) do not serialise on one counter.
+pub fn histogram(img: &GrayView<'_>) -> [u32; 256] {
+    let mut parts = [[0u32; 256]; 4];
+    for y in 0..img.height() {
+        let row = img.row(y);
+        let mut chunks = row.chunks_exact(4);
+        for c in chunks.by_ref() {
+            parts[0][c[0] as usize] += 1;
+            parts[1][c[1] as usize] += 1;
+            parts[2][c[2] as usize] += 1;
+            parts[3][c[3] as usize] += 1;
+        }
+        for &v in chunks.remainder() {
+            parts[0][v as usize] += 1;
+        }
+    }
+    let mut hist = parts[0];
+    for part in &parts[1..] {
+        for (h, &p) in hist.iter_mut().zip(part) {
+            *h += p;
+        }
+    }
+    hist
 }
 
 /// Segments a grey image: Otsu threshold, background = the class holding most of the border.
 pub fn segment(img: &GrayView<'_>, min_contrast: u8) -> Segmentation {
-    let mut hist = [0u32; 256];
-    for y in 0..img.height() {
-        for &v in img.row(y) {
-            hist[v as usize] += 1;
-        }
+    if img.is_empty() {
+        return Segmentation::default();
     }
+    let hist = histogram(img);
     let Some((threshold, dark_mean, bright_mean)) = otsu(&hist) else {
         return Segmentation::default();
     };
@@ -166,6 +210,7 @@ pub struct ContourExtractor {
     gx: Vec<i16>,
     gy: Vec<i16>,
     tmp: Vec<i16>,
+    components: Components,
     last: Segmentation,
 }
 
@@ -183,6 +228,7 @@ impl ContourExtractor {
             gx: Vec::new(),
             gy: Vec::new(),
             tmp: Vec::new(),
+            components: Components::default(),
             last: Segmentation::default(),
         })
     }
@@ -242,26 +288,33 @@ impl ContourExtractor {
         if !seg.found {
             return Ok(seg);
         }
-        // Object mask with replicated border.
-        for y in 0..ph {
-            let sy = y.clamp(1, h) - 1;
-            let src = img.row(sy);
-            let row = &mut self.mask[y * pw..(y + 1) * pw];
-            for (o, &v) in row[1..=w].iter_mut().zip(src) {
+        // Object mask, small components dropped, then the border replicated.
+        for y in 0..h {
+            let row = &mut self.mask[(y + 1) * pw + 1..][..w];
+            for (o, &v) in row.iter_mut().zip(img.row(y)) {
                 *o = u8::from((v > seg.threshold) == seg.object_is_bright);
             }
+        }
+        self.components
+            .keep_large(&mut self.mask, w, h, pw, pw + 1, self.config.min_component);
+        self.mask.copy_within(pw..2 * pw, 0);
+        self.mask.copy_within(h * pw..(h + 1) * pw, (h + 1) * pw);
+        for y in 0..ph {
+            let row = &mut self.mask[y * pw..(y + 1) * pw];
             row[0] = row[1];
             row[w + 1] = row[w];
         }
         // Silhouette: object with a 4-neighbour in the background.
         let m = &self.mask;
         for y in 0..h {
-            let (up, mid, down) = (&m[y * pw..], &m[(y + 1) * pw..], &m[(y + 2) * pw..]);
+            let up = &m[y * pw + 1..][..w];
+            let mid = &m[(y + 1) * pw..][..pw];
+            let down = &m[(y + 2) * pw + 1..][..w];
             let dst = &mut out[y * w..(y + 1) * w];
-            for x in 0..w {
-                let c = mid[x + 1];
-                let all = up[x + 1] & down[x + 1] & mid[x] & mid[x + 2];
-                dst[x] = c & (all ^ 1);
+            let (left, centre, right) = (&mid[..w], &mid[1..=w], &mid[2..]);
+            for (x, o) in dst.iter_mut().enumerate() {
+                let all = up[x] & down[x] & left[x] & right[x];
+                *o = centre[x] & (all ^ 1);
             }
         }
         if self.config.internal_edges {
@@ -332,8 +385,8 @@ impl ContourExtractor {
         for y in 0..h {
             let (gx, gy) = (&self.gx[y * w..(y + 1) * w], &self.gy[y * w..(y + 1) * w]);
             let m = &mut self.mag[(y + 1) * pw + 1..][..w];
-            for x in 0..w {
-                m[x] = i32::from(gx[x]) * i32::from(gx[x]) + i32::from(gy[x]) * i32::from(gy[x]);
+            for ((o, &a), &b) in m.iter_mut().zip(gx).zip(gy) {
+                *o = i32::from(a) * i32::from(a) + i32::from(b) * i32::from(b);
             }
         }
         // A step of the full contrast gives a Sobel magnitude of 4 × contrast.

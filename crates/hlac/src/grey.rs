@@ -161,7 +161,7 @@ pub(crate) fn grey_with(
     scratch: &mut GreyScratch,
     out: &mut [f32],
 ) {
-    #[cfg(target_arch = "x86_64")]
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
     if kernel == Kernel::Avx512 && avx512_fits(img.width, cols) && kernel.is_supported() {
         // SAFETY: the CPU features were checked just above.
         unsafe {
@@ -177,10 +177,12 @@ pub(crate) fn grey_with(
     portable(img, cols, cell_height, distance, normalise, scratch, out)
 }
 
-#[cfg(target_arch = "x86_64")]
+// AVX-512 intrinsics are stable since Rust 1.89; build.rs sets `hlac_avx512` only there.
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
+#[allow(clippy::incompatible_msrv)]
 mod avx512 {
     use super::PaddedF32;
-    use crate::masks::{MASKS, PATTERN_COUNT};
+    use crate::masks::PATTERN_COUNT;
     use std::arch::x86_64::*;
 
     /// Sums the lanes of four accumulators (lanes 0–7 one cell, 8–15 the next): returns a
@@ -206,7 +208,8 @@ mod avx512 {
     }
 
     /// Cells 8 pixels wide, width a multiple of 16: 16 pixels (two cells) per register,
-    /// 25 accumulators kept in registers over the cell's rows.
+    /// 25 accumulators kept in registers over the cell's rows. The patterns are written out
+    /// from `MASKS` (the tests compare this kernel with the reference on random images).
     #[target_feature(enable = "avx512f")]
     pub(super) fn cells8<const NORMALISE: bool>(
         img: &PaddedF32,
@@ -215,39 +218,69 @@ mod avx512 {
         out: &mut [f32],
     ) {
         let (w, h, s, pad) = (img.width, img.height, img.stride, img.pad);
-        let d = distance as isize;
+        let d = distance;
         let cols = w / 8;
         assert!(w % 16 == 0 && pad >= distance && s == w + 2 * pad);
         assert!(img.data.len() >= s * (h + 2 * pad));
         assert!(out.len() >= (h / cell_height) * cols * PATTERN_COUNT);
-        let base_ptr = img.data.as_ptr();
+        let data = img.data.as_ptr();
         for cy in 0..h / cell_height {
             for x0 in (0..w).step_by(16) {
                 let mut acc = [_mm512_setzero_ps(); PATTERN_COUNT + 3];
                 for y in cy * cell_height..(cy + 1) * cell_height {
-                    let centre = ((y + pad) * s + pad + x0) as isize;
-                    // SAFETY: every offset is within ±d rows and ±d columns of a pixel of
-                    // the image, and the buffer has `pad >= d` zero rows and columns on
-                    // every side (asserted above), so 16 floats from there are in bounds.
-                    let ld = |dy: i8, dx: i8| unsafe {
-                        _mm512_loadu_ps(
-                            base_ptr.offset(centre + d * (dy as isize * s as isize + dx as isize)),
+                    let centre = (y + pad) * s + pad + x0;
+                    // SAFETY: every load starts within d rows and d columns of pixel
+                    // (x0, y) and reads 16 floats, ending at most d columns right of
+                    // x0 + 15 < w; the buffer has pad >= d zero rows and columns on every
+                    // side (asserted above), so every read is inside `img.data`.
+                    let (nul, nuc, nur, nml, c, nmr, ndl, ndc, ndr) = unsafe {
+                        let up = data.add(centre - d * s);
+                        let mid = data.add(centre);
+                        let down = data.add(centre + d * s);
+                        (
+                            _mm512_loadu_ps(up.sub(d)),
+                            _mm512_loadu_ps(up),
+                            _mm512_loadu_ps(up.add(d)),
+                            _mm512_loadu_ps(mid.sub(d)),
+                            _mm512_loadu_ps(mid),
+                            _mm512_loadu_ps(mid.add(d)),
+                            _mm512_loadu_ps(down.sub(d)),
+                            _mm512_loadu_ps(down),
+                            _mm512_loadu_ps(down.add(d)),
                         )
                     };
-                    let c = ld(0, 0);
                     let r2 = _mm512_mul_ps(c, c);
-                    for (p, mask) in MASKS.iter().enumerate() {
-                        acc[p] = match mask.len() {
-                            0 if NORMALISE => _mm512_fmadd_ps(r2, c, acc[p]),
-                            0 => _mm512_add_ps(c, acc[p]),
-                            1 if NORMALISE => _mm512_fmadd_ps(r2, ld(mask[0].0, mask[0].1), acc[p]),
-                            1 => _mm512_fmadd_ps(c, ld(mask[0].0, mask[0].1), acc[p]),
-                            _ => {
-                                let q = _mm512_mul_ps(c, ld(mask[0].0, mask[0].1));
-                                _mm512_fmadd_ps(q, ld(mask[1].0, mask[1].1), acc[p])
-                            }
-                        };
-                    }
+                    // First-order weight: f(r)² normalised, f(r) plain.
+                    let w1 = if NORMALISE { r2 } else { c };
+                    acc[0] = if NORMALISE {
+                        _mm512_fmadd_ps(r2, c, acc[0])
+                    } else {
+                        _mm512_add_ps(c, acc[0])
+                    };
+                    acc[1] = _mm512_fmadd_ps(w1, nmr, acc[1]);
+                    acc[2] = _mm512_fmadd_ps(w1, nur, acc[2]);
+                    acc[3] = _mm512_fmadd_ps(w1, nuc, acc[3]);
+                    acc[4] = _mm512_fmadd_ps(w1, nul, acc[4]);
+                    acc[5] = _mm512_fmadd_ps(_mm512_mul_ps(c, nml), nmr, acc[5]);
+                    acc[6] = _mm512_fmadd_ps(_mm512_mul_ps(c, nur), ndl, acc[6]);
+                    acc[7] = _mm512_fmadd_ps(_mm512_mul_ps(c, nuc), ndc, acc[7]);
+                    acc[8] = _mm512_fmadd_ps(_mm512_mul_ps(c, nul), ndr, acc[8]);
+                    acc[9] = _mm512_fmadd_ps(_mm512_mul_ps(c, nur), nml, acc[9]);
+                    acc[10] = _mm512_fmadd_ps(_mm512_mul_ps(c, nuc), ndl, acc[10]);
+                    acc[11] = _mm512_fmadd_ps(_mm512_mul_ps(c, nul), ndc, acc[11]);
+                    acc[12] = _mm512_fmadd_ps(_mm512_mul_ps(c, nml), ndr, acc[12]);
+                    acc[13] = _mm512_fmadd_ps(_mm512_mul_ps(c, nmr), ndl, acc[13]);
+                    acc[14] = _mm512_fmadd_ps(_mm512_mul_ps(c, nur), ndc, acc[14]);
+                    acc[15] = _mm512_fmadd_ps(_mm512_mul_ps(c, nuc), ndr, acc[15]);
+                    acc[16] = _mm512_fmadd_ps(_mm512_mul_ps(c, nul), nmr, acc[16]);
+                    acc[17] = _mm512_fmadd_ps(_mm512_mul_ps(c, nuc), nml, acc[17]);
+                    acc[18] = _mm512_fmadd_ps(_mm512_mul_ps(c, nul), ndl, acc[18]);
+                    acc[19] = _mm512_fmadd_ps(_mm512_mul_ps(c, nml), ndc, acc[19]);
+                    acc[20] = _mm512_fmadd_ps(_mm512_mul_ps(c, ndl), ndr, acc[20]);
+                    acc[21] = _mm512_fmadd_ps(_mm512_mul_ps(c, nmr), ndc, acc[21]);
+                    acc[22] = _mm512_fmadd_ps(_mm512_mul_ps(c, nur), ndr, acc[22]);
+                    acc[23] = _mm512_fmadd_ps(_mm512_mul_ps(c, nuc), nmr, acc[23]);
+                    acc[24] = _mm512_fmadd_ps(_mm512_mul_ps(c, nul), nur, acc[24]);
                 }
                 let left = (cy * cols + x0 / 8) * PATTERN_COUNT;
                 let right = left + PATTERN_COUNT;

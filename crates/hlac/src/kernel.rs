@@ -13,7 +13,8 @@ pub enum Kernel {
     /// Plain Rust, written so the compiler vectorises it: bit-parallel rows for binary
     /// images, multi-accumulator column sums for grey ones. Runs on every CPU.
     Portable,
-    /// `std::arch` AVX-512 (F, BW, BITALG, VBMI): eight 64-pixel rows per register,
+    /// `std::arch` AVX-512 (F, BW, BITALG, VBMI; compiled with Rust ≥ 1.89, where these
+    /// intrinsics are stable): eight 64-pixel rows per register,
     /// byte popcounts and a byte transpose for binary images; sixteen pixels per register
     /// with fused multiply-adds for grey ones. Used for the common geometry (8-pixel-wide
     /// cells; binary additionally 64-pixel-wide, 8-row cells); other geometries fall back
@@ -51,7 +52,8 @@ impl Kernel {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
+#[allow(clippy::incompatible_msrv)]
 fn avx512_supported() -> bool {
     std::arch::is_x86_feature_detected!("avx512f")
         && std::arch::is_x86_feature_detected!("avx512bw")
@@ -59,7 +61,15 @@ fn avx512_supported() -> bool {
         && std::arch::is_x86_feature_detected!("avx512vbmi")
 }
 
-#[cfg(not(target_arch = "x86_64"))]
+#[cfg(not(all(target_arch = "x86_64", hlac_avx512)))]
 fn avx512_supported() -> bool {
     false
+}
+
+/// AVX2, probed once: the preprocessing loops are compiled for it as well as for the
+/// baseline, and the faster copy runs where the CPU has it.
+#[cfg(target_arch = "x86_64")]
+pub(crate) fn avx2_supported() -> bool {
+    static AVX2: OnceLock<bool> = OnceLock::new();
+    *AVX2.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
 }

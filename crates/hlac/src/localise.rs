@@ -1,12 +1,13 @@
 //! Position correction: find the object against a plain background, and choose the square
 //! region that centres and scale-normalises it. Generic: it knows nothing of hands.
 //!
-//! 1. **Survey.** The frame is reduced by block means (blocks of `ceil(max(w, h) / 128)`
-//!    pixels) and segmented like the contour stage: Otsu's threshold, background = the
+//! 1. **Survey.** The frame is reduced by block means (eq. 1, the longer side to 64
+//!    blocks) and segmented like the contour stage: Otsu's threshold, background = the
 //!    class holding most of the border, no object when the contrast is below
 //!    [`LocaliseConfig::min_contrast`].
-//! 2. **Bounding box.** Rows and columns of the survey holding at least two object pixels
-//!    give a coarse box (isolated specks do not count); each side is then refined at full
+//! 2. **Bounding box.** Survey components smaller than
+//!    [`LocaliseConfig::min_component`] of the largest are dropped; rows and columns of the
+//!    survey holding at least two object pixels give a coarse box; each side is then refined at full
 //!    resolution by scanning a band of frame rows or columns with the same threshold.
 //! 3. **Touching borders.** A side of the box within one survey block of the frame edge
 //!    touches it: the object may continue beyond the frame (a forearm leaving the bottom),
@@ -23,8 +24,9 @@
 //! The region may extend beyond the frame; the reduction replicates edge pixels there, so
 //! the object continues rather than ending in an artificial line.
 
+use crate::components::Components;
 use crate::contour::{Segmentation, segment};
-use crate::reduce::SquareRegion;
+use crate::reduce::{ReduceScratch, SquareRegion, reduce_into};
 use crate::{GrayView, HlacError};
 
 /// Parameters of the localisation stage.
@@ -39,6 +41,9 @@ pub struct LocaliseConfig {
     /// Smallest object/background contrast in grey levels (default 12); below it the frame
     /// is taken as empty and the paper's fixed placement is used.
     pub min_contrast: u8,
+    /// Survey components smaller than this fraction of the largest are ignored (default
+    /// 0.05), so a speck or a shaded corner does not stretch the box.
+    pub min_component: f32,
 }
 
 impl Default for LocaliseConfig {
@@ -47,6 +52,7 @@ impl Default for LocaliseConfig {
             margin: 0.08,
             along_cap: 1.5,
             min_contrast: 12,
+            min_component: 0.05,
         }
     }
 }
@@ -68,6 +74,13 @@ impl LocaliseConfig {
                 reason: "must be in [0.25, 16]",
             });
         }
+        if !(0.0..=1.0).contains(&self.min_component) {
+            return Err(HlacError::InvalidConfig {
+                field: "LocaliseConfig.min_component",
+                value: self.min_component.to_string(),
+                reason: "must be in [0, 1]",
+            });
+        }
         Ok(())
     }
 }
@@ -83,8 +96,8 @@ pub struct Located {
     pub touches: [bool; 4],
 }
 
-/// Largest survey side: the survey is at most this many blocks along the longer side.
-const SURVEY_MAX: usize = 128;
+/// Side of the survey image: the frame's longer side is reduced to this many blocks.
+const SURVEY: usize = 64;
 /// Object pixels a survey row or column needs to count (specks do not).
 const MIN_SURVEY_COUNT: u32 = 2;
 /// Object pixels a full-resolution row or column needs in the refinement.
@@ -95,10 +108,18 @@ const MIN_FULL_COUNT: u32 = 2;
 pub struct Localiser {
     config: LocaliseConfig,
     survey: Vec<u8>,
-    colsum: Vec<u32>,
+    reduce: ReduceScratch,
     rows: Vec<u32>,
     cols: Vec<u32>,
+    band: Vec<u32>,
+    mask: Vec<u8>,
+    components: Components,
     last_segmentation: Segmentation,
+}
+
+/// Start of survey block `j` in frame pixels.
+fn survey_start(j: usize, side: usize) -> usize {
+    j * side / SURVEY
 }
 
 impl Localiser {
@@ -107,10 +128,13 @@ impl Localiser {
         config.validate()?;
         Ok(Self {
             config,
-            survey: Vec::new(),
-            colsum: Vec::new(),
+            survey: vec![0; SURVEY * SURVEY],
+            reduce: ReduceScratch::new(),
             rows: Vec::new(),
             cols: Vec::new(),
+            band: Vec::new(),
+            mask: Vec::new(),
+            components: Components::default(),
             last_segmentation: Segmentation::default(),
         })
     }
@@ -131,65 +155,103 @@ impl Localiser {
             return None;
         }
         let (w, h) = (frame.width(), frame.height());
-        let b = w.max(h).div_ceil(SURVEY_MAX).max(1);
-        let (sw, sh) = (w.div_ceil(b), h.div_ceil(b));
-        self.build_survey(&frame, b, sw, sh);
-        let survey = GrayView::new(&self.survey, sw, sh).ok()?;
+        let side = w.max(h);
+        // Survey: the paper's reduction over a square as large as the longer side, anchored
+        // top-left; only its blocks that cover the frame are used.
+        let region = SquareRegion { x: 0, y: 0, side };
+        reduce_into(frame, region, SURVEY, &mut self.survey, &mut self.reduce).ok()?;
+        let covering = |n: usize| {
+            (0..SURVEY)
+                .take_while(|&j| survey_start(j, side) < n)
+                .count()
+        };
+        let (sw, sh) = (covering(w), covering(h));
+        let survey = GrayView::with_stride(&self.survey, sw, sh, SURVEY).ok()?;
         let seg = segment(&survey, self.config.min_contrast);
         self.last_segmentation = seg;
         if !seg.found {
             return None;
         }
+        // Survey mask with small components (specks, shaded corners) dropped.
+        self.mask.clear();
+        self.mask.resize(sw * sh, 0);
+        for y in 0..sh {
+            for (m, &v) in self.mask[y * sw..(y + 1) * sw]
+                .iter_mut()
+                .zip(survey.row(y))
+            {
+                *m = u8::from(seg.is_object(v));
+            }
+        }
+        self.components
+            .keep_large(&mut self.mask, sw, sh, sw, 0, self.config.min_component);
         self.rows.clear();
         self.rows.resize(sh, 0);
         self.cols.clear();
         self.cols.resize(sw, 0);
         for y in 0..sh {
-            for (x, &v) in survey.row(y).iter().enumerate() {
-                let o = u32::from(seg.is_object(v));
+            for (c, &m) in self.cols.iter_mut().zip(&self.mask[y * sw..(y + 1) * sw]) {
+                let o = u32::from(m);
                 self.rows[y] += o;
-                self.cols[x] += o;
+                *c += o;
             }
         }
         let first = |v: &[u32]| v.iter().position(|&c| c >= MIN_SURVEY_COUNT);
         let last = |v: &[u32]| v.iter().rposition(|&c| c >= MIN_SURVEY_COUNT);
         let (sx0, sx1) = (first(&self.cols)?, last(&self.cols)?);
         let (sy0, sy1) = (first(&self.rows)?, last(&self.rows)?);
-        // Full-resolution refinement of each side, within the survey box's span.
-        let (fx0, fx1) = (sx0 * b, ((sx1 + 1) * b).min(w) - 1);
-        let (fy0, fy1) = (sy0 * b, ((sy1 + 1) * b).min(h) - 1);
+        // Coarse box in frame pixels, and the refinement band half-width.
+        let b = side.div_ceil(SURVEY);
+        let (fx0, fx1) = (
+            survey_start(sx0, side),
+            survey_start(sx1 + 1, side).min(w) - 1,
+        );
+        let (fy0, fy1) = (
+            survey_start(sy0, side),
+            survey_start(sy1 + 1, side).min(h) - 1,
+        );
+        let band = |c: usize, n: usize| (c.saturating_sub(2 * b), (c + 2 * b).min(n - 1));
         let row_count = |y: usize| -> u32 {
             frame.row(y)[fx0..=fx1]
                 .iter()
                 .map(|&v| u32::from(seg.is_object(v)))
                 .sum()
         };
-        let col_count = |x: usize| -> u32 {
-            (fy0..=fy1)
-                .map(|y| u32::from(seg.is_object(frame.row(y)[x])))
-                .sum()
-        };
-        let band = |c: usize, n: usize| (c.saturating_sub(b), (c + 2 * b).min(n - 1));
         let (lo, hi) = band(fy0, h);
         let y0 = (lo..=hi)
             .find(|&y| row_count(y) >= MIN_FULL_COUNT)
             .unwrap_or(fy0);
-        let (lo, hi) = band(fy1.saturating_sub(b), h);
+        let (lo, hi) = band(fy1, h);
         let y1 = (lo..=hi)
             .rev()
             .find(|&y| row_count(y) >= MIN_FULL_COUNT)
             .unwrap_or(fy1);
-        let (lo, hi) = band(fx0, w);
-        let x0 = (lo..=hi)
-            .find(|&x| col_count(x) >= MIN_FULL_COUNT)
-            .unwrap_or(fx0);
-        let (lo, hi) = band(fx1.saturating_sub(b), w);
-        let x1 = (lo..=hi)
-            .rev()
-            .find(|&x| col_count(x) >= MIN_FULL_COUNT)
-            .unwrap_or(fx1);
-        let (x0, x1) = (x0.min(x1), x0.max(x1));
         let (y0, y1) = (y0.min(y1), y0.max(y1));
+        // Columns: count object pixels of the two bands row by row (contiguous reads).
+        let (llo, lhi) = band(fx0, w);
+        let (rlo, rhi) = band(fx1, w);
+        let (nl, nr) = (lhi - llo + 1, rhi - rlo + 1);
+        self.band.clear();
+        self.band.resize(nl + nr, 0);
+        for y in y0..=y1 {
+            let row = frame.row(y);
+            let (left, right) = self.band.split_at_mut(nl);
+            for (c, &v) in left.iter_mut().zip(&row[llo..=lhi]) {
+                *c += u32::from(seg.is_object(v));
+            }
+            for (c, &v) in right.iter_mut().zip(&row[rlo..=rhi]) {
+                *c += u32::from(seg.is_object(v));
+            }
+        }
+        let x0 = self.band[..nl]
+            .iter()
+            .position(|&c| c >= MIN_FULL_COUNT)
+            .map_or(fx0, |i| llo + i);
+        let x1 = self.band[nl..]
+            .iter()
+            .rposition(|&c| c >= MIN_FULL_COUNT)
+            .map_or(fx1, |i| rlo + i);
+        let (x0, x1) = (x0.min(x1), x0.max(x1));
         let touches = [x0 < b, y0 < b, x1 + b >= w, y1 + b >= h];
         Some(Located {
             region: self.region_for((x0, y0, x1, y1), touches),
@@ -239,36 +301,6 @@ impl Localiser {
             x: place(x0, x1, touches[0], touches[2]),
             y: place(y0, y1, touches[1], touches[3]),
             side: side as usize,
-        }
-    }
-
-    fn build_survey(&mut self, frame: &GrayView<'_>, b: usize, sw: usize, sh: usize) {
-        let (w, h) = (frame.width(), frame.height());
-        self.survey.clear();
-        self.survey.resize(sw * sh, 0);
-        self.colsum.clear();
-        self.colsum.resize(w, 0);
-        for sy in 0..sh {
-            let (ya, yb) = (sy * b, ((sy + 1) * b).min(h));
-            self.colsum.fill(0);
-            for y in ya..yb {
-                for (a, &v) in self.colsum.iter_mut().zip(frame.row(y)) {
-                    *a += u32::from(v);
-                }
-            }
-            let inv_rows = 1.0 / (yb - ya) as f32;
-            let inv_full = inv_rows / b as f32;
-            for (sx, o) in self.survey[sy * sw..(sy + 1) * sw].iter_mut().enumerate() {
-                let (xa, xb) = (sx * b, ((sx + 1) * b).min(w));
-                let sum: u32 = self.colsum[xa..xb].iter().sum();
-                // A multiplication, not a division per pixel.
-                let inv = if xb - xa == b {
-                    inv_full
-                } else {
-                    inv_rows / (xb - xa) as f32
-                };
-                *o = (sum as f32 * inv + 0.5).min(255.0) as u8;
-            }
         }
     }
 }

@@ -31,38 +31,116 @@ impl SquareRegion {
 /// Reusable buffers of [`reduce_into`].
 #[derive(Default, Debug, Clone)]
 pub struct ReduceScratch {
+    /// Column sums over the current block of rows, one per region column.
     rowsum: Vec<u32>,
+    /// Block sums of one output row, divided by the block widths.
+    acc: Vec<f32>,
+    /// Per output column: first region column, width, reciprocal width.
     cols: Vec<(usize, usize, f32)>,
+    /// Running window sums of `rowsum`.
+    window: Vec<u32>,
+    /// Per output row: first region row, height, reciprocal height.
+    rows: Vec<(usize, usize, f32)>,
 }
 
 impl ReduceScratch {
-    /// Empty scratch; it grows to the frame width on first use.
+    /// Empty scratch; it grows on first use.
     pub fn new() -> Self {
         Self::default()
     }
 }
 
-/// Start of block `j` of `n` over a side of `side` pixels (integer boundaries,
-/// `floor(j·side/n)`; for the paper's 320 → 64, exactly 5 pixels per block).
-fn block_start(j: usize, side: usize, n: usize) -> usize {
-    ((j as u128 * side as u128) / n as u128) as usize
-}
-
-/// Block range `[a, b)` of output index `j`: never empty, so a region smaller than the
-/// output repeats pixels (nearest neighbour) instead of leaving holes.
-fn block(j: usize, side: usize, n: usize) -> (usize, usize) {
-    let a = block_start(j, side, n);
-    let b = block_start(j + 1, side, n).max(a + 1);
-    (a, b)
+/// Block ranges `[a, b)` of the `n` outputs over a side of `side` pixels: integer
+/// boundaries `floor(j·side/n)` (for the paper's 320 → 64, exactly 5 pixels per block),
+/// never empty, so a region smaller than the output repeats pixels (nearest neighbour)
+/// instead of leaving holes. Computed incrementally: one division per call, not per block.
+fn blocks(side: usize, n: usize, out: &mut Vec<(usize, usize, f32)>) {
+    out.clear();
+    let (step, rem) = (side / n, side % n);
+    let (mut q, mut r) = (0usize, 0usize);
+    for _ in 0..n {
+        let a = q.min(side - 1);
+        q += step;
+        r += rem;
+        if r >= n {
+            q += 1;
+            r -= n;
+        }
+        let b = q.max(a + 1);
+        out.push((a, b - a, 1.0 / (b - a) as f32));
+    }
 }
 
 /// Eq. (1): reduces `region` of `frame` to a `size`×`size` image of block means (rounded to
-/// the nearest integer), written row-major into `out` (`size * size` bytes).
+/// the nearest integer, ties to even), written row-major into `out` (`size * size` bytes).
 ///
 /// `gr(i, j) = (1/r) Σ_k Σ_l go(y0 + i·s + k, x0 + j·s + l)` with `s = side / size` (block
 /// boundaries rounded down when `s` is not an integer) and `r` the block's pixel count.
 /// Any frame size works; pixels outside the frame replicate the nearest edge pixel.
 pub fn reduce_into(
+    frame: GrayView<'_>,
+    region: SquareRegion,
+    size: usize,
+    out: &mut [u8],
+    scratch: &mut ReduceScratch,
+) -> Result<(), HlacError> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::kernel::avx2_supported() {
+        // SAFETY: AVX2 was detected on this CPU just above.
+        return unsafe { reduce_avx2(frame, region, size, out, scratch) };
+    }
+    reduce_body(frame, region, size, out, scratch)
+}
+
+/// The same code compiled for AVX2 (wider vector additions).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn reduce_avx2(
+    frame: GrayView<'_>,
+    region: SquareRegion,
+    size: usize,
+    out: &mut [u8],
+    scratch: &mut ReduceScratch,
+) -> Result<(), HlacError> {
+    reduce_body(frame, region, size, out, scratch)
+}
+
+/// Rounds a mean in [0, 255] to the nearest integer (ties to even) with the float
+/// "magic number": adding 2²³ leaves the integer in the low mantissa bits. Branch-free, so
+/// the loop vectorises.
+#[inline(always)]
+fn round_u8(v: f32) -> u8 {
+    const MAGIC: f32 = 8_388_608.0;
+    (v.clamp(0.0, 255.0) + MAGIC).to_bits() as u8
+}
+
+/// `dst[x] += Σ rows[k][x]`, one pass over `dst`.
+#[inline(always)]
+fn add_rows<const K: usize>(dst: &mut [u32], rows: [&[u8]; K]) {
+    const CHUNK: usize = 16;
+    let n = dst.len();
+    let full = n - n % CHUNK;
+    for (c, d) in dst[..full].chunks_exact_mut(CHUNK).enumerate() {
+        let mut acc = [0u32; CHUNK];
+        for r in rows {
+            let src = &r[c * CHUNK..][..CHUNK];
+            for (a, &v) in acc.iter_mut().zip(src) {
+                *a += u32::from(v);
+            }
+        }
+        for (o, a) in d.iter_mut().zip(acc) {
+            *o += a;
+        }
+    }
+    for x in full..n {
+        for r in rows {
+            dst[x] += u32::from(r[x]);
+        }
+    }
+}
+
+#[inline(always)]
+fn reduce_body(
     frame: GrayView<'_>,
     region: SquareRegion,
     size: usize,
@@ -95,43 +173,109 @@ pub fn reduce_into(
     }
     let (w, h) = (frame.width() as i64, frame.height() as i64);
     let side = region.side;
-    // Frame columns the region touches (clamped), so only those are summed.
-    let x_lo = region.x.clamp(0, w - 1);
-    let x_hi = (region.x + side as i64 - 1).clamp(0, w - 1);
-    let span = (x_hi - x_lo + 1) as usize;
-    scratch.rowsum.clear();
-    scratch.rowsum.resize(span, 0);
-    // Column blocks and their reciprocal widths, once per call (no division per pixel).
-    scratch.cols.clear();
-    scratch.cols.extend((0..size).map(|j| {
-        let (a, b) = block(j, side, size);
-        (a, b, 1.0 / (b - a) as f32)
-    }));
-    let ReduceScratch { rowsum, cols } = scratch;
+    // Region columns [c_lo, c_hi) lie inside the frame; the others replicate an edge column.
+    let c_lo = (-region.x).clamp(0, side as i64) as usize;
+    let c_hi = (w - region.x).clamp(c_lo as i64, side as i64) as usize;
+    let ReduceScratch {
+        rowsum,
+        acc,
+        cols,
+        window,
+        rows,
+    } = scratch;
+    rowsum.clear();
+    rowsum.resize(side, 0);
+    acc.clear();
+    acc.resize(size, 0.0);
+    blocks(side, size, cols);
+    blocks(side, size, rows);
+    let widest = cols.iter().map(|c| c.1).max().unwrap_or(1);
+    let narrowest = cols.iter().map(|c| c.1).min().unwrap_or(1);
+    let mut previous: Option<(i64, usize)> = None;
     for i in 0..size {
-        let (ra, rb) = block(i, side, size);
+        let (ra, rows_n, inv_rows) = rows[i];
+        let rb = ra + rows_n;
+        // A block made only of replicated copies of one frame row (above or below the
+        // frame) that the previous block also was gives the same output row: copy it.
+        let (ya, yb) = (region.y + ra as i64, region.y + rb as i64);
+        let key = if yb <= 1 {
+            Some((0, rb - ra))
+        } else if ya >= h - 1 {
+            Some((h - 1, rb - ra))
+        } else {
+            None
+        };
+        if key.is_some() && previous == key {
+            out.copy_within((i - 1) * size..i * size, i * size);
+            continue;
+        }
+        previous = key;
         rowsum.fill(0);
-        for k in ra..rb {
-            let y = (region.y + k as i64).clamp(0, h - 1) as usize;
-            let src = &frame.row(y)[x_lo as usize..][..span];
-            for (a, &v) in rowsum.iter_mut().zip(src) {
-                *a += u32::from(v);
+        if c_hi > c_lo {
+            let (x0, n) = ((region.x + c_lo as i64) as usize, c_hi - c_lo);
+            // Up to four rows at a time are summed in registers, so the column sums are
+            // loaded and stored once per group rather than once per row.
+            let mut y = ya;
+            while y < yb {
+                let take = (yb - y).min(4) as usize;
+                let row = |k: usize| {
+                    let r = (y + k.min(take - 1) as i64).clamp(0, h - 1) as usize;
+                    &frame.row(r)[x0..x0 + n]
+                };
+                let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+                let dst = &mut rowsum[c_lo..c_hi];
+                match take {
+                    4 => add_rows::<4>(dst, [r0, r1, r2, r3]),
+                    3 => add_rows::<3>(dst, [r0, r1, r2]),
+                    2 => add_rows::<2>(dst, [r0, r1]),
+                    _ => add_rows::<1>(dst, [r0]),
+                }
+                y += take as i64;
             }
         }
-        let inv_rows = 1.0 / (rb - ra) as f32;
-        let dst = &mut out[i * size..(i + 1) * size];
-        for (o, &(ca, cb, inv_cols)) in dst.iter_mut().zip(cols.iter()) {
-            let (xa, xb) = (region.x + ca as i64, region.x + cb as i64);
-            let sum: u64 = if xa >= 0 && xb <= w {
-                // The common case: the block lies inside the frame.
-                let a = (xa - x_lo) as usize;
-                rowsum[a..a + (cb - ca)].iter().map(|&v| u64::from(v)).sum()
-            } else {
-                (xa..xb)
-                    .map(|x| u64::from(rowsum[(x.clamp(0, w - 1) - x_lo) as usize]))
+        // Columns left and right of the frame replicate its edge columns.
+        if c_lo > 0 || c_hi < side {
+            let column = |x: usize| -> u32 {
+                (ya..yb)
+                    .map(|y| u32::from(frame.row(y.clamp(0, h - 1) as usize)[x]))
                     .sum()
             };
-            *o = (sum as f32 * (inv_rows * inv_cols) + 0.5).min(255.0) as u8;
+            if c_lo > 0 {
+                let v = column(0);
+                rowsum[..c_lo].fill(v);
+            }
+            if c_hi < side {
+                let v = column((w - 1) as usize);
+                rowsum[c_hi..].fill(v);
+            }
+        }
+        // Block sums: window[x] holds the sum of n consecutive column sums from x, grown one
+        // width at a time (whole-row vector additions); each block picks its width's value.
+        // Block widths take at most two values, so at most two picking passes run.
+        window.clear();
+        window.extend_from_slice(rowsum);
+        for n in 1..=widest {
+            if n > 1 {
+                let (win, add) = (&mut window[..side + 1 - n], &rowsum[n - 1..]);
+                for (a, &v) in win.iter_mut().zip(add) {
+                    *a += v;
+                }
+            }
+            if n == narrowest && n == widest {
+                for (a, &(start, _, inv)) in acc.iter_mut().zip(cols.iter()) {
+                    *a = window[start] as f32 * inv;
+                }
+            } else if n >= narrowest {
+                for (a, &(start, width, inv)) in acc.iter_mut().zip(cols.iter()) {
+                    if width == n {
+                        *a = window[start] as f32 * inv;
+                    }
+                }
+            }
+        }
+        let dst = &mut out[i * size..(i + 1) * size];
+        for (o, &mean) in dst.iter_mut().zip(acc.iter()) {
+            *o = round_u8(mean * inv_rows);
         }
     }
     Ok(())

@@ -1,0 +1,125 @@
+//! Removal of small connected components from a binary mask, by runs: each row's runs of
+//! object pixels are joined (union-find) with the 8-connected runs of the row above, so the
+//! cost is in runs, not pixels.
+
+/// A run of object pixels `[start, end)` in `row`.
+#[derive(Clone, Copy, Debug)]
+struct Run {
+    row: u32,
+    start: u32,
+    end: u32,
+}
+
+/// Reusable buffers.
+#[derive(Default, Debug, Clone)]
+pub(crate) struct Components {
+    runs: Vec<Run>,
+    parent: Vec<u32>,
+    area: Vec<u32>,
+}
+
+fn find(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        let p = parent[i as usize];
+        parent[i as usize] = parent[p as usize];
+        i = p;
+    }
+    i
+}
+
+impl Components {
+    /// Clears the 8-connected components of `mask` (row `y` at `mask[y * stride + offset..]`,
+    /// `width` pixels, non-zero = object) whose area is below `min_fraction` of the largest
+    /// one's. Returns the area kept.
+    pub(crate) fn keep_large(
+        &mut self,
+        mask: &mut [u8],
+        width: usize,
+        height: usize,
+        stride: usize,
+        offset: usize,
+        min_fraction: f32,
+    ) -> usize {
+        self.runs.clear();
+        self.parent.clear();
+        let mut prev = 0..0;
+        for y in 0..height {
+            let row = &mask[y * stride + offset..][..width];
+            let first = self.runs.len();
+            let mut x = 0;
+            while x < width {
+                if row[x] == 0 {
+                    x += 1;
+                    continue;
+                }
+                let start = x;
+                while x < width && row[x] != 0 {
+                    x += 1;
+                }
+                let id = self.runs.len() as u32;
+                self.runs.push(Run {
+                    row: y as u32,
+                    start: start as u32,
+                    end: x as u32,
+                });
+                self.parent.push(id);
+                // Join the runs above that touch this one, diagonals included.
+                for j in prev.clone() {
+                    let r = self.runs[j];
+                    if r.end + 1 > start as u32 && r.start < x as u32 + 1 {
+                        let (a, b) = (find(&mut self.parent, j as u32), find(&mut self.parent, id));
+                        if a != b {
+                            let (lo, hi) = (a.min(b), a.max(b));
+                            self.parent[hi as usize] = lo;
+                        }
+                    }
+                }
+            }
+            prev = first..self.runs.len();
+        }
+        self.area.clear();
+        self.area.resize(self.runs.len(), 0);
+        for i in 0..self.runs.len() {
+            let root = find(&mut self.parent, i as u32) as usize;
+            self.area[root] += self.runs[i].end - self.runs[i].start;
+        }
+        let largest = self.area.iter().copied().max().unwrap_or(0);
+        let min_area = (largest as f32 * min_fraction).ceil() as u32;
+        let mut kept = 0;
+        for i in 0..self.runs.len() {
+            let root = find(&mut self.parent, i as u32) as usize;
+            let r = self.runs[i];
+            if self.area[root] < min_area {
+                let row = &mut mask[r.row as usize * stride + offset..][..width];
+                row[r.start as usize..r.end as usize].fill(0);
+            } else {
+                kept += (r.end - r.start) as usize;
+            }
+        }
+        kept
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_blobs_go_large_ones_stay() {
+        let (w, h) = (12, 6);
+        let mut m = vec![0u8; w * h];
+        // A 4×4 block (16), a diagonal neighbour pixel joining it, a far 1-pixel speck.
+        for y in 1..5 {
+            for x in 1..5 {
+                m[y * w + x] = 1;
+            }
+        }
+        m[5 * w + 5] = 1;
+        m[w + 10] = 1;
+        let mut c = Components::default();
+        let kept = c.keep_large(&mut m, w, h, w, 0, 0.2);
+        assert_eq!(kept, 17);
+        assert_eq!(m[w + 10], 0);
+        assert_eq!(m[5 * w + 5], 1);
+    }
+}

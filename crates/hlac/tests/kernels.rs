@@ -1,0 +1,195 @@
+//! Fast kernels equal the reference on random images of many sizes, grids and distances:
+//! binary exactly, grey to a tight relative tolerance.
+
+use hlac::{GrayView, Hlac, HlacConfig, Kernel, reference};
+use proptest::prelude::*;
+
+fn kernels() -> Vec<Kernel> {
+    [Kernel::Portable, Kernel::Avx512]
+        .into_iter()
+        .filter(|k| k.is_supported())
+        .collect()
+}
+
+/// An image of the given geometry from a seed (xorshift) with a given density of non-zero
+/// pixels; non-zero values are arbitrary (binary reads any non-zero as 1).
+fn image(w: usize, h: usize, seed: u64, density: u8) -> Vec<u8> {
+    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    (0..w * h)
+        .map(|_| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let v = (s >> 32) as u8;
+            if ((s >> 8) as u8) < density {
+                v.max(1)
+            } else {
+                0
+            }
+        })
+        .collect()
+}
+
+fn check_binary(img: &[u8], w: usize, h: usize, cfg: HlacConfig) {
+    let view = GrayView::new(img, w, h).unwrap();
+    let mut want = vec![0u32; cfg.feature_len()];
+    reference::binary_reference(view, &cfg, &mut want).unwrap();
+    for k in kernels() {
+        let mut hl = Hlac::new(cfg).unwrap();
+        hl.set_kernel(k).unwrap();
+        let mut got = vec![u32::MAX; cfg.feature_len()];
+        hl.binary_counts(view, &mut got).unwrap();
+        // Twice, to catch state left behind in the reused buffers.
+        hl.binary_counts(view, &mut got).unwrap();
+        assert_eq!(got, want, "{k:?} {w}x{h} {cfg:?}");
+    }
+}
+
+fn check_grey(img: &[u8], w: usize, h: usize, cfg: HlacConfig) {
+    let view = GrayView::new(img, w, h).unwrap();
+    let mut want = vec![0f32; cfg.feature_len()];
+    reference::grey_reference(view, &cfg, &mut want).unwrap();
+    for k in kernels() {
+        let mut hl = Hlac::new(cfg).unwrap();
+        hl.set_kernel(k).unwrap();
+        let mut got = vec![f32::NAN; cfg.feature_len()];
+        hl.grey(view, &mut got).unwrap();
+        hl.grey(view, &mut got).unwrap();
+        for (cell, (g, r)) in got.chunks(25).zip(want.chunks(25)).enumerate() {
+            let scale = r.iter().fold(0f32, |m, v| m.max(v.abs()));
+            for (p, (&g, &r)) in g.iter().zip(r).enumerate() {
+                let tol = 2e-6 * r.abs().max(scale) + 1e-30;
+                assert!(
+                    (g - r).abs() <= tol,
+                    "{k:?} {w}x{h} {cfg:?}: cell {cell} M{}: {g} vs {r}",
+                    p + 1
+                );
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// Any geometry (general bit-parallel path, rows of several words).
+    #[test]
+    fn binary_any_geometry(cols in 1usize..6, rows in 1usize..6, cw in 1usize..30, ch in 1usize..12,
+                           d in 1usize..5, seed: u64, density: u8, normalise: bool) {
+        let (w, h) = (cols * cw, rows * ch);
+        let cfg = HlacConfig { cols, rows, distance: d, normalise };
+        check_binary(&image(w, h, seed, density), w, h, cfg);
+    }
+
+    /// 64-pixel rows with 8-pixel cells (the SWAR and AVX-512 paths), any cell height and
+    /// distances up to and beyond the word.
+    #[test]
+    fn binary_64_wide(rows in 1usize..5, ch in 1usize..40, d in prop_oneof![1usize..9, 60usize..65],
+                      seed: u64, density: u8) {
+        let h = rows * ch;
+        let cfg = HlacConfig { cols: 8, rows, distance: d, normalise: true };
+        check_binary(&image(64, h, seed, density), 64, h, cfg);
+    }
+
+    /// The AVX-512 binary geometry exactly: 64 wide, 8-row cells.
+    #[test]
+    fn binary_64_wide_8_rows(rows in 1usize..9, d in 1usize..9, seed: u64, density: u8) {
+        let cfg = HlacConfig { cols: 8, rows, distance: d, normalise: true };
+        check_binary(&image(64, rows * 8, seed, density), 64, rows * 8, cfg);
+    }
+
+    /// Grey, any geometry (portable path).
+    #[test]
+    fn grey_any_geometry(cols in 1usize..5, rows in 1usize..5, cw in 1usize..20, ch in 1usize..10,
+                         d in 1usize..4, seed: u64, density: u8, normalise: bool) {
+        let (w, h) = (cols * cw, rows * ch);
+        let cfg = HlacConfig { cols, rows, distance: d, normalise };
+        check_grey(&image(w, h, seed, density), w, h, cfg);
+    }
+
+    /// Grey with 8-pixel cells and widths a multiple of 16 (the AVX-512 path).
+    #[test]
+    fn grey_8_wide_cells(pairs in 1usize..6, rows in 1usize..5, ch in 1usize..12, d in 1usize..5,
+                         seed: u64, density: u8, normalise: bool) {
+        let cols = 2 * pairs;
+        let (w, h) = (cols * 8, rows * ch);
+        let cfg = HlacConfig { cols, rows, distance: d, normalise };
+        check_grey(&image(w, h, seed, density), w, h, cfg);
+    }
+
+    /// A view with a stride gives the same features as the packed image.
+    #[test]
+    fn stride_is_transparent(extra in 0usize..20, seed: u64) {
+        let (w, h) = (64usize, 64usize);
+        let img = image(w, h, seed, 128);
+        let stride = w + extra;
+        let mut padded = image(stride, h, seed ^ 1, 255);
+        for y in 0..h {
+            padded[y * stride..y * stride + w].copy_from_slice(&img[y * w..(y + 1) * w]);
+        }
+        let cfg = HlacConfig::default();
+        let mut hl = Hlac::new(cfg).unwrap();
+        let (mut a, mut b) = (vec![0f32; 1600], vec![0f32; 1600]);
+        hl.grey(GrayView::new(&img, w, h).unwrap(), &mut a).unwrap();
+        hl.grey(GrayView::with_stride(&padded, w, h, stride).unwrap(), &mut b).unwrap();
+        prop_assert_eq!(&a, &b);
+        hl.binary(GrayView::new(&img, w, h).unwrap(), &mut a).unwrap();
+        hl.binary(GrayView::with_stride(&padded, w, h, stride).unwrap(), &mut b).unwrap();
+        prop_assert_eq!(&a, &b);
+    }
+}
+
+/// Hand-checkable values: a single pixel, a full image, a horizontal pair.
+#[test]
+fn hand_checked_counts() {
+    let cfg = HlacConfig {
+        cols: 1,
+        rows: 1,
+        distance: 1,
+        normalise: true,
+    };
+    let mut hl = Hlac::new(cfg).unwrap();
+    let mut out = vec![0u32; 25];
+    // Two horizontally adjacent pixels: M1 = 2, M2 (right neighbour) = 1, the rest 0.
+    let mut img = vec![0u8; 5 * 5];
+    img[2 * 5 + 1] = 1;
+    img[2 * 5 + 2] = 1;
+    hl.binary_counts(GrayView::new(&img, 5, 5).unwrap(), &mut out)
+        .unwrap();
+    let mut want = vec![0u32; 25];
+    want[0] = 2;
+    want[1] = 1;
+    assert_eq!(out, want);
+    // Three in a row: M6 (left and right) = 1.
+    img[2 * 5 + 3] = 1;
+    hl.binary_counts(GrayView::new(&img, 5, 5).unwrap(), &mut out)
+        .unwrap();
+    assert_eq!((out[0], out[1], out[5]), (3, 2, 1));
+    // A full 3x3 image (zero padding outside): M1 = 9, M2 = 6 horizontal pairs.
+    let img = vec![7u8; 9];
+    hl.binary_counts(GrayView::new(&img, 3, 3).unwrap(), &mut out)
+        .unwrap();
+    assert_eq!((out[0], out[1], out[3], out[5], out[24]), (9, 6, 6, 3, 2));
+}
+
+/// Grey normalisation: on a constant image f = v, interior M1 = v³ normalised, v raw.
+#[test]
+fn grey_normalisation() {
+    let img = vec![51u8; 8 * 8];
+    let v = 51.0f32 / 255.0;
+    for (normalise, m1, m2) in [(true, v * v * v, v * v * v), (false, v, v * v)] {
+        let cfg = HlacConfig {
+            cols: 1,
+            rows: 1,
+            distance: 1,
+            normalise,
+        };
+        let mut hl = Hlac::new(cfg).unwrap();
+        let mut out = vec![0f32; 25];
+        hl.grey(GrayView::new(&img, 8, 8).unwrap(), &mut out)
+            .unwrap();
+        assert!((out[0] - 64.0 * m1).abs() < 1e-4, "{normalise}: {}", out[0]);
+        // M2 pairs each pixel with its right neighbour: 7 of 8 per row are inside.
+        assert!((out[1] - 56.0 * m2).abs() < 1e-4, "{normalise}: {}", out[1]);
+    }
+}

@@ -1,0 +1,285 @@
+//! Preprocessing: eq. (1), the contour operator's invariances, localisation.
+
+use hlac::{
+    ContourConfig, ContourExtractor, FeaturePipeline, GrayView, PipelineConfig, ReduceScratch,
+    SquareRegion, reduce_into,
+};
+
+/// A synthetic "hand" in unit coordinates (palm disc, four fingers, a thumb, a forearm
+/// going down): true where the shape covers point (u, v); v grows downwards.
+fn shape(u: f32, v: f32) -> bool {
+    shape_with_arm(u, v, f32::INFINITY)
+}
+
+/// The same with the forearm ending at `v = arm_end` (a floating object when it is short).
+fn shape_with_arm(u: f32, v: f32, arm_end: f32) -> bool {
+    let palm = u * u + (v - 0.1) * (v - 0.1) < 0.16;
+    let arm = u.abs() < 0.22 && v > 0.1 && v < arm_end;
+    let finger = (0..4).any(|k| {
+        let cx = -0.27 + 0.18 * k as f32;
+        (u - cx).abs() < 0.06 && v > -0.85 + 0.08 * (k as f32 - 1.5).abs() && v < 0.0
+    });
+    let thumb = (u - 0.48).abs() < 0.07 && v > -0.3 && v < 0.15;
+    palm || arm || finger || thumb
+}
+
+/// Renders `shape` at centre (cx, cy) and scale s (pixels per unit), 4×4 supersampled,
+/// object `fg` on background `bg`.
+fn render(w: usize, h: usize, cx: f32, cy: f32, s: f32, fg: u8, bg: u8) -> Vec<u8> {
+    render_shape(w, h, cx, cy, s, fg, bg, shape)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_shape(
+    w: usize,
+    h: usize,
+    cx: f32,
+    cy: f32,
+    s: f32,
+    fg: u8,
+    bg: u8,
+    shape: impl Fn(f32, f32) -> bool,
+) -> Vec<u8> {
+    let mut img = vec![bg; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let mut hits = 0;
+            for sy in 0..4 {
+                for sx in 0..4 {
+                    let px = x as f32 + (sx as f32 + 0.5) / 4.0;
+                    let py = y as f32 + (sy as f32 + 0.5) / 4.0;
+                    hits += u32::from(shape((px - cx) / s, (py - cy) / s));
+                }
+            }
+            let t = hits as f32 / 16.0;
+            img[y * w + x] = (bg as f32 + t * (fg as f32 - bg as f32)).round() as u8;
+        }
+    }
+    img
+}
+
+fn features(img: &[u8], w: usize, h: usize, cfg: PipelineConfig) -> Vec<f32> {
+    let mut p = FeaturePipeline::new(cfg).unwrap();
+    let mut out = vec![0f32; p.feature_len()];
+    p.features(GrayView::new(img, w, h).unwrap(), &mut out)
+        .unwrap();
+    out
+}
+
+/// Relative L1 distance of two feature vectors.
+fn dist(a: &[f32], b: &[f32]) -> f32 {
+    let d: f32 = a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum();
+    let n: f32 = a.iter().chain(b).map(|x| x.abs()).sum();
+    2.0 * d / n.max(1e-9)
+}
+
+#[test]
+fn eq1_block_means_and_vertical_centring() {
+    let (w, h) = (320, 240);
+    let f: Vec<u8> = (0..w * h)
+        .map(|i| ((i % w) * 3 + (i / w) * 7) as u8)
+        .collect();
+    let view = GrayView::new(&f, w, h).unwrap();
+    let mut out = vec![0u8; 64 * 64];
+    reduce_into(
+        view,
+        SquareRegion::paper(w, h),
+        64,
+        &mut out,
+        &mut ReduceScratch::new(),
+    )
+    .unwrap();
+    assert_eq!(
+        SquareRegion::paper(w, h),
+        SquareRegion {
+            x: 0,
+            y: -40,
+            side: 320
+        }
+    );
+    for i in 0..64usize {
+        for j in 0..64usize {
+            // Rows 8..56 are the frame's 5×5 blocks; above and below, the edge rows repeat.
+            let sum: u32 = (0..5)
+                .flat_map(|k| (0..5).map(move |l| (k, l)))
+                .map(|(k, l)| {
+                    let y = (i as i64 * 5 - 40 + k).clamp(0, 239) as usize;
+                    u32::from(f[y * w + j * 5 + l as usize])
+                })
+                .sum();
+            let want = (sum as f32 / 25.0).round_ties_even() as u8;
+            assert_eq!(out[i * 64 + j], want, "row {i} col {j}");
+        }
+    }
+}
+
+#[test]
+fn reduction_works_for_any_size() {
+    let mut scratch = ReduceScratch::new();
+    let mut out = vec![0u8; 64 * 64];
+    for (w, h) in [(1, 1), (100, 100), (64, 64), (5, 3000), (3000, 5), (63, 65)] {
+        let f = vec![77u8; w * h];
+        let view = GrayView::new(&f, w, h).unwrap();
+        reduce_into(view, SquareRegion::paper(w, h), 64, &mut out, &mut scratch).unwrap();
+        assert!(out.iter().all(|&v| v == 77), "{w}x{h}");
+    }
+    // 64×64 in, 64×64 out: the identity.
+    let f: Vec<u8> = (0..4096).map(|i| (i * 13 % 256) as u8).collect();
+    reduce_into(
+        GrayView::new(&f, 64, 64).unwrap(),
+        SquareRegion::paper(64, 64),
+        64,
+        &mut out,
+        &mut scratch,
+    )
+    .unwrap();
+    assert_eq!(out, f);
+}
+
+#[test]
+fn contour_is_independent_of_lighting_and_polarity() {
+    let (w, h) = (320, 240);
+    let base = features(
+        &render(w, h, 160.0, 120.0, 110.0, 200, 40),
+        w,
+        h,
+        PipelineConfig::default(),
+    );
+    assert!(base.iter().sum::<f32>() > 100.0);
+    for (fg, bg) in [(120, 30), (250, 150), (40, 200), (90, 230)] {
+        let f = features(
+            &render(w, h, 160.0, 120.0, 110.0, fg, bg),
+            w,
+            h,
+            PipelineConfig::default(),
+        );
+        eprintln!("lighting fg {fg} bg {bg}: {:.4}", dist(&base, &f));
+        assert!(
+            dist(&base, &f) < 0.03,
+            "fg {fg} bg {bg}: {}",
+            dist(&base, &f)
+        );
+    }
+}
+
+#[test]
+fn contour_lines_are_one_pixel_wide_with_edge_value_one() {
+    let img = render(64, 64, 32.0, 30.0, 25.0, 200, 30);
+    let mut c = ContourExtractor::new(ContourConfig::default()).unwrap();
+    let mut out = vec![0u8; 64 * 64];
+    let seg = c
+        .extract(GrayView::new(&img, 64, 64).unwrap(), &mut out)
+        .unwrap();
+    assert!(seg.found && seg.object_is_bright);
+    assert!(out.iter().all(|&v| v <= 1));
+    assert!(out.iter().filter(|&&v| v == 1).count() > 50);
+    // Thin: no 2×2 block of contour pixels (a one-pixel line never fills one).
+    let mut blocks = 0;
+    for y in 0..63 {
+        for x in 0..63 {
+            let s = out[y * 64 + x]
+                + out[y * 64 + x + 1]
+                + out[(y + 1) * 64 + x]
+                + out[(y + 1) * 64 + x + 1];
+            blocks += usize::from(s == 4);
+        }
+    }
+    assert!(blocks <= 2, "{blocks} filled 2x2 blocks");
+    // The arm leaves the image at the bottom: no line along the image edge.
+    assert_eq!(out[63 * 64 + 32], 0);
+}
+
+#[test]
+fn internal_edges_follow_discontinuities_inside_the_object() {
+    // A bright disc with a darker bar across it (a finger over the palm).
+    let (w, h) = (64, 64);
+    let mut img = vec![30u8; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let (dx, dy) = (x as f32 - 32.0, y as f32 - 32.0);
+            if dx * dx + dy * dy < 400.0 {
+                img[y * w + x] = if (dy - 2.0).abs() < 3.0 { 130 } else { 220 };
+            }
+        }
+    }
+    let view = GrayView::new(&img, w, h).unwrap();
+    let mut on = ContourExtractor::new(ContourConfig::default()).unwrap();
+    let mut off = ContourExtractor::new(ContourConfig {
+        internal_edges: false,
+        ..ContourConfig::default()
+    })
+    .unwrap();
+    let (mut a, mut b) = (vec![0u8; w * h], vec![0u8; w * h]);
+    on.extract(view, &mut a).unwrap();
+    off.extract(view, &mut b).unwrap();
+    let count = |v: &[u8], y: usize| (20..44).filter(|&x| v[y * w + x] == 1).count();
+    // The bar's edges (rows ≈ 31 and ≈ 37) are drawn only with internal edges on.
+    let inner_on: usize = (28..40).map(|y| count(&a, y)).sum();
+    let inner_off: usize = (28..40).map(|y| count(&b, y)).sum();
+    assert_eq!(inner_off, 0);
+    eprintln!("internal edge pixels: {inner_on}");
+    assert!(inner_on >= 30, "{inner_on}");
+    // Silhouette pixels are the same in both.
+    assert!(b.iter().zip(&a).all(|(&s, &t)| s <= t));
+}
+
+#[test]
+fn localisation_makes_features_shift_and_scale_invariant() {
+    let (w, h) = (320, 240);
+    let paper = PipelineConfig::default();
+    let loc = PipelineConfig::localised();
+    // A floating object (short arm, touching no border) and one leaving the bottom.
+    for (name, arm_end) in [("floating", 0.6f32), ("cut", f32::INFINITY)] {
+        let shape = move |u, v| shape_with_arm(u, v, arm_end);
+        let base_img = render_shape(w, h, 160.0, 110.0, 60.0, 200, 40, shape);
+        let (base_p, base_l) = (
+            features(&base_img, w, h, paper),
+            features(&base_img, w, h, loc),
+        );
+        for (cx, cy, s) in [
+            (110.0, 90.0, 60.0),
+            (213.3, 127.6, 60.0),
+            (147.5, 101.2, 60.0),
+            (160.0, 110.0, 45.0),
+            (140.0, 100.0, 75.0),
+        ] {
+            let img = render_shape(w, h, cx, cy, s, 200, 40, shape);
+            let (dp, dl) = (
+                dist(&base_p, &features(&img, w, h, paper)),
+                dist(&base_l, &features(&img, w, h, loc)),
+            );
+            eprintln!(
+                "{name} shift/scale ({cx}, {cy}, {s}): fixed placement {dp:.3}, localised {dl:.3}"
+            );
+            assert!(
+                dl < 0.3,
+                "{name} ({cx}, {cy}, {s}): localised distance {dl}"
+            );
+            assert!(
+                dl < 0.5 * dp,
+                "{name} ({cx}, {cy}, {s}): localised {dl} vs fixed {dp}"
+            );
+        }
+    }
+}
+
+#[test]
+fn localisation_ignores_how_much_of_a_cut_object_is_visible() {
+    // The arm leaves the bottom of the frame; moving the object down shows less of the arm.
+    // The crop is anchored at the top and sized by the width, so features barely change.
+    let (w, h) = (320, 240);
+    let loc = PipelineConfig::localised();
+    let mut p = FeaturePipeline::new(loc).unwrap();
+    let mut base = vec![0f32; 1600];
+    let img = render(w, h, 160.0, 100.0, 70.0, 200, 40);
+    p.features(GrayView::new(&img, w, h).unwrap(), &mut base)
+        .unwrap();
+    let located = p.last_located().unwrap();
+    assert_eq!(located.touches, [false, false, false, true], "{located:?}");
+    for dy in [10.0, 25.0] {
+        let img = render(w, h, 160.0, 100.0 + dy, 70.0, 200, 40);
+        let f = features(&img, w, h, loc);
+        eprintln!("cut object, dy {dy}: localised {:.3}", dist(&base, &f));
+        assert!(dist(&base, &f) < 0.15, "dy {dy}: {}", dist(&base, &f));
+    }
+}
