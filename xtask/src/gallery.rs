@@ -82,7 +82,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 }
 
 fn write_all(args: &Args, tiles: &[(String, Frame)]) -> anyhow::Result<()> {
-
     for (name, f) in tiles {
         let path = args.out.join(format!("{name}.png"));
         write_atomic(&path, &png(f.width, f.height, &f.grey)?)?;
@@ -105,7 +104,10 @@ fn png(w: usize, h: usize, grey: &[u8]) -> anyhow::Result<Vec<u8>> {
     let img = image::GrayImage::from_raw(w as u32, h as u32, grey.to_vec())
         .context("image buffer size")?;
     let mut bytes = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)?;
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )?;
     Ok(bytes)
 }
 

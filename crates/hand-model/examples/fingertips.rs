@@ -22,7 +22,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         print!("  thumb→");
         for d in Digit::FINGERS {
-            print!(" {}:{:5.1}", &d.name()[..1], thumb.distance(sk.fingertip(d)));
+            print!(
+                " {}:{:5.1}",
+                &d.name()[..1],
+                thumb.distance(sk.fingertip(d))
+            );
         }
         println!();
     }

@@ -42,14 +42,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     };
     let postures = default_postures()?;
-    let start = find_posture(&postures, &name).ok_or("no such posture")?.pose;
+    let start = find_posture(&postures, &name)
+        .ok_or("no such posture")?
+        .pose;
     let shape = HandShape::default();
     let limits = JointLimits::default();
     // Thumb-tip distance to the target tip, pad to pad: the capsule caps touch at ~ r1 + r2.
     // A light pull toward the file's thumb angles keeps the solution near the intended shape.
     let cost = |p: &HandPose| {
         let sk = forward_kinematics(p, &shape);
-        let prior: f32 = Joint::ALL.iter().map(|j| (p.get(*j) - start.get(*j)).abs()).sum();
+        let prior: f32 = Joint::ALL
+            .iter()
+            .map(|j| (p.get(*j) - start.get(*j)).abs())
+            .sum();
         sk.fingertip(Digit::Thumb).distance(aim(&sk)) + 0.05 * prior
     };
     let mut best = start;

@@ -47,7 +47,8 @@ impl Vec3 {
     /// Euclidean length.
     #[inline]
     pub fn length(self) -> f32 {
-        libm::sqrtf(self.dot(self))
+        // IEEE square root is correctly rounded: identical on every platform, unlike trig.
+        self.dot(self).sqrt()
     }
     /// Distance to another point.
     #[inline]
@@ -152,7 +153,11 @@ impl Mat3 {
     /// Transpose × vector (the inverse for a rotation).
     #[inline]
     pub fn tmul_vec(&self, v: Vec3) -> Vec3 {
-        Vec3::new(self.cols[0].dot(v), self.cols[1].dot(v), self.cols[2].dot(v))
+        Vec3::new(
+            self.cols[0].dot(v),
+            self.cols[1].dot(v),
+            self.cols[2].dot(v),
+        )
     }
     /// Matrix product `self · o`.
     pub fn mul(&self, o: &Mat3) -> Mat3 {

@@ -297,7 +297,11 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
             &wrist,
             Vec3::new(0.27 * hb, 0.17 * hl, 0.15 * shape.palm_thickness),
             Mat3::rot_z(-40.0),
-            Vec3::new(0.24 * hb * th, 0.17 * hl * th, 0.45 * shape.palm_thickness * th),
+            Vec3::new(
+                0.24 * hb * th,
+                0.17 * hl * th,
+                0.45 * shape.palm_thickness * th,
+            ),
         ),
     );
     set(
@@ -334,7 +338,9 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
         );
         let r0 = 0.5 * ds.breadth;
         // Metacarpal: from the carpus (rays converge toward the wrist) to the MCP head.
-        let carpal = Vec3::new(0.55 * mcp_local.x - 0.03 * hb, 0.17 * hl, 0.0);
+        // Only its distal part (the head, the knuckle) shows outside the palm ellipsoids, so
+        // the capsule starts 60 % of the way up: the renderer traces less hidden surface.
+        let carpal = Vec3::new(0.55 * mcp_local.x - 0.03 * hb, 0.17 * hl, 0.0).lerp(mcp_local, 0.6);
         set(5 + f, capsule(&base, carpal, mcp_local, r0));
 
         let mut fr = base.then(&Frame3 {
@@ -379,7 +385,9 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
     // Opposition swings the thumb palmar about a Y-parallel axis (Ry(−rot) turns +X toward +Z);
     // abduction adds to the rest radial angle about the palm normal.
     let rot = Mat3::rot_y(-a(Joint::ThumbRotation))
-        .mul(&Mat3::rot_z(-(THUMB_REST_RADIAL + a(Joint::ThumbAbduction))))
+        .mul(&Mat3::rot_z(
+            -(THUMB_REST_RADIAL + a(Joint::ThumbAbduction)),
+        ))
         .mul(&Mat3::rot_x(THUMB_REST_PALMAR))
         .mul(&Mat3::rot_y(
             -THUMB_REST_PRONATION + THUMB_AXIAL_COUPLING * a(Joint::ThumbRotation),

@@ -13,14 +13,14 @@ pub use geom::{Mat3, Vec3};
 pub use joint::{JOINT_COUNT, JOINT_NAMES, Joint};
 pub use kinematics::{
     Bone, POINT_COUNT, PRIMITIVE_COUNT, PRIMITIVE_SEGMENTS, Primitive, PrimitiveShape, Segment,
-    Skeleton, THUMB_AXIAL_COUPLING, THUMB_REST_PALMAR, THUMB_REST_PRONATION, THUMB_REST_RADIAL, forward_kinematics,
-    primitives_joined,
+    Skeleton, THUMB_AXIAL_COUPLING, THUMB_REST_PALMAR, THUMB_REST_PRONATION, THUMB_REST_RADIAL,
+    forward_kinematics, primitives_joined,
 };
 pub use limits::JointLimits;
 pub use pose::{HandPose, PoseError};
 pub use postures::{
-    DEFAULT_POSTURES_ORIGIN, DEFAULT_POSTURES_TOML, KeyPosture, PostureFileError,
-    default_postures, find_posture, load_postures, parse_postures,
+    DEFAULT_POSTURES_ORIGIN, DEFAULT_POSTURES_TOML, KeyPosture, PostureFileError, default_postures,
+    find_posture, load_postures, parse_postures,
 };
 pub use shape::{
     DEFAULT_HAND_BREADTH, DEFAULT_HAND_LENGTH, Digit, DigitShape, HandShape, ShapeError,

@@ -23,28 +23,28 @@ pub struct JointLimits {
 /// 6–9 and "O" need the thumb opposed further to reach the ring and little fingertips.
 /// Abductions may go slightly negative (fingers crossing toward each other).
 const DEFAULT_LIMITS: [(f32, f32); JOINT_COUNT] = [
-    (-60.0, 75.0),  // thumb_rotation
-    (-10.0, 55.0),  // thumb_mcp
-    (-15.0, 80.0),  // thumb_ip
-    (0.0, 60.0),    // thumb_abduction
-    (-45.0, 90.0),  // index_mcp
-    (0.0, 110.0),   // index_pip
-    (0.0, 90.0),    // index_dip
-    (-45.0, 90.0),  // middle_mcp
-    (0.0, 110.0),   // middle_pip
-    (0.0, 90.0),    // middle_dip
-    (-10.0, 25.0),  // middle_index_abduction (17±3)
-    (-45.0, 90.0),  // ring_mcp
-    (0.0, 110.0),   // ring_pip
-    (0.0, 90.0),    // ring_dip
-    (-10.0, 20.0),  // ring_middle_abduction (14±2)
-    (-45.0, 90.0),  // little_mcp
-    (0.0, 110.0),   // little_pip
-    (0.0, 90.0),    // little_dip
-    (-10.0, 40.0),  // little_ring_abduction (32±7)
-    (0.0, 40.0),    // palm_arch
-    (-70.0, 75.0),  // wrist_pitch: extension 70, flexion 75
-    (-35.0, 20.0),  // wrist_yaw: ulnar 35, radial 20
+    (-60.0, 75.0), // thumb_rotation
+    (-10.0, 55.0), // thumb_mcp
+    (-15.0, 80.0), // thumb_ip
+    (0.0, 60.0),   // thumb_abduction
+    (-45.0, 90.0), // index_mcp
+    (0.0, 110.0),  // index_pip
+    (0.0, 90.0),   // index_dip
+    (-45.0, 90.0), // middle_mcp
+    (0.0, 110.0),  // middle_pip
+    (0.0, 90.0),   // middle_dip
+    (-10.0, 25.0), // middle_index_abduction (17±3)
+    (-45.0, 90.0), // ring_mcp
+    (0.0, 110.0),  // ring_pip
+    (0.0, 90.0),   // ring_dip
+    (-10.0, 20.0), // ring_middle_abduction (14±2)
+    (-45.0, 90.0), // little_mcp
+    (0.0, 110.0),  // little_pip
+    (0.0, 90.0),   // little_dip
+    (-10.0, 40.0), // little_ring_abduction (32±7)
+    (0.0, 40.0),   // palm_arch
+    (-70.0, 75.0), // wrist_pitch: extension 70, flexion 75
+    (-35.0, 20.0), // wrist_yaw: ulnar 35, radial 20
 ];
 
 impl Default for JointLimits {
@@ -125,7 +125,16 @@ mod tests {
         assert_eq!(c.get(Joint::MiddleMcp), 30.0);
         assert!(l.check(&c).is_ok());
         let e = l.check(&p).unwrap_err();
-        assert!(matches!(e, PoseError::OutOfRange { joint: Joint::IndexMcp, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                PoseError::OutOfRange {
+                    joint: Joint::IndexMcp,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         assert!(e.to_string().contains("index_mcp"));
         assert!(l.check_angle(Joint::PalmArch, f32::NAN).is_err());
     }

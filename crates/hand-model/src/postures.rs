@@ -175,5 +175,8 @@ pub fn find_posture<'a>(postures: &'a [KeyPosture], name: &str) -> Option<&'a Ke
 /// 1-based line number of a byte offset.
 fn line_at(text: &str, offset: usize) -> usize {
     let end = offset.min(text.len());
-    1 + text.as_bytes()[..end].iter().filter(|&&b| b == b'\n').count()
+    1 + text.as_bytes()[..end]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
 }

@@ -262,7 +262,12 @@ impl HandShape {
         for j in flexing {
             l.max[j.index()] *= self.flex_scale;
         }
-        for j in [Joint::IndexMcp, Joint::MiddleMcp, Joint::RingMcp, Joint::LittleMcp] {
+        for j in [
+            Joint::IndexMcp,
+            Joint::MiddleMcp,
+            Joint::RingMcp,
+            Joint::LittleMcp,
+        ] {
             l.min[j.index()] = -self.hyperextension.max(0.0);
         }
         l
@@ -328,9 +333,11 @@ mod tests {
 
     #[test]
     fn individual_limits_scale_flexion_only() {
-        let mut s = HandShape::default();
-        s.flex_scale = 0.9;
-        s.hyperextension = 10.0;
+        let s = HandShape {
+            flex_scale: 0.9,
+            hyperextension: 10.0,
+            ..HandShape::default()
+        };
         let l = s.limits();
         assert_eq!(l.range(Joint::IndexPip), (0.0, 99.0));
         assert_eq!(l.range(Joint::RingMcp), (-10.0, 81.0));
@@ -340,8 +347,10 @@ mod tests {
 
     #[test]
     fn validate_names_the_field() {
-        let mut s = HandShape::default();
-        s.palm_thickness = f32::NAN;
+        let s = HandShape {
+            palm_thickness: f32::NAN,
+            ..HandShape::default()
+        };
         let e = s.validate().unwrap_err();
         assert_eq!(e.field, "palm_thickness");
     }

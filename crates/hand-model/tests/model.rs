@@ -24,7 +24,12 @@ fn segment_lengths_are_preserved_in_any_pose() {
             };
             for (k, len) in lens.iter().enumerate() {
                 let got = sk.point(d, k).distance(sk.point(d, k + 1));
-                assert!((got - len).abs() < 1e-3, "{} {} segment {k}: {got} vs {len}", p.name, d.name());
+                assert!(
+                    (got - len).abs() < 1e-3,
+                    "{} {} segment {k}: {got} vs {len}",
+                    p.name,
+                    d.name()
+                );
             }
         }
     }
@@ -43,7 +48,10 @@ fn open_hand_fingertips_lie_along_the_fingers() {
         let base = sk.point(d, 0);
         let t = sk.fingertip(d);
         assert!(t.y > base.y + 70.0, "{}: {t:?}", d.name());
-        assert!((t.z - base.z).abs() < 1e-3, "flat hand stays in the palm plane");
+        assert!(
+            (t.z - base.z).abs() < 1e-3,
+            "flat hand stays in the palm plane"
+        );
     }
     // Radial to ulnar order of the fingertips: index, middle, ring, little (+X is radial).
     let xs: Vec<f32> = Digit::FINGERS.iter().map(|d| sk.fingertip(*d).x).collect();
@@ -108,12 +116,20 @@ fn thumb_meets_the_fingertip_in_the_contact_postures() {
     ] {
         let sk = forward_kinematics(&posture(name), &shape);
         let d = sk.fingertip(Digit::Thumb).distance(sk.fingertip(finger));
-        assert!(d < 5.0, "{name}: thumb tip {d:.1} mm from the {} tip", finger.name());
+        assert!(
+            d < 5.0,
+            "{name}: thumb tip {d:.1} mm from the {} tip",
+            finger.name()
+        );
         // ... and not the other fingertips (6–9 each touch exactly one finger).
         if name.starts_with("asl_") && name != "asl_0" {
             for other in Digit::FINGERS.iter().filter(|f| **f != finger) {
                 let e = sk.fingertip(Digit::Thumb).distance(sk.fingertip(*other));
-                assert!(e > 20.0, "{name}: thumb also at the {} tip ({e:.1} mm)", other.name());
+                assert!(
+                    e > 20.0,
+                    "{name}: thumb also at the {} tip ({e:.1} mm)",
+                    other.name()
+                );
             }
         }
     }
@@ -122,7 +138,11 @@ fn thumb_meets_the_fingertip_in_the_contact_postures() {
         let sk = forward_kinematics(&posture(name), &shape);
         for d in Digit::FINGERS {
             let e = sk.fingertip(Digit::Thumb).distance(sk.fingertip(d));
-            assert!(e < 60.0, "{name}: {} tip {e:.1} mm from the thumb", d.name());
+            assert!(
+                e < 60.0,
+                "{name}: {} tip {e:.1} mm from the thumb",
+                d.name()
+            );
         }
     }
 }
@@ -131,9 +151,30 @@ fn thumb_meets_the_fingertip_in_the_contact_postures() {
 fn every_documented_posture_is_present_and_within_limits() {
     let all = default_postures().unwrap();
     let names = [
-        "rock", "paper", "scissors", "pointing", "thumbs_up", "ok", "pinch", "relaxed", "jsl_2",
-        "jsl_3", "jsl_4", "jsl_10", "jsl_30", "asl_0", "asl_1", "asl_2", "asl_3", "asl_4",
-        "asl_5", "asl_6", "asl_7", "asl_8", "asl_9", "o",
+        "rock",
+        "paper",
+        "scissors",
+        "pointing",
+        "thumbs_up",
+        "ok",
+        "pinch",
+        "relaxed",
+        "jsl_2",
+        "jsl_3",
+        "jsl_4",
+        "jsl_10",
+        "jsl_30",
+        "asl_0",
+        "asl_1",
+        "asl_2",
+        "asl_3",
+        "asl_4",
+        "asl_5",
+        "asl_6",
+        "asl_7",
+        "asl_8",
+        "asl_9",
+        "o",
     ];
     for n in names {
         let p = find_posture(&all, n).unwrap_or_else(|| panic!("missing {n}"));
@@ -145,12 +186,36 @@ fn every_documented_posture_is_present_and_within_limits() {
 #[test]
 fn posture_file_errors_name_the_file_and_line() {
     let cases = [
-        ("[[posture]]\nname = \"a\"\nindex_mcp = 10\nthumb_mpc = 5\n", 4, "unknown joint `thumb_mpc`"),
-        ("[[posture]]\nname = \"a\"\nindex_mcp = nan\n", 3, "not a finite number"),
-        ("[[posture]]\nname = \"a\"\n\nindex_pip = 150\n", 4, "outside its range"),
-        ("[[posture]]\nname = \"a\"\nindex_pip = \"ten\"\n", 3, "expected an angle"),
-        ("[[posture]]\nname = \"a\"\n[[posture]]\nname = \"a\"\n", 4, "defined twice"),
-        ("[[posture]]\nname = \"a\"\nindex_pip = [1,\n", 4, "expected"),
+        (
+            "[[posture]]\nname = \"a\"\nindex_mcp = 10\nthumb_mpc = 5\n",
+            4,
+            "unknown joint `thumb_mpc`",
+        ),
+        (
+            "[[posture]]\nname = \"a\"\nindex_mcp = nan\n",
+            3,
+            "not a finite number",
+        ),
+        (
+            "[[posture]]\nname = \"a\"\n\nindex_pip = 150\n",
+            4,
+            "outside its range",
+        ),
+        (
+            "[[posture]]\nname = \"a\"\nindex_pip = \"ten\"\n",
+            3,
+            "expected an angle",
+        ),
+        (
+            "[[posture]]\nname = \"a\"\n[[posture]]\nname = \"a\"\n",
+            4,
+            "defined twice",
+        ),
+        (
+            "[[posture]]\nname = \"a\"\nindex_pip = [1,\n",
+            4,
+            "expected",
+        ),
         ("[[posture]]\nindex_pip = 3\n", 1, "no `name`"),
         ("# nothing\n", 1, "no `[[posture]]`"),
         ("[[posture]]\nname = \"a\"\n[other]\nx = 1\n", 3, ""),
@@ -163,7 +228,10 @@ fn posture_file_errors_name_the_file_and_line() {
         assert!(s.contains(msg), "{s}");
     }
     let missing = load_postures(std::path::Path::new("/nonexistent/postures.toml")).unwrap_err();
-    assert!(missing.to_string().contains("/nonexistent/postures.toml"), "{missing}");
+    assert!(
+        missing.to_string().contains("/nonexistent/postures.toml"),
+        "{missing}"
+    );
 }
 
 #[test]

@@ -1,8 +1,12 @@
-//! Rendering speed: one 320×240 frame, and a batch over rayon.
+//! Rendering speed: one 320×240 frame (database look and a camera-like look).
+//! The batch figure (15,000 frames on 2 cores) comes from `examples/batch.rs`.
+
+// criterion_group! expands to an undocumented public function.
+#![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hand_model::{HandShape, default_postures};
-use hand_render::{Appearance, RenderConfig, Renderer, Frame};
+use hand_render::{Appearance, Frame, RenderConfig, Renderer};
 
 fn bench_render(c: &mut Criterion) {
     let postures = default_postures().expect("compiled-in postures parse");

@@ -131,7 +131,17 @@ mod tests {
         let along = d.normalized() * q.dot(d.normalized());
         assert!(along.distance(q) < 1e-2, "{:?} {:?}", along, q);
         // 15° vertical field of view: the frame is 2·tan(7.5°)·1000 ≈ 263 mm tall.
-        let plain = Camera::new(Vec3::ZERO, 1000.0, 15.0, 320, 240, [0.0; 2], 1.0, 0.0, false);
+        let plain = Camera::new(
+            Vec3::ZERO,
+            1000.0,
+            15.0,
+            320,
+            240,
+            [0.0; 2],
+            1.0,
+            0.0,
+            false,
+        );
         let top = plain.project(Vec3::new(0.0, 131.65, 0.0)).unwrap();
         assert!(top[1].abs() < 0.1, "{top:?}");
         // +X (the thumb side of a right hand) appears on the right of the image.

@@ -181,7 +181,13 @@ impl Renderer {
 
     /// Renders into an existing frame, reusing its buffers (no allocation when the size
     /// matches).
-    pub fn render_into(&self, pose: &HandPose, shape: &HandShape, look: &Appearance, out: &mut Frame) {
+    pub fn render_into(
+        &self,
+        pose: &HandPose,
+        shape: &HandShape,
+        look: &Appearance,
+        out: &mut Frame,
+    ) {
         let sk = forward_kinematics(pose, shape);
         self.render_skeleton_into(&sk, look, out);
     }
@@ -200,24 +206,38 @@ impl Renderer {
         out.grey.fill(bg);
 
         for (id, prim) in sk.primitives.iter().enumerate().take(PRIMITIVE_COUNT) {
-            let Some((prep, bbox)) = prepare(&prim.shape, &cam, w, h) else {
+            let Some((prep, bbox, stadium)) = prepare(&prim.shape, &cam, w, h) else {
                 continue;
             };
             let rel_eye = cam.eye - prep_mid(&prep);
             let [x0, y0, x1, y1] = bbox;
             for y in y0..y1 {
-                let py = cam.centre[1] - (y as f32 + 0.5);
+                let yc = y as f32 + 0.5;
+                let (xa, xb) = match &stadium {
+                    Some(st) => match st.row_span(yc) {
+                        Some((lo, hi)) => (
+                            (lo.floor().max(0.0) as usize).max(x0),
+                            (hi.ceil().max(0.0) as usize).min(x1),
+                        ),
+                        None => continue,
+                    },
+                    None => (x0, x1),
+                };
+                let py = cam.centre[1] - yc;
                 let row = cam.forward + ay * py;
-                for x in x0..x1 {
+                for x in xa..xb {
                     let px = x as f32 + 0.5 - cam.centre[0];
-                    let d = (row + ax * px).normalized();
+                    // Unnormalised ray with unit forward component: the ray parameter is the
+                    // depth itself, and no square root is spent on normalising.
+                    let d = row + ax * px;
+                    let dd = d.dot(d);
                     // Re-centre the ray origin near the primitive: f32 keeps its precision.
-                    let t0 = -rel_eye.dot(d);
+                    let t0 = -rel_eye.dot(d) / dd;
                     let o = rel_eye + d * t0;
-                    let Some((t, n)) = intersect(&prep, o, d) else {
+                    let Some((t, n)) = intersect(&prep, o, d, dd) else {
                         continue;
                     };
-                    let z = (t0 + t) * d.dot(cam.forward);
+                    let z = t0 + t;
                     let i = y * w + x;
                     if z > 0.0 && z < out.depth[i] {
                         out.depth[i] = z;
@@ -249,6 +269,12 @@ fn prep_mid(p: &Prepared) -> Vec3 {
     }
 }
 
+/// True for a positive number; false for zero, negatives and NaN.
+#[inline]
+fn positive(v: f32) -> bool {
+    v > 0.0
+}
+
 /// Grey level → u8, rounding; NaN becomes 0 (`as` saturates), never a panic.
 #[inline]
 fn quantise(v: f32) -> u8 {
@@ -269,13 +295,72 @@ fn add_noise(grey: &mut [u8], sigma: f32, seed: u64) {
     }
 }
 
-/// Prepares a primitive and its clamped pixel bounding box `[x0, y0, x1, y1)`; `None` when it
-/// is degenerate or entirely outside the image.
-fn prepare(shape: &PrimitiveShape, cam: &Camera, w: usize, h: usize) -> Option<(Prepared, [usize; 4])> {
+/// The image of a capsule lies inside this stadium: all points within `r` pixels of the
+/// segment `a`–`b`. Tracing only its row spans, not the whole bounding box, halves the work
+/// for fingers lying diagonally in the image.
+struct Stadium {
+    a: [f32; 2],
+    b: [f32; 2],
+    r: f32,
+}
+
+impl Stadium {
+    /// The x interval of row centre `y` inside the stadium (a convex set, so one interval:
+    /// the union of the two end discs and the band along the segment).
+    fn row_span(&self, y: f32) -> Option<(f32, f32)> {
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        for c in [self.a, self.b] {
+            let dy = y - c[1];
+            let q = self.r * self.r - dy * dy;
+            if q >= 0.0 {
+                let dx = q.sqrt();
+                lo = lo.min(c[0] - dx);
+                hi = hi.max(c[0] + dx);
+            }
+        }
+        let (ex, ey) = (self.b[0] - self.a[0], self.b[1] - self.a[1]);
+        let len = (ex * ex + ey * ey).sqrt();
+        if len > 1e-6 {
+            let (ux, uy) = (ex / len, ey / len);
+            let dy = y - self.a[1];
+            // Along the segment: 0 ≤ ux·dx + uy·dy ≤ len; across it: |ux·dy − uy·dx| ≤ r,
+            // with dx = x − a.x. Each is an interval in dx (or all / nothing).
+            let along = slab(ux, uy * dy, 0.0, len);
+            let across = slab(-uy, ux * dy, -self.r, self.r);
+            if let (Some(p), Some(q)) = (along, across) {
+                let (l, h) = (p.0.max(q.0), p.1.min(q.1));
+                if l <= h {
+                    lo = lo.min(self.a[0] + l);
+                    hi = hi.max(self.a[0] + h);
+                }
+            }
+        }
+        (lo <= hi).then_some((lo, hi))
+    }
+}
+
+/// Values of `t` with `lo ≤ k·t + c ≤ hi`, as an interval (unbounded when `k` is 0 and the
+/// constant satisfies it).
+fn slab(k: f32, c: f32, lo: f32, hi: f32) -> Option<(f32, f32)> {
+    if k.abs() < 1e-9 {
+        return (c >= lo && c <= hi).then_some((f32::NEG_INFINITY, f32::INFINITY));
+    }
+    let (t0, t1) = ((lo - c) / k, (hi - c) / k);
+    Some((t0.min(t1), t0.max(t1)))
+}
+
+/// Prepared primitive, its clamped pixel bounding box `[x0, y0, x1, y1)` and, for capsules,
+/// the stadium bounding its image; `None` when degenerate or entirely outside the image.
+fn prepare(
+    shape: &PrimitiveShape,
+    cam: &Camera,
+    w: usize,
+    h: usize,
+) -> Option<(Prepared, [usize; 4], Option<Stadium>)> {
     let fpx = cam.pixel_scale();
-    let (prep, lo, hi) = match *shape {
+    let (prep, lo, hi, stadium) = match *shape {
         PrimitiveShape::Capsule { a, b, radius } => {
-            if !(radius > 0.0) {
+            if !positive(radius) {
                 return None;
             }
             let za = cam.depth(a);
@@ -283,7 +368,7 @@ fn prepare(shape: &PrimitiveShape, cam: &Camera, w: usize, h: usize) -> Option<(
             let zmin = za.min(zb) - radius;
             let pa = cam.project(a)?;
             let pb = cam.project(b)?;
-            if !(zmin > 0.0) {
+            if !positive(zmin) {
                 return None;
             }
             // A sphere of radius r at depth z projects within f·r/(z−r) of its centre's
@@ -305,19 +390,43 @@ fn prepare(shape: &PrimitiveShape, cam: &Camera, w: usize, h: usize) -> Option<(
                 },
                 lo,
                 hi,
+                Some(Stadium {
+                    a: pa,
+                    b: pb,
+                    r: rp,
+                }),
             )
         }
-        PrimitiveShape::Ellipsoid { centre, axes, radii } => {
-            if !(radii.x > 0.0 && radii.y > 0.0 && radii.z > 0.0) {
+        PrimitiveShape::Ellipsoid {
+            centre,
+            axes,
+            radii,
+        } => {
+            if !(positive(radii.x) && positive(radii.y) && positive(radii.z)) {
                 return None;
             }
-            let rmax = radii.x.max(radii.y).max(radii.z);
-            let z = cam.depth(centre) - rmax;
-            let pc = cam.project(centre)?;
-            if !(z > 0.0) {
-                return None;
+            // World axis-aligned box of the ellipsoid: half extent along axis i is
+            // sqrt(Σ_j (axis_j[i]·r_j)²). Its 8 projected corners bound the image.
+            let cols = [
+                axes.cols[0] * radii.x,
+                axes.cols[1] * radii.y,
+                axes.cols[2] * radii.z,
+            ];
+            let ext = |f: fn(Vec3) -> f32| {
+                let (a, b, c) = (f(cols[0]), f(cols[1]), f(cols[2]));
+                (a * a + b * b + c * c).sqrt()
+            };
+            let e = Vec3::new(ext(|v| v.x), ext(|v| v.y), ext(|v| v.z));
+            let mut lo = [f32::INFINITY; 2];
+            let mut hi = [f32::NEG_INFINITY; 2];
+            for k in 0..8 {
+                let sx = if k & 1 == 0 { -e.x } else { e.x };
+                let sy = if k & 2 == 0 { -e.y } else { e.y };
+                let sz = if k & 4 == 0 { -e.z } else { e.z };
+                let p = cam.project(centre + Vec3::new(sx, sy, sz))?;
+                lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+                hi = [hi[0].max(p[0]), hi[1].max(p[1])];
             }
-            let rp = 1.05 * fpx * rmax / z + 1.0;
             (
                 Prepared::Ellipsoid {
                     mid: centre,
@@ -327,8 +436,9 @@ fn prepare(shape: &PrimitiveShape, cam: &Camera, w: usize, h: usize) -> Option<(
                         axes.cols[2] * (1.0 / radii.z),
                     ],
                 },
-                [pc[0] - rp, pc[1] - rp],
-                [pc[0] + rp, pc[1] + rp],
+                [lo[0] - 1.0, lo[1] - 1.0],
+                [hi[0] + 1.0, hi[1] + 1.0],
+                None,
             )
         }
     };
@@ -340,13 +450,13 @@ fn prepare(shape: &PrimitiveShape, cam: &Camera, w: usize, h: usize) -> Option<(
     if x0 >= x1 || y0 >= y1 {
         return None;
     }
-    Some((prep, [x0, y0, x1, y1]))
+    Some((prep, [x0, y0, x1, y1], stadium))
 }
 
-/// Nearest hit of the unit ray `o + t·d` (coordinates relative to the primitive's `mid`):
-/// `(t, unit normal)`.
+/// Nearest hit of the ray `o + t·d` with `dd = d·d` (coordinates relative to the primitive's
+/// `mid`): `(t, unit normal)`.
 #[inline]
-fn intersect(p: &Prepared, o: Vec3, d: Vec3) -> Option<(f32, Vec3)> {
+fn intersect(p: &Prepared, o: Vec3, d: Vec3, dd: f32) -> Option<(f32, Vec3)> {
     match *p {
         Prepared::Capsule {
             pa,
@@ -357,13 +467,13 @@ fn intersect(p: &Prepared, o: Vec3, d: Vec3) -> Option<(f32, Vec3)> {
             inv_r,
             ..
         } => {
-            // Inigo Quilez's capsule intersection.
+            // Inigo Quilez's capsule intersection, generalised to a non-unit direction.
             let oa = o - pa;
             let bard = ba.dot(d);
             let baoa = ba.dot(oa);
             let rdoa = d.dot(oa);
             let oaoa = oa.dot(oa);
-            let a = baba - bard * bard;
+            let a = baba * dd - bard * bard;
             let b = baba * rdoa - baoa * bard;
             let c = baba * oaoa - baoa * baoa - r2 * baba;
             let hh = b * b - a * c;
@@ -372,8 +482,8 @@ fn intersect(p: &Prepared, o: Vec3, d: Vec3) -> Option<(f32, Vec3)> {
                 return None;
             }
             let mut which_cap = 0u8; // 0: both, 1: a, 2: b
-            if a > 1e-6 * baba {
-                let t = (-b - libm::sqrtf(hh)) / a;
+            if a > 1e-6 * baba * dd {
+                let t = (-b - hh.sqrt()) / a;
                 let y = baoa + t * bard;
                 if y > 0.0 && y < baba {
                     let n = (oa + d * t - ba * (y / baba)) * inv_r;
@@ -384,9 +494,9 @@ fn intersect(p: &Prepared, o: Vec3, d: Vec3) -> Option<(f32, Vec3)> {
             let sphere = |oc: Vec3| {
                 let b = d.dot(oc);
                 let c = oc.dot(oc) - r2;
-                let h = b * b - c;
+                let h = b * b - dd * c;
                 if h > 0.0 {
-                    let t = -b - libm::sqrtf(h);
+                    let t = (-b - h.sqrt()) / dd;
                     Some((t, (oc + d * t) * inv_r))
                 } else {
                     None
@@ -409,10 +519,10 @@ fn intersect(p: &Prepared, o: Vec3, d: Vec3) -> Option<(f32, Vec3)> {
             let b = lo.dot(ld);
             let c = lo.dot(lo) - 1.0;
             let hh = b * b - a * c;
-            if hh < 0.0 || !(a > 0.0) {
+            if hh < 0.0 || !positive(a) {
                 return None;
             }
-            let t = (-b - libm::sqrtf(hh)) / a;
+            let t = (-b - hh.sqrt()) / a;
             let q = lo + ld * t;
             // Gradient of |M x|² is Mᵀ M x: rows scaled by the local point.
             let n = (rows[0] * q.x + rows[1] * q.y + rows[2] * q.z).normalized();

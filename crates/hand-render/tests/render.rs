@@ -6,7 +6,9 @@ use hand_model::{
     forward_kinematics,
 };
 use hand_render::hash_fixtures::{hash_cases, parse_hash_file};
-use hand_render::{Appearance, Frame, HEIGHT, NO_PRIMITIVE, RenderConfig, RenderJob, Renderer, WIDTH};
+use hand_render::{
+    Appearance, Frame, HEIGHT, NO_PRIMITIVE, RenderConfig, RenderJob, Renderer, WIDTH,
+};
 use proptest::prelude::*;
 
 fn pose(name: &str) -> HandPose {
@@ -20,8 +22,12 @@ fn renderer() -> Renderer {
 
 #[test]
 fn frames_match_the_committed_hashes() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/render-hashes.txt");
-    let text = std::fs::read_to_string(path).expect("fixtures/render-hashes.txt (run `cargo xtask fixtures`)");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../fixtures/render-hashes.txt"
+    );
+    let text = std::fs::read_to_string(path)
+        .expect("fixtures/render-hashes.txt (run `cargo xtask fixtures`)");
     let expected = parse_hash_file(&text).unwrap();
     let cases = hash_cases().unwrap();
     assert_eq!(
@@ -51,7 +57,11 @@ fn one_and_two_threads_give_identical_bytes() {
         .map(|i| RenderJob {
             pose: postures[i as usize % postures.len()].pose,
             shape: HandShape::sample(5, i),
-            look: if i % 2 == 0 { Appearance::database() } else { Appearance::sample(5, i) },
+            look: if i % 2 == 0 {
+                Appearance::database()
+            } else {
+                Appearance::sample(5, i)
+            },
         })
         .collect();
     let r = renderer();
@@ -90,17 +100,33 @@ fn hand_is_brighter_than_the_background_and_the_forearm_leaves_the_bottom() {
                 assert!((f.prim[i] as usize) < PRIMITIVE_COUNT);
             }
         }
-        assert!(min_hand as f32 >= bg as f32 + 60.0, "{}: darkest hand pixel {min_hand}", p.name);
+        assert!(
+            min_hand as f32 >= bg as f32 + 60.0,
+            "{}: darkest hand pixel {min_hand}",
+            p.name
+        );
         // The bottom row shows the forearm (primitive 0), the top row nothing.
         let bottom = &f.prim[(HEIGHT - 1) * WIDTH..];
-        assert!(bottom.contains(&0), "{}: forearm must leave the frame", p.name);
-        assert!(f.prim[..WIDTH].iter().all(|&p| p == NO_PRIMITIVE), "{}: clipped at the top", p.name);
+        assert!(
+            bottom.contains(&0),
+            "{}: forearm must leave the frame",
+            p.name
+        );
+        assert!(
+            f.prim[..WIDTH].iter().all(|&p| p == NO_PRIMITIVE),
+            "{}: clipped at the top",
+            p.name
+        );
         // Every fingertip projects inside the image.
         let sk = forward_kinematics(&p.pose, &HandShape::default());
         let cam = r.camera(&Appearance::database());
         for pt in sk.points {
             let [x, y] = cam.project(pt).unwrap();
-            assert!(x > 0.0 && x < WIDTH as f32 && y > 0.0 && y < HEIGHT as f32, "{}", p.name);
+            assert!(
+                x > 0.0 && x < WIDTH as f32 && y > 0.0 && y < HEIGHT as f32,
+                "{}",
+                p.name
+            );
         }
     }
 }
@@ -108,11 +134,22 @@ fn hand_is_brighter_than_the_background_and_the_forearm_leaves_the_bottom() {
 #[test]
 fn hand_occupies_a_plausible_share_of_the_frame() {
     let r = renderer();
-    let open = r.render(&pose("paper"), &HandShape::default(), &Appearance::database());
-    let fist = r.render(&pose("rock"), &HandShape::default(), &Appearance::database());
+    let open = r.render(
+        &pose("paper"),
+        &HandShape::default(),
+        &Appearance::database(),
+    );
+    let fist = r.render(
+        &pose("rock"),
+        &HandShape::default(),
+        &Appearance::database(),
+    );
     let (a, b) = (open.hand_pixels(), fist.hand_pixels());
     assert!(a > WIDTH * HEIGHT / 6 && a < WIDTH * HEIGHT / 2, "{a}");
-    assert!(b < a * 3 / 4, "a fist covers less than an open hand: {b} vs {a}");
+    assert!(
+        b < a * 3 / 4,
+        "a fist covers less than an open hand: {b} vs {a}"
+    );
 }
 
 #[test]
@@ -130,7 +167,11 @@ fn camera_like_looks_stay_separable_from_the_background() {
             .map(|k| f.grey[k])
             .min()
             .unwrap();
-        assert!(min_hand as f32 >= look.background + 20.0, "{i}: {min_hand} vs {}", look.background);
+        assert!(
+            min_hand as f32 >= look.background + 20.0,
+            "{i}: {min_hand} vs {}",
+            look.background
+        );
     }
     assert_eq!(Appearance::sample(4, 2), Appearance::sample(4, 2));
     assert_ne!(Appearance::sample(4, 2), Appearance::sample(4, 3));
@@ -164,7 +205,11 @@ fn mirror_flips_the_image_exactly_and_shift_moves_it() {
     let r = renderer();
     let p = pose("ok");
     let plain = r.render(&p, &HandShape::default(), &Appearance::database());
-    let m = r.render(&p, &HandShape::default(), &Appearance::database().mirrored());
+    let m = r.render(
+        &p,
+        &HandShape::default(),
+        &Appearance::database().mirrored(),
+    );
     for y in 0..HEIGHT {
         for x in 0..WIDTH {
             assert_eq!(m.grey[y * WIDTH + x], plain.grey[y * WIDTH + WIDTH - 1 - x]);
@@ -183,7 +228,12 @@ fn mirror_flips_the_image_exactly_and_shift_moves_it() {
         }
         sx / n
     };
-    assert!((cx(&s) - cx(&plain) - 10.0).abs() < 0.3, "{} {}", cx(&s), cx(&plain));
+    assert!(
+        (cx(&s) - cx(&plain) - 10.0).abs() < 0.3,
+        "{} {}",
+        cx(&s),
+        cx(&plain)
+    );
     // Scale 1.1 makes the hand ≈ 1.21× the area (less what leaves the frame at the bottom).
     look.shift = [0.0, 0.0];
     look.scale = 1.1;
@@ -196,14 +246,47 @@ fn mirror_flips_the_image_exactly_and_shift_moves_it() {
 fn render_into_reuses_and_resizes_buffers() {
     let r = renderer();
     let mut f = Frame::new(3, 2);
-    r.render_into(&pose("rock"), &HandShape::default(), &Appearance::database(), &mut f);
-    assert_eq!(f, r.render(&pose("rock"), &HandShape::default(), &Appearance::database()));
-    let small = Renderer::new(RenderConfig { width: 64, height: 48, ..RenderConfig::default() });
-    let g = small.render(&pose("rock"), &HandShape::default(), &Appearance::database());
+    r.render_into(
+        &pose("rock"),
+        &HandShape::default(),
+        &Appearance::database(),
+        &mut f,
+    );
+    assert_eq!(
+        f,
+        r.render(
+            &pose("rock"),
+            &HandShape::default(),
+            &Appearance::database()
+        )
+    );
+    let small = Renderer::new(RenderConfig {
+        width: 64,
+        height: 48,
+        ..RenderConfig::default()
+    });
+    let g = small.render(
+        &pose("rock"),
+        &HandShape::default(),
+        &Appearance::database(),
+    );
     assert_eq!(g.grey.len(), 64 * 48);
     assert!(g.hand_pixels() > 100);
-    let empty = Renderer::new(RenderConfig { width: 0, height: 0, ..RenderConfig::default() });
-    assert!(empty.render(&HandPose::ZERO, &HandShape::default(), &Appearance::database()).grey.is_empty());
+    let empty = Renderer::new(RenderConfig {
+        width: 0,
+        height: 0,
+        ..RenderConfig::default()
+    });
+    assert!(
+        empty
+            .render(
+                &HandPose::ZERO,
+                &HandShape::default(),
+                &Appearance::database()
+            )
+            .grey
+            .is_empty()
+    );
 }
 
 #[test]
@@ -216,8 +299,10 @@ fn nonsense_appearance_and_shape_do_not_panic() {
     look.light_dir = [0.0; 3];
     let f = r.render(&HandPose::ZERO, &HandShape::default(), &look);
     assert_eq!(f.grey.len(), WIDTH * HEIGHT);
-    let mut shape = HandShape::default();
-    shape.hand_length = f32::NAN;
+    let mut shape = HandShape {
+        hand_length: f32::NAN,
+        ..HandShape::default()
+    };
     shape.digits[1].breadth = -5.0;
     let f = r.render(&HandPose::ZERO, &shape, &Appearance::database());
     assert_eq!(f.prim.len(), WIDTH * HEIGHT);
