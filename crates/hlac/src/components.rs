@@ -48,11 +48,19 @@ impl Components {
             let first = self.runs.len();
             let mut x = 0;
             while x < width {
+                // Eight background pixels at a time.
+                if x + 8 <= width && row[x..x + 8] == [0u8; 8] {
+                    x += 8;
+                    continue;
+                }
                 if row[x] == 0 {
                     x += 1;
                     continue;
                 }
                 let start = x;
+                while x + 8 <= width && row[x..x + 8] == [1u8; 8] {
+                    x += 8;
+                }
                 while x < width && row[x] != 0 {
                     x += 1;
                 }

@@ -195,6 +195,15 @@ pub fn segment(img: &GrayView<'_>, min_contrast: u8) -> Segmentation {
     }
 }
 
+/// Sizes a buffer, zeroing it only when its length changes: every caller overwrites what
+/// it reads, except a border that must stay zero and is never written.
+fn ensure_len<T: Copy + Default>(v: &mut Vec<T>, n: usize) {
+    if v.len() != n {
+        v.clear();
+        v.resize(n, T::default());
+    }
+}
+
 /// Reusable contour extractor.
 #[derive(Debug, Clone)]
 pub struct ContourExtractor {
@@ -277,15 +286,16 @@ impl ContourExtractor {
         self.width = w;
         self.height = h;
         let (pw, ph) = (w + 2, h + 2);
-        self.mask.clear();
-        self.mask.resize(pw * ph, 0);
+        ensure_len(&mut self.mask, pw * ph);
         if img.is_empty() {
+            self.mask.fill(0);
             self.last = Segmentation::default();
             return Ok(self.last);
         }
         let seg = segment(&img, self.config.min_contrast);
         self.last = seg;
         if !seg.found {
+            self.mask.fill(0);
             return Ok(seg);
         }
         // Object mask, small components dropped, then the border replicated.
@@ -327,8 +337,7 @@ impl ContourExtractor {
     fn internal_edges(&mut self, img: &GrayView<'_>, seg: Segmentation, out: &mut [u8]) {
         let (w, h) = (self.width, self.height);
         let (pw, ph) = (w + 2, h + 2);
-        self.grey.clear();
-        self.grey.resize(pw * ph, 0);
+        ensure_len(&mut self.grey, pw * ph);
         for y in 0..ph {
             let src = img.row(y.clamp(1, h) - 1);
             let row = &mut self.grey[y * pw..(y + 1) * pw];
@@ -338,52 +347,48 @@ impl ContourExtractor {
             row[0] = row[1];
             row[w + 1] = row[w];
         }
-        // Separable Sobel on the padded image, results for the interior w × h.
-        self.gx.clear();
-        self.gx.resize(w * h, 0);
-        self.gy.clear();
-        self.gy.resize(w * h, 0);
-        self.tmp.clear();
-        self.tmp.resize(pw * ph, 0);
+        // Separable Sobel on the padded image, results for the interior w × h. Written as
+        // whole-row slice operations so the compiler vectorises them.
+        ensure_len(&mut self.gx, w * h);
+        ensure_len(&mut self.gy, w * h);
+        ensure_len(&mut self.tmp, pw * ph);
         let g = &self.grey;
         // tmp = horizontal difference (for gx), per padded row.
-        for y in 0..ph {
-            let r = &g[y * pw..(y + 1) * pw];
-            let t = &mut self.tmp[y * pw..(y + 1) * pw];
-            for x in 0..w {
-                t[x + 1] = r[x + 2] - r[x];
+        for (r, t) in g.chunks_exact(pw).zip(self.tmp.chunks_exact_mut(pw)) {
+            for ((o, &a), &b) in t[1..=w].iter_mut().zip(&r[..w]).zip(&r[2..]) {
+                *o = b - a;
             }
         }
-        for y in 0..h {
-            let (a, b, c) = (
-                &self.tmp[y * pw..],
-                &self.tmp[(y + 1) * pw..],
-                &self.tmp[(y + 2) * pw..],
-            );
-            let gx = &mut self.gx[y * w..(y + 1) * w];
-            for x in 0..w {
-                gx[x] = a[x + 1] + 2 * b[x + 1] + c[x + 1];
+        for (y, gx) in self.gx.chunks_exact_mut(w).enumerate() {
+            let a = &self.tmp[y * pw + 1..][..w];
+            let b = &self.tmp[(y + 1) * pw + 1..][..w];
+            let c = &self.tmp[(y + 2) * pw + 1..][..w];
+            for (((o, &a), &b), &c) in gx.iter_mut().zip(a).zip(b).zip(c) {
+                *o = a + 2 * b + c;
             }
         }
         // tmp = horizontal smoothing (for gy).
-        for y in 0..ph {
-            let r = &g[y * pw..(y + 1) * pw];
-            let t = &mut self.tmp[y * pw..(y + 1) * pw];
-            for x in 0..w {
-                t[x + 1] = r[x] + 2 * r[x + 1] + r[x + 2];
+        for (r, t) in g.chunks_exact(pw).zip(self.tmp.chunks_exact_mut(pw)) {
+            for (((o, &a), &b), &c) in t[1..=w].iter_mut().zip(&r[..w]).zip(&r[1..=w]).zip(&r[2..])
+            {
+                *o = a + 2 * b + c;
             }
         }
-        for y in 0..h {
-            let (a, c) = (&self.tmp[y * pw..], &self.tmp[(y + 2) * pw..]);
-            let gy = &mut self.gy[y * w..(y + 1) * w];
-            for x in 0..w {
-                gy[x] = c[x + 1] - a[x + 1];
+        for (y, gy) in self.gy.chunks_exact_mut(w).enumerate() {
+            let a = &self.tmp[y * pw + 1..][..w];
+            let c = &self.tmp[(y + 2) * pw + 1..][..w];
+            for ((o, &a), &c) in gy.iter_mut().zip(a).zip(c) {
+                *o = c - a;
             }
         }
-        self.mag.clear();
-        self.mag.resize(pw * ph, 0);
-        for y in 0..h {
-            let (gx, gy) = (&self.gx[y * w..(y + 1) * w], &self.gy[y * w..(y + 1) * w]);
+        // Only the interior is written: the zero border stays from the allocation.
+        ensure_len(&mut self.mag, pw * ph);
+        for (y, (gx, gy)) in self
+            .gx
+            .chunks_exact(w)
+            .zip(self.gy.chunks_exact(w))
+            .enumerate()
+        {
             let m = &mut self.mag[(y + 1) * pw + 1..][..w];
             for ((o, &a), &b) in m.iter_mut().zip(gx).zip(gy) {
                 *o = i32::from(a) * i32::from(a) + i32::from(b) * i32::from(b);
@@ -393,12 +398,20 @@ impl ContourExtractor {
         let thr = self.config.edge_ratio * 4.0 * seg.contrast();
         let thr2 = (thr * thr).min(i32::MAX as f32) as i32;
         let (mask, mag) = (&self.mask, &self.mag);
+        let thr2 = thr2.max(1);
         for y in 0..h {
             let row = (y + 1) * pw + 1;
+            // Most rows hold no candidate: a vectorised test skips them.
+            if !mag[row..row + w]
+                .iter()
+                .fold(false, |any, &m| any | (m >= thr2))
+            {
+                continue;
+            }
             for x in 0..w {
                 let i = row + x;
                 let m = mag[i];
-                if m < thr2 || m == 0 {
+                if m < thr2 {
                     continue;
                 }
                 // Interior: all eight neighbours are object.

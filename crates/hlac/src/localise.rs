@@ -2,13 +2,14 @@
 //! region that centres and scale-normalises it. Generic: it knows nothing of hands.
 //!
 //! 1. **Survey.** The frame is reduced by block means (eq. 1, the longer side to 64
-//!    blocks) and segmented like the contour stage: Otsu's threshold, background = the
+//!    blocks, two evenly spaced rows of each block read) and segmented like the contour stage: Otsu's threshold, background = the
 //!    class holding most of the border, no object when the contrast is below
 //!    [`LocaliseConfig::min_contrast`].
 //! 2. **Bounding box.** Survey components smaller than
 //!    [`LocaliseConfig::min_component`] of the largest are dropped; rows and columns of the
 //!    survey holding at least two object pixels give a coarse box; each side is then refined at full
-//!    resolution by scanning a band of frame rows or columns with the same threshold.
+//!    resolution by scanning a band of frame rows or columns (one survey block either side
+//!    of the coarse edge) with the same threshold.
 //! 3. **Touching borders.** A side of the box within one survey block of the frame edge
 //!    touches it: the object may continue beyond the frame (a forearm leaving the bottom),
 //!    so its extent along that axis is not a property of the object.
@@ -26,7 +27,7 @@
 
 use crate::components::Components;
 use crate::contour::{Segmentation, segment};
-use crate::reduce::{ReduceScratch, SquareRegion, reduce_into};
+use crate::reduce::{ReduceScratch, SquareRegion, reduce_rows};
 use crate::{GrayView, HlacError};
 
 /// Parameters of the localisation stage.
@@ -98,6 +99,8 @@ pub struct Located {
 
 /// Side of the survey image: the frame's longer side is reduced to this many blocks.
 const SURVEY: usize = 64;
+/// Rows per survey block actually read (the box is refined at full resolution anyway).
+const SURVEY_ROWS: usize = 2;
 /// Object pixels a survey row or column needs to count (specks do not).
 const MIN_SURVEY_COUNT: u32 = 2;
 /// Object pixels a full-resolution row or column needs in the refinement.
@@ -159,7 +162,15 @@ impl Localiser {
         // Survey: the paper's reduction over a square as large as the longer side, anchored
         // top-left; only its blocks that cover the frame are used.
         let region = SquareRegion { x: 0, y: 0, side };
-        reduce_into(frame, region, SURVEY, &mut self.survey, &mut self.reduce).ok()?;
+        reduce_rows(
+            frame,
+            region,
+            SURVEY,
+            &mut self.survey,
+            &mut self.reduce,
+            SURVEY_ROWS,
+        )
+        .ok()?;
         let covering = |n: usize| {
             (0..SURVEY)
                 .take_while(|&j| survey_start(j, side) < n)
@@ -210,13 +221,13 @@ impl Localiser {
             survey_start(sy0, side),
             survey_start(sy1 + 1, side).min(h) - 1,
         );
-        let band = |c: usize, n: usize| (c.saturating_sub(2 * b), (c + 2 * b).min(n - 1));
-        let row_count = |y: usize| -> u32 {
-            frame.row(y)[fx0..=fx1]
-                .iter()
-                .map(|&v| u32::from(seg.is_object(v)))
-                .sum()
-        };
+        // The coarse edge (blocks at least half covered, roughly) is within a block of the
+        // true one.
+        let band = |c: usize, n: usize| (c.saturating_sub(b + 1), (c + b + 1).min(n - 1));
+        // Object test as arithmetic (vectorises): (v > t) XOR "object is dark".
+        let (t, flip) = (seg.threshold, u32::from(!seg.object_is_bright));
+        let obj = move |v: u8| u32::from(v > t) ^ flip;
+        let row_count = |y: usize| -> u32 { frame.row(y)[fx0..=fx1].iter().map(|&v| obj(v)).sum() };
         let (lo, hi) = band(fy0, h);
         let y0 = (lo..=hi)
             .find(|&y| row_count(y) >= MIN_FULL_COUNT)
@@ -237,10 +248,10 @@ impl Localiser {
             let row = frame.row(y);
             let (left, right) = self.band.split_at_mut(nl);
             for (c, &v) in left.iter_mut().zip(&row[llo..=lhi]) {
-                *c += u32::from(seg.is_object(v));
+                *c += obj(v);
             }
             for (c, &v) in right.iter_mut().zip(&row[rlo..=rhi]) {
-                *c += u32::from(seg.is_object(v));
+                *c += obj(v);
             }
         }
         let x0 = self.band[..nl]

@@ -41,6 +41,8 @@ pub struct ReduceScratch {
     window: Vec<u32>,
     /// Per output row: first region row, height, reciprocal height.
     rows: Vec<(usize, usize, f32)>,
+    /// Frame rows of the current block.
+    row_idx: Vec<usize>,
 }
 
 impl ReduceScratch {
@@ -84,12 +86,25 @@ pub fn reduce_into(
     out: &mut [u8],
     scratch: &mut ReduceScratch,
 ) -> Result<(), HlacError> {
+    reduce_rows(frame, region, size, out, scratch, usize::MAX)
+}
+
+/// [`reduce_into`] using at most `max_rows` evenly spaced rows of each block (all columns):
+/// the localiser's survey, which needs no more.
+pub(crate) fn reduce_rows(
+    frame: GrayView<'_>,
+    region: SquareRegion,
+    size: usize,
+    out: &mut [u8],
+    scratch: &mut ReduceScratch,
+    max_rows: usize,
+) -> Result<(), HlacError> {
     #[cfg(target_arch = "x86_64")]
     if crate::kernel::avx2_supported() {
         // SAFETY: AVX2 was detected on this CPU just above.
-        return unsafe { reduce_avx2(frame, region, size, out, scratch) };
+        return unsafe { reduce_avx2(frame, region, size, out, scratch, max_rows) };
     }
-    reduce_body(frame, region, size, out, scratch)
+    reduce_body(frame, region, size, out, scratch, max_rows)
 }
 
 /// The same code compiled for AVX2 (wider vector additions).
@@ -101,8 +116,9 @@ fn reduce_avx2(
     size: usize,
     out: &mut [u8],
     scratch: &mut ReduceScratch,
+    max_rows: usize,
 ) -> Result<(), HlacError> {
-    reduce_body(frame, region, size, out, scratch)
+    reduce_body(frame, region, size, out, scratch, max_rows)
 }
 
 /// Rounds a mean in [0, 255] to the nearest integer (ties to even) with the float
@@ -112,6 +128,34 @@ fn reduce_avx2(
 fn round_u8(v: f32) -> u8 {
     const MAGIC: f32 = 8_388_608.0;
     (v.clamp(0.0, 255.0) + MAGIC).to_bits() as u8
+}
+
+/// `acc[j] = inv · Σ_{l<K} rowsum[j·K + l]` for equal blocks of width `K`.
+#[inline(always)]
+fn hsum_equal<const K: usize>(rowsum: &[u32], acc: &mut [f32], inv: f32) {
+    for (a, block) in acc.iter_mut().zip(rowsum.chunks_exact(K)) {
+        let mut sum = 0u32;
+        for &v in block {
+            sum += v;
+        }
+        *a = sum as f32 * inv;
+    }
+}
+
+/// `acc[j] = inv_j · Σ rowsum[start_j .. start_j + n_j]` for blocks of width `K` or
+/// `K + 1` (branch-free: the extra column is weighted by 0 or 1).
+#[inline(always)]
+fn hsum<const K: usize>(rowsum: &[u32], cols: &[(usize, usize, f32)], acc: &mut [f32]) {
+    let last = rowsum.len() - 1;
+    for (a, &(start, n, inv)) in acc.iter_mut().zip(cols) {
+        let block = &rowsum[start..start + K];
+        let mut sum = 0u32;
+        for &v in block {
+            sum += v;
+        }
+        sum += rowsum[(start + K).min(last)] * u32::from(n > K);
+        *a = sum as f32 * inv;
+    }
 }
 
 /// `dst[x] += Σ rows[k][x]`, one pass over `dst`.
@@ -146,6 +190,7 @@ fn reduce_body(
     size: usize,
     out: &mut [u8],
     scratch: &mut ReduceScratch,
+    max_rows: usize,
 ) -> Result<(), HlacError> {
     if frame.is_empty() {
         return Err(HlacError::EmptyFrame {
@@ -182,6 +227,7 @@ fn reduce_body(
         cols,
         window,
         rows,
+        row_idx,
     } = scratch;
     rowsum.clear();
     rowsum.resize(side, 0);
@@ -195,6 +241,22 @@ fn reduce_body(
     for i in 0..size {
         let (ra, rows_n, inv_rows) = rows[i];
         let rb = ra + rows_n;
+        // The block's source rows (clamped into the frame), or an evenly spaced subset.
+        let used = rows_n.min(max_rows.max(1));
+        let inv_rows = if used == rows_n {
+            inv_rows
+        } else {
+            1.0 / used as f32
+        };
+        row_idx.clear();
+        row_idx.extend((0..used).map(|t| {
+            let k = if used == rows_n {
+                t
+            } else {
+                (2 * t + 1) * rows_n / (2 * used)
+            };
+            (region.y + (ra + k) as i64).clamp(0, h - 1) as usize
+        }));
         // A block made only of replicated copies of one frame row (above or below the
         // frame) that the previous block also was gives the same output row: copy it.
         let (ya, yb) = (region.y + ra as i64, region.y + rb as i64);
@@ -215,31 +277,22 @@ fn reduce_body(
             let (x0, n) = ((region.x + c_lo as i64) as usize, c_hi - c_lo);
             // Up to four rows at a time are summed in registers, so the column sums are
             // loaded and stored once per group rather than once per row.
-            let mut y = ya;
-            while y < yb {
-                let take = (yb - y).min(4) as usize;
-                let row = |k: usize| {
-                    let r = (y + k.min(take - 1) as i64).clamp(0, h - 1) as usize;
-                    &frame.row(r)[x0..x0 + n]
-                };
+            for group in row_idx.chunks(4) {
+                let row = |k: usize| &frame.row(group[k.min(group.len() - 1)])[x0..x0 + n];
                 let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
                 let dst = &mut rowsum[c_lo..c_hi];
-                match take {
+                match group.len() {
                     4 => add_rows::<4>(dst, [r0, r1, r2, r3]),
                     3 => add_rows::<3>(dst, [r0, r1, r2]),
                     2 => add_rows::<2>(dst, [r0, r1]),
                     _ => add_rows::<1>(dst, [r0]),
                 }
-                y += take as i64;
             }
         }
         // Columns left and right of the frame replicate its edge columns.
         if c_lo > 0 || c_hi < side {
-            let column = |x: usize| -> u32 {
-                (ya..yb)
-                    .map(|y| u32::from(frame.row(y.clamp(0, h - 1) as usize)[x]))
-                    .sum()
-            };
+            let column =
+                |x: usize| -> u32 { row_idx.iter().map(|&y| u32::from(frame.row(y)[x])).sum() };
             if c_lo > 0 {
                 let v = column(0);
                 rowsum[..c_lo].fill(v);
@@ -249,26 +302,53 @@ fn reduce_body(
                 rowsum[c_hi..].fill(v);
             }
         }
-        // Block sums: window[x] holds the sum of n consecutive column sums from x, grown one
-        // width at a time (whole-row vector additions); each block picks its width's value.
-        // Block widths take at most two values, so at most two picking passes run.
-        window.clear();
-        window.extend_from_slice(rowsum);
-        for n in 1..=widest {
-            if n > 1 {
-                let (win, add) = (&mut window[..side + 1 - n], &rowsum[n - 1..]);
-                for (a, &v) in win.iter_mut().zip(add) {
-                    *a += v;
-                }
+        if (1..=8).contains(&narrowest) && narrowest == widest && widest * size == side {
+            // The paper's 320 → 64: equal blocks tiling the region.
+            let inv = cols[0].2;
+            match narrowest {
+                1 => hsum_equal::<1>(rowsum, acc, inv),
+                2 => hsum_equal::<2>(rowsum, acc, inv),
+                3 => hsum_equal::<3>(rowsum, acc, inv),
+                4 => hsum_equal::<4>(rowsum, acc, inv),
+                5 => hsum_equal::<5>(rowsum, acc, inv),
+                6 => hsum_equal::<6>(rowsum, acc, inv),
+                7 => hsum_equal::<7>(rowsum, acc, inv),
+                _ => hsum_equal::<8>(rowsum, acc, inv),
             }
-            if n == narrowest && n == widest {
-                for (a, &(start, _, inv)) in acc.iter_mut().zip(cols.iter()) {
-                    *a = window[start] as f32 * inv;
+        } else if (1..=8).contains(&narrowest) && widest <= narrowest + 1 {
+            // Other sizes mix widths k and k + 1: sums with k known at compile time.
+            match narrowest {
+                1 => hsum::<1>(rowsum, cols, acc),
+                2 => hsum::<2>(rowsum, cols, acc),
+                3 => hsum::<3>(rowsum, cols, acc),
+                4 => hsum::<4>(rowsum, cols, acc),
+                5 => hsum::<5>(rowsum, cols, acc),
+                6 => hsum::<6>(rowsum, cols, acc),
+                7 => hsum::<7>(rowsum, cols, acc),
+                _ => hsum::<8>(rowsum, cols, acc),
+            }
+        } else {
+            // Block sums: window[x] holds the sum of n consecutive column sums from x, grown one
+            // width at a time (whole-row vector additions); each block picks its width's value.
+            // Block widths take at most two values, so at most two picking passes run.
+            window.clear();
+            window.extend_from_slice(rowsum);
+            for n in 1..=widest {
+                if n > 1 {
+                    let (win, add) = (&mut window[..side + 1 - n], &rowsum[n - 1..]);
+                    for (a, &v) in win.iter_mut().zip(add) {
+                        *a += v;
+                    }
                 }
-            } else if n >= narrowest {
-                for (a, &(start, width, inv)) in acc.iter_mut().zip(cols.iter()) {
-                    if width == n {
+                if n == narrowest && n == widest {
+                    for (a, &(start, _, inv)) in acc.iter_mut().zip(cols.iter()) {
                         *a = window[start] as f32 * inv;
+                    }
+                } else if n >= narrowest {
+                    for (a, &(start, width, inv)) in acc.iter_mut().zip(cols.iter()) {
+                        if width == n {
+                            *a = window[start] as f32 * inv;
+                        }
                     }
                 }
             }
