@@ -1,5 +1,11 @@
 //! Criterion benches of the HLAC stage and the whole pipeline (one thread).
+//!
+//! Measured in CPU time of the benchmarking thread (`CLOCK_THREAD_CPUTIME_ID`), not wall
+//! time: on a shared, loaded machine the wall time of a sample includes the time the thread
+//! spent descheduled, which says nothing about the code. Set `HLAC_BENCH_WALL=1` for wall
+//! time.
 
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{BenchmarkId, Criterion, black_box, criterion_group, criterion_main};
 use hlac::{FeaturePipeline, GrayView, Hlac, HlacConfig, Kernel, PipelineConfig, reference};
 
@@ -42,7 +48,71 @@ fn frame() -> Vec<u8> {
     f
 }
 
-fn bench_hlac(c: &mut Criterion) {
+/// CPU time consumed by the calling thread, in nanoseconds (wall time if `HLAC_BENCH_WALL`
+/// is set).
+struct ThreadTime {
+    wall: bool,
+}
+
+#[repr(C)]
+struct Timespec {
+    tv_sec: i64,
+    tv_nsec: i64,
+}
+
+unsafe extern "C" {
+    fn clock_gettime(clock: i32, tp: *mut Timespec) -> i32;
+}
+
+/// Linux's `CLOCK_THREAD_CPUTIME_ID`.
+const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+
+fn thread_ns() -> u64 {
+    let mut t = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec to a valid pointer; the struct matches the C
+    // layout on 64-bit Linux.
+    let r = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    assert_eq!(r, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
+}
+
+impl Measurement for ThreadTime {
+    type Intermediate = (u64, std::time::Instant);
+    type Value = u64;
+    fn start(&self) -> Self::Intermediate {
+        (thread_ns(), std::time::Instant::now())
+    }
+    fn end(&self, (cpu, wall): Self::Intermediate) -> u64 {
+        if self.wall {
+            wall.elapsed().as_nanos() as u64
+        } else {
+            thread_ns() - cpu
+        }
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        // Values are nanoseconds, as wall time's.
+        WallTime.formatter()
+    }
+}
+
+fn config() -> Criterion<ThreadTime> {
+    let wall = std::env::var_os("HLAC_BENCH_WALL").is_some();
+    Criterion::default().with_measurement(ThreadTime { wall })
+}
+
+fn bench_hlac(c: &mut Criterion<ThreadTime>) {
     let grey = noise(64 * 64, 3);
     let binary: Vec<u8> = grey.iter().map(|&v| u8::from(v > 160)).collect();
     let cfg = HlacConfig::default();
@@ -76,7 +146,7 @@ fn bench_hlac(c: &mut Criterion) {
     g.finish();
 }
 
-fn bench_pipeline(c: &mut Criterion) {
+fn bench_pipeline(c: &mut Criterion<ThreadTime>) {
     let f = frame();
     let view = GrayView::new(&f, 320, 240).unwrap();
     let mut g = c.benchmark_group("pipeline_320x240");
@@ -108,6 +178,10 @@ fn bench_pipeline(c: &mut Criterion) {
 #[allow(missing_docs)]
 mod group {
     use super::*;
-    criterion_group!(benches, bench_hlac, bench_pipeline);
+    criterion_group! {
+        name = benches;
+        config = config();
+        targets = bench_hlac, bench_pipeline
+    }
 }
 criterion_main!(group::benches);

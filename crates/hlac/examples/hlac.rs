@@ -12,12 +12,24 @@ use anyhow::{Context, bail};
 use hlac::{FeaturePipeline, GrayView, Hlac, HlacConfig, PipelineConfig};
 use std::fmt::Write as _;
 use std::path::PathBuf;
+use std::process::ExitCode;
 
 const USAGE: &str = "usage: hlac [--binary] [--raw] IMAGE\n\
   --raw     take a 64x64 image as it is (no reduction, no contour)\n\
   --binary  with --raw: binary HLAC (non-zero = 1) instead of grey";
 
-fn main() -> anyhow::Result<()> {
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // The message chain, without a backtrace: these are user errors.
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> anyhow::Result<()> {
     let mut binary = false;
     let mut raw = false;
     let mut path: Option<PathBuf> = None;

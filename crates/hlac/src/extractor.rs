@@ -89,7 +89,7 @@ impl Hlac {
         let (_, ch) = self.config.cell_size(img.width(), img.height())?;
         self.check_out(out.len())?;
         let c = self.config;
-        self.padded.load(&img, c.distance);
+        self.padded.load(&img, c.distance, self.kernel);
         grey::grey_with(
             self.kernel,
             &self.padded,

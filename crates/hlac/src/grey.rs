@@ -18,7 +18,25 @@ pub(crate) struct PaddedF32 {
 impl PaddedF32 {
     /// Copies `img` in, scaled to [0, 1]. The border stays zero: it is zeroed only when the
     /// geometry changes, and the interior is all that is ever written.
-    pub(crate) fn load(&mut self, img: &GrayView<'_>, pad: usize) {
+    pub(crate) fn load(&mut self, img: &GrayView<'_>, pad: usize, kernel: Kernel) {
+        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+        if kernel == Kernel::Avx512 && kernel.is_supported() {
+            // SAFETY: the CPU features were checked just above.
+            return unsafe { self.load_avx512(img, pad) };
+        }
+        let _ = kernel;
+        self.load_body(img, pad)
+    }
+
+    /// The same conversion compiled for AVX-512 (sixteen pixels per instruction).
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    #[target_feature(enable = "avx512f,avx512bw")]
+    fn load_avx512(&mut self, img: &GrayView<'_>, pad: usize) {
+        self.load_body(img, pad)
+    }
+
+    #[inline(always)]
+    fn load_body(&mut self, img: &GrayView<'_>, pad: usize) {
         let (w, h) = (img.width(), img.height());
         if (w, h, pad) != (self.width, self.height, self.pad) || self.data.is_empty() {
             self.width = w;
