@@ -138,6 +138,7 @@ pub fn otsu(hist: &[u32; 256]) -> Option<(u8, f32, f32)> {
 
 /// Histogram of an image, with four interleaved tables so that runs of one grey level (a
 /// plain background) do not serialise on one counter.
+#[inline]
 pub fn histogram(img: &GrayView<'_>) -> [u32; 256] {
     let mut parts = [[0u32; 256]; 4];
     for y in 0..img.height() {
@@ -163,6 +164,7 @@ pub fn histogram(img: &GrayView<'_>) -> [u32; 256] {
 }
 
 /// Segments a grey image: Otsu threshold, background = the class holding most of the border.
+#[inline]
 pub fn segment(img: &GrayView<'_>, min_contrast: u8) -> Segmentation {
     if img.is_empty() {
         return Segmentation::default();
@@ -275,6 +277,31 @@ impl ContourExtractor {
         img: GrayView<'_>,
         out: &mut [u8],
     ) -> Result<Segmentation, HlacError> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::kernel::avx2_supported() {
+            // SAFETY: AVX2 was detected on this CPU just above.
+            return unsafe { self.extract_avx2(img, out) };
+        }
+        self.extract_body(img, out)
+    }
+
+    /// The same code compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn extract_avx2(
+        &mut self,
+        img: GrayView<'_>,
+        out: &mut [u8],
+    ) -> Result<Segmentation, HlacError> {
+        self.extract_body(img, out)
+    }
+
+    #[inline(always)]
+    fn extract_body(
+        &mut self,
+        img: GrayView<'_>,
+        out: &mut [u8],
+    ) -> Result<Segmentation, HlacError> {
         let (w, h) = (img.width(), img.height());
         if out.len() != w * h {
             return Err(HlacError::OutputLength {
@@ -334,6 +361,7 @@ impl ContourExtractor {
     }
 
     /// Sobel magnitude, non-maximum suppressed, inside the object; ORed into `out`.
+    #[inline(always)]
     fn internal_edges(&mut self, img: &GrayView<'_>, seg: Segmentation, out: &mut [u8]) {
         let (w, h) = (self.width, self.height);
         let (pw, ph) = (w + 2, h + 2);

@@ -154,6 +154,23 @@ impl Localiser {
 
     /// Finds the object; `None` for an empty frame or one without an object.
     pub fn locate(&mut self, frame: GrayView<'_>) -> Option<Located> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::kernel::avx2_supported() {
+            // SAFETY: AVX2 was detected on this CPU just above.
+            return unsafe { self.locate_avx2(frame) };
+        }
+        self.locate_body(frame)
+    }
+
+    /// The same code compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn locate_avx2(&mut self, frame: GrayView<'_>) -> Option<Located> {
+        self.locate_body(frame)
+    }
+
+    #[inline(always)]
+    fn locate_body(&mut self, frame: GrayView<'_>) -> Option<Located> {
         if frame.is_empty() {
             return None;
         }
