@@ -24,7 +24,17 @@ fn bench(c: &mut Criterion) {
             torque_ff: 0.0,
         })
         .collect();
+    let codec = mit::MitCodec::new(&AK80_9);
     c.bench_function("mit_encode_22_frames", |b| {
+        let mut out = [[0u8; 8]; 22];
+        b.iter(|| {
+            for (o, cmd) in out.iter_mut().zip(black_box(&cmds)) {
+                *o = codec.encode(cmd).unwrap_or([0; 8]);
+            }
+            black_box(&out);
+        })
+    });
+    c.bench_function("mit_encode_22_frames_reference", |b| {
         let mut out = [[0u8; 8]; 22];
         b.iter(|| {
             for (o, cmd) in out.iter_mut().zip(black_box(&cmds)) {

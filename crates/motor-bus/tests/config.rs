@@ -245,6 +245,7 @@ fn malformed_hands_name_file_line_and_field() {
         assert!(GOOD.contains(from), "{from}");
         let e = parse_err(&GOOD.replace(from, to));
         let msg = e.to_string();
+        eprintln!("{msg}");
         assert!(msg.starts_with("hand.toml:"), "{msg}");
         assert_eq!(
             (e.line(), e.field()),

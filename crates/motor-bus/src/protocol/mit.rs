@@ -98,6 +98,65 @@ pub fn encode_command(r: &MitRanges, cmd: &MotorCommand) -> Result<[u8; 8], Prot
     Ok(pack(p, v, kp, kd, t))
 }
 
+/// A command encoder with the model's scale factors precomputed (no division per field):
+/// what [`MitMotor`] uses on the hot path. Same output as [`encode_command`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MitCodec {
+    min: [f32; 5],
+    max: [f32; 5],
+    scale: [f32; 5],
+    top: [u32; 5],
+}
+
+impl MitCodec {
+    /// The encoder for a model's ranges.
+    pub fn new(r: &MitRanges) -> Self {
+        let spans = [r.position, r.velocity, r.kp, r.kd, r.torque];
+        let bits = [16u32, 12, 12, 12, 12];
+        let mut c = Self {
+            min: [0.0; 5],
+            max: [0.0; 5],
+            scale: [0.0; 5],
+            top: [0; 5],
+        };
+        for i in 0..5 {
+            let top = (1u32 << bits[i]) - 1;
+            c.min[i] = spans[i].min;
+            c.max[i] = spans[i].max;
+            c.scale[i] = top as f32 / (spans[i].max - spans[i].min);
+            c.top[i] = top;
+        }
+        c
+    }
+
+    /// Packs a command (see [`encode_command`]).
+    #[inline]
+    pub fn encode(&self, cmd: &MotorCommand) -> Result<[u8; 8], ProtocolError> {
+        let x = [cmd.position, cmd.velocity, cmd.kp, cmd.kd, cmd.torque_ff];
+        // Non-short-circuit `&`: one branch for the common, all-finite case.
+        if !(x[0].is_finite()
+            & x[1].is_finite()
+            & x[2].is_finite()
+            & x[3].is_finite()
+            & x[4].is_finite())
+        {
+            return Err(ProtocolError::NonFinite(
+                cmd.non_finite_field().unwrap_or("command"),
+            ));
+        }
+        let mut q = [0u16; 5];
+        for i in 0..5 {
+            // max/min rather than clamp: no min ≤ max assertion on the hot path (checked at load).
+            let v = (x[i].max(self.min[i]).min(self.max[i]) - self.min[i]) * self.scale[i] + 0.5;
+            q[i] = (v as u32).min(self.top[i]) as u16;
+        }
+        if q[0] == 0xFFFF && q[1] == 0xFFF && q[2] == 0xFFF && q[3] == 0xFFF && q[4] >= 0xFFC {
+            q[4] = 0xFFB;
+        }
+        Ok(pack(q[0], q[1], q[2], q[3], q[4]))
+    }
+}
+
 /// Packs raw field values into the 8 bytes.
 #[inline(always)]
 pub fn pack(p: u16, v: u16, kp: u16, kd: u16, t: u16) -> [u8; 8] {
@@ -218,6 +277,7 @@ pub struct MitMotor {
     reply_id: u16,
     model: String,
     ranges: MitRanges,
+    codec: MitCodec,
     state: State,
     feedback: Option<MotorFeedback>,
     last_heard: Option<Duration>,
@@ -231,6 +291,7 @@ impl MitMotor {
             reply_id,
             model: model.into(),
             ranges,
+            codec: MitCodec::new(&ranges),
             state: State::Rest,
             feedback: None,
             last_heard: None,
@@ -310,7 +371,7 @@ impl MotorProtocol for MitMotor {
         cmd: &MotorCommand,
         out: &mut Vec<CanFrame>,
     ) -> Result<(), ProtocolError> {
-        let d = encode_command(&self.ranges, cmd)?;
+        let d = self.codec.encode(cmd)?;
         out.push(CanFrame::standard8(self.motor_id, d));
         Ok(())
     }
@@ -505,6 +566,17 @@ mod tests {
             proptest::prop_assert!((back.kp - kp).abs() <= lsb(r.kp, 12));
             proptest::prop_assert!((back.kd - kd).abs() <= lsb(r.kd, 12));
             proptest::prop_assert!((back.torque_ff - t.clamp(-18.0, 18.0)).abs() <= lsb(r.torque, 12));
+        }
+
+        #[test]
+        fn precomputed_codec_matches_the_reference(p in -20.0f32..20.0, v in -60.0f32..60.0, kp in 0.0f32..500.0,
+                                                   kd in 0.0f32..5.0, t in -20.0f32..20.0) {
+            let c = MotorCommand { position: p, velocity: v, kp, kd, torque_ff: t };
+            let fast = MitCodec::new(&AK80_9).encode(&c).unwrap();
+            let slow = encode_command(&AK80_9, &c).unwrap();
+            let (f, r) = (unpack(&fast), unpack(&slow));
+            let pairs = [(f.0, r.0), (f.1, r.1), (f.2, r.2), (f.3, r.3), (f.4, r.4)];
+            proptest::prop_assert!(pairs.iter().all(|(a, b)| a.abs_diff(*b) <= 1), "{:?} vs {:?}", f, r);
         }
 
         #[test]
