@@ -31,9 +31,10 @@ fn grow(index: &mut Index, synth: &Synthetic, to: usize) {
     index.reserve(to - index.len());
     let mut f = vec![0.0f32; FD];
     let mut p = vec![0.0f32; PD];
+    let mut scratch = SearchScratch::new();
     for i in index.len()..to {
         synth.item(i as u64, &mut f, &mut p);
-        index.insert(&f, &p).expect("insert");
+        index.insert_with(&f, &p, &mut scratch).expect("insert");
     }
 }
 

@@ -39,6 +39,9 @@ struct Args {
     /// Maximum SOM epochs per round (default: the configuration's).
     #[arg(long)]
     epochs: Option<usize>,
+    /// Recompute the neighbour lists exactly after the insertions.
+    #[arg(long)]
+    rebuild_neighbours: bool,
     /// Seed of the data.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -53,6 +56,13 @@ fn cpu_seconds() -> Option<f64> {
     let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
     // USER_HZ is 100 on Linux.
     Some(ticks / 100.0)
+}
+
+/// CPU nanoseconds this thread has run (Linux schedstat): per-query CPU cost over a batch,
+/// immune to time the thread spent descheduled on a busy machine.
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
 }
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
@@ -112,9 +122,10 @@ fn main() -> Result<()> {
         let t = Instant::now();
         let mut fb = vec![0.0f32; fd];
         let mut pb = vec![0.0f32; pd];
+        let mut scratch = SearchScratch::new();
         for i in nb..a.entries {
             synth.item(i as u64, &mut fb, &mut pb);
-            index.insert(&fb, &pb)?;
+            index.insert_with(&fb, &pb, &mut scratch)?;
             if (i + 1) % 100_000 == 0 {
                 println!(
                     "  inserted up to {} ({:.1} s)",
@@ -129,6 +140,14 @@ fn main() -> Result<()> {
             a.entries - nb,
             dt,
             dt * 1e6 / (a.entries - nb) as f64
+        );
+    }
+    if a.rebuild_neighbours {
+        let t = Instant::now();
+        index.rebuild_neighbours();
+        println!(
+            "rebuild neighbour lists: {:.2} s",
+            t.elapsed().as_secs_f64()
         );
     }
     println!("layers (top first): {:?}", index.layer_sizes());
@@ -222,7 +241,50 @@ fn main() -> Result<()> {
         "  neighbourhood (from the item's class) agrees with exhaustive: {:.1} %",
         100.0 * agree_nb as f64 / ne as f64
     );
-    println!("latency (single thread, this machine):");
+    // CPU time per query over whole batches (the wall-clock figures below include time
+    // descheduled when the machine is busy).
+    let mut cpu_line = String::new();
+    for (name, which) in [("coarse", 0), ("neighbourhood", 1), ("tracked", 2)] {
+        let (Some(t0), reps) = (thread_cpu_ns(), 5usize) else {
+            break;
+        };
+        for _ in 0..reps {
+            for (j, q) in queries.chunks_exact(fd).enumerate() {
+                let h = match which {
+                    0 => index.search_coarse(q, 1, &mut s)?[0],
+                    1 => index.search_neighbourhood(q, index.class_of(origin[j]), 1, &mut s)?[0],
+                    _ => index.search_neighbourhood(
+                        &queries[..fd],
+                        index.class_of(origin[0]),
+                        1,
+                        &mut s,
+                    )?[0],
+                };
+                std::hint::black_box(h);
+            }
+        }
+        if let Some(t1) = thread_cpu_ns() {
+            let per = (t1 - t0) as f64 / 1e3 / (reps * nq) as f64;
+            cpu_line.push_str(&format!("  {name} {per:.2} µs"));
+        }
+    }
+    if let (Some(t0), Some(q)) = (thread_cpu_ns(), queries.chunks_exact(fd).next()) {
+        let reps = ne.clamp(1, 20);
+        for _ in 0..reps {
+            std::hint::black_box(index.search_exhaustive(q, 1, &mut s)?[0]);
+        }
+        if let Some(t1) = thread_cpu_ns() {
+            // Two threads share the exhaustive search: this is the calling thread's part.
+            cpu_line.push_str(&format!(
+                "  exhaustive (calling thread) {:.0} µs",
+                (t1 - t0) as f64 / 1e3 / reps as f64
+            ));
+        }
+    }
+    println!(
+        "CPU time per query:{cpu_line}  (tracked: the same query and class again and again, as in tracking)"
+    );
+    println!("latency (wall clock, this machine):");
     report("exhaustive", &mut t_ex);
     report("coarse", &mut t_co);
     report("neighbourhood", &mut t_nb);

@@ -1,7 +1,7 @@
 //! The layered index: building, accessors, the three searches and incremental insertion.
 
 use serde::{Deserialize, Serialize};
-use som::distance::{squared_euclidean, squared_euclidean_bounded};
+use som::distance::{squared_euclidean, squared_euclidean_bounded, squared_euclidean_u8_bounded};
 
 use crate::config::IndexConfig;
 use crate::error::IndexError;
@@ -12,6 +12,9 @@ pub type EntryId = u32;
 /// Id of a bottom class. Stable across insertions (a split keeps the old id for one half and
 /// appends a new id for the other).
 pub type ClassId = u32;
+
+/// Exhaustive searches over at least this many entries use two threads.
+const PARALLEL_EXHAUSTIVE: usize = 8192;
 
 /// Marks a storage row that holds no entry.
 pub(crate) const DEAD: u32 = u32::MAX;
@@ -59,6 +62,9 @@ pub(crate) struct IndexData {
     pub payload_dim: u32,
     /// Storage rows, class after class.
     pub features: Vec<f32>,
+    /// The same rows as bytes when every feature is an integer in 0..=255 (lossless; searches
+    /// then read a quarter of the bytes), else empty.
+    pub features_u8: Vec<u8>,
     pub payloads: Vec<f32>,
     pub row_entry: Vec<u32>,
     /// Per entry.
@@ -90,6 +96,7 @@ pub struct Index {
 #[derive(Clone, Debug, Default)]
 pub struct SearchScratch {
     hits: Vec<Hit>,
+    hits2: Vec<Hit>,
     a: Vec<(f32, u32)>,
     b: Vec<(f32, u32)>,
     stamp: Vec<u32>,
@@ -152,6 +159,12 @@ fn keep_best(v: &mut Vec<(f32, u32)>, keep: usize) {
         v.truncate(keep);
     }
     v.sort_unstable_by(cmp);
+}
+
+/// Whether `v` is stored exactly by a byte.
+#[inline]
+fn byte_exact(v: f32) -> bool {
+    (0.0..=255.0).contains(&v) && v.fract() == 0.0
 }
 
 fn check_vector(what: &'static str, v: &[f32], dim: usize) -> Result<(), IndexError> {
@@ -224,6 +237,7 @@ impl Index {
             feature_dim: fd as u32,
             payload_dim: pd as u32,
             features: Vec::with_capacity(n * fd),
+            features_u8: Vec::new(),
             payloads: Vec::with_capacity(n * pd),
             row_entry: Vec::with_capacity(n),
             entry_row: vec![0; n],
@@ -252,6 +266,9 @@ impl Index {
                     .extend_from_slice(&payloads[i * pd..(i + 1) * pd]);
             }
         }
+        if d.features.iter().all(|&v| byte_exact(v)) {
+            d.features_u8 = d.features.iter().map(|&v| v as u8).collect();
+        }
         Index::from_data(d).map_err(|reason| IndexError::Format {
             origin: "<build>".into(),
             reason,
@@ -278,6 +295,9 @@ impl Index {
                 "{} payload values for {rows} rows of {pd}",
                 d.payloads.len()
             ));
+        }
+        if !d.features_u8.is_empty() && d.features_u8.len() != d.features.len() {
+            return Err("byte and float feature tables differ in length".into());
         }
         let e = d.entry_row.len();
         if e == 0 {
@@ -311,6 +331,13 @@ impl Index {
         for (k, b) in d.blocks.iter().enumerate() {
             if b.len > b.cap || b.start as u64 + b.cap as u64 > rows as u64 || b.len == 0 {
                 return Err(format!("class {k} has a bad block {b:?}"));
+            }
+            if !d.features_u8.is_empty() {
+                let range = b.start as usize * fd..(b.start + b.len) as usize * fd;
+                let (f, u) = (&d.features[range.clone()], &d.features_u8[range]);
+                if f.iter().zip(u).any(|(&f, &u)| f != u as f32) {
+                    return Err(format!("class {k}: byte and float features differ"));
+                }
             }
             for r in b.start..b.start + b.len {
                 let en = d.row_entry[r as usize];
@@ -455,6 +482,12 @@ impl Index {
     pub fn bottom_class_count(&self) -> usize {
         self.d.blocks.len()
     }
+    /// Whether features are also held as bytes (every feature an integer in 0..=255, as
+    /// binary-contour HLAC counts are): searches then read a quarter of the bytes, with the
+    /// same results.
+    pub fn uses_byte_storage(&self) -> bool {
+        !self.d.features_u8.is_empty()
+    }
     /// Neighbour classes of bottom class `c`, nearest first (payload space). Panics if
     /// `c >= bottom_class_count()`.
     pub fn neighbours(&self, c: ClassId) -> &[ClassId] {
@@ -513,9 +546,31 @@ impl Index {
     fn scan_class(&self, c: usize, q: &[f32], k: usize, hits: &mut Vec<Hit>) {
         let fd = self.feature_dim();
         let b = self.d.blocks[c];
-        let rows = &self.d.features[b.start as usize * fd..(b.start + b.len) as usize * fd];
+        let range = b.start as usize * fd..(b.start + b.len) as usize * fd;
         let ids = &self.d.row_entry[b.start as usize..(b.start + b.len) as usize];
-        for (row, &e) in rows.chunks_exact(fd).zip(ids) {
+        if !self.d.features_u8.is_empty() {
+            for (row, &e) in self.d.features_u8[range].chunks_exact(fd).zip(ids) {
+                let bound = if hits.len() == k {
+                    hits[k - 1].distance
+                } else {
+                    f32::INFINITY
+                };
+                let dist = squared_euclidean_u8_bounded(q, row, bound);
+                if dist <= bound {
+                    offer(
+                        hits,
+                        k,
+                        Hit {
+                            entry: e,
+                            distance: dist,
+                            class: c as u32,
+                        },
+                    );
+                }
+            }
+            return;
+        }
+        for (row, &e) in self.d.features[range].chunks_exact(fd).zip(ids) {
             let bound = if hits.len() == k {
                 hits[k - 1].distance
             } else {
@@ -537,7 +592,8 @@ impl Index {
     }
 
     /// The `k` nearest entries to `q` by eq. (4), best first (ties by entry id), over every
-    /// entry: the reference the other searches are measured against.
+    /// entry: the reference the other searches are measured against. From 8,192 entries on it
+    /// scans two halves on two rayon threads (same result).
     pub fn search_exhaustive<'s>(
         &self,
         q: &[f32],
@@ -546,8 +602,25 @@ impl Index {
     ) -> Result<&'s [Hit], IndexError> {
         self.query_check(q, k)?;
         scratch.begin(k, 0);
-        for c in 0..self.bottom_class_count() {
-            self.scan_class(c, q, k, &mut scratch.hits);
+        let c = self.bottom_class_count();
+        if self.len() >= PARALLEL_EXHAUSTIVE && rayon::current_num_threads() > 1 {
+            // Two halves on two threads, then a merge: the k best under the total order
+            // (distance, entry) are unique, so the result is the sequential one.
+            let mid = c / 2;
+            let (h1, h2) = (&mut scratch.hits, &mut scratch.hits2);
+            h2.clear();
+            h2.reserve(k + 1);
+            rayon::join(
+                || (0..mid).for_each(|cl| self.scan_class(cl, q, k, h1)),
+                || (mid..c).for_each(|cl| self.scan_class(cl, q, k, h2)),
+            );
+            for h in h2.drain(..) {
+                offer(h1, k, h);
+            }
+        } else {
+            for cl in 0..c {
+                self.scan_class(cl, q, k, &mut scratch.hits);
+            }
         }
         Ok(&scratch.hits)
     }
@@ -654,6 +727,9 @@ impl Index {
         // Inserted entries land in relocated or split blocks: about 1.5 rows per entry.
         let rows = additional + additional / 2;
         self.d.features.reserve(rows * fd);
+        if !self.d.features_u8.is_empty() {
+            self.d.features_u8.reserve(rows * fd);
+        }
         self.d.payloads.reserve(rows * pd);
         self.d.row_entry.reserve(rows);
         self.d.entry_row.reserve(additional);
@@ -666,6 +742,17 @@ impl Index {
     /// grows past its own range; neighbour lists are updated locally (the split class, its
     /// neighbours and theirs). Returns the new entry's id.
     pub fn insert(&mut self, feature: &[f32], payload: &[f32]) -> Result<EntryId, IndexError> {
+        self.insert_with(feature, payload, &mut SearchScratch::new())
+    }
+
+    /// [`insert`](Self::insert) reusing `scratch` for its search, for inserting many entries
+    /// without an allocation per entry.
+    pub fn insert_with(
+        &mut self,
+        feature: &[f32],
+        payload: &[f32],
+        scratch: &mut SearchScratch,
+    ) -> Result<EntryId, IndexError> {
         check_vector("feature", feature, self.feature_dim())?;
         check_vector("payload", payload, self.payload_dim())?;
         let e = self.len();
@@ -674,8 +761,7 @@ impl Index {
         {
             return Err(IndexError::Full(e));
         }
-        let mut scratch = SearchScratch::new();
-        let c = self.search_coarse(feature, 1, &mut scratch)?[0].class as usize;
+        let c = self.search_coarse(feature, 1, scratch)?[0].class as usize;
         let (_, hi) = self.d.config.class_size_range();
         let mut b = self.d.blocks[c];
         if b.len == b.cap {
@@ -685,6 +771,17 @@ impl Index {
         let r = (b.start + b.len) as usize;
         let (fd, pd) = (self.feature_dim(), self.payload_dim());
         self.d.features[r * fd..(r + 1) * fd].copy_from_slice(feature);
+        if !self.d.features_u8.is_empty() {
+            if feature.iter().all(|&v| byte_exact(v)) {
+                let row = &mut self.d.features_u8[r * fd..(r + 1) * fd];
+                for (o, &v) in row.iter_mut().zip(feature) {
+                    *o = v as u8;
+                }
+            } else {
+                // Bytes can no longer hold every entry exactly: fall back to floats.
+                self.d.features_u8 = Vec::new();
+            }
+        }
         self.d.payloads[r * pd..(r + 1) * pd].copy_from_slice(payload);
         self.d.row_entry[r] = e as u32;
         self.d.entry_row.push(r as u32);
@@ -703,6 +800,9 @@ impl Index {
         self.d
             .features
             .resize(self.d.features.len() + cap as usize * fd, 0.0);
+        if !self.d.features_u8.is_empty() {
+            self.d.features_u8.resize(self.d.features.len(), 0);
+        }
         self.d
             .payloads
             .resize(self.d.payloads.len() + cap as usize * pd, 0.0);
@@ -719,6 +819,9 @@ impl Index {
         let start = self.grow_rows(cap.max(old.len + 1));
         let (s, n, t) = (old.start as usize, old.len as usize, start as usize);
         self.d.features.copy_within(s * fd..(s + n) * fd, t * fd);
+        if !self.d.features_u8.is_empty() {
+            self.d.features_u8.copy_within(s * fd..(s + n) * fd, t * fd);
+        }
         self.d.payloads.copy_within(s * pd..(s + n) * pd, t * pd);
         for i in 0..n {
             let en = self.d.row_entry[s + i];
@@ -763,6 +866,12 @@ impl Index {
         let write =
             |d: &mut IndexData, at: usize, f: &[f32], p: &[f32], ids: &[u32], class: usize| {
                 d.features[at * fd..at * fd + f.len()].copy_from_slice(f);
+                if !d.features_u8.is_empty() {
+                    let row = &mut d.features_u8[at * fd..at * fd + f.len()];
+                    for (o, &v) in row.iter_mut().zip(f) {
+                        *o = v as u8;
+                    }
+                }
                 d.payloads[at * pd..at * pd + p.len()].copy_from_slice(p);
                 for (i, &en) in ids.iter().enumerate() {
                     d.row_entry[at + i] = en;

@@ -4,8 +4,9 @@
 //! Payloads lie along smooth one-dimensional manifolds: segments between adjoining "key"
 //! vectors (like interpolated key postures), plus a small individual variation. Features are a
 //! smooth non-linear map of the payload (random Fourier features, non-negative like HLAC
-//! counts), plus a little per-item noise (like rendering differences). So entries near in
-//! payload space are near in feature space, and each manifold forms elongated clusters.
+//! counts, and by default rounded to integers like counts), plus a little per-item noise (like
+//! rendering differences). So entries near in payload space are near in feature space, and
+//! each manifold forms elongated clusters.
 //! Item `i` depends only on `(seed, i)`: any item can be generated alone, in any order, on any
 //! thread.
 
@@ -32,6 +33,9 @@ pub struct SyntheticSpec {
     pub amplitude: f32,
     /// Per-item feature noise: uniform in ± this.
     pub feature_noise: f32,
+    /// Round features to integers in `[0, 255]`, like HLAC counts of a binary contour image
+    /// (the index then stores them as bytes).
+    pub integer_features: bool,
     /// Seed.
     pub seed: u64,
 }
@@ -47,6 +51,7 @@ impl Default for SyntheticSpec {
             frequency: 0.02,
             amplitude: 8.0,
             feature_noise: 0.1,
+            integer_features: true,
             seed: 1,
         }
     }
@@ -121,6 +126,9 @@ impl Synthetic {
         self.features_of(payload, features);
         for f in features.iter_mut() {
             *f += (r.random::<f32>() * 2.0 - 1.0) * s.feature_noise;
+            if s.integer_features {
+                *f = f.round().clamp(0.0, 255.0);
+            }
         }
     }
 

@@ -57,6 +57,8 @@ fn every_bottom_class_is_in_range_and_entries_are_stable() {
     let (f, p) = data();
     let (lo, hi) = index.config().class_size_range();
     assert_eq!(index.len(), N);
+    // The synthetic features are integer counts: held as bytes.
+    assert!(index.uses_byte_storage());
     assert!(
         index.class_sizes().iter().all(|&s| (lo..=hi).contains(&s)),
         "{:?}",

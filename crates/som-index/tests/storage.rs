@@ -12,10 +12,12 @@ fn small() -> &'static (Index, Vec<u8>) {
         let synth = Synthetic::new(SyntheticSpec {
             feature_dim: 8,
             payload_dim: 3,
+            integer_features: false,
             ..Default::default()
         });
         let (f, p) = synth.generate(300);
         let index = Index::build(&f, 8, &p, 3, &IndexConfig::default()).unwrap();
+        assert!(!index.uses_byte_storage());
         let bytes = index.to_bytes();
         (index, bytes)
     })

@@ -1,10 +1,12 @@
 //! Squared Euclidean distance (the paper's eq. 4), the kernel every search and the training
 //! spend their time in.
 //!
-//! On x86-64 with AVX2 and FMA (probed once at run time) an explicit SIMD kernel with four
-//! independent accumulators is used; elsewhere a portable kernel with eight accumulators that
-//! the compiler vectorises. The portable kernel is the reference the fast one is tested against.
-//! Both are deterministic: the summation order depends only on the vector length.
+//! On x86-64 with AVX-512F (compilers from Rust 1.89) or AVX2 and FMA, probed once at run
+//! time, an explicit SIMD kernel with four independent accumulators is used; elsewhere a
+//! portable kernel with eight accumulators that the compiler vectorises. The portable kernel is the reference the fast one is tested against.
+//! Each is deterministic: its summation order depends only on the vector length (so results
+//! are identical whatever the thread count; they may differ in the last bits between CPUs
+//! that pick different kernels).
 
 use std::sync::OnceLock;
 
@@ -16,6 +18,12 @@ const BLOCK: usize = 256;
 fn kernel() -> Kernel {
     static KERNEL: OnceLock<Kernel> = OnceLock::new();
     *KERNEL.get_or_init(|| {
+        #[cfg(all(target_arch = "x86_64", som_avx512))]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return avx512_entry;
+            }
+        }
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2")
@@ -26,6 +34,202 @@ fn kernel() -> Kernel {
         }
         squared_euclidean_bounded_portable
     })
+}
+
+type KernelU8 = fn(&[f32], &[u8], f32) -> f32;
+
+fn kernel_u8() -> KernelU8 {
+    static KERNEL: OnceLock<KernelU8> = OnceLock::new();
+    *KERNEL.get_or_init(|| {
+        #[cfg(all(target_arch = "x86_64", som_avx512))]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return avx512_u8_entry;
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                return avx2_u8_entry;
+            }
+        }
+        squared_euclidean_u8_portable
+    })
+}
+
+/// Squared Euclidean distance between `a` and a row of byte values (exactly converted to
+/// `f32`), with early abandon as in [`squared_euclidean_bounded`]. Reads a quarter of the bytes
+/// of the `f32` row: for features that are small integer counts (binary-contour HLAC) this
+/// storage is lossless.
+#[inline]
+pub fn squared_euclidean_u8_bounded(a: &[f32], b: &[u8], bound: f32) -> f32 {
+    kernel_u8()(a, b, bound)
+}
+
+/// The portable reference of [`squared_euclidean_u8_bounded`].
+pub fn squared_euclidean_u8_portable(a: &[f32], b: &[u8], bound: f32) -> f32 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut total = 0.0f32;
+    let mut start = 0;
+    while start < n {
+        let end = (start + BLOCK).min(n);
+        let (ca, cb) = (&a[start..end], &b[start..end]);
+        let mut acc = [0.0f32; 8];
+        let mut xa = ca.chunks_exact(8);
+        let mut xb = cb.chunks_exact(8);
+        for (pa, pb) in (&mut xa).zip(&mut xb) {
+            for l in 0..8 {
+                let d = pa[l] - pb[l] as f32;
+                acc[l] += d * d;
+            }
+        }
+        let mut s =
+            ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+        for (x, y) in xa.remainder().iter().zip(xb.remainder()) {
+            let d = x - *y as f32;
+            s += d * d;
+        }
+        total += s;
+        if total > bound {
+            return total;
+        }
+        start = end;
+    }
+    total
+}
+
+#[cfg(target_arch = "x86_64")]
+fn avx2_u8_entry(a: &[f32], b: &[u8], bound: f32) -> f32 {
+    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX2 and FMA.
+    unsafe { squared_euclidean_u8_avx2(a, b, bound) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn squared_euclidean_u8_avx2(a: &[f32], b: &[u8], bound: f32) -> f32 {
+    use std::arch::x86_64::*;
+    let n = a.len().min(b.len());
+    let (pa, pb) = (a.as_ptr(), b.as_ptr());
+    let mut total = 0.0f32;
+    let mut start = 0;
+    // SAFETY: every load reads 8 floats / 8 bytes at offsets `i..i + 8 <= n`.
+    unsafe {
+        let row = |i: usize| {
+            _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(
+                pb.add(i) as *const __m128i
+            )))
+        };
+        while start < n {
+            let end = (start + BLOCK).min(n);
+            let mut acc0 = _mm256_setzero_ps();
+            let mut acc1 = _mm256_setzero_ps();
+            let mut acc2 = _mm256_setzero_ps();
+            let mut acc3 = _mm256_setzero_ps();
+            let mut i = start;
+            while i + 32 <= end {
+                let d0 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i)), row(i));
+                let d1 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i + 8)), row(i + 8));
+                let d2 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i + 16)), row(i + 16));
+                let d3 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i + 24)), row(i + 24));
+                acc0 = _mm256_fmadd_ps(d0, d0, acc0);
+                acc1 = _mm256_fmadd_ps(d1, d1, acc1);
+                acc2 = _mm256_fmadd_ps(d2, d2, acc2);
+                acc3 = _mm256_fmadd_ps(d3, d3, acc3);
+                i += 32;
+            }
+            while i + 8 <= end {
+                let d0 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i)), row(i));
+                acc0 = _mm256_fmadd_ps(d0, d0, acc0);
+                i += 8;
+            }
+            let acc = _mm256_add_ps(_mm256_add_ps(acc0, acc1), _mm256_add_ps(acc2, acc3));
+            let lo = _mm256_castps256_ps128(acc);
+            let hi = _mm256_extractf128_ps(acc, 1);
+            let s4 = _mm_add_ps(lo, hi);
+            let s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
+            let s1 = _mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1));
+            let mut s = _mm_cvtss_f32(s1);
+            while i < end {
+                let d = *pa.add(i) - *pb.add(i) as f32;
+                s += d * d;
+                i += 1;
+            }
+            total += s;
+            if total > bound {
+                return total;
+            }
+            start = end;
+        }
+    }
+    total
+}
+
+// Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
+#[allow(clippy::incompatible_msrv)]
+#[cfg(all(target_arch = "x86_64", som_avx512))]
+fn avx512_u8_entry(a: &[f32], b: &[u8], bound: f32) -> f32 {
+    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX-512F.
+    unsafe { squared_euclidean_u8_avx512(a, b, bound) }
+}
+
+// Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
+#[allow(clippy::incompatible_msrv)]
+#[cfg(all(target_arch = "x86_64", som_avx512))]
+#[target_feature(enable = "avx512f")]
+unsafe fn squared_euclidean_u8_avx512(a: &[f32], b: &[u8], bound: f32) -> f32 {
+    use std::arch::x86_64::*;
+    let n = a.len().min(b.len());
+    let (pa, pb) = (a.as_ptr(), b.as_ptr());
+    let mut total = 0.0f32;
+    let mut start = 0;
+    // SAFETY: every load reads 16 floats / 16 bytes at offsets `i..i + 16 <= n`.
+    unsafe {
+        let row = |i: usize| {
+            _mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(_mm_loadu_si128(
+                pb.add(i) as *const __m128i
+            )))
+        };
+        while start < n {
+            let end = (start + BLOCK).min(n);
+            let mut acc0 = _mm512_setzero_ps();
+            let mut acc1 = _mm512_setzero_ps();
+            let mut acc2 = _mm512_setzero_ps();
+            let mut acc3 = _mm512_setzero_ps();
+            let mut i = start;
+            while i + 64 <= end {
+                let d0 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i)), row(i));
+                let d1 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i + 16)), row(i + 16));
+                let d2 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i + 32)), row(i + 32));
+                let d3 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i + 48)), row(i + 48));
+                acc0 = _mm512_fmadd_ps(d0, d0, acc0);
+                acc1 = _mm512_fmadd_ps(d1, d1, acc1);
+                acc2 = _mm512_fmadd_ps(d2, d2, acc2);
+                acc3 = _mm512_fmadd_ps(d3, d3, acc3);
+                i += 64;
+            }
+            while i + 16 <= end {
+                let d0 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i)), row(i));
+                acc0 = _mm512_fmadd_ps(d0, d0, acc0);
+                i += 16;
+            }
+            let acc = _mm512_add_ps(_mm512_add_ps(acc0, acc1), _mm512_add_ps(acc2, acc3));
+            let mut s = _mm512_reduce_add_ps(acc);
+            while i < end {
+                let d = *pa.add(i) - *pb.add(i) as f32;
+                s += d * d;
+                i += 1;
+            }
+            total += s;
+            if total > bound {
+                return total;
+            }
+            start = end;
+        }
+    }
+    total
 }
 
 /// Squared Euclidean distance between `a` and `b` (over the shorter of the two lengths; callers
@@ -150,6 +354,75 @@ unsafe fn squared_euclidean_avx2(a: &[f32], b: &[f32], bound: f32) -> f32 {
     total
 }
 
+// Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
+#[allow(clippy::incompatible_msrv)]
+#[cfg(all(target_arch = "x86_64", som_avx512))]
+fn avx512_entry(a: &[f32], b: &[f32], bound: f32) -> f32 {
+    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX-512F.
+    unsafe { squared_euclidean_avx512(a, b, bound) }
+}
+
+// Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
+#[allow(clippy::incompatible_msrv)]
+#[cfg(all(target_arch = "x86_64", som_avx512))]
+#[target_feature(enable = "avx512f")]
+unsafe fn squared_euclidean_avx512(a: &[f32], b: &[f32], bound: f32) -> f32 {
+    use std::arch::x86_64::*;
+    let n = a.len().min(b.len());
+    let (pa, pb) = (a.as_ptr(), b.as_ptr());
+    let mut total = 0.0f32;
+    let mut start = 0;
+    // SAFETY: every load reads 16 floats at offsets `i..i + 16 <= n`, inside both slices.
+    unsafe {
+        while start < n {
+            let end = (start + BLOCK).min(n);
+            let mut acc0 = _mm512_setzero_ps();
+            let mut acc1 = _mm512_setzero_ps();
+            let mut acc2 = _mm512_setzero_ps();
+            let mut acc3 = _mm512_setzero_ps();
+            let mut i = start;
+            while i + 64 <= end {
+                let d0 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i)), _mm512_loadu_ps(pb.add(i)));
+                let d1 = _mm512_sub_ps(
+                    _mm512_loadu_ps(pa.add(i + 16)),
+                    _mm512_loadu_ps(pb.add(i + 16)),
+                );
+                let d2 = _mm512_sub_ps(
+                    _mm512_loadu_ps(pa.add(i + 32)),
+                    _mm512_loadu_ps(pb.add(i + 32)),
+                );
+                let d3 = _mm512_sub_ps(
+                    _mm512_loadu_ps(pa.add(i + 48)),
+                    _mm512_loadu_ps(pb.add(i + 48)),
+                );
+                acc0 = _mm512_fmadd_ps(d0, d0, acc0);
+                acc1 = _mm512_fmadd_ps(d1, d1, acc1);
+                acc2 = _mm512_fmadd_ps(d2, d2, acc2);
+                acc3 = _mm512_fmadd_ps(d3, d3, acc3);
+                i += 64;
+            }
+            while i + 16 <= end {
+                let d0 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i)), _mm512_loadu_ps(pb.add(i)));
+                acc0 = _mm512_fmadd_ps(d0, d0, acc0);
+                i += 16;
+            }
+            let acc = _mm512_add_ps(_mm512_add_ps(acc0, acc1), _mm512_add_ps(acc2, acc3));
+            let mut s = _mm512_reduce_add_ps(acc);
+            while i < end {
+                let d = *pa.add(i) - *pb.add(i);
+                s += d * d;
+                i += 1;
+            }
+            total += s;
+            if total > bound {
+                return total;
+            }
+            start = end;
+        }
+    }
+    total
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -188,6 +461,54 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn byte_rows_match_the_float_kernel_on_the_same_values() {
+        for n in [
+            0usize, 1, 7, 8, 15, 16, 17, 33, 64, 255, 256, 257, 1600, 1601,
+        ] {
+            let a = data(n, 5);
+            let b: Vec<u8> = (0..n).map(|i| ((i * 37) % 65) as u8).collect();
+            let bf: Vec<f32> = b.iter().map(|&x| x as f32).collect();
+            let want = naive(&a, &bf);
+            for got in [
+                squared_euclidean_u8_bounded(&a, &b, f32::INFINITY),
+                squared_euclidean_u8_portable(&a, &b, f32::INFINITY),
+            ] {
+                assert!(
+                    ((got as f64) - want).abs() <= 1e-5 * want.max(1.0),
+                    "n={n}: {got} vs {want}"
+                );
+            }
+            // Same values, same summation structure: the dispatched kernels agree exactly.
+            assert_eq!(
+                squared_euclidean_u8_bounded(&a, &b, f32::INFINITY),
+                squared_euclidean(&a, &bf),
+                "n={n}"
+            );
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_kernels_match_when_available() {
+        if !(std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma"))
+        {
+            return;
+        }
+        let a = data(1601, 8);
+        let b = data(1601, 9);
+        let want = naive(&a, &b);
+        let got = avx2_entry(&a, &b, f32::INFINITY);
+        assert!(((got as f64) - want).abs() <= 1e-5 * want);
+        let bu: Vec<u8> = (0..1601).map(|i| (i % 200) as u8).collect();
+        let bf: Vec<f32> = bu.iter().map(|&x| x as f32).collect();
+        assert_eq!(
+            avx2_u8_entry(&a, &bu, f32::INFINITY),
+            avx2_entry(&a, &bf, f32::INFINITY)
+        );
     }
 
     #[test]
