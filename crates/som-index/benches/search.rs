@@ -89,6 +89,47 @@ fn bench(c: &mut Criterion) {
             )
         })
     });
+    // Integer queries, as a camera frame's HLAC counts are: the exact integer kernel.
+    let qi: Vec<f32> = q.iter().map(|v| v.round().clamp(0.0, 255.0)).collect();
+    g.bench_function("exhaustive_int", |b| {
+        b.iter(|| {
+            j = (j + 1) % QUERIES;
+            black_box(
+                index
+                    .search_exhaustive(&qi[j * FD..(j + 1) * FD], 1, &mut s)
+                    .unwrap()[0],
+            )
+        })
+    });
+    g.bench_function("coarse_int", |b| {
+        b.iter(|| {
+            j = (j + 1) % QUERIES;
+            black_box(
+                index
+                    .search_coarse(&qi[j * FD..(j + 1) * FD], 1, &mut s)
+                    .unwrap()[0],
+            )
+        })
+    });
+    g.bench_function("neighbourhood_int", |b| {
+        b.iter(|| {
+            j = (j + 1) % QUERIES;
+            black_box(
+                index
+                    .search_neighbourhood(&qi[j * FD..(j + 1) * FD], from[j], 1, &mut s)
+                    .unwrap()[0],
+            )
+        })
+    });
+    g.bench_function("neighbourhood_tracked_int", |b| {
+        b.iter(|| {
+            black_box(
+                index
+                    .search_neighbourhood(&qi[..FD], from[0], 1, &mut s)
+                    .unwrap()[0],
+            )
+        })
+    });
     // Tracking: successive frames query the same neighbourhood (as a tracked hand does).
     g.bench_function("neighbourhood_tracked", |b| {
         b.iter(|| {
@@ -115,6 +156,17 @@ fn bench(c: &mut Criterion) {
                 black_box(
                     index
                         .search_neighbourhood(&q[j * FD..(j + 1) * FD], from[j], 1, &mut s)
+                        .unwrap()[0],
+                )
+            })
+        });
+        let qi: Vec<f32> = q.iter().map(|v| v.round().clamp(0.0, 255.0)).collect();
+        g.bench_function("neighbourhood_int", |b| {
+            b.iter(|| {
+                j = (j + 1) % QUERIES;
+                black_box(
+                    index
+                        .search_neighbourhood(&qi[j * FD..(j + 1) * FD], from[j], 1, &mut s)
                         .unwrap()[0],
                 )
             })

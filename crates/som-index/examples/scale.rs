@@ -42,6 +42,9 @@ struct Args {
     /// Recompute the neighbour lists exactly after the insertions.
     #[arg(long)]
     rebuild_neighbours: bool,
+    /// Round queries to integers in 0..=255, as a camera frame's HLAC counts are.
+    #[arg(long)]
+    integer_queries: bool,
     /// Seed of the data.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -185,6 +188,9 @@ fn main() -> Result<()> {
         synth.item(i, &mut fb, &mut pb);
         let mut q = vec![0.0f32; fd];
         synth.query(&fb, j as u64, a.sigma, &mut q);
+        if a.integer_queries {
+            q.iter_mut().for_each(|v| *v = v.round().clamp(0.0, 255.0));
+        }
         queries.extend_from_slice(&q);
         origin.push(i as u32);
     }
@@ -266,19 +272,6 @@ fn main() -> Result<()> {
         if let Some(t1) = thread_cpu_ns() {
             let per = (t1 - t0) as f64 / 1e3 / (reps * nq) as f64;
             cpu_line.push_str(&format!("  {name} {per:.2} µs"));
-        }
-    }
-    if let (Some(t0), Some(q)) = (thread_cpu_ns(), queries.chunks_exact(fd).next()) {
-        let reps = ne.clamp(1, 20);
-        for _ in 0..reps {
-            std::hint::black_box(index.search_exhaustive(q, 1, &mut s)?[0]);
-        }
-        if let Some(t1) = thread_cpu_ns() {
-            // Two threads share the exhaustive search: this is the calling thread's part.
-            cpu_line.push_str(&format!(
-                "  exhaustive (calling thread) {:.0} µs",
-                (t1 - t0) as f64 / 1e3 / reps as f64
-            ));
         }
     }
     println!(

@@ -1,7 +1,10 @@
 //! The layered index: building, accessors, the three searches and incremental insertion.
 
 use serde::{Deserialize, Serialize};
-use som::distance::{squared_euclidean, squared_euclidean_bounded, squared_euclidean_u8_bounded};
+use som::distance::{
+    squared_euclidean, squared_euclidean_bounded, squared_euclidean_bytes_bounded,
+    squared_euclidean_u8_bounded,
+};
 
 use crate::config::IndexConfig;
 use crate::error::IndexError;
@@ -97,6 +100,7 @@ pub struct Index {
 pub struct SearchScratch {
     hits: Vec<Hit>,
     hits2: Vec<Hit>,
+    qbytes: Vec<u8>,
     a: Vec<(f32, u32)>,
     b: Vec<(f32, u32)>,
     stamp: Vec<u32>,
@@ -535,6 +539,15 @@ impl Index {
         h.into_iter().collect()
     }
 
+    /// With byte storage and a query of integers in 0..=255 (a camera frame's counts), the
+    /// query as bytes, so rows are compared exactly in integers; else `qbytes` is left empty.
+    fn prepare_query(&self, q: &[f32], qbytes: &mut Vec<u8>) {
+        qbytes.clear();
+        if !self.d.features_u8.is_empty() && q.iter().all(|&v| byte_exact(v)) {
+            qbytes.extend(q.iter().map(|&v| v as u8));
+        }
+    }
+
     fn query_check(&self, q: &[f32], k: usize) -> Result<(), IndexError> {
         if k == 0 {
             return Err(IndexError::ZeroK);
@@ -543,7 +556,7 @@ impl Index {
     }
 
     #[inline]
-    fn scan_class(&self, c: usize, q: &[f32], k: usize, hits: &mut Vec<Hit>) {
+    fn scan_class(&self, c: usize, q: &[f32], qb: &[u8], k: usize, hits: &mut Vec<Hit>) {
         let fd = self.feature_dim();
         let b = self.d.blocks[c];
         let range = b.start as usize * fd..(b.start + b.len) as usize * fd;
@@ -555,7 +568,11 @@ impl Index {
                 } else {
                     f32::INFINITY
                 };
-                let dist = squared_euclidean_u8_bounded(q, row, bound);
+                let dist = if qb.is_empty() {
+                    squared_euclidean_u8_bounded(q, row, bound)
+                } else {
+                    squared_euclidean_bytes_bounded(qb, row, bound)
+                };
                 if dist <= bound {
                     offer(
                         hits,
@@ -601,25 +618,26 @@ impl Index {
         scratch: &'s mut SearchScratch,
     ) -> Result<&'s [Hit], IndexError> {
         self.query_check(q, k)?;
+        self.prepare_query(q, &mut scratch.qbytes);
         scratch.begin(k, 0);
         let c = self.bottom_class_count();
         if self.len() >= PARALLEL_EXHAUSTIVE && rayon::current_num_threads() > 1 {
             // Two halves on two threads, then a merge: the k best under the total order
             // (distance, entry) are unique, so the result is the sequential one.
             let mid = c / 2;
-            let (h1, h2) = (&mut scratch.hits, &mut scratch.hits2);
+            let (h1, h2, qb) = (&mut scratch.hits, &mut scratch.hits2, &scratch.qbytes);
             h2.clear();
             h2.reserve(k + 1);
             rayon::join(
-                || (0..mid).for_each(|cl| self.scan_class(cl, q, k, h1)),
-                || (mid..c).for_each(|cl| self.scan_class(cl, q, k, h2)),
+                || (0..mid).for_each(|cl| self.scan_class(cl, q, qb, k, h1)),
+                || (mid..c).for_each(|cl| self.scan_class(cl, q, qb, k, h2)),
             );
             for h in h2.drain(..) {
                 offer(h1, k, h);
             }
         } else {
             for cl in 0..c {
-                self.scan_class(cl, q, k, &mut scratch.hits);
+                self.scan_class(cl, q, &scratch.qbytes, k, &mut scratch.hits);
             }
         }
         Ok(&scratch.hits)
@@ -635,19 +653,20 @@ impl Index {
         scratch: &'s mut SearchScratch,
     ) -> Result<&'s [Hit], IndexError> {
         self.query_check(q, k)?;
+        self.prepare_query(q, &mut scratch.qbytes);
         self.coarse_classes(q, scratch);
         let c = self.bottom_class_count();
         scratch.begin(k, c);
         let picks = std::mem::take(&mut scratch.a);
         for &(_, cl) in &picks {
             if scratch.visit(cl as usize) {
-                self.scan_class(cl as usize, q, k, &mut scratch.hits);
+                self.scan_class(cl as usize, q, &scratch.qbytes, k, &mut scratch.hits);
             }
         }
         for &(_, cl) in &picks {
             for &nb in &self.d.neighbours[cl as usize] {
                 if scratch.visit(nb as usize) {
-                    self.scan_class(nb as usize, q, k, &mut scratch.hits);
+                    self.scan_class(nb as usize, q, &scratch.qbytes, k, &mut scratch.hits);
                 }
             }
         }
@@ -712,10 +731,11 @@ impl Index {
                 count: c,
             });
         }
+        self.prepare_query(q, &mut scratch.qbytes);
         scratch.begin(k, 0);
-        self.scan_class(from as usize, q, k, &mut scratch.hits);
+        self.scan_class(from as usize, q, &scratch.qbytes, k, &mut scratch.hits);
         for &nb in &self.d.neighbours[from as usize] {
-            self.scan_class(nb as usize, q, k, &mut scratch.hits);
+            self.scan_class(nb as usize, q, &scratch.qbytes, k, &mut scratch.hits);
         }
         Ok(&scratch.hits)
     }

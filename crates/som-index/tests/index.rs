@@ -163,6 +163,25 @@ fn k_best_are_sorted_and_exhaustive_matches_brute_force() {
     for w in hits.windows(2) {
         assert!(w[0].distance <= w[1].distance);
     }
+    // An integer query (as a camera frame's counts) takes the exact integer path: same answers.
+    let qi: Vec<f32> = f[5 * FD..6 * FD]
+        .iter()
+        .enumerate()
+        .map(|(i, x)| x + (i % 3) as f32)
+        .collect();
+    let hi = index.search_exhaustive(&qi, 10, &mut s).unwrap().to_vec();
+    let mut bi: Vec<(f32, u32)> = (0..N as u32)
+        .map(|e| {
+            (
+                som::distance::squared_euclidean_portable(&qi, index.feature(e)),
+                e,
+            )
+        })
+        .collect();
+    bi.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    for (h, b) in hi.iter().zip(&bi) {
+        assert_eq!((h.entry, h.distance), (b.1, b.0));
+    }
     let c = index.search_coarse(&q, 5, &mut s).unwrap().to_vec();
     assert_eq!(c.len(), 5);
     assert_eq!(c[0].entry, hits[0].entry);

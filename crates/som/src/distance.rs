@@ -232,6 +232,146 @@ unsafe fn squared_euclidean_u8_avx512(a: &[f32], b: &[u8], bound: f32) -> f32 {
     total
 }
 
+type KernelBytes = fn(&[u8], &[u8], f32) -> f32;
+
+fn kernel_bytes() -> KernelBytes {
+    static KERNEL: OnceLock<KernelBytes> = OnceLock::new();
+    *KERNEL.get_or_init(|| {
+        #[cfg(all(target_arch = "x86_64", som_avx512))]
+        {
+            if std::arch::is_x86_feature_detected!("avx512bw") {
+                return avx512_bytes_entry;
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return avx2_bytes_entry;
+            }
+        }
+        squared_euclidean_bytes_portable
+    })
+}
+
+/// Squared Euclidean distance between two byte rows, computed exactly in integers and returned
+/// as the nearest `f32`; early abandon as in [`squared_euclidean_bounded`]. Every kernel gives
+/// the same result. For queries that are themselves integer counts (a camera frame's HLAC
+/// features), the fastest path.
+#[inline]
+pub fn squared_euclidean_bytes_bounded(a: &[u8], b: &[u8], bound: f32) -> f32 {
+    kernel_bytes()(a, b, bound)
+}
+
+/// The portable reference of [`squared_euclidean_bytes_bounded`].
+pub fn squared_euclidean_bytes_portable(a: &[u8], b: &[u8], bound: f32) -> f32 {
+    let n = a.len().min(b.len());
+    let mut total = 0u64;
+    for (ca, cb) in a[..n].chunks(BLOCK).zip(b[..n].chunks(BLOCK)) {
+        let s: u32 = ca
+            .iter()
+            .zip(cb)
+            .map(|(&x, &y)| (x as i32 - y as i32).pow(2) as u32)
+            .sum();
+        total += s as u64;
+        if total as f32 > bound {
+            return total as f32;
+        }
+    }
+    total as f32
+}
+
+#[cfg(target_arch = "x86_64")]
+fn avx2_bytes_entry(a: &[u8], b: &[u8], bound: f32) -> f32 {
+    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX2.
+    unsafe { squared_euclidean_bytes_avx2(a, b, bound) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn squared_euclidean_bytes_avx2(a: &[u8], b: &[u8], bound: f32) -> f32 {
+    use std::arch::x86_64::*;
+    let n = a.len().min(b.len());
+    let (pa, pb) = (a.as_ptr(), b.as_ptr());
+    let mut total = 0u64;
+    let mut start = 0;
+    // SAFETY: every load reads 16 bytes at offsets `i..i + 16 <= n`, inside both slices.
+    unsafe {
+        while start < n {
+            let end = (start + BLOCK).min(n);
+            let mut acc = _mm256_setzero_si256();
+            let mut i = start;
+            while i + 16 <= end {
+                let x = _mm256_cvtepu8_epi16(_mm_loadu_si128(pa.add(i) as *const __m128i));
+                let y = _mm256_cvtepu8_epi16(_mm_loadu_si128(pb.add(i) as *const __m128i));
+                let d = _mm256_sub_epi16(x, y);
+                acc = _mm256_add_epi32(acc, _mm256_madd_epi16(d, d));
+                i += 16;
+            }
+            let mut lanes = [0i32; 8];
+            _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, acc);
+            let mut s: i64 = lanes.iter().map(|&v| v as i64).sum();
+            while i < end {
+                let d = *pa.add(i) as i64 - *pb.add(i) as i64;
+                s += d * d;
+                i += 1;
+            }
+            total += s as u64;
+            if total as f32 > bound {
+                return total as f32;
+            }
+            start = end;
+        }
+    }
+    total as f32
+}
+
+// Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
+#[allow(clippy::incompatible_msrv)]
+#[cfg(all(target_arch = "x86_64", som_avx512))]
+fn avx512_bytes_entry(a: &[u8], b: &[u8], bound: f32) -> f32 {
+    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX-512BW.
+    unsafe { squared_euclidean_bytes_avx512(a, b, bound) }
+}
+
+// Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
+#[allow(clippy::incompatible_msrv)]
+#[cfg(all(target_arch = "x86_64", som_avx512))]
+#[target_feature(enable = "avx512f,avx512bw")]
+unsafe fn squared_euclidean_bytes_avx512(a: &[u8], b: &[u8], bound: f32) -> f32 {
+    use std::arch::x86_64::*;
+    let n = a.len().min(b.len());
+    let (pa, pb) = (a.as_ptr(), b.as_ptr());
+    let mut total = 0u64;
+    let mut start = 0;
+    // SAFETY: every load reads 32 bytes at offsets `i..i + 32 <= n`, inside both slices.
+    unsafe {
+        while start < n {
+            let end = (start + BLOCK).min(n);
+            let mut acc = _mm512_setzero_si512();
+            let mut i = start;
+            while i + 32 <= end {
+                let x = _mm512_cvtepu8_epi16(_mm256_loadu_si256(pa.add(i) as *const __m256i));
+                let y = _mm512_cvtepu8_epi16(_mm256_loadu_si256(pb.add(i) as *const __m256i));
+                let d = _mm512_sub_epi16(x, y);
+                acc = _mm512_add_epi32(acc, _mm512_madd_epi16(d, d));
+                i += 32;
+            }
+            let mut s = _mm512_reduce_add_epi32(acc) as i64;
+            while i < end {
+                let d = *pa.add(i) as i64 - *pb.add(i) as i64;
+                s += d * d;
+                i += 1;
+            }
+            total += s as u64;
+            if total as f32 > bound {
+                return total as f32;
+            }
+            start = end;
+        }
+    }
+    total as f32
+}
+
 /// Squared Euclidean distance between `a` and `b` (over the shorter of the two lengths; callers
 /// pass equal lengths).
 #[inline]
@@ -509,6 +649,41 @@ mod tests {
             avx2_u8_entry(&a, &bu, f32::INFINITY),
             avx2_entry(&a, &bf, f32::INFINITY)
         );
+    }
+
+    #[test]
+    fn byte_kernels_are_exact_and_agree() {
+        for n in [0usize, 1, 15, 16, 17, 31, 32, 33, 255, 256, 257, 1600, 1601] {
+            let a: Vec<u8> = (0..n).map(|i| ((i * 91 + 7) % 256) as u8).collect();
+            let b: Vec<u8> = (0..n).map(|i| ((i * 13 + 100) % 256) as u8).collect();
+            let exact: u64 = a
+                .iter()
+                .zip(&b)
+                .map(|(&x, &y)| (x as i64 - y as i64).pow(2) as u64)
+                .sum();
+            assert_eq!(
+                squared_euclidean_bytes_portable(&a, &b, f32::INFINITY),
+                exact as f32,
+                "n={n}"
+            );
+            assert_eq!(
+                squared_euclidean_bytes_bounded(&a, &b, f32::INFINITY),
+                exact as f32,
+                "n={n}"
+            );
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                assert_eq!(
+                    avx2_bytes_entry(&a, &b, f32::INFINITY),
+                    exact as f32,
+                    "n={n}"
+                );
+            }
+        }
+        let a = vec![0u8; 1600];
+        let b = vec![255u8; 1600];
+        let early = squared_euclidean_bytes_bounded(&a, &b, 1000.0);
+        assert!(early > 1000.0 && early < 1600.0 * 65025.0);
     }
 
     #[test]
