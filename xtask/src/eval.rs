@@ -31,6 +31,18 @@ pub struct EvalArgs {
     /// Per-joint offset range of the held-out targets, degrees.
     #[arg(long, default_value_t = EvalOptions::default().synthetic.joint_offset_deg)]
     pub joint_offset: f32,
+    /// Largest shift of the hand, pixels.
+    #[arg(long, default_value_t = EvalOptions::default().synthetic.max_shift_px)]
+    pub max_shift: f32,
+    /// Largest relative scale change.
+    #[arg(long, default_value_t = EvalOptions::default().synthetic.max_scale_change)]
+    pub max_scale: f32,
+    /// Largest in-plane rotation, degrees.
+    #[arg(long, default_value_t = EvalOptions::default().synthetic.max_rotation_deg)]
+    pub max_rotation: f32,
+    /// Tracker output: distance-weighted mean of the best this many candidates (1 = nearest).
+    #[arg(long, default_value_t = EvalOptions::default().tracker.blend)]
+    pub blend: usize,
     /// Render held-out frames with the database's plain look (no camera-like perturbation).
     #[arg(long)]
     pub plain: bool,
@@ -54,6 +66,10 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     opts.synthetic.sequence_len = args.sequence_len;
     opts.synthetic.joint_offset_deg = args.joint_offset;
     opts.synthetic.perturb_appearance = !args.plain;
+    opts.synthetic.max_shift_px = args.max_shift;
+    opts.synthetic.max_scale_change = args.max_scale;
+    opts.synthetic.max_rotation_deg = args.max_rotation;
+    opts.tracker.blend = args.blend;
     let report = copycat_eval::run(&opts)?;
     print!("{}", copycat_eval::format_report(&report));
     println!("plot: {}", args.plot.display());

@@ -63,7 +63,11 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
 }
 
 /// Builds and writes the database; returns the build report.
-pub fn build_to(cfg: &BuildConfig, out: &Path, threads: Option<usize>) -> anyhow::Result<BuildReport> {
+pub fn build_to(
+    cfg: &BuildConfig,
+    out: &Path,
+    threads: Option<usize>,
+) -> anyhow::Result<BuildReport> {
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {
         pool = pool.num_threads(t);
@@ -97,7 +101,10 @@ pub fn print_report(report: &BuildReport, out: &Path, write_secs: f64) {
         s.render.as_secs_f64(),
         s.features.as_secs_f64()
     );
-    println!("  index (self-organisation): {:.1} s", s.index.as_secs_f64());
+    println!(
+        "  index (self-organisation): {:.1} s",
+        s.index.as_secs_f64()
+    );
     match hand_db::peak_rss_kib() {
         Some(k) => println!("  peak memory (VmHWM): {:.1} MiB", k as f64 / 1024.0),
         None => println!("  peak memory: not available (no /proc/self/status)"),
@@ -117,7 +124,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
 /// The small database the tests use: `fixtures/db/small.ccdb` (kept under ~2 MB).
 pub const FIXTURE_DB: &str = "fixtures/db/small.ccdb";
 /// Entries of the fixture database.
-pub const FIXTURE_ENTRIES: usize = 240;
+pub const FIXTURE_ENTRIES: usize = 200;
 
 /// Regenerates the fixture database deterministically (fixed seed, all defaults otherwise).
 pub fn write_fixture_db() -> anyhow::Result<()> {

@@ -43,8 +43,15 @@ pub struct SyntheticConfig {
     pub joint_offset_deg: f32,
     /// Largest number of key postures blended into one target (2 or 3).
     pub max_blend: usize,
-    /// Camera-like appearance perturbations (`Appearance::sample`); off gives the database look.
+    /// Camera-like appearance perturbations: skin, light, background and sensor noise from
+    /// `Appearance::sample`, shift/scale/rotation from the ranges below. Off: the database look.
     pub perturb_appearance: bool,
+    /// Largest shift of the hand in the image, pixels (uniform in ±this, per axis).
+    pub max_shift_px: f32,
+    /// Largest relative change of scale (uniform in 1 ± this).
+    pub max_scale_change: f32,
+    /// Largest in-plane rotation, degrees (uniform in ±this).
+    pub max_rotation_deg: f32,
 }
 
 impl Default for SyntheticConfig {
@@ -59,6 +66,9 @@ impl Default for SyntheticConfig {
             joint_offset_deg: 3.0,
             max_blend: 3,
             perturb_appearance: true,
+            max_shift_px: 12.0,
+            max_scale_change: 0.1,
+            max_rotation_deg: 12.0,
         }
     }
 }
@@ -83,6 +93,20 @@ impl SyntheticConfig {
         }
         if !(self.joint_offset_deg.is_finite() && self.joint_offset_deg >= 0.0) {
             return bad("joint_offset_deg must be finite and >= 0");
+        }
+        for (name, v) in [
+            ("max_shift_px", self.max_shift_px),
+            ("max_scale_change", self.max_scale_change),
+            ("max_rotation_deg", self.max_rotation_deg),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(CameraError::Config(format!(
+                    "{name} must be finite and >= 0"
+                )));
+            }
+        }
+        if self.max_scale_change >= 0.5 {
+            return bad("max_scale_change must be below 0.5");
         }
         if !(2..=3).contains(&self.max_blend) {
             return bad("max_blend must be 2 or 3");
@@ -247,12 +271,24 @@ fn generate_sequence(
         message,
     };
     let shape = HandShape::sample(mix_seed(config.seed, TAG_INDIVIDUAL, 0), seq as u64);
+    let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(config.seed, TAG_TRAJECTORY, seq as u64));
     let appearance = if config.perturb_appearance {
-        Appearance::sample(mix_seed(config.seed, TAG_APPEARANCE, 0), seq as u64)
+        let mut a = Appearance::sample(mix_seed(config.seed, TAG_APPEARANCE, 0), seq as u64);
+        // The geometric perturbation comes from this source's own ranges (options).
+        let mut sym = |m: f32| {
+            if m > 0.0 {
+                rng.random_range(-m..=m)
+            } else {
+                0.0
+            }
+        };
+        a.shift = [sym(config.max_shift_px), sym(config.max_shift_px)];
+        a.scale = 1.0 + sym(config.max_scale_change);
+        a.rotation_deg = sym(config.max_rotation_deg);
+        a
     } else {
         Appearance::database()
     };
-    let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(config.seed, TAG_TRAJECTORY, seq as u64));
     let len = config.sequence_len;
     let mut poses = Vec::with_capacity(len);
     let mut jumps = Vec::with_capacity(len);

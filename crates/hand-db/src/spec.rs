@@ -33,6 +33,8 @@ pub struct ContourSpec {
     pub edge_ratio: f32,
     /// Smallest object/background contrast.
     pub min_contrast: u8,
+    /// Smallest object component kept, fraction of the largest.
+    pub min_component: f32,
 }
 
 /// [`LocaliseConfig`] in storable form.
@@ -44,6 +46,8 @@ pub struct LocaliseSpec {
     pub along_cap: f32,
     /// Smallest object/background contrast.
     pub min_contrast: u8,
+    /// Smallest object component kept, fraction of the largest.
+    pub min_component: f32,
 }
 
 impl From<PipelineConfig> for PipelineSpec {
@@ -71,11 +75,13 @@ impl From<PipelineConfig> for PipelineSpec {
                      internal_edges,
                      edge_ratio,
                      min_contrast,
+                     min_component,
                  }| {
                     ContourSpec {
                         internal_edges,
                         edge_ratio,
                         min_contrast,
+                        min_component,
                     }
                 },
             ),
@@ -84,11 +90,13 @@ impl From<PipelineConfig> for PipelineSpec {
                      margin,
                      along_cap,
                      min_contrast,
+                     min_component,
                  }| {
                     LocaliseSpec {
                         margin,
                         along_cap,
                         min_contrast,
+                        min_component,
                     }
                 },
             ),
@@ -110,11 +118,13 @@ impl From<PipelineSpec> for PipelineConfig {
                 internal_edges: c.internal_edges,
                 edge_ratio: c.edge_ratio,
                 min_contrast: c.min_contrast,
+                min_component: c.min_component,
             }),
             localise: s.localise.map(|l| LocaliseConfig {
                 margin: l.margin,
                 along_cap: l.along_cap,
                 min_contrast: l.min_contrast,
+                min_component: l.min_component,
             }),
         }
     }

@@ -26,6 +26,9 @@ pub struct TrackerConfig {
     /// A probe's winner replaces the neighbourhood's only when its distance is below this
     /// fraction of the neighbourhood's best (hysteresis against flicker).
     pub switch_ratio: f32,
+    /// The output payload is the distance-weighted mean (weights 1/distance) of the best this
+    /// many candidates; 1 gives the nearest entry's payload unchanged.
+    pub blend: usize,
 }
 
 impl Default for TrackerConfig {
@@ -38,6 +41,7 @@ impl Default for TrackerConfig {
             warmup_frames: 5,
             different_payload_rms: 10.0,
             switch_ratio: 1.0,
+            blend: 1,
         }
     }
 }
@@ -63,7 +67,11 @@ pub enum SearchMode {
     Initial,
     /// The neighbour classes of the previous winner.
     Neighbourhood,
-    /// A coarse-to-fine probe found a better match than the neighbourhood (a re-acquisition).
+    /// A coarse-to-fine probe found a better match outside the neighbourhood, with a payload
+    /// close to the neighbourhood's answer (the track continues, refined).
+    Refined,
+    /// A coarse-to-fine probe found a better match with a clearly different payload, or after a
+    /// detected loss: a re-acquisition.
     Reacquired,
 }
 
@@ -96,6 +104,7 @@ pub struct Tracker {
     local: SearchScratch,
     probe: SearchScratch,
     kept: Vec<Hit>,
+    output: Vec<f32>,
     previous: Option<ClassId>,
     typical: Option<f32>,
     frames: u64,
@@ -105,6 +114,11 @@ pub struct Tracker {
 impl Tracker {
     /// A tracker with the given configuration.
     pub fn new(config: TrackerConfig) -> Result<Self, TrackerError> {
+        if config.blend == 0 || config.blend > config.candidates {
+            return Err(TrackerError::Config(
+                "blend must lie in 1..=candidates".into(),
+            ));
+        }
         if config.candidates == 0 {
             return Err(TrackerError::Config("candidates must be at least 1".into()));
         }
@@ -137,6 +151,7 @@ impl Tracker {
             local: SearchScratch::new(),
             probe: SearchScratch::new(),
             kept,
+            output: Vec::new(),
             previous: None,
             typical: None,
             frames: 0,
@@ -159,6 +174,12 @@ impl Tracker {
     /// Frames stepped since the last reset.
     pub fn frames(&self) -> u64 {
         self.frames
+    }
+
+    /// The payload answered for the last frame (the blend of the best candidates, or the
+    /// winner's payload when `blend` is 1); empty before the first frame.
+    pub fn payload(&self) -> &[f32] {
+        &self.output
     }
 
     /// Re-acquisitions since the tracker was made.
@@ -204,12 +225,23 @@ impl Tracker {
                     } else {
                         probe_best < self.config.switch_ratio * local_best
                     };
-                    if wins && probe.first().map(|h| h.entry) != self.kept.first().map(|h| h.entry)
-                    {
-                        mode = SearchMode::Reacquired;
+                    let local_winner = self.kept.first().map(|h| h.entry);
+                    if let (true, Some(p), Some(l)) = (wins, probe.first(), local_winner) {
+                        if p.entry != l {
+                            let far = payload_far(
+                                index.payload(p.entry),
+                                index.payload(l),
+                                self.config.different_payload_rms,
+                            );
+                            mode = if lost || far {
+                                SearchMode::Reacquired
+                            } else {
+                                SearchMode::Refined
+                            };
+                        }
                     }
                     merge(&mut self.kept, probe, 2 * k);
-                    if mode != SearchMode::Reacquired && !wins {
+                    if !wins {
                         // Keep the neighbourhood's winner first (hysteresis).
                         promote_best_local(&mut self.kept, local_best);
                     }
@@ -224,6 +256,7 @@ impl Tracker {
             Some(_) => 0.0,
             None => 1.0,
         };
+        self.blend_payload(index);
         let reacquired = mode == SearchMode::Reacquired;
         if reacquired {
             self.reacquisitions += 1;
@@ -255,17 +288,46 @@ impl Tracker {
         })
     }
 
+    /// Fills `output` with the weighted mean payload of the best `blend` candidates.
+    fn blend_payload(&mut self, index: &Index) {
+        let dim = index.payload_dim();
+        // Sized once (the first frame): no allocation afterwards.
+        self.output.resize(dim, 0.0);
+        let n = self.config.blend.min(self.kept.len());
+        if n <= 1 {
+            if let Some(h) = self.kept.first() {
+                self.output.copy_from_slice(index.payload(h.entry));
+            }
+            return;
+        }
+        let floor = 1e-6 * (1.0 + self.kept[0].distance);
+        self.output.iter_mut().for_each(|v| *v = 0.0);
+        let mut total = 0.0f32;
+        for h in &self.kept[..n] {
+            let w = 1.0 / h.distance.max(floor);
+            total += w;
+            for (o, p) in self.output.iter_mut().zip(index.payload(h.entry)) {
+                *o += w * p;
+            }
+        }
+        self.output.iter_mut().for_each(|v| *v /= total);
+    }
+
     /// The best kept candidate whose payload differs clearly from the winner's.
     fn rival(&self, index: &Index, best: &Hit) -> Option<f32> {
         let a = index.payload(best.entry);
         let limit = self.config.different_payload_rms;
-        let limit_sq = limit * limit * a.len().max(1) as f32;
-        self.kept.iter().skip(1).find_map(|h| {
-            let b = index.payload(h.entry);
-            let d: f32 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
-            (d > limit_sq).then_some(h.distance)
-        })
+        self.kept
+            .iter()
+            .skip(1)
+            .find_map(|h| payload_far(a, index.payload(h.entry), limit).then_some(h.distance))
     }
+}
+
+/// True when two payloads differ by more than `rms` per component (root mean square).
+fn payload_far(a: &[f32], b: &[f32], rms: f32) -> bool {
+    let d: f32 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+    d > rms * rms * a.len().max(1) as f32
 }
 
 /// Merges `extra` (sorted) into `kept` (sorted), dropping duplicate entries, keeping at most

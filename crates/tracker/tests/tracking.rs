@@ -117,3 +117,52 @@ fn reset_starts_coarse_to_fine_again() {
     tracker.reset();
     assert_eq!(tracker.step(&index, &f).unwrap().mode, SearchMode::Initial);
 }
+
+#[test]
+fn blended_payload_is_a_weighted_mean_of_the_best_candidates() {
+    let index = toy_index();
+    let mut f = [0f32; DIM];
+    embed(0.41, 0.63, &mut f);
+    let mut one = Tracker::new(TrackerConfig::default()).unwrap();
+    assert!(one.payload().is_empty());
+    let est = one.step(&index, &f).unwrap();
+    assert_eq!(one.payload(), index.payload(est.entry));
+
+    let mut blended = Tracker::new(TrackerConfig {
+        blend: 4,
+        ..TrackerConfig::default()
+    })
+    .unwrap();
+    let est = blended.step(&index, &f).unwrap();
+    let mut scratch = SearchScratch::new();
+    let best4 = index.search_coarse(&f, 4, &mut scratch).unwrap().to_vec();
+    assert_eq!(best4[0].entry, est.entry);
+    for c in 0..2 {
+        let lo = best4
+            .iter()
+            .map(|h| index.payload(h.entry)[c])
+            .fold(f32::INFINITY, f32::min);
+        let hi = best4
+            .iter()
+            .map(|h| index.payload(h.entry)[c])
+            .fold(f32::NEG_INFINITY, f32::max);
+        let v = blended.payload()[c];
+        assert!(lo - 1e-3 <= v && v <= hi + 1e-3, "{v} outside [{lo}, {hi}]");
+    }
+    // Close to the truth (100·u, 100·v) within the grid spacing.
+    assert!((blended.payload()[0] - 41.0).abs() < 3.0 && (blended.payload()[1] - 63.0).abs() < 3.0);
+    assert!(
+        Tracker::new(TrackerConfig {
+            blend: 0,
+            ..TrackerConfig::default()
+        })
+        .is_err()
+    );
+    assert!(
+        Tracker::new(TrackerConfig {
+            blend: 99,
+            ..TrackerConfig::default()
+        })
+        .is_err()
+    );
+}

@@ -1,0 +1,105 @@
+//! The evaluation on the fixture database: report fields, the oracle floor, determinism of the
+//! accuracy figures, JSON and plot files.
+
+use std::path::PathBuf;
+
+use copycat_eval::{EvalOptions, evaluate, run};
+use hand_db::Database;
+
+fn fixture_db() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/db/small.ccdb")
+}
+
+fn small_options() -> EvalOptions {
+    let mut o = EvalOptions {
+        db: fixture_db(),
+        latency_frames: 200,
+        warmup_frames: 20,
+        ..EvalOptions::default()
+    };
+    o.synthetic.frames = 60;
+    o.synthetic.sequence_len = 30;
+    o
+}
+
+#[test]
+fn report_has_the_documented_fields_and_the_oracle_is_the_floor() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = small_options();
+    opts.json = Some(dir.path().join("eval.json"));
+    opts.plot = Some(dir.path().join("plot.png"));
+    let report = run(&opts).unwrap();
+    assert_eq!(report.frames, 60);
+    let db = Database::load(&fixture_db()).unwrap();
+    assert_eq!(report.db_entries, db.len());
+
+    let ex = report.exhaustive.as_ref().unwrap();
+    // The oracle minimises each frame's finger-joint squared error over the database.
+    assert!(report.oracle.finger.rms <= ex.finger.rms + 1e-9);
+    assert!(report.oracle.finger.rms <= report.tracker.finger.rms + 1e-9);
+    for s in [&report.tracker, ex, &report.oracle] {
+        let f = &s.finger;
+        assert!(f.std >= 0.0 && f.mae <= f.rms + 1e-9 && f.p95 >= 0.0);
+        assert!(f.rms * f.rms + 1e-6 >= f.std * f.std);
+        assert_eq!(s.per_joint.len(), 22);
+        assert_eq!(s.per_joint[2].name, "thumb_ip");
+    }
+    let a = report.agreement_with_exhaustive.unwrap();
+    assert!((0.0..=1.0).contains(&a));
+    assert!(report.latency_us.p50 > 0.0 && report.latency_us.p99 >= report.latency_us.p50);
+    assert!(report.latency_us.max >= report.latency_us.p99 && report.fps > 0.0);
+
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(opts.json.as_ref().unwrap()).unwrap())
+            .unwrap();
+    for key in [
+        "frames",
+        "db_entries",
+        "agreement_with_exhaustive",
+        "reacquisitions",
+        "fps",
+    ] {
+        assert!(json.get(key).is_some(), "missing {key}");
+    }
+    for est in ["tracker", "exhaustive", "oracle"] {
+        for key in ["mean", "std", "mae", "rms", "p95"] {
+            assert!(json[est]["finger"][key].is_number(), "{est}.finger.{key}");
+        }
+        assert!(json[est]["wrist"]["mae"].is_number());
+        let pj = json[est]["per_joint"].as_array().unwrap();
+        assert_eq!(pj.len(), 22);
+        assert!(pj[0]["name"].is_string() && pj[0]["mae"].is_number() && pj[0]["std"].is_number());
+    }
+    for key in ["p50", "p99", "max"] {
+        assert!(json["latency_us"][key].is_number());
+    }
+    let img = image::open(opts.plot.as_ref().unwrap()).unwrap();
+    assert_eq!(img.width(), 1000);
+    assert!(img.height() >= 3 * 100);
+}
+
+#[test]
+fn accuracy_figures_are_reproducible() {
+    let db = Database::load(&fixture_db()).unwrap();
+    let mut opts = small_options();
+    opts.synthetic.frames = 30;
+    opts.latency_frames = 10;
+    let (a, _) = evaluate(&db, &opts).unwrap();
+    let (b, _) = evaluate(&db, &opts).unwrap();
+    assert_eq!(a.tracker, b.tracker);
+    assert_eq!(a.exhaustive, b.exhaustive);
+    assert_eq!(a.oracle, b.oracle);
+    assert_eq!(a.agreement_with_exhaustive, b.agreement_with_exhaustive);
+}
+
+#[test]
+fn missing_database_and_bad_options_are_errors() {
+    let mut opts = small_options();
+    opts.db = PathBuf::from("/nonexistent/db.ccdb");
+    let err = run(&opts).unwrap_err();
+    assert!(err.to_string().contains("/nonexistent/db.ccdb"), "{err}");
+    let db = Database::load(&fixture_db()).unwrap();
+    let mut opts = small_options();
+    opts.synthetic.frames = 0;
+    assert!(evaluate(&db, &opts).is_err());
+}
