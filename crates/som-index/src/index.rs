@@ -168,7 +168,9 @@ fn keep_best(v: &mut Vec<(f32, u32)>, keep: usize) {
 /// Whether `v` is stored exactly by a byte.
 #[inline]
 fn byte_exact(v: f32) -> bool {
-    (0.0..=255.0).contains(&v) && v.fract() == 0.0
+    // A cast round trip, not `fract()`: on baseline x86-64 `fract` is a libm call, and this
+    // runs on every component of every query.
+    (0.0..=255.0).contains(&v) && (v as u8) as f32 == v
 }
 
 fn check_vector(what: &'static str, v: &[f32], dim: usize) -> Result<(), IndexError> {
