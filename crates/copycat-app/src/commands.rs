@@ -1,0 +1,186 @@
+//! Command-line interface: every option has a documented default, so each command runs on
+//! built-in defaults.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+
+/// Where the default database lives (built on first use by `copycat demo`).
+pub const DEFAULT_DB: &str = "target/copycat-db.bin";
+/// The default robot hand: 22 MIT-mode joints, one per human angle.
+pub const DEFAULT_ROBOT: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../fixtures/robot-hands/mit-22.toml"
+);
+
+/// A robot hand that copies a human hand seen by one camera.
+#[derive(Parser, Debug)]
+#[command(name = "copycat", version, about, arg_required_else_help = true)]
+pub struct Cli {
+    /// Log debug messages to stderr (or set RUST_LOG).
+    #[arg(long, short, global = true)]
+    pub verbose: bool,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Synthetic camera → tracker → simulated robot hand over a simulated CAN bus.
+    Demo(DemoArgs),
+    /// Accuracy and speed on held-out sequences: tracker, exhaustive search and oracle.
+    Eval(EvalArgs),
+    /// Estimate the 22 angles of hand photographs (PNG, JPEG, PGM), one CSV row per image.
+    Estimate(EstimateArgs),
+    /// Live: a V4L2 camera drives a robot hand on a SocketCAN bus.
+    Run(RunArgs),
+    /// Build or inspect a database file.
+    #[command(subcommand)]
+    Db(DbCommand),
+}
+
+/// Database location shared by the commands that need one.
+#[derive(Args, Debug, Clone)]
+pub struct DbArg {
+    /// The database file; `copycat demo` builds the default one there if it is missing.
+    #[arg(long, default_value = DEFAULT_DB)]
+    pub db: PathBuf,
+}
+
+/// Options of `copycat demo`.
+#[derive(Args, Debug)]
+pub struct DemoArgs {
+    #[command(flatten)]
+    pub db: DbArg,
+    /// Frames of the held-out synthetic sequence.
+    #[arg(long, default_value_t = 600)]
+    pub frames: usize,
+    /// Seed of the held-out sequence (individuals, poses, appearance).
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Robot-hand description (TOML).
+    #[arg(long, default_value = DEFAULT_ROBOT)]
+    pub robot: PathBuf,
+    /// Write the CAN traffic as a candump -L log here.
+    #[arg(long, default_value = "target/copycat-demo.log")]
+    pub log: PathBuf,
+    /// Entries of the database built when `--db` is missing.
+    #[arg(long, default_value_t = 15_000)]
+    pub entries: usize,
+    /// Print a line every this many frames.
+    #[arg(long, default_value_t = 50)]
+    pub every: usize,
+}
+
+/// Options of `copycat eval` (the same evaluation as `cargo xtask eval`).
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    pub db: DbArg,
+    /// Held-out frames evaluated for accuracy.
+    #[arg(long)]
+    pub frames: Option<usize>,
+    /// Seed of the held-out sequences.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Write the JSON report here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write the Fig. 9 style plot (PNG) here.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Skip exhaustive search (for very large databases).
+    #[arg(long)]
+    pub no_exhaustive: bool,
+}
+
+/// Options of `copycat estimate`.
+#[derive(Args, Debug)]
+pub struct EstimateArgs {
+    #[command(flatten)]
+    pub db: DbArg,
+    /// Mirror the images first (a left hand against a right-hand database).
+    #[arg(long)]
+    pub mirror: bool,
+    /// Image files or directories of images.
+    #[arg(required = true)]
+    pub images: Vec<PathBuf>,
+}
+
+/// Options of `copycat run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub db: DbArg,
+    /// V4L2 camera device.
+    #[arg(long, default_value = "/dev/video0")]
+    pub camera: PathBuf,
+    /// Robot-hand description (TOML); its `[bus] interface` names the CAN interface.
+    #[arg(long, default_value = DEFAULT_ROBOT)]
+    pub robot: PathBuf,
+    /// Override the CAN interface of the robot file.
+    #[arg(long)]
+    pub bus: Option<String>,
+    /// Also log the CAN traffic (candump -L) here.
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Stop after this many frames (default: until Ctrl-C).
+    #[arg(long)]
+    pub frames: Option<u64>,
+}
+
+/// `copycat db ...`.
+#[derive(Subcommand, Debug)]
+pub enum DbCommand {
+    /// Build a database (the same builder as `cargo xtask train`).
+    Build {
+        /// Entries.
+        #[arg(long, default_value_t = 15_000)]
+        entries: usize,
+        /// Seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output file.
+        #[arg(long, default_value = DEFAULT_DB)]
+        out: PathBuf,
+        /// Key postures (TOML); default: the built-in fixtures/postures.toml.
+        #[arg(long)]
+        postures: Option<PathBuf>,
+    },
+    /// Print a database's header and class statistics.
+    Info {
+        /// The database file.
+        #[arg(default_value = DEFAULT_DB)]
+        path: PathBuf,
+    },
+}
+
+/// `copycat eval`: the evaluation library's defaults, with the given overrides.
+pub fn eval(args: &EvalArgs) -> Result<()> {
+    let mut opts = copycat_eval::EvalOptions {
+        db: args.db.db.clone(),
+        ..Default::default()
+    };
+    if let Some(f) = args.frames {
+        opts.synthetic.frames = f;
+    }
+    if let Some(s) = args.seed {
+        opts.synthetic.seed = s;
+    }
+    opts.json = args.json.clone();
+    opts.plot = args.plot.clone();
+    opts.exhaustive = !args.no_exhaustive;
+    if !opts.db.exists() {
+        anyhow::bail!(
+            "no database at {}: build one with `copycat db build --out {}` or `cargo xtask train`",
+            opts.db.display(),
+            opts.db.display()
+        );
+    }
+    let report = copycat_eval::run(&opts).context("evaluation failed")?;
+    println!("{}", copycat_eval::format_report(&report));
+    Ok(())
+}

@@ -1,0 +1,106 @@
+//! `copycat db build` and `copycat db info`, and the demo's build-on-first-use.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use hand_db::{BuildConfig, Database};
+
+use crate::commands::DbCommand;
+
+/// Runs a `copycat db` subcommand.
+pub fn run(cmd: &DbCommand) -> Result<()> {
+    match cmd {
+        DbCommand::Build {
+            entries,
+            seed,
+            out,
+            postures,
+        } => {
+            let postures = match postures {
+                Some(p) => hand_model::load_postures(p)?,
+                None => hand_model::default_postures()?,
+            };
+            build(out, *entries, *seed, postures)?;
+            Ok(())
+        }
+        DbCommand::Info { path } => {
+            let db = Database::load(path)?;
+            print_info(path, &db);
+            Ok(())
+        }
+    }
+}
+
+/// Builds a database with the given size and seed and writes it atomically to `out`.
+pub fn build(
+    out: &Path,
+    entries: usize,
+    seed: u64,
+    postures: Vec<hand_model::KeyPosture>,
+) -> Result<Database> {
+    let mut config = BuildConfig::new(postures);
+    config.entries = entries;
+    config.seed = seed;
+    config.progress = true;
+    let (db, report) = hand_db::build(&config).context("building the database")?;
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    db.save(out)
+        .with_context(|| format!("writing {}", out.display()))?;
+    let peak = report.peak_rss_kib.map_or("unknown".to_string(), |k| {
+        format!("{:.1} MiB", k as f64 / 1024.0)
+    });
+    eprintln!(
+        "built {} entries in {:.1} s on {} threads (render {:.1} s, features {:.1} s, index {:.1} s CPU/wall), peak memory {peak}: {}",
+        report.entries,
+        report.wall.as_secs_f64(),
+        report.threads,
+        report.stages.render.as_secs_f64(),
+        report.stages.features.as_secs_f64(),
+        report.stages.index.as_secs_f64(),
+        out.display()
+    );
+    Ok(db)
+}
+
+/// Loads the database at `path`, building the default one there first if the file is missing.
+pub fn load_or_build(path: &Path, entries: usize) -> Result<Database> {
+    if path.exists() {
+        return Database::load(path).with_context(|| format!("loading {}", path.display()));
+    }
+    eprintln!(
+        "no database at {}: building the default one ({entries} entries, seed 1), once",
+        path.display()
+    );
+    build(path, entries, 1, hand_model::default_postures()?)
+}
+
+fn print_info(path: &Path, db: &Database) {
+    let h = db.header();
+    let index = db.index();
+    let classes = index.bottom_class_count();
+    let mut sizes: Vec<usize> = (0..classes as u32)
+        .map(|c| index.members(c).len())
+        .collect();
+    sizes.sort_unstable();
+    println!("{}", path.display());
+    println!("  format version   {}", h.format_version);
+    println!("  entries          {}", h.entries);
+    println!("  features/entry   {}", h.feature_dim);
+    println!("  angles/entry     {}", h.payload_dim);
+    println!("  seed             {}", h.seed);
+    println!("  key postures     {}", h.postures.len());
+    println!(
+        "  individuals      {}",
+        db.individuals().iter().max().map_or(0, |m| m + 1)
+    );
+    println!("  bottom classes   {classes}");
+    if let (Some(min), Some(max)) = (sizes.first(), sizes.last()) {
+        println!(
+            "  class sizes      min {min}, median {}, max {max}",
+            sizes[sizes.len() / 2]
+        );
+    }
+    println!("  built by         {}", h.builder);
+}

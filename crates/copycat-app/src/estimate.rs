@@ -1,0 +1,61 @@
+//! `copycat estimate IMAGE...`: each image searched on its own (coarse-to-fine, as a first
+//! frame), one CSV row per image with the 22 angles under their CyberGlove names.
+
+use std::io::Write;
+
+use anyhow::{Context, Result};
+use camera::{FrameSource, GreyFrame, ImageFiles};
+use hand_db::Database;
+
+use crate::commands::EstimateArgs;
+use crate::vision::Vision;
+
+/// Runs the command.
+pub fn run(args: &EstimateArgs) -> Result<()> {
+    let db = Database::load(&args.db.db).with_context(|| {
+        format!(
+            "loading {} (build one with `copycat db build` or run `copycat demo`)",
+            args.db.db.display()
+        )
+    })?;
+    let mut paths = Vec::new();
+    for p in &args.images {
+        paths.extend(ImageFiles::open(p)?.paths().iter().cloned());
+    }
+    let mut files = ImageFiles::from_list(paths.clone())?;
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    write!(out, "image,distance,confidence")?;
+    for name in hand_model::JOINT_NAMES {
+        write!(out, ",{name}")?;
+    }
+    writeln!(out)?;
+    let mut frame = GreyFrame::default();
+    for path in &paths {
+        if !files.next_into(&mut frame)? {
+            break;
+        }
+        if args.mirror {
+            for row in frame.data.chunks_mut(frame.width.max(1)) {
+                row.reverse();
+            }
+        }
+        // A fresh tracker per image: every image is a first frame.
+        let mut vision = Vision::new(&db)?;
+        let r = vision
+            .step(&db, &frame)
+            .with_context(|| format!("estimating {}", path.display()))?;
+        write!(
+            out,
+            "{},{:.1},{:.3}",
+            path.display(),
+            r.estimate.distance,
+            r.estimate.confidence
+        )?;
+        for a in db.angles(r.estimate.entry) {
+            write!(out, ",{a:.1}")?;
+        }
+        writeln!(out)?;
+    }
+    Ok(())
+}

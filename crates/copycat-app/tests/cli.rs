@@ -1,0 +1,163 @@
+//! The `copycat` binary end to end, on the small fixture database.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn fixture_db() -> PathBuf {
+    root().join("fixtures/db/small.ccdb")
+}
+
+fn copycat(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_copycat"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("the binary runs")
+}
+
+fn text(out: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn demo_tracks_drives_the_simulated_hand_and_disables_it_at_the_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("demo.log");
+    let db = fixture_db();
+    let out = copycat(&[
+        "demo",
+        "--db",
+        db.to_str().unwrap(),
+        "--frames",
+        "40",
+        "--every",
+        "10",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "demo failed: {stdout}\n{stderr}");
+    assert!(
+        stdout.contains("40 frames: finger-joint mean absolute error"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("motors disabled"), "{stdout}");
+
+    // The log is a valid candump -L session: enter motor mode first, exit motor mode last,
+    // for each of the 22 MIT motors.
+    let entries = motor_bus::read_log(&log).unwrap();
+    assert!(
+        entries.len() > 40 * 22,
+        "only {} frames logged",
+        entries.len()
+    );
+    let exit = [0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFD];
+    let enter = [0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFC];
+    for id in 1..=22u32 {
+        let mine: Vec<_> = entries.iter().filter(|e| e.frame.id() == id).collect();
+        assert_eq!(
+            mine.first().map(|e| e.frame.data()),
+            Some(&enter[..]),
+            "motor {id} not enabled first"
+        );
+        assert_eq!(
+            mine.last().map(|e| e.frame.data()),
+            Some(&exit[..]),
+            "motor {id} not disabled last"
+        );
+    }
+}
+
+#[test]
+fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
+    let db = fixture_db();
+    let photos = root().join("fixtures/sign-digits");
+    let out = copycat(&[
+        "estimate",
+        "--db",
+        db.to_str().unwrap(),
+        photos.to_str().unwrap(),
+    ]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "estimate failed: {stderr}");
+    let mut lines = stdout.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 3 + 22);
+    assert_eq!(&header[3..], &hand_model::JOINT_NAMES[..]);
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 10, "{stdout}");
+    for row in rows {
+        let cols: Vec<&str> = row.split(',').collect();
+        assert_eq!(cols.len(), 25, "{row}");
+        for c in &cols[1..] {
+            let v: f32 = c
+                .parse()
+                .unwrap_or_else(|_| panic!("not a number: {c} in {row}"));
+            assert!(v.is_finite());
+        }
+    }
+}
+
+#[test]
+fn a_missing_database_is_a_clear_error() {
+    let out = copycat(&[
+        "estimate",
+        "--db",
+        "/nonexistent/copycat.db",
+        "fixtures/sign-digits",
+    ]);
+    let (_, stderr) = text(&out);
+    assert!(!out.status.success());
+    assert!(stderr.contains("/nonexistent/copycat.db"), "{stderr}");
+}
+
+#[test]
+fn a_corrupt_database_is_a_clear_error_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.ccdb");
+    let mut bytes = std::fs::read(fixture_db()).unwrap();
+    bytes.truncate(bytes.len() / 2);
+    std::fs::write(&bad, bytes).unwrap();
+    let out = copycat(&["db", "info", bad.to_str().unwrap()]);
+    let (_, stderr) = text(&out);
+    assert!(!out.status.success());
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(
+        stderr.contains("bad.ccdb") || stderr.to_lowercase().contains("truncat"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn run_without_hardware_says_what_is_missing() {
+    let db = fixture_db();
+    let out = copycat(&[
+        "run",
+        "--db",
+        db.to_str().unwrap(),
+        "--camera",
+        "/dev/video-copycat-test",
+    ]);
+    let (_, stderr) = text(&out);
+    assert!(!out.status.success());
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    // Built with `v4l` the device cannot be opened; built without, the feature is named.
+    assert!(stderr.contains("/dev/video-copycat-test"), "{stderr}");
+}
+
+#[test]
+fn db_info_reports_the_fixture_database() {
+    let db = fixture_db();
+    let out = copycat(&["db", "info", db.to_str().unwrap()]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stdout.contains("features/entry   1600"), "{stdout}");
+    assert!(stdout.contains("angles/entry     22"), "{stdout}");
+}
