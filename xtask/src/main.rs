@@ -1,7 +1,7 @@
 //! `cargo xtask`: project automation (matklad's xtask convention). One module per command.
 
-mod fixtures;
 mod eval;
+mod fixtures;
 mod gallery;
 mod train;
 
