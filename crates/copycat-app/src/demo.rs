@@ -65,8 +65,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         robot.control.rate_hz
     );
     println!(
-        "{:>6} {:>9} {:>10} {:>10} {:>9} {:>8}  {}",
-        "frame", "err(°)", "feat(µs)", "search(µs)", "conf", "robot(°)", "mode"
+        "{:>6} {:>9} {:>10} {:>10} {:>9} {:>8}  mode",
+        "frame", "err(°)", "feat(µs)", "search(µs)", "conf", "robot(°)"
     );
 
     let mut frame = GreyFrame::default();
@@ -85,8 +85,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             .angles;
         let r = vision.step(&db, &frame)?;
         latencies.push((r.features_time + r.search_time).as_secs_f64() * 1e6);
-        for j in 0..FINGER_JOINTS {
-            let e = f64::from((r.hand.angles_deg[j] - truth[j]).abs());
+        for (est, tru) in r.hand.angles_deg.iter().zip(&truth).take(FINGER_JOINTS) {
+            let e = f64::from((est - tru).abs());
             abs_err_sum += e;
             window_err += e;
         }
