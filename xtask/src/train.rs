@@ -38,6 +38,12 @@ pub struct TrainArgs {
     /// Entries per parallel chunk.
     #[arg(long, default_value_t = 4096)]
     pub chunk: usize,
+    /// Contours without internal edges (silhouette only), through hlac's public config.
+    #[arg(long)]
+    pub silhouette_only: bool,
+    /// No position correction (the paper's fixed placement).
+    #[arg(long)]
+    pub no_localise: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -58,6 +64,14 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
     cfg.sampling.max_blend = args.max_blend;
     cfg.sampling.jitter_deg = args.jitter;
     cfg.chunk = args.chunk;
+    if args.silhouette_only {
+        if let Some(c) = cfg.pipeline.contour.as_mut() {
+            c.internal_edges = false;
+        }
+    }
+    if args.no_localise {
+        cfg.pipeline.localise = None;
+    }
     cfg.progress = !args.quiet;
     Ok(cfg)
 }

@@ -28,7 +28,8 @@ pub struct Sampling {
     /// Number of distinct individuals (hand shapes); entry `i` belongs to `i % individuals`.
     pub individuals: usize,
     /// Largest number of key postures blended into one entry: 2 is the paper's linear
-    /// interpolation between two postures; 3 also fills the triangles between them.
+    /// interpolation between two postures; 3 (the default) also fills the triangles between
+    /// them, which lowers the oracle floor from 4.1° to 2.9° RMS (docs/accuracy.md).
     pub max_blend: usize,
     /// Fraction of entries that blend `max_blend` postures (when it is 3); the rest blend 2.
     pub triple_fraction: f32,
@@ -40,7 +41,7 @@ impl Default for Sampling {
     fn default() -> Self {
         Self {
             individuals: 32,
-            max_blend: 2,
+            max_blend: 3,
             triple_fraction: 0.5,
             jitter_deg: 0.0,
         }

@@ -41,7 +41,7 @@ impl Default for TrackerConfig {
             warmup_frames: 5,
             different_payload_rms: 10.0,
             switch_ratio: 1.0,
-            blend: 1,
+            blend: 4,
         }
     }
 }

@@ -123,7 +123,11 @@ fn blended_payload_is_a_weighted_mean_of_the_best_candidates() {
     let index = toy_index();
     let mut f = [0f32; DIM];
     embed(0.41, 0.63, &mut f);
-    let mut one = Tracker::new(TrackerConfig::default()).unwrap();
+    let mut one = Tracker::new(TrackerConfig {
+        blend: 1,
+        ..TrackerConfig::default()
+    })
+    .unwrap();
     assert!(one.payload().is_empty());
     let est = one.step(&index, &f).unwrap();
     assert_eq!(one.payload(), index.payload(est.entry));
