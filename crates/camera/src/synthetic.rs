@@ -15,14 +15,7 @@ const TAG_INDIVIDUAL: u64 = 0x4845_4c44_4f55_5449; // "HELDOUTI"
 const TAG_APPEARANCE: u64 = 0x4845_4c44_4f55_5441; // "HELDOUTA"
 const TAG_TRAJECTORY: u64 = 0x4845_4c44_4f55_5454; // "HELDOUTT"
 
-/// Mixes a seed, a domain tag and an index into one 64-bit seed (splitmix64 finaliser).
-pub fn mix_seed(seed: u64, tag: u64, index: u64) -> u64 {
-    let mut z =
-        seed ^ tag.rotate_left(17) ^ index.wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(31);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
+pub use hand_model::mix_seed;
 
 /// How the held-out sequences are drawn. The defaults are what the accuracy figures quote.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -13,14 +13,7 @@ use crate::DbError;
 const TAG_ENTRY: u64 = 0x4442_454e_5452_5900; // "DBENTRY"
 const TAG_INDIVIDUAL: u64 = 0x4442_494e_4449_5600; // "DBINDIV"
 
-/// Mixes a seed, a domain tag and an index into one 64-bit seed (splitmix64 finaliser).
-pub fn mix_seed(seed: u64, tag: u64, index: u64) -> u64 {
-    let mut z =
-        seed ^ tag.rotate_left(17) ^ index.wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(31);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
+pub use hand_model::mix_seed;
 
 /// How poses are drawn from the key postures.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -25,3 +25,14 @@ pub use postures::{
 pub use shape::{
     DEFAULT_HAND_BREADTH, DEFAULT_HAND_LENGTH, Digit, DigitShape, HandShape, ShapeError,
 };
+
+/// Mixes a seed, a domain tag and an index into one 64-bit seed (splitmix64 finaliser): one
+/// independent RNG stream per (purpose, item), so parallel work stays deterministic. Shared by
+/// the database builder and the held-out camera sequences, which use different tags.
+pub fn mix_seed(seed: u64, tag: u64, index: u64) -> u64 {
+    let mut z =
+        seed ^ tag.rotate_left(17) ^ index.wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(31);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
