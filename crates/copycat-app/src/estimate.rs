@@ -31,6 +31,7 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
     }
     writeln!(out)?;
     let mut frame = GreyFrame::default();
+    let mut vision = Vision::new(&db)?;
     for path in &paths {
         if !files.next_into(&mut frame)? {
             break;
@@ -40,8 +41,8 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
                 row.reverse();
             }
         }
-        // A fresh tracker per image: every image is a first frame.
-        let mut vision = Vision::new(&db)?;
+        // Every image is a first frame: no history carries over from the previous one.
+        vision.reset();
         let r = vision
             .step(&db, &frame)
             .with_context(|| format!("estimating {}", path.display()))?;

@@ -44,6 +44,11 @@ impl Vision {
         })
     }
 
+    /// Forgets the history: the next frame is searched coarse-to-fine, as a first frame.
+    pub fn reset(&mut self) {
+        self.tracker.reset();
+    }
+
     /// Re-acquisitions so far.
     pub fn reacquisitions(&self) -> u64 {
         self.tracker.reacquisitions()
