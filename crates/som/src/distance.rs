@@ -234,12 +234,19 @@ unsafe fn squared_euclidean_u8_avx512(a: &[f32], b: &[u8], bound: f32) -> f32 {
 
 type KernelBytes = fn(&[u8], &[u8], f32) -> f32;
 
+/// Bytes summed between two checks of the early-abandon bound by the byte kernels (the sum is
+/// exact in integers, so the block size changes only how early a row is abandoned).
+const BYTE_BLOCK: usize = 512;
+
 fn kernel_bytes() -> KernelBytes {
     static KERNEL: OnceLock<KernelBytes> = OnceLock::new();
     *KERNEL.get_or_init(|| {
         #[cfg(all(target_arch = "x86_64", som_avx512))]
         {
             if std::arch::is_x86_feature_detected!("avx512bw") {
+                if std::arch::is_x86_feature_detected!("avx512vnni") {
+                    return avx512_vnni_bytes_entry;
+                }
                 return avx512_bytes_entry;
             }
         }
@@ -257,6 +264,11 @@ fn kernel_bytes() -> KernelBytes {
 /// as the nearest `f32`; early abandon as in [`squared_euclidean_bounded`]. Every kernel gives
 /// the same result. For queries that are themselves integer counts (a camera frame's HLAC
 /// features), the fastest path.
+///
+/// The SIMD kernels take a short path for bytes below 128 (binary HLAC counts on 8×8 cells
+/// are at most 64): the difference then fits a signed byte and its square is summed by the
+/// byte multiply-add instructions, 64 bytes per step. A block holding any byte of 128 or more
+/// is summed again by the general (widening) path, so the result is exact for every input.
 #[inline]
 pub fn squared_euclidean_bytes_bounded(a: &[u8], b: &[u8], bound: f32) -> f32 {
     kernel_bytes()(a, b, bound)
@@ -280,6 +292,18 @@ pub fn squared_euclidean_bytes_portable(a: &[u8], b: &[u8], bound: f32) -> f32 {
     total as f32
 }
 
+/// Exact sum of squared differences of two equal-length byte slices (any values): the
+/// fallback of the SIMD byte kernels for a block holding a byte of 128 or more.
+#[cfg(target_arch = "x86_64")]
+#[cold]
+#[inline(never)]
+fn bytes_block_exact(a: &[u8], b: &[u8]) -> u64 {
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| (x as i64 - y as i64).pow(2) as u64)
+        .sum()
+}
+
 #[cfg(target_arch = "x86_64")]
 fn avx2_bytes_entry(a: &[u8], b: &[u8], bound: f32) -> f32 {
     // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX2.
@@ -294,28 +318,33 @@ unsafe fn squared_euclidean_bytes_avx2(a: &[u8], b: &[u8], bound: f32) -> f32 {
     let (pa, pb) = (a.as_ptr(), b.as_ptr());
     let mut total = 0u64;
     let mut start = 0;
-    // SAFETY: every load reads 16 bytes at offsets `i..i + 16 <= n`, inside both slices.
+    // SAFETY: every load reads 32 bytes at offsets `i..i + 32 <= n`, inside both slices.
     unsafe {
+        let ones = _mm256_set1_epi16(1);
         while start < n {
-            let end = (start + BLOCK).min(n);
+            let end = (start + BYTE_BLOCK).min(n);
             let mut acc = _mm256_setzero_si256();
+            let mut high = _mm256_setzero_si256();
             let mut i = start;
-            while i + 16 <= end {
-                let x = _mm256_cvtepu8_epi16(_mm_loadu_si128(pa.add(i) as *const __m128i));
-                let y = _mm256_cvtepu8_epi16(_mm_loadu_si128(pb.add(i) as *const __m128i));
-                let d = _mm256_sub_epi16(x, y);
-                acc = _mm256_add_epi32(acc, _mm256_madd_epi16(d, d));
-                i += 16;
+            while i + 32 <= end {
+                let x = _mm256_loadu_si256(pa.add(i) as *const __m256i);
+                let y = _mm256_loadu_si256(pb.add(i) as *const __m256i);
+                high = _mm256_or_si256(high, _mm256_or_si256(x, y));
+                // |x − y| ≤ 127 when both are below 128; pairs of squares ≤ 2 × 127² fit i16.
+                let d = _mm256_abs_epi8(_mm256_sub_epi8(x, y));
+                let sq = _mm256_madd_epi16(_mm256_maddubs_epi16(d, d), ones);
+                acc = _mm256_add_epi32(acc, sq);
+                i += 32;
             }
-            let mut lanes = [0i32; 8];
-            _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, acc);
-            let mut s: i64 = lanes.iter().map(|&v| v as i64).sum();
-            while i < end {
-                let d = *pa.add(i) as i64 - *pb.add(i) as i64;
-                s += d * d;
-                i += 1;
-            }
-            total += s as u64;
+            let s = if _mm256_movemask_epi8(high) == 0 {
+                let mut lanes = [0i32; 8];
+                _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, acc);
+                let vec: u64 = lanes.iter().map(|&v| v as u64).sum();
+                vec + bytes_block_exact(&a[i..end], &b[i..end])
+            } else {
+                bytes_block_exact(&a[start..end], &b[start..end])
+            };
+            total += s;
             if total as f32 > bound {
                 return total as f32;
             }
@@ -336,6 +365,15 @@ fn avx512_bytes_entry(a: &[u8], b: &[u8], bound: f32) -> f32 {
 // Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
 #[allow(clippy::incompatible_msrv)]
 #[cfg(all(target_arch = "x86_64", som_avx512))]
+fn avx512_vnni_bytes_entry(a: &[u8], b: &[u8], bound: f32) -> f32 {
+    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX-512BW and VNNI.
+    unsafe { squared_euclidean_bytes_avx512_vnni(a, b, bound) }
+}
+
+/// The AVX-512BW byte kernel (without VNNI).
+// Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
+#[allow(clippy::incompatible_msrv)]
+#[cfg(all(target_arch = "x86_64", som_avx512))]
 #[target_feature(enable = "avx512f,avx512bw")]
 unsafe fn squared_euclidean_bytes_avx512(a: &[u8], b: &[u8], bound: f32) -> f32 {
     use std::arch::x86_64::*;
@@ -343,26 +381,97 @@ unsafe fn squared_euclidean_bytes_avx512(a: &[u8], b: &[u8], bound: f32) -> f32 
     let (pa, pb) = (a.as_ptr(), b.as_ptr());
     let mut total = 0u64;
     let mut start = 0;
-    // SAFETY: every load reads 32 bytes at offsets `i..i + 32 <= n`, inside both slices.
+    // SAFETY: full loads read 64 bytes at `i..i + 64 <= n`; the last partial step uses masked
+    // loads that touch only the bytes `i..end`, inside both slices.
+    unsafe {
+        let ones = _mm512_set1_epi16(1);
+        while start < n {
+            let end = (start + BYTE_BLOCK).min(n);
+            let mut acc = _mm512_setzero_si512();
+            let mut high = _mm512_setzero_si512();
+            let mut i = start;
+            while i < end {
+                let m: __mmask64 = if end - i >= 64 {
+                    u64::MAX
+                } else {
+                    (1u64 << (end - i)) - 1
+                };
+                let x = _mm512_maskz_loadu_epi8(m, pa.add(i) as *const i8);
+                let y = _mm512_maskz_loadu_epi8(m, pb.add(i) as *const i8);
+                high = _mm512_or_si512(high, _mm512_or_si512(x, y));
+                // |x − y| ≤ 127 when both are below 128; pairs of squares ≤ 2 × 127² fit i16.
+                let d = _mm512_abs_epi8(_mm512_sub_epi8(x, y));
+                let sq = _mm512_madd_epi16(_mm512_maddubs_epi16(d, d), ones);
+                acc = _mm512_add_epi32(acc, sq);
+                i += 64;
+            }
+            let s = if _mm512_movepi8_mask(high) == 0 {
+                _mm512_reduce_add_epi32(acc) as u32 as u64
+            } else {
+                bytes_block_exact(&a[start..end], &b[start..end])
+            };
+            total += s;
+            if total as f32 > bound {
+                return total as f32;
+            }
+            start = end;
+        }
+    }
+    total as f32
+}
+
+/// The AVX-512 byte kernel with VNNI: one `vpdpbusd` sums four squares per lane.
+// Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
+#[allow(clippy::incompatible_msrv)]
+#[cfg(all(target_arch = "x86_64", som_avx512))]
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+unsafe fn squared_euclidean_bytes_avx512_vnni(a: &[u8], b: &[u8], bound: f32) -> f32 {
+    use std::arch::x86_64::*;
+    let n = a.len().min(b.len());
+    let (pa, pb) = (a.as_ptr(), b.as_ptr());
+    let mut total = 0u64;
+    let mut start = 0;
+    // SAFETY: as in `squared_euclidean_bytes_avx512`.
     unsafe {
         while start < n {
-            let end = (start + BLOCK).min(n);
-            let mut acc = _mm512_setzero_si512();
+            let end = (start + BYTE_BLOCK).min(n);
+            // Two accumulators: `vpdpbusd` has a few cycles of latency.
+            let mut acc0 = _mm512_setzero_si512();
+            let mut acc1 = _mm512_setzero_si512();
+            let mut high = _mm512_setzero_si512();
             let mut i = start;
-            while i + 32 <= end {
-                let x = _mm512_cvtepu8_epi16(_mm256_loadu_si256(pa.add(i) as *const __m256i));
-                let y = _mm512_cvtepu8_epi16(_mm256_loadu_si256(pb.add(i) as *const __m256i));
-                let d = _mm512_sub_epi16(x, y);
-                acc = _mm512_add_epi32(acc, _mm512_madd_epi16(d, d));
-                i += 32;
+            while i + 128 <= end {
+                let x0 = _mm512_loadu_si512(pa.add(i) as *const __m512i);
+                let y0 = _mm512_loadu_si512(pb.add(i) as *const __m512i);
+                let x1 = _mm512_loadu_si512(pa.add(i + 64) as *const __m512i);
+                let y1 = _mm512_loadu_si512(pb.add(i + 64) as *const __m512i);
+                high = _mm512_ternarylogic_epi32::<0xFE>(high, x0, y0);
+                high = _mm512_ternarylogic_epi32::<0xFE>(high, x1, y1);
+                let d0 = _mm512_abs_epi8(_mm512_sub_epi8(x0, y0));
+                let d1 = _mm512_abs_epi8(_mm512_sub_epi8(x1, y1));
+                acc0 = _mm512_dpbusd_epi32(acc0, d0, d0);
+                acc1 = _mm512_dpbusd_epi32(acc1, d1, d1);
+                i += 128;
             }
-            let mut s = _mm512_reduce_add_epi32(acc) as i64;
             while i < end {
-                let d = *pa.add(i) as i64 - *pb.add(i) as i64;
-                s += d * d;
-                i += 1;
+                let m: __mmask64 = if end - i >= 64 {
+                    u64::MAX
+                } else {
+                    (1u64 << (end - i)) - 1
+                };
+                let x = _mm512_maskz_loadu_epi8(m, pa.add(i) as *const i8);
+                let y = _mm512_maskz_loadu_epi8(m, pb.add(i) as *const i8);
+                high = _mm512_ternarylogic_epi32::<0xFE>(high, x, y);
+                let d = _mm512_abs_epi8(_mm512_sub_epi8(x, y));
+                acc0 = _mm512_dpbusd_epi32(acc0, d, d);
+                i += 64;
             }
-            total += s as u64;
+            let s = if _mm512_movepi8_mask(high) == 0 {
+                _mm512_reduce_add_epi32(_mm512_add_epi32(acc0, acc1)) as u32 as u64
+            } else {
+                bytes_block_exact(&a[start..end], &b[start..end])
+            };
+            total += s;
             if total as f32 > bound {
                 return total as f32;
             }
@@ -684,6 +793,89 @@ mod tests {
         let b = vec![255u8; 1600];
         let early = squared_euclidean_bytes_bounded(&a, &b, 1000.0);
         assert!(early > 1000.0 && early < 1600.0 * 65025.0);
+    }
+
+    /// Every byte kernel this CPU can run, the reference first.
+    fn byte_kernels() -> Vec<(&'static str, KernelBytes)> {
+        let mut v: Vec<(&'static str, KernelBytes)> =
+            vec![("portable", squared_euclidean_bytes_portable)];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            v.push(("avx2", avx2_bytes_entry));
+        }
+        #[cfg(all(target_arch = "x86_64", som_avx512))]
+        if std::arch::is_x86_feature_detected!("avx512bw") {
+            v.push(("avx512", avx512_bytes_entry));
+            if std::arch::is_x86_feature_detected!("avx512vnni") {
+                v.push(("avx512vnni", avx512_vnni_bytes_entry));
+            }
+        }
+        v
+    }
+
+    fn exact_bytes(a: &[u8], b: &[u8]) -> u64 {
+        a.iter()
+            .zip(b)
+            .map(|(&x, &y)| (x as i64 - y as i64).pow(2) as u64)
+            .sum()
+    }
+
+    proptest::proptest! {
+        // Small counts (the short path below 128), any bytes (the widening fallback), and
+        // rows with a single high byte somewhere (one block falls back, the others not).
+        #[test]
+        fn every_byte_kernel_is_exact(
+            n in 0usize..1700,
+            seed in 0u32..1000,
+            range in proptest::sample::select(vec![2u32, 65, 128, 256]),
+            high_at in proptest::option::of(0usize..1700),
+        ) {
+            let mut s = seed.wrapping_mul(2_654_435_761).wrapping_add(7);
+            let mut next = || {
+                s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                ((s >> 8) % range) as u8
+            };
+            let a: Vec<u8> = (0..n).map(|_| next()).collect();
+            let mut b: Vec<u8> = (0..n).map(|_| next()).collect();
+            if let Some(h) = high_at.filter(|&h| h < n) {
+                b[h] = 200;
+            }
+            let exact = exact_bytes(&a, &b);
+            for (name, k) in byte_kernels() {
+                proptest::prop_assert_eq!(k(&a, &b, f32::INFINITY), exact as f32, "{}", name);
+                // At the exact value as the bound nothing is abandoned.
+                proptest::prop_assert_eq!(k(&a, &b, exact as f32), exact as f32, "{}", name);
+                // Below it, a kernel may stop early but always returns more than the bound.
+                if exact > 0 {
+                    let bound = exact as f32 * 0.3;
+                    let got = k(&a, &b, bound);
+                    proptest::prop_assert!(got > bound && got <= exact as f32, "{}", name);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn byte_kernels_handle_the_extremes() {
+        for n in [1usize, 63, 64, 65, 127, 128, 129, 511, 512, 513, 1600] {
+            for (x, y) in [
+                (0u8, 127u8),
+                (127, 0),
+                (0, 128),
+                (255, 0),
+                (128, 127),
+                (64, 64),
+            ] {
+                let a = vec![x; n];
+                let b = vec![y; n];
+                let exact = exact_bytes(&a, &b) as f32;
+                for (name, k) in byte_kernels() {
+                    assert_eq!(k(&a, &b, f32::INFINITY), exact, "{name} n={n} {x} {y}");
+                    // Swapped arguments: the same distance.
+                    assert_eq!(k(&b, &a, f32::INFINITY), exact, "{name} n={n} {x} {y}");
+                }
+            }
+        }
     }
 
     #[test]
