@@ -94,6 +94,19 @@ pub struct Index {
     parents: Vec<Vec<u32>>,
 }
 
+/// What the last search read: how many class representatives it compared the query with, and
+/// how many bottom classes and entries it scanned. Tracking searches read a bounded amount
+/// whatever the query (see [`Index::search_tracked`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SearchWork {
+    /// Representatives (of every layer) compared with the query.
+    pub representatives: usize,
+    /// Bottom classes scanned (each scanned class counted once).
+    pub classes: usize,
+    /// Entries compared with the query.
+    pub entries: usize,
+}
+
 /// Reusable buffers for searches: create one per thread and pass it to every search; after the
 /// first few queries no search allocates.
 #[derive(Clone, Debug, Default)]
@@ -103,14 +116,21 @@ pub struct SearchScratch {
     qbytes: Vec<u8>,
     a: Vec<(f32, u32)>,
     b: Vec<(f32, u32)>,
+    probe: Vec<u32>,
     stamp: Vec<u32>,
     tick: u32,
+    work: SearchWork,
 }
 
 impl SearchScratch {
     /// Empty buffers; they grow to what the searches need.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// What the last search read.
+    pub fn work(&self) -> SearchWork {
+        self.work
     }
 
     fn begin(&mut self, k: usize, classes: usize) {
@@ -559,16 +579,50 @@ impl Index {
 
     #[inline]
     fn scan_class(&self, c: usize, q: &[f32], qb: &[u8], k: usize, hits: &mut Vec<Hit>) {
+        self.scan_class_into(c, q, qb, k, hits, None);
+    }
+
+    /// Scans class `c` into `hits` and, when given, also into `also` (two k-best lists fed by
+    /// one pass over the rows: a row's distance is computed once, against the looser of the
+    /// two bounds, and offered to both). An abandoned distance exceeds both bounds, a finished
+    /// one is exact, so each list is what a scan of its own would give.
+    #[inline(always)]
+    fn scan_class_into(
+        &self,
+        c: usize,
+        q: &[f32],
+        qb: &[u8],
+        k: usize,
+        hits: &mut Vec<Hit>,
+        mut also: Option<&mut Vec<Hit>>,
+    ) {
+        let kth = |h: &Vec<Hit>| {
+            if h.len() == k {
+                h[k - 1].distance
+            } else {
+                f32::INFINITY
+            }
+        };
         let fd = self.feature_dim();
         let b = self.d.blocks[c];
         let range = b.start as usize * fd..(b.start + b.len) as usize * fd;
         let ids = &self.d.row_entry[b.start as usize..(b.start + b.len) as usize];
+        let offer_both = |hits: &mut Vec<Hit>, also: &mut Option<&mut Vec<Hit>>, dist, e| {
+            let h = Hit {
+                entry: e,
+                distance: dist,
+                class: c as u32,
+            };
+            offer(hits, k, h);
+            if let Some(h2) = also.as_deref_mut() {
+                offer(h2, k, h);
+            }
+        };
         if !self.d.features_u8.is_empty() {
             for (row, &e) in self.d.features_u8[range].chunks_exact(fd).zip(ids) {
-                let bound = if hits.len() == k {
-                    hits[k - 1].distance
-                } else {
-                    f32::INFINITY
+                let bound = match also.as_deref() {
+                    Some(h2) => kth(hits).max(kth(h2)),
+                    None => kth(hits),
                 };
                 let dist = if qb.is_empty() {
                     squared_euclidean_u8_bounded(q, row, bound)
@@ -576,38 +630,28 @@ impl Index {
                     squared_euclidean_bytes_bounded(qb, row, bound)
                 };
                 if dist <= bound {
-                    offer(
-                        hits,
-                        k,
-                        Hit {
-                            entry: e,
-                            distance: dist,
-                            class: c as u32,
-                        },
-                    );
+                    offer_both(hits, &mut also, dist, e);
                 }
             }
             return;
         }
         for (row, &e) in self.d.features[range].chunks_exact(fd).zip(ids) {
-            let bound = if hits.len() == k {
-                hits[k - 1].distance
-            } else {
-                f32::INFINITY
+            let bound = match also.as_deref() {
+                Some(h2) => kth(hits).max(kth(h2)),
+                None => kth(hits),
             };
             let dist = squared_euclidean_bounded(q, row, bound);
             if dist <= bound {
-                offer(
-                    hits,
-                    k,
-                    Hit {
-                        entry: e,
-                        distance: dist,
-                        class: c as u32,
-                    },
-                );
+                offer_both(hits, &mut also, dist, e);
             }
         }
+    }
+
+    /// Counts class `c` as scanned.
+    #[inline]
+    fn count(&self, work: &mut SearchWork, c: usize) {
+        work.classes += 1;
+        work.entries += self.d.blocks[c].len as usize;
     }
 
     /// The `k` nearest entries to `q` by eq. (4), best first (ties by entry id), over every
@@ -623,6 +667,11 @@ impl Index {
         self.prepare_query(q, &mut scratch.qbytes);
         scratch.begin(k, 0);
         let c = self.bottom_class_count();
+        scratch.work = SearchWork {
+            representatives: 0,
+            classes: c,
+            entries: self.len(),
+        };
         if self.len() >= PARALLEL_EXHAUSTIVE && rayon::current_num_threads() > 1 {
             // Two halves on two threads, then a merge: the k best under the total order
             // (distance, entry) are unique, so the result is the sequential one.
@@ -656,24 +705,92 @@ impl Index {
     ) -> Result<&'s [Hit], IndexError> {
         self.query_check(q, k)?;
         self.prepare_query(q, &mut scratch.qbytes);
+        scratch.work = SearchWork::default();
         self.coarse_classes(q, scratch);
         let c = self.bottom_class_count();
         scratch.begin(k, c);
+        self.probe_classes(scratch);
+        let probe = std::mem::take(&mut scratch.probe);
+        for &cl in &probe {
+            self.scan_class(cl as usize, q, &scratch.qbytes, k, &mut scratch.hits);
+            self.count(&mut scratch.work, cl as usize);
+        }
+        scratch.probe = probe;
+        Ok(&scratch.hits)
+    }
+
+    /// The bottom classes a coarse-to-fine probe scans, in scan order, into `scratch.probe`:
+    /// the picks of [`coarse_classes`](Self::coarse_classes) (left in `scratch.a`), then their
+    /// neighbour classes, each once (marked visited). Needs `begin` first.
+    fn probe_classes(&self, scratch: &mut SearchScratch) {
         let picks = std::mem::take(&mut scratch.a);
+        scratch.probe.clear();
         for &(_, cl) in &picks {
             if scratch.visit(cl as usize) {
-                self.scan_class(cl as usize, q, &scratch.qbytes, k, &mut scratch.hits);
+                scratch.probe.push(cl);
             }
         }
         for &(_, cl) in &picks {
             for &nb in &self.d.neighbours[cl as usize] {
                 if scratch.visit(nb as usize) {
-                    self.scan_class(nb as usize, q, &scratch.qbytes, k, &mut scratch.hits);
+                    scratch.probe.push(nb);
                 }
             }
         }
         scratch.a = picks;
-        Ok(&scratch.hits)
+    }
+
+    /// The tracker's per-frame search in one pass: the neighbourhood search of `from`
+    /// (exactly [`search_neighbourhood`](Self::search_neighbourhood)'s result, returned
+    /// first) and a coarse-to-fine probe (exactly [`search_coarse`](Self::search_coarse)'s
+    /// result, second). A class both would scan is read once and its rows offered to both
+    /// lists, so a probe landing near the tracked class (the usual case while tracking) costs
+    /// only its descent through the representatives and the classes the neighbourhood does not
+    /// cover. The work is bounded: the descent compares a fixed number of representatives
+    /// per layer, and at most `(1 + neighbour_count) × (1 + bottom_beam)` classes are
+    /// scanned, each of at most `class_size_range().1` entries.
+    pub fn search_tracked<'s>(
+        &self,
+        q: &[f32],
+        from: ClassId,
+        k: usize,
+        scratch: &'s mut SearchScratch,
+    ) -> Result<(&'s [Hit], &'s [Hit]), IndexError> {
+        self.query_check(q, k)?;
+        let c = self.bottom_class_count();
+        if from as usize >= c {
+            return Err(IndexError::UnknownClass {
+                class: from,
+                count: c,
+            });
+        }
+        self.prepare_query(q, &mut scratch.qbytes);
+        scratch.work = SearchWork::default();
+        self.coarse_classes(q, scratch);
+        scratch.begin(k, c);
+        scratch.hits2.clear();
+        scratch.hits2.reserve(k + 1);
+        self.probe_classes(scratch);
+        let local = &self.d.neighbours[from as usize];
+        let is_local = |cl: u32| cl == from || local.contains(&cl);
+        let (hits, probe_hits, qb) = (&mut scratch.hits, &mut scratch.hits2, &scratch.qbytes);
+        let mut scan_local = |cl: u32, work: &mut SearchWork| {
+            // A neighbourhood class the probe also covers feeds both lists.
+            let also = (scratch.stamp[cl as usize] == scratch.tick).then_some(&mut *probe_hits);
+            self.scan_class_into(cl as usize, q, qb, k, hits, also);
+            self.count(work, cl as usize);
+        };
+        scan_local(from, &mut scratch.work);
+        for &nb in local {
+            scan_local(nb, &mut scratch.work);
+        }
+        for &cl in &scratch.probe {
+            if !is_local(cl) {
+                self.scan_class(cl as usize, q, qb, k, probe_hits);
+                self.count(&mut scratch.work, cl as usize);
+            }
+        }
+        Ok((&scratch.hits, &scratch.hits2))
     }
 
     /// Leaves the chosen bottom classes, best first, in `scratch.a`.
@@ -687,12 +804,14 @@ impl Index {
             for (cl, rep) in self.d.class_features.chunks_exact(fd).enumerate() {
                 a.push((squared_euclidean(q, rep), cl as u32));
             }
+            scratch.work.representatives += a.len();
             keep_best(a, bottom_beam);
             return;
         }
         for (t, rep) in self.d.upper[0].features.chunks_exact(fd).enumerate() {
             a.push((squared_euclidean(q, rep), t as u32));
         }
+        scratch.work.representatives += a.len();
         let last = self.d.upper.len() - 1;
         keep_best(a, beam);
         for l in 0..=last {
@@ -711,6 +830,7 @@ impl Index {
                     ));
                 }
             }
+            scratch.work.representatives += b.len();
             keep_best(b, keep);
             std::mem::swap(a, b);
         }
@@ -735,9 +855,12 @@ impl Index {
         }
         self.prepare_query(q, &mut scratch.qbytes);
         scratch.begin(k, 0);
+        scratch.work = SearchWork::default();
         self.scan_class(from as usize, q, &scratch.qbytes, k, &mut scratch.hits);
+        self.count(&mut scratch.work, from as usize);
         for &nb in &self.d.neighbours[from as usize] {
             self.scan_class(nb as usize, q, &scratch.qbytes, k, &mut scratch.hits);
+            self.count(&mut scratch.work, nb as usize);
         }
         Ok(&scratch.hits)
     }

@@ -9,5 +9,5 @@ pub mod synthetic;
 
 pub use config::{IndexConfig, IndexConfigBuilder};
 pub use error::IndexError;
-pub use index::{ClassId, EntryId, Hit, Index, SearchScratch};
+pub use index::{ClassId, EntryId, Hit, Index, SearchScratch, SearchWork};
 pub use storage::{FORMAT_VERSION, Header, MAGIC, read_header};

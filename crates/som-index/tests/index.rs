@@ -351,3 +351,80 @@ fn same_seed_identical_bytes_with_one_and_two_threads() {
             .to_bytes()
     );
 }
+
+/// An index whose features are small integer counts, held as bytes.
+fn byte_index() -> &'static (Index, Vec<f32>) {
+    static I: OnceLock<(Index, Vec<f32>)> = OnceLock::new();
+    I.get_or_init(|| {
+        let (f, p) = data();
+        let counts: Vec<f32> = f
+            .iter()
+            .map(|&x| (x.abs() * 8.0).round().min(64.0))
+            .collect();
+        let index = Index::build(&counts, FD, p, PD, &IndexConfig::default()).unwrap();
+        assert!(index.uses_byte_storage());
+        (index, counts)
+    })
+}
+
+#[test]
+fn tracked_search_is_the_neighbourhood_search_and_the_probe_in_one_pass() {
+    let synth = synth();
+    let (f, _) = data();
+    let (bytes, counts) = byte_index();
+    let (mut s1, mut s2, mut s3) = (
+        SearchScratch::new(),
+        SearchScratch::new(),
+        SearchScratch::new(),
+    );
+    let mut q = vec![0.0f32; FD];
+    let mut overlapped = 0;
+    for (name, index, base) in [("float", index(), f), ("bytes", bytes, counts)] {
+        let classes = index.bottom_class_count() as u32;
+        for j in 0..150usize {
+            let i = (j * 7919) % N;
+            synth.query(&base[i * FD..(i + 1) * FD], j as u64, SIGMA, &mut q);
+            if j % 2 == 0 {
+                // Integer queries take the byte kernel on the byte index.
+                q.iter_mut().for_each(|v| *v = v.abs().round().min(255.0));
+            }
+            // The query's own class (probe and neighbourhood overlap) or an unrelated one.
+            let from = if j % 3 == 0 {
+                (j as u32 * 977) % classes
+            } else {
+                index.class_of(i as u32)
+            };
+            for k in [1usize, 5, 16] {
+                let local = index
+                    .search_neighbourhood(&q, from, k, &mut s1)
+                    .unwrap()
+                    .to_vec();
+                let probe = index.search_coarse(&q, k, &mut s2).unwrap().to_vec();
+                let (tl, tp) = index.search_tracked(&q, from, k, &mut s3).unwrap();
+                assert_eq!(tl, &local[..], "{name} query {j} k {k}: neighbourhood part");
+                assert_eq!(tp, &probe[..], "{name} query {j} k {k}: probe part");
+                let (w1, w2, w3) = (s1.work(), s2.work(), s3.work());
+                assert_eq!(w3.representatives, w2.representatives);
+                assert!(w3.entries <= w1.entries + w2.entries);
+                assert!(w3.entries >= w1.entries.max(w2.entries));
+                overlapped += usize::from(w3.entries < w1.entries + w2.entries);
+            }
+        }
+    }
+    // Most queries from their own class share classes with the probe: read once.
+    assert!(
+        overlapped > 300,
+        "only {overlapped} tracked searches shared classes"
+    );
+    let index = index();
+    let bad = index.bottom_class_count() as u32;
+    assert!(matches!(
+        index.search_tracked(&q, bad, 1, &mut s3),
+        Err(IndexError::UnknownClass { .. })
+    ));
+    assert!(matches!(
+        index.search_tracked(&q, 0, 0, &mut s3),
+        Err(IndexError::ZeroK)
+    ));
+    assert!(index.search_tracked(&q[1..], 0, 1, &mut s3).is_err());
+}
