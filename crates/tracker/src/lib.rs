@@ -203,8 +203,20 @@ impl Tracker {
                 (SearchMode::Initial, false)
             }
             Some(prev) => {
-                let hits = index.search_neighbourhood(features, prev, k, &mut self.local)?;
-                self.kept.extend_from_slice(hits);
+                let periodic = self.config.probe_every > 0
+                    && self.frames % self.config.probe_every as u64 == 0;
+                // A periodic probe runs in the same pass as the neighbourhood search (classes
+                // both cover are read once); otherwise the probe only runs on a loss.
+                let mut probe_hits: Option<&[Hit]> = None;
+                if periodic {
+                    let (local, probe) =
+                        index.search_tracked(features, prev, k, &mut self.local)?;
+                    self.kept.extend_from_slice(local);
+                    probe_hits = Some(probe);
+                } else {
+                    let local = index.search_neighbourhood(features, prev, k, &mut self.local)?;
+                    self.kept.extend_from_slice(local);
+                }
                 let local_best = self
                     .kept
                     .first()
@@ -214,11 +226,12 @@ impl Tracker {
                     && self.typical.is_some_and(|t| {
                         local_best > self.config.loss_ratio * t.max(f32::MIN_POSITIVE)
                     });
-                let periodic = self.config.probe_every > 0
-                    && self.frames % self.config.probe_every as u64 == 0;
                 let mut mode = SearchMode::Neighbourhood;
                 if lost || periodic {
-                    let probe = index.search_coarse(features, k, &mut self.probe)?;
+                    let probe = match probe_hits {
+                        Some(p) => p,
+                        None => index.search_coarse(features, k, &mut self.probe)?,
+                    };
                     let probe_best = probe.first().map(|h| h.distance).unwrap_or(f32::INFINITY);
                     let wins = if lost {
                         probe_best < local_best
