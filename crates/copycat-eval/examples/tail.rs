@@ -1,0 +1,227 @@
+//! Where the per-frame latency tail comes from: the evaluation's latency pass, frame by frame,
+//! with the features stage split into its parts (localise, reduce, contour, HLAC) and the
+//! search stage into the neighbourhood search and the coarse-to-fine probe.
+//!
+//! `cargo run --release -p copycat-eval --example tail -- [DB] [PASSES]`
+//!
+//! Each held-out frame is timed `PASSES` times (default 5, like the evaluation's 10,000 frames
+//! over 2,000 held-out ones). A frame that is slow in every pass is slow because of its
+//! content (the code's tail); a frame slow once is the machine's.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use camera::SyntheticConfig;
+use hand_db::Database;
+use hlac::{ContourExtractor, GrayView, Hlac, Localiser, ReduceScratch, SquareRegion, reduce_into};
+use som_index::SearchScratch;
+use tracker::{SearchMode, Tracker, TrackerConfig};
+
+fn stats(name: &str, v: &[f64]) {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let q = |p: f64| s[((p * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1];
+    println!(
+        "{name:<22} p50 {:>8.2}  p90 {:>8.2}  p99 {:>8.2}  p99.9 {:>8.2}  max {:>9.2}  mean {:>8.2}",
+        q(0.5),
+        q(0.9),
+        q(0.99),
+        q(0.999),
+        s[s.len() - 1],
+        s.iter().sum::<f64>() / s.len() as f64
+    );
+}
+
+fn us(a: Instant, b: Instant) -> f64 {
+    (b - a).as_secs_f64() * 1e6
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let db_path = args
+        .next()
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("target/copycat-db.bin"));
+    let passes: usize = args.next().map(|s| s.parse()).transpose()?.unwrap_or(5);
+    let db = Database::load(&db_path)?;
+    let index = db.index();
+    println!(
+        "{} entries, {} bottom classes, byte storage {}",
+        index.len(),
+        index.bottom_class_count(),
+        index.uses_byte_storage()
+    );
+    let (frames, _) = copycat_eval::held_out_frames(&db, &SyntheticConfig::default())?;
+    let n = frames.len();
+    let mut pipeline = db.feature_pipeline()?;
+    let cfg = *pipeline.config();
+    let dim = pipeline.feature_len();
+    let mut features = vec![0f32; dim];
+
+    // Pass 1: the evaluation's loop, per frame.
+    let mut tracker = Tracker::new(TrackerConfig::default())?;
+    let warm = 500;
+    let mut tot = vec![Vec::new(); n];
+    let (mut all_t, mut all_f, mut all_s) = (Vec::new(), Vec::new(), Vec::new());
+    let mut modes = [0usize; 4];
+    for i in 0..warm + passes * n {
+        let frame = &frames[i % n];
+        let t0 = Instant::now();
+        let view = GrayView::new(&frame.data, frame.width, frame.height)?;
+        pipeline.features(view, &mut features)?;
+        let t1 = Instant::now();
+        let est = tracker.step(index, &features)?;
+        std::hint::black_box(tracker.payload());
+        let t2 = Instant::now();
+        if i >= warm {
+            all_t.push(us(t0, t2));
+            all_f.push(us(t0, t1));
+            all_s.push(us(t1, t2));
+            tot[i % n].push((us(t0, t1), us(t1, t2)));
+            modes[match est.mode {
+                SearchMode::Initial => 0,
+                SearchMode::Neighbourhood => 1,
+                SearchMode::Refined => 2,
+                SearchMode::Reacquired => 3,
+            }] += 1;
+        }
+    }
+    println!("== evaluation loop, {} timed frames (µs)", all_t.len());
+    stats("total", &all_t);
+    stats("features", &all_f);
+    stats("search", &all_s);
+    println!("modes initial/neighbourhood/refined/reacquired: {modes:?}");
+    // Per held-out frame: its fastest pass (the content's cost, the machine's noise removed).
+    let best_f: Vec<f64> = tot
+        .iter()
+        .map(|v| v.iter().map(|x| x.0).fold(f64::INFINITY, f64::min))
+        .collect();
+    let best_s: Vec<f64> = tot
+        .iter()
+        .map(|v| v.iter().map(|x| x.1).fold(f64::INFINITY, f64::min))
+        .collect();
+    println!("== per held-out frame, fastest of {passes} passes (the content's cost)");
+    stats("features (min)", &best_f);
+    stats("search (min)", &best_s);
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| best_f[b].total_cmp(&best_f[a]));
+    println!(
+        "slowest frames by features: {:?}",
+        order[..10]
+            .iter()
+            .map(|&i| (i, best_f[i].round()))
+            .collect::<Vec<_>>()
+    );
+
+    // Pass 2: the features stage split into its parts (must reproduce the pipeline).
+    let mut localiser = cfg.localise.map(Localiser::new).transpose()?;
+    let mut contour = cfg.contour.map(ContourExtractor::new).transpose()?;
+    let mut hlac = Hlac::new(cfg.hlac)?;
+    let mut reduce = ReduceScratch::new();
+    let s = cfg.size;
+    let (mut working, mut cimg) = (vec![0u8; s * s], vec![0u8; s * s]);
+    let mut check = vec![0f32; dim];
+    let mut parts: [Vec<f64>; 4] = Default::default();
+    let mut per_frame_parts = vec![[f64::INFINITY; 4]; n];
+    for p in 0..passes {
+        for (k, frame) in frames.iter().enumerate() {
+            let view = GrayView::new(&frame.data, frame.width, frame.height)?;
+            let t0 = Instant::now();
+            let region = localiser
+                .as_mut()
+                .and_then(|l| l.locate(view))
+                .map(|l| l.region)
+                .unwrap_or_else(|| SquareRegion::paper(frame.width, frame.height));
+            let t1 = Instant::now();
+            reduce_into(view, region, s, &mut working, &mut reduce)?;
+            let t2 = Instant::now();
+            if let Some(c) = contour.as_mut() {
+                c.extract(GrayView::new(&working, s, s)?, &mut cimg)?;
+            }
+            let t3 = Instant::now();
+            hlac.binary(GrayView::new(&cimg, s, s)?, &mut features)?;
+            let t4 = Instant::now();
+            let t = [us(t0, t1), us(t1, t2), us(t2, t3), us(t3, t4)];
+            for j in 0..4 {
+                parts[j].push(t[j]);
+                per_frame_parts[k][j] = per_frame_parts[k][j].min(t[j]);
+            }
+            if p == 0 {
+                pipeline.features(view, &mut check)?;
+                assert_eq!(check, features, "stage split differs from the pipeline");
+            }
+        }
+    }
+    println!("== features stage split, {} frames (µs)", parts[0].len());
+    for (j, name) in ["localise", "reduce", "contour", "hlac binary"]
+        .iter()
+        .enumerate()
+    {
+        stats(name, &parts[j]);
+        let col: Vec<f64> = per_frame_parts.iter().map(|x| x[j]).collect();
+        stats(&format!("{name} (min/frame)"), &col);
+    }
+
+    // Pass 3: the search stage split: neighbourhood vs coarse probe, on the tracker's path.
+    let mut all_feats = Vec::with_capacity(n * dim);
+    for frame in &frames {
+        let view = GrayView::new(&frame.data, frame.width, frame.height)?;
+        pipeline.features(view, &mut features)?;
+        all_feats.extend_from_slice(&features);
+    }
+    let mut tracker = Tracker::new(TrackerConfig::default())?;
+    let mut prev = Vec::with_capacity(n);
+    for q in all_feats.chunks_exact(dim) {
+        prev.push(tracker.step(index, q)?.class);
+    }
+    let (mut sl, mut sp) = (SearchScratch::new(), SearchScratch::new());
+    let (mut tn, mut tc, mut th, mut tnh) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut st = SearchScratch::new();
+    let (mut tt, mut wr, mut wc, mut we) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut wpe, mut wpr, mut wne) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..passes {
+        for (k, q) in all_feats.chunks_exact(dim).enumerate() {
+            let from = prev[(k + n - 1) % n];
+            let t0 = Instant::now();
+            std::hint::black_box(index.search_neighbourhood(q, from, 16, &mut sl)?);
+            let t1 = Instant::now();
+            std::hint::black_box(index.search_coarse(q, 16, &mut sp)?);
+            let t2 = Instant::now();
+            // The same searches again: everything they read is now in cache.
+            std::hint::black_box(index.search_neighbourhood(q, from, 16, &mut sl)?);
+            let t3 = Instant::now();
+            std::hint::black_box(index.search_coarse(q, 16, &mut sp)?);
+            let t4 = Instant::now();
+            tn.push(us(t0, t1));
+            tc.push(us(t1, t2));
+            tnh.push(us(t2, t3));
+            th.push(us(t3, t4));
+            let t5 = Instant::now();
+            std::hint::black_box(index.search_tracked(q, from, 16, &mut st)?);
+            let t6 = Instant::now();
+            tt.push(us(t5, t6));
+            let w = st.work();
+            wr.push(w.representatives as f64);
+            wc.push(w.classes as f64);
+            we.push(w.entries as f64);
+            index.search_coarse(q, 16, &mut sp)?;
+            wpe.push(sp.work().entries as f64);
+            wpr.push(sp.work().representatives as f64);
+            index.search_neighbourhood(q, from, 16, &mut sl)?;
+            wne.push(sl.work().entries as f64);
+        }
+    }
+    stats("tracked (hot)", &tt);
+    stats("tracked reps", &wr);
+    stats("tracked classes", &wc);
+    stats("tracked entries", &we);
+    stats("coarse reps", &wpr);
+    stats("coarse entries", &wpe);
+    stats("neighbourhood entries", &wne);
+    println!("== search stage split (µs)");
+    stats("neighbourhood", &tn);
+    stats("coarse probe", &tc);
+    stats("neighbourhood (hot)", &tnh);
+    stats("coarse probe (hot)", &th);
+    Ok(())
+}
