@@ -117,6 +117,7 @@ pub struct SearchScratch {
     a: Vec<(f32, u32)>,
     b: Vec<(f32, u32)>,
     probe: Vec<u32>,
+    top: Vec<f32>,
     stamp: Vec<u32>,
     tick: u32,
     work: SearchWork,
@@ -183,6 +184,36 @@ fn keep_best(v: &mut Vec<(f32, u32)>, keep: usize) {
         v.truncate(keep);
     }
     v.sort_unstable_by(cmp);
+}
+
+/// Offers representative `id` to a layer's candidates `out`, unless its distance provably
+/// exceeds the `keep`-th best seen so far (`top`: the best distances, ascending, at most
+/// `keep`). Distances abandoned early are dropped; finished ones are exact.
+#[inline]
+fn push_pruned(
+    q: &[f32],
+    rep: &[f32],
+    id: u32,
+    keep: usize,
+    out: &mut Vec<(f32, u32)>,
+    top: &mut Vec<f32>,
+) {
+    let bound = if top.len() >= keep {
+        top[keep - 1]
+    } else {
+        f32::INFINITY
+    };
+    let d = squared_euclidean_bounded(q, rep, bound);
+    if d <= bound {
+        out.push((d, id));
+        let pos = top.partition_point(|&x| x <= d);
+        if pos < keep {
+            if top.len() >= keep {
+                top.pop();
+            }
+            top.insert(pos, d);
+        }
+    }
 }
 
 /// Whether `v` is stored exactly by a byte.
@@ -565,14 +596,31 @@ impl Index {
     /// query as bytes, so rows are compared exactly in integers; else `qbytes` is left empty.
     fn prepare_query(&self, q: &[f32], qbytes: &mut Vec<u8>) {
         qbytes.clear();
-        if !self.d.features_u8.is_empty() && q.iter().all(|&v| byte_exact(v)) {
-            qbytes.extend(q.iter().map(|&v| v as u8));
+        if self.d.features_u8.is_empty() {
+            return;
+        }
+        // One branch-free pass (it vectorises; this runs on every query): the saturating cast
+        // round-trips exactly for the integers 0..=255 only (NaN casts to 0 ≠ NaN).
+        qbytes.resize(q.len(), 0);
+        let mut exact = true;
+        for (o, &v) in qbytes.iter_mut().zip(q) {
+            let b = v as u8;
+            exact &= b as f32 == v;
+            *o = b;
+        }
+        if !exact {
+            qbytes.clear();
         }
     }
 
     fn query_check(&self, q: &[f32], k: usize) -> Result<(), IndexError> {
         if k == 0 {
             return Err(IndexError::ZeroK);
+        }
+        // Fast path for a good query (a counting pass vectorises); the error names the first
+        // bad component.
+        if q.len() == self.feature_dim() && q.iter().filter(|v| !v.is_finite()).count() == 0 {
+            return Ok(());
         }
         check_vector("query", q, self.feature_dim())
     }
@@ -794,24 +842,33 @@ impl Index {
     }
 
     /// Leaves the chosen bottom classes, best first, in `scratch.a`.
+    ///
+    /// Each layer keeps the `keep` closest representatives. A representative's distance is
+    /// computed with early abandon against the `keep`-th best distance of the layer so far:
+    /// an abandoned sum already exceeds it (partial sums only grow), so that representative
+    /// could not be kept, and a finished sum is the exact distance. The choice is therefore
+    /// the one full distances give, for a fraction of the reads.
     fn coarse_classes(&self, q: &[f32], scratch: &mut SearchScratch) {
         let fd = self.feature_dim();
         let (beam, bottom_beam) = (self.d.config.beam(), self.d.config.bottom_beam());
-        let a = &mut scratch.a;
-        let b = &mut scratch.b;
+        let SearchScratch {
+            a, b, top, work, ..
+        } = scratch;
         a.clear();
         if self.d.upper.is_empty() {
+            top.clear();
             for (cl, rep) in self.d.class_features.chunks_exact(fd).enumerate() {
-                a.push((squared_euclidean(q, rep), cl as u32));
+                push_pruned(q, rep, cl as u32, bottom_beam, a, top);
             }
-            scratch.work.representatives += a.len();
+            work.representatives += self.d.class_features.len() / fd;
             keep_best(a, bottom_beam);
             return;
         }
+        top.clear();
         for (t, rep) in self.d.upper[0].features.chunks_exact(fd).enumerate() {
-            a.push((squared_euclidean(q, rep), t as u32));
+            push_pruned(q, rep, t as u32, beam, a, top);
         }
-        scratch.work.representatives += a.len();
+        work.representatives += self.d.upper[0].features.len() / fd;
         let last = self.d.upper.len() - 1;
         keep_best(a, beam);
         for l in 0..=last {
@@ -821,16 +878,14 @@ impl Index {
                 (&self.d.class_features, bottom_beam)
             };
             b.clear();
+            top.clear();
             for &(_, p) in a.iter() {
                 for &ch in &self.d.upper[l].children[p as usize] {
                     let ch = ch as usize;
-                    b.push((
-                        squared_euclidean(q, &reps[ch * fd..(ch + 1) * fd]),
-                        ch as u32,
-                    ));
+                    push_pruned(q, &reps[ch * fd..(ch + 1) * fd], ch as u32, keep, b, top);
+                    work.representatives += 1;
                 }
             }
-            scratch.work.representatives += b.len();
             keep_best(b, keep);
             std::mem::swap(a, b);
         }
@@ -1169,5 +1224,84 @@ impl Index {
     pub fn rebuild_neighbours(&mut self) {
         let k = self.d.config.neighbour_count();
         self.d.neighbours = som::neighbour_lists(&self.d.class_payloads, self.payload_dim(), k);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::{Synthetic, SyntheticSpec};
+
+    /// The beam descent with every representative's full distance (the pruned descent's
+    /// reference).
+    fn descent_full(index: &Index, q: &[f32]) -> Vec<(f32, u32)> {
+        let fd = index.feature_dim();
+        let d = &index.d;
+        let (beam, bottom_beam) = (d.config.beam(), d.config.bottom_beam());
+        let mut a: Vec<(f32, u32)> = d.upper[0]
+            .features
+            .chunks_exact(fd)
+            .enumerate()
+            .map(|(t, rep)| (squared_euclidean(q, rep), t as u32))
+            .collect();
+        keep_best(&mut a, beam);
+        let last = d.upper.len() - 1;
+        for l in 0..=last {
+            let (reps, keep) = if l < last {
+                (&d.upper[l + 1].features, beam)
+            } else {
+                (&d.class_features, bottom_beam)
+            };
+            let mut b = Vec::new();
+            for &(_, p) in &a {
+                for &ch in &d.upper[l].children[p as usize] {
+                    let ch = ch as usize;
+                    b.push((
+                        squared_euclidean(q, &reps[ch * fd..(ch + 1) * fd]),
+                        ch as u32,
+                    ));
+                }
+            }
+            keep_best(&mut b, keep);
+            a = b;
+        }
+        a
+    }
+
+    #[test]
+    fn pruned_descent_picks_what_full_distances_pick() {
+        let (fd, pd) = (64, 4);
+        let synth = Synthetic::new(SyntheticSpec {
+            feature_dim: fd,
+            payload_dim: pd,
+            seed: 11,
+            ..Default::default()
+        });
+        let (f, p) = synth.generate(2500);
+        for (beam, bottom_beam) in [(4, 2), (1, 1), (6, 3)] {
+            let config = IndexConfig::builder()
+                .beam(beam)
+                .bottom_beam(bottom_beam)
+                .check()
+                .unwrap();
+            let index = Index::build(&f, fd, &p, pd, &config).unwrap();
+            let mut s = SearchScratch::new();
+            let mut q = vec![0.0f32; fd];
+            for j in 0..300u64 {
+                let i = (j as usize * 7919) % 2500;
+                synth.query(
+                    &f[i * fd..(i + 1) * fd],
+                    j,
+                    4.0 + (j % 5) as f32 * 4.0,
+                    &mut q,
+                );
+                index.coarse_classes(&q, &mut s);
+                assert_eq!(s.a, descent_full(&index, &q), "query {j}");
+                // Every representative is still counted, read in full or abandoned.
+                let reps: usize = s.work.representatives;
+                assert!(reps >= index.d.upper[0].len());
+                s.work = SearchWork::default();
+            }
+        }
     }
 }
