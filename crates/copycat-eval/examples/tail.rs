@@ -2,7 +2,11 @@
 //! with the features stage split into its parts (localise, reduce, contour, HLAC) and the
 //! search stage into the neighbourhood search and the coarse-to-fine probe.
 //!
-//! `cargo run --release -p copycat-eval --example tail -- [DB] [PASSES]`
+//! `cargo run --release -p copycat-eval --example tail -- [DB] [PASSES] [CACHE]`
+//!
+//! With CACHE (a file of the held-out frames' features, written on the first run), later runs
+//! time only the search stage, as thread CPU time per frame (immune to preemption; usable
+//! under `valgrind --tool=callgrind`).
 //!
 //! Each held-out frame is timed `PASSES` times (default 5, like the evaluation's 10,000 frames
 //! over 2,000 held-out ones). A frame that is slow in every pass is slow because of its
@@ -43,8 +47,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from("target/copycat-db.bin"));
     let passes: usize = args.next().map(|s| s.parse()).transpose()?.unwrap_or(5);
+    let cache = args.next().map(PathBuf::from);
     let db = Database::load(&db_path)?;
     let index = db.index();
+    if let Some(bytes) = cache.as_ref().and_then(|c| std::fs::read(c).ok()) {
+        let feats: Vec<f32> = bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        return search_cpu(index, &feats, passes);
+    }
     println!(
         "{} entries, {} bottom classes, byte storage {}",
         index.len(),
@@ -169,6 +181,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         pipeline.features(view, &mut features)?;
         all_feats.extend_from_slice(&features);
     }
+    if let Some(c) = &cache {
+        let bytes: Vec<u8> = all_feats.iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(c, bytes)?;
+    }
     let mut tracker = Tracker::new(TrackerConfig::default())?;
     let mut prev = Vec::with_capacity(n);
     for q in all_feats.chunks_exact(dim) {
@@ -223,5 +239,68 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     stats("coarse probe", &tc);
     stats("neighbourhood (hot)", &tnh);
     stats("coarse probe (hot)", &th);
+    Ok(())
+}
+
+/// Thread CPU time in nanoseconds (time actually spent on a CPU, preemption excluded).
+fn cpu_ns() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0.0)
+}
+
+/// Mean CPU time per frame of the tracker and of each search over the cached features.
+fn search_cpu(
+    index: &som_index::Index,
+    feats: &[f32],
+    passes: usize,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let dim = index.feature_dim();
+    let n = feats.len() / dim;
+    let mut tracker = Tracker::new(TrackerConfig::default())?;
+    let mut prev = Vec::with_capacity(n);
+    let mut reacq = 0;
+    for q in feats.chunks_exact(dim) {
+        let e = tracker.step(index, q)?;
+        prev.push(e.class);
+        reacq += usize::from(e.reacquired);
+    }
+    let frames = (passes * n) as f64;
+    let c0 = cpu_ns();
+    for _ in 0..passes {
+        for q in feats.chunks_exact(dim) {
+            std::hint::black_box(tracker.step(index, q)?);
+        }
+    }
+    let c1 = cpu_ns();
+    let mut s = SearchScratch::new();
+    for _ in 0..passes {
+        for (k, q) in feats.chunks_exact(dim).enumerate() {
+            let from = prev[(k + n - 1) % n];
+            std::hint::black_box(index.search_neighbourhood(q, from, 16, &mut s)?);
+        }
+    }
+    let c2 = cpu_ns();
+    for _ in 0..passes {
+        for q in feats.chunks_exact(dim) {
+            std::hint::black_box(index.search_coarse(q, 16, &mut s)?);
+        }
+    }
+    let c3 = cpu_ns();
+    for _ in 0..passes {
+        for (k, q) in feats.chunks_exact(dim).enumerate() {
+            let from = prev[(k + n - 1) % n];
+            std::hint::black_box(index.search_tracked(q, from, 16, &mut s)?);
+        }
+    }
+    let c4 = cpu_ns();
+    println!(
+        "{n} frames × {passes}: CPU µs/frame: tracker.step {:.2}, neighbourhood {:.2}, coarse {:.2}, tracked {:.2} (first pass re-acquisitions {reacq})",
+        (c1 - c0) / frames / 1e3,
+        (c2 - c1) / frames / 1e3,
+        (c3 - c2) / frames / 1e3,
+        (c4 - c3) / frames / 1e3
+    );
     Ok(())
 }
