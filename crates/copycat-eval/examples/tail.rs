@@ -76,6 +76,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut tot = vec![Vec::new(); n];
     let (mut all_t, mut all_f, mut all_s) = (Vec::new(), Vec::new(), Vec::new());
     let mut modes = [0usize; 4];
+    let mut frame_work = vec![(0usize, 0usize, SearchMode::Initial); n];
     for i in 0..warm + passes * n {
         let frame = &frames[i % n];
         let t0 = Instant::now();
@@ -90,6 +91,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             all_f.push(us(t0, t1));
             all_s.push(us(t1, t2));
             tot[i % n].push((us(t0, t1), us(t1, t2)));
+            let w = tracker.last_work();
+            frame_work[i % n] = (w.entries, w.representatives, est.mode);
             modes[match est.mode {
                 SearchMode::Initial => 0,
                 SearchMode::Neighbourhood => 1,
@@ -115,6 +118,34 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("== per held-out frame, fastest of {passes} passes (the content's cost)");
     stats("features (min)", &best_f);
     stats("search (min)", &best_s);
+    let mut by_s: Vec<usize> = (0..n).collect();
+    by_s.sort_by(|&a, &b| best_s[b].total_cmp(&best_s[a]));
+    println!("slowest frames by search (frame, µs, entries, representatives, mode):");
+    for &i in &by_s[..12] {
+        let (e, r, m) = frame_work[i];
+        println!("  {i:>5} {:>7.1} {e:>4} {r:>4} {m:?}", best_s[i]);
+    }
+    // Search time against entries read: is the search tail the work, or something else?
+    for (lo, hi) in [
+        (0, 120),
+        (120, 160),
+        (160, 200),
+        (200, 250),
+        (250, 300),
+        (300, 1000),
+    ] {
+        let v: Vec<f64> = (0..n)
+            .filter(|&i| (lo..hi).contains(&frame_work[i].0))
+            .map(|i| best_s[i])
+            .collect();
+        if !v.is_empty() {
+            let m = v.iter().sum::<f64>() / v.len() as f64;
+            println!(
+                "  entries {lo:>3}..{hi:<4}: {:>5} frames, search (min) mean {m:.1} µs",
+                v.len()
+            );
+        }
+    }
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| best_f[b].total_cmp(&best_f[a]));
     println!(

@@ -773,6 +773,9 @@ impl Index {
     fn probe_classes(&self, scratch: &mut SearchScratch) {
         let picks = std::mem::take(&mut scratch.a);
         scratch.probe.clear();
+        scratch
+            .probe
+            .reserve(picks.len() * (1 + self.d.config.neighbour_count()));
         for &(_, cl) in &picks {
             if scratch.visit(cl as usize) {
                 scratch.probe.push(cl);
@@ -854,7 +857,13 @@ impl Index {
         let SearchScratch {
             a, b, top, work, ..
         } = scratch;
+        // Room for the worst case up front (no layer has more classes than the bottom one),
+        // so a query never allocates after the first, whatever classes it visits.
+        let most = self.bottom_class_count();
         a.clear();
+        a.reserve(most);
+        b.reserve(most);
+        top.reserve(beam.max(bottom_beam));
         if self.d.upper.is_empty() {
             top.clear();
             for (cl, rep) in self.d.class_features.chunks_exact(fd).enumerate() {

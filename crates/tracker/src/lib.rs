@@ -2,7 +2,7 @@
 #![deny(missing_docs)]
 
 use serde::{Deserialize, Serialize};
-use som_index::{ClassId, EntryId, Hit, Index, IndexError, SearchScratch};
+use som_index::{ClassId, EntryId, Hit, Index, IndexError, SearchScratch, SearchWork};
 
 /// How the tracker searches. All counts are fixed, so every frame costs the same.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -109,6 +109,7 @@ pub struct Tracker {
     typical: Option<f32>,
     frames: u64,
     reacquisitions: u64,
+    work: SearchWork,
 }
 
 impl Tracker {
@@ -156,6 +157,7 @@ impl Tracker {
             typical: None,
             frames: 0,
             reacquisitions: 0,
+            work: SearchWork::default(),
         })
     }
 
@@ -187,6 +189,12 @@ impl Tracker {
         self.reacquisitions
     }
 
+    /// What the last step's searches read (representatives, classes, entries): bounded by
+    /// the configuration and the index's class sizes, whatever the frame.
+    pub fn last_work(&self) -> SearchWork {
+        self.work
+    }
+
     /// The running typical match distance, once there is one.
     pub fn typical_distance(&self) -> Option<f32> {
         self.typical
@@ -196,10 +204,13 @@ impl Tracker {
     pub fn step(&mut self, index: &Index, features: &[f32]) -> Result<Estimate, TrackerError> {
         let k = self.config.candidates;
         self.kept.clear();
+        // Which scratch buffers the searches of this frame used (for `last_work`).
+        let (mut used_local, mut used_probe) = (false, false);
         let (mode, loss_detected) = match self.previous {
             None => {
                 let hits = index.search_coarse(features, k, &mut self.probe)?;
                 self.kept.extend_from_slice(hits);
+                used_probe = true;
                 (SearchMode::Initial, false)
             }
             Some(prev) => {
@@ -208,6 +219,7 @@ impl Tracker {
                 // A periodic probe runs in the same pass as the neighbourhood search (classes
                 // both cover are read once); otherwise the probe only runs on a loss.
                 let mut probe_hits: Option<&[Hit]> = None;
+                used_local = true;
                 if periodic {
                     let (local, probe) =
                         index.search_tracked(features, prev, k, &mut self.local)?;
@@ -230,7 +242,10 @@ impl Tracker {
                 if lost || periodic {
                     let probe = match probe_hits {
                         Some(p) => p,
-                        None => index.search_coarse(features, k, &mut self.probe)?,
+                        None => {
+                            used_probe = true;
+                            index.search_coarse(features, k, &mut self.probe)?
+                        }
                     };
                     let probe_best = probe.first().map(|h| h.distance).unwrap_or(f32::INFINITY);
                     let wins = if lost {
@@ -262,6 +277,15 @@ impl Tracker {
                 (mode, lost)
             }
         };
+        self.work = SearchWork::default();
+        for (used, scratch) in [(used_local, &self.local), (used_probe, &self.probe)] {
+            if used {
+                let w = scratch.work();
+                self.work.representatives += w.representatives;
+                self.work.classes += w.classes;
+                self.work.entries += w.entries;
+            }
+        }
         let best = *self.kept.first().ok_or(TrackerError::Empty)?;
         let rival = self.rival(index, &best);
         let confidence = match rival {

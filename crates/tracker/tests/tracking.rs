@@ -170,3 +170,35 @@ fn blended_payload_is_a_weighted_mean_of_the_best_candidates() {
         .is_err()
     );
 }
+
+#[test]
+fn per_frame_work_is_bounded_and_shared_classes_are_read_once() {
+    let index = toy_index();
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let (mut sn, mut sc) = (SearchScratch::new(), SearchScratch::new());
+    let config = index.config();
+    let (nc, bb) = (config.neighbour_count(), config.bottom_beam());
+    let max_class = index.class_sizes().into_iter().max().unwrap();
+    let max_classes = (1 + nc) * (1 + bb);
+    let mut f = [0f32; DIM];
+    let mut shared = 0;
+    let mut previous = None;
+    for &(u, v) in path(150, 90).iter() {
+        embed(u, v, &mut f);
+        let est = tracker.step(&index, &f).unwrap();
+        let w = tracker.last_work();
+        assert!(w.classes >= 1 && w.classes <= max_classes, "{w:?}");
+        assert!(w.entries <= w.classes * max_class, "{w:?}");
+        assert!(w.representatives > 0, "every frame probes: {w:?}");
+        if let Some(prev) = previous {
+            // The two searches run apart read at least as much as the tracked pass.
+            index.search_neighbourhood(&f, prev, 16, &mut sn).unwrap();
+            index.search_coarse(&f, 16, &mut sc).unwrap();
+            let apart = sn.work().entries + sc.work().entries;
+            assert!(w.entries <= apart);
+            shared += usize::from(w.entries < apart);
+        }
+        previous = Some(est.class);
+    }
+    assert!(shared > 100, "classes shared on only {shared} frames");
+}
