@@ -115,7 +115,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .iter()
         .map(|v| v.iter().map(|x| x.1).fold(f64::INFINITY, f64::min))
         .collect();
+    let best_t: Vec<f64> = tot
+        .iter()
+        .map(|v| v.iter().map(|x| x.0 + x.1).fold(f64::INFINITY, f64::min))
+        .collect();
     println!("== per held-out frame, fastest of {passes} passes (the content's cost)");
+    stats("total (min)", &best_t);
     stats("features (min)", &best_f);
     stats("search (min)", &best_s);
     let mut by_s: Vec<usize> = (0..n).collect();
