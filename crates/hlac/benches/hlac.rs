@@ -25,12 +25,19 @@ fn noise(n: usize, seed: u64) -> Vec<u8> {
 /// A 320×240 frame: a bright blob with "fingers" on a darker, slightly noisy background,
 /// an arm leaving the bottom.
 fn frame() -> Vec<u8> {
+    turned_frame(0.0)
+}
+
+/// The same hand turned by `deg` degrees about (160, 200).
+fn turned_frame(deg: f32) -> Vec<u8> {
     let (w, h) = (320usize, 240usize);
     let n = noise(w * h, 7);
     let mut f = vec![0u8; w * h];
+    let (s, c) = deg.to_radians().sin_cos();
     for y in 0..h {
         for x in 0..w {
-            let (fx, fy) = (x as f32, y as f32);
+            let (dx, dy) = (x as f32 - 160.0, y as f32 - 200.0);
+            let (fx, fy) = (160.0 + c * dx + s * dy, 200.0 - s * dx + c * dy);
             let palm = ((fx - 160.0) / 55.0).powi(2) + ((fy - 140.0) / 50.0).powi(2) < 1.0;
             let arm = (fx - 160.0).abs() < 35.0 && fy > 150.0;
             let finger = (0..4).any(|k| {
@@ -167,6 +174,39 @@ fn bench_pipeline(c: &mut Criterion<ThreadTime>) {
             b.iter(|| p.features(black_box(view), &mut out).unwrap())
         });
     }
+    let mut straight = PipelineConfig::localised();
+    if let Some(l) = straight.localise.as_mut() {
+        l.derotate = false;
+    }
+    let turned = turned_frame(10.0);
+    for (name, cfg, img) in [
+        ("localised_no_derotate", straight, &f),
+        (
+            "localised_turned_10deg",
+            PipelineConfig::localised(),
+            &turned,
+        ),
+    ] {
+        let view = GrayView::new(img, 320, 240).unwrap();
+        let mut p = FeaturePipeline::new(cfg).unwrap();
+        let mut out = vec![0f32; p.feature_len()];
+        g.bench_function(name, |b| {
+            b.iter(|| p.features(black_box(view), &mut out).unwrap())
+        });
+    }
+    let mut scratch = hlac::TurnedScratch::new();
+    let mut small = vec![0u8; 64 * 64];
+    let square = hlac::TurnedSquare {
+        cx: 160.0,
+        cy: 120.0,
+        side: 190.0,
+        angle: 0.17,
+    };
+    g.bench_function("reduce_turned_only", |b| {
+        b.iter(|| {
+            hlac::reduce_turned_into(black_box(view), square, 64, &mut small, &mut scratch).unwrap()
+        })
+    });
     let mut p = FeaturePipeline::new(PipelineConfig::localised()).unwrap();
     g.bench_function("localised_prepare_only", |b| {
         b.iter(|| p.prepare(black_box(view)).unwrap())

@@ -24,5 +24,7 @@ pub use kernel::Kernel;
 pub use localise::{LocaliseConfig, Localiser, Located};
 pub use masks::{MASKS, PATTERN_COUNT, order};
 pub use pipeline::{FeaturePipeline, PipelineConfig, frame_features};
-pub use reduce::{ReduceScratch, SquareRegion, reduce_into};
+pub use reduce::{
+    ReduceScratch, SquareRegion, TurnedScratch, TurnedSquare, reduce_into, reduce_turned_into,
+};
 pub use view::GrayView;

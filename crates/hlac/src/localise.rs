@@ -27,7 +27,7 @@
 
 use crate::components::Components;
 use crate::contour::{Segmentation, segment};
-use crate::reduce::{ReduceScratch, SquareRegion, reduce_rows};
+use crate::reduce::{ReduceScratch, SquareRegion, TurnedSquare, reduce_rows};
 use crate::{GrayView, HlacError};
 
 /// Parameters of the localisation stage.
@@ -45,6 +45,14 @@ pub struct LocaliseConfig {
     /// Survey components smaller than this fraction of the largest are ignored (default
     /// 0.05), so a speck or a shaded corner does not stretch the box.
     pub min_component: f32,
+    /// Undo the object's in-plane rotation (default on). When the object leaves the frame
+    /// through exactly one border (a forearm), the axis of the part crossing that border is
+    /// measured and the region is turned so that this axis is perpendicular to the border;
+    /// otherwise the region is turned by 0°. Either way the turned reduction is used, so
+    /// frames with and without rotation are resampled the same way.
+    pub derotate: bool,
+    /// Largest rotation undone, in degrees (default 30); a larger measured angle is clamped.
+    pub max_rotation_deg: f32,
 }
 
 impl Default for LocaliseConfig {
@@ -54,6 +62,8 @@ impl Default for LocaliseConfig {
             along_cap: 1.5,
             min_contrast: 12,
             min_component: 0.05,
+            derotate: true,
+            max_rotation_deg: 30.0,
         }
     }
 }
@@ -82,12 +92,19 @@ impl LocaliseConfig {
                 reason: "must be in [0, 1]",
             });
         }
+        if !(0.0..=60.0).contains(&self.max_rotation_deg) {
+            return Err(HlacError::InvalidConfig {
+                field: "LocaliseConfig.max_rotation_deg",
+                value: self.max_rotation_deg.to_string(),
+                reason: "must be in [0, 60]",
+            });
+        }
         Ok(())
     }
 }
 
 /// Where the object was found.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Located {
     /// The square region to reduce.
     pub region: SquareRegion,
@@ -95,6 +112,9 @@ pub struct Located {
     pub bbox: (usize, usize, usize, usize),
     /// Which frame borders the object touches: left, top, right, bottom.
     pub touches: [bool; 4],
+    /// With [`LocaliseConfig::derotate`]: the turned square to reduce instead of `region`
+    /// (`region` is then the axis-aligned square around the object, for display).
+    pub turned: Option<TurnedSquare>,
 }
 
 /// Side of the survey image: the frame's longer side is reduced to this many blocks.
@@ -281,11 +301,116 @@ impl Localiser {
             .map_or(fx1, |i| rlo + i);
         let (x0, x1) = (x0.min(x1), x0.max(x1));
         let touches = [x0 < b, y0 < b, x1 + b >= w, y1 + b >= h];
+        let bbox = (x0, y0, x1, y1);
+        let turned = self.config.derotate.then(|| {
+            let max = self.config.max_rotation_deg.to_radians();
+            let angle = axis_angle(frame, obj, bbox, touches).clamp(-max, max);
+            self.turned_square(frame, obj, bbox, touches, angle, (sw, sh, side))
+        });
         Some(Located {
-            region: self.region_for((x0, y0, x1, y1), touches),
-            bbox: (x0, y0, x1, y1),
+            region: self.region_for(bbox, touches),
+            bbox,
             touches,
+            turned,
         })
+    }
+
+    /// The turned square for an object whose axis is `angle` from the vertical: the object's
+    /// extent in turned coordinates (coarse from the survey mask, refined at full resolution
+    /// by scanning turned lines), then the placement of [`Self::region_for`] in those
+    /// coordinates.
+    fn turned_square(
+        &self,
+        frame: GrayView<'_>,
+        obj: impl Fn(u8) -> u32 + Copy,
+        bbox: (usize, usize, usize, usize),
+        touches: [bool; 4],
+        angle: f32,
+        (sw, sh, side): (usize, usize, usize),
+    ) -> TurnedSquare {
+        let (x0, y0, x1, y1) = bbox;
+        // Pivot: the centre of the axis-aligned box.
+        let (px, py) = ((x0 + x1 + 1) as f32 / 2.0, (y0 + y1 + 1) as f32 / 2.0);
+        let (sn, cs) = (libm::sinf(angle), libm::cosf(angle));
+        // Turned coordinates (u, v) about the pivot → frame point.
+        let to_frame = move |u: f32, v: f32| (px + cs * u - sn * v, py + sn * u + cs * v);
+        // Extent in turned coordinates, `[lo, hi)` on each axis.
+        let (lo, hi) = if angle == 0.0 {
+            (
+                [x0 as f32 - px, y0 as f32 - py],
+                [(x1 + 1) as f32 - px, (y1 + 1) as f32 - py],
+            )
+        } else {
+            let (s, c) = (sn, cs);
+            // Survey blocks: centres turned back, widened by the block's turned half-extent.
+            let half = side as f32 / SURVEY as f32 / 2.0 * (c.abs() + s.abs());
+            let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+            for y in 0..sh {
+                let cy = (survey_start(y, side) + survey_start(y + 1, side)) as f32 / 2.0 - py;
+                for x in 0..sw {
+                    if self.mask[y * sw + x] == 0 {
+                        continue;
+                    }
+                    let cx = (survey_start(x, side) + survey_start(x + 1, side)) as f32 / 2.0 - px;
+                    let (u, v) = (c * cx + s * cy, -s * cx + c * cy);
+                    lo = [lo[0].min(u - half), lo[1].min(v - half)];
+                    hi = [hi[0].max(u + half), hi[1].max(v + half)];
+                }
+            }
+            if !(lo[0] < hi[0] && lo[1] < hi[1]) {
+                lo = [x0 as f32 - px, y0 as f32 - py];
+                hi = [(x1 + 1) as f32 - px, (y1 + 1) as f32 - py];
+            }
+            // Refine each side: turned lines one pixel apart, from the coarse (outer) edge
+            // inwards, until one holds enough object pixels.
+            let band = 3 * side.div_ceil(SURVEY) + 2;
+            let count = |axis: usize, at: f32, from: f32, to: f32| -> u32 {
+                let mut n = 0;
+                let mut t = libm::floorf(from) + 0.5;
+                while t < to {
+                    let (u, v) = if axis == 0 { (at, t) } else { (t, at) };
+                    let (fx, fy) = to_frame(u, v);
+                    if fx >= 0.0 && fy >= 0.0 {
+                        let (ix, iy) = (fx as usize, fy as usize);
+                        if ix < frame.width() && iy < frame.height() {
+                            n += obj(frame.row(iy)[ix]);
+                        }
+                    }
+                    t += 1.0;
+                }
+                n
+            };
+            let coarse = (lo, hi);
+            for axis in 0..2 {
+                let other = 1 - axis;
+                let (a, b) = (coarse.0[other], coarse.1[other]);
+                let start = libm::floorf(coarse.0[axis]) + 0.5;
+                if let Some(k) =
+                    (0..band).find(|&k| count(axis, start + k as f32, a, b) >= MIN_FULL_COUNT)
+                {
+                    lo[axis] = start + k as f32 - 0.5;
+                }
+                let start = libm::ceilf(coarse.1[axis]) - 0.5;
+                if let Some(k) =
+                    (0..band).find(|&k| count(axis, start - k as f32, a, b) >= MIN_FULL_COUNT)
+                {
+                    hi[axis] = start - k as f32 + 0.5;
+                }
+                if lo[axis] >= hi[axis] {
+                    (lo[axis], hi[axis]) = (coarse.0[axis], coarse.1[axis]);
+                }
+            }
+            (lo, hi)
+        };
+        let (start, square) = self.place(lo, hi, touches, false);
+        let centre = [start[0] + square / 2.0, start[1] + square / 2.0];
+        let (cx, cy) = to_frame(centre[0] as f32, centre[1] as f32);
+        TurnedSquare {
+            cx,
+            cy,
+            side: square as f32,
+            angle,
+        }
     }
 
     /// Steps 4 and 5: the square region for a box and the borders it touches.
@@ -295,7 +420,30 @@ impl Localiser {
         touches: [bool; 4],
     ) -> SquareRegion {
         let (x0, y0, x1, y1) = bbox;
-        let ext = [(x1 - x0 + 1) as f64, (y1 - y0 + 1) as f64];
+        let (start, side) = self.place(
+            [x0 as f32, y0 as f32],
+            [(x1 + 1) as f32, (y1 + 1) as f32],
+            touches,
+            true,
+        );
+        SquareRegion {
+            x: start[0].round() as i64,
+            y: start[1].round() as i64,
+            side: side as usize,
+        }
+    }
+
+    /// Steps 4 and 5 on an extent `[lo, hi)` per axis: the square's start on each axis and
+    /// its side (rounded to whole pixels when `whole`, as the axis-aligned region needs).
+    fn place(
+        &self,
+        lo: [f32; 2],
+        hi: [f32; 2],
+        touches: [bool; 4],
+        whole: bool,
+    ) -> ([f64; 2], f64) {
+        let (lo, hi) = (lo.map(f64::from), hi.map(f64::from));
+        let ext = [hi[0] - lo[0], hi[1] - lo[1]];
         let cut = [touches[0] || touches[2], touches[1] || touches[3]];
         let reliable = (0..2)
             .filter(|&a| !cut[a])
@@ -315,20 +463,105 @@ impl Localiser {
             ext[0].max(ext[1])
         };
         let m = f64::from(self.config.margin) * s;
-        let side = (s + 2.0 * m).round().max(1.0);
-        let place = |lo: usize, hi: usize, touch_lo: bool, touch_hi: bool| -> i64 {
-            let (lo, hi) = (lo as f64, hi as f64 + 1.0);
-            let start = match (touch_lo, touch_hi) {
-                (false, true) => lo - m,
-                (true, false) => hi + m - side,
-                _ => (lo + hi - side) / 2.0,
-            };
-            start.round() as i64
+        let side = if whole {
+            (s + 2.0 * m).round().max(1.0)
+        } else {
+            (s + 2.0 * m).max(1.0)
         };
-        SquareRegion {
-            x: place(x0, x1, touches[0], touches[2]),
-            y: place(y0, y1, touches[1], touches[3]),
-            side: side as usize,
+        let place = |a: usize, touch_lo: bool, touch_hi: bool| -> f64 {
+            match (touch_lo, touch_hi) {
+                (false, true) => lo[a] - m,
+                (true, false) => hi[a] + m - side,
+                _ => (lo[a] + hi[a] - side) / 2.0,
+            }
+        };
+        (
+            [
+                place(0, touches[0], touches[2]),
+                place(1, touches[1], touches[3]),
+            ],
+            side,
+        )
+    }
+}
+
+/// Angle (radians, in `(-π/2, π/2)`) of the axis of the part of the object that crosses the
+/// one frame border it touches, measured from that border's normal, with the sign convention
+/// of [`TurnedSquare`]; 0 unless exactly one border is touched. The midpoints of the object's
+/// longest run on lines parallel to the border, over a depth of about 0.6 × the width at the
+/// border, are fitted by least squares: the slope is the axis.
+fn axis_angle(
+    frame: GrayView<'_>,
+    obj: impl Fn(u8) -> u32 + Copy,
+    bbox: (usize, usize, usize, usize),
+    touches: [bool; 4],
+) -> f32 {
+    if touches.iter().filter(|&&t| t).count() != 1 {
+        return 0.0;
+    }
+    let border = touches.iter().position(|&t| t).unwrap_or(3);
+    let (x0, y0, x1, y1) = bbox;
+    // Lines at depth k from the box edge on the border's side; `a` runs along the line.
+    let (along, depth) = match border {
+        0 | 2 => ((y0, y1), x1 - x0),
+        _ => ((x0, x1), y1 - y0),
+    };
+    let pixel = |k: usize, a: usize| -> u32 {
+        obj(match border {
+            0 => frame.row(a)[x0 + k],
+            1 => frame.row(y0 + k)[a],
+            2 => frame.row(a)[x1 - k],
+            _ => frame.row(y1 - k)[a],
+        })
+    };
+    // Midpoint and length of the longest run of object pixels on line k.
+    let run = |k: usize| -> Option<(f64, usize)> {
+        let (mut best, mut best_start, mut start, mut len) = (0usize, 0usize, 0usize, 0usize);
+        for a in along.0..=along.1 {
+            if pixel(k, a) == 1 {
+                if len == 0 {
+                    start = a;
+                }
+                len += 1;
+                if len > best {
+                    (best, best_start) = (len, start);
+                }
+            } else {
+                len = 0;
+            }
+        }
+        (best >= 3).then(|| (best_start as f64 + (best as f64 - 1.0) / 2.0, best))
+    };
+    const FIRST: usize = 2;
+    let Some((_, width)) = (FIRST <= depth).then(|| run(FIRST)).flatten() else {
+        return 0.0;
+    };
+    let span = ((0.6 * width as f64).round() as usize).min(depth / 3);
+    if span < 4 {
+        return 0.0;
+    }
+    // Least squares over every second line: slope of midpoint against depth.
+    let (mut n, mut sk, mut sm, mut skk, mut skm) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+    for k in (FIRST..=FIRST + span).step_by(2) {
+        if let Some((m, _)) = run(k) {
+            let kf = k as f64;
+            n += 1.0;
+            sk += kf;
+            sm += m;
+            skk += kf * kf;
+            skm += kf * m;
         }
     }
+    let den = n * skk - sk * sk;
+    if n < 3.0 || den <= 0.0 {
+        return 0.0;
+    }
+    let slope = (n * skm - sk * sm) / den;
+    // Bottom and left: the axis turns with the slope; top and right: against it.
+    let sign = if border == 0 || border == 3 {
+        1.0
+    } else {
+        -1.0
+    };
+    libm::atanf((sign * slope) as f32)
 }

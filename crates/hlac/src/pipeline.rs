@@ -4,7 +4,7 @@ use crate::config::HlacConfig;
 use crate::contour::{ContourConfig, ContourExtractor};
 use crate::extractor::Hlac;
 use crate::localise::{LocaliseConfig, Localiser, Located};
-use crate::reduce::{ReduceScratch, SquareRegion, reduce_into};
+use crate::reduce::{ReduceScratch, SquareRegion, TurnedScratch, reduce_into, reduce_turned_into};
 use crate::{GrayView, HlacError};
 
 /// Configuration of the whole path from a grey frame to features.
@@ -81,6 +81,7 @@ impl PipelineConfig {
 pub struct FeaturePipeline {
     config: PipelineConfig,
     reduce: ReduceScratch,
+    turned: TurnedScratch,
     localiser: Option<Localiser>,
     contour: Option<ContourExtractor>,
     hlac: Hlac,
@@ -98,6 +99,7 @@ impl FeaturePipeline {
         Ok(Self {
             config,
             reduce: ReduceScratch::new(),
+            turned: TurnedScratch::new(),
             localiser: config.localise.map(Localiser::new).transpose()?,
             contour: config.contour.map(ContourExtractor::new).transpose()?,
             hlac: Hlac::new(config.hlac)?,
@@ -138,13 +140,22 @@ impl FeaturePipeline {
             .map(|l| l.region)
             .unwrap_or_else(|| SquareRegion::paper(frame.width(), frame.height()));
         self.last_region = Some(region);
-        reduce_into(
-            frame,
-            region,
-            self.config.size,
-            &mut self.working,
-            &mut self.reduce,
-        )?;
+        match self.last_located.and_then(|l| l.turned) {
+            Some(turned) => reduce_turned_into(
+                frame,
+                turned,
+                self.config.size,
+                &mut self.working,
+                &mut self.turned,
+            )?,
+            None => reduce_into(
+                frame,
+                region,
+                self.config.size,
+                &mut self.working,
+                &mut self.reduce,
+            )?,
+        }
         if let Some(c) = self.contour.as_mut() {
             let s = self.config.size;
             c.extract(GrayView::packed(&self.working, s, s), &mut self.contour_img)?;

@@ -360,3 +360,155 @@ fn reduce_body(
     }
     Ok(())
 }
+
+/// A square turned about its centre, in continuous frame coordinates (pixel `(x, y)` covers
+/// `[x, x + 1) × [y, y + 1)`). Output pixel `(i, j)` of a reduction to `size`×`size` is taken
+/// at the frame point `centre + R · (u, v)` with `u = (j + ½)·side/size − side/2`,
+/// `v = (i + ½)·side/size − side/2` and `R = [[cos a, −sin a], [sin a, cos a]]`: the square's
+/// own "up" is the frame's up turned by `angle` (x right, y down).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TurnedSquare {
+    /// Centre, frame column.
+    pub cx: f32,
+    /// Centre, frame row.
+    pub cy: f32,
+    /// Side in frame pixels (> 0).
+    pub side: f32,
+    /// Turn in radians.
+    pub angle: f32,
+}
+
+impl TurnedSquare {
+    /// The frame point of square coordinates `(u, v)` (relative to the centre). Evaluates
+    /// the sine and cosine on every call: for many points, turn them with those once.
+    pub fn to_frame(&self, u: f32, v: f32) -> (f32, f32) {
+        let (s, c) = (libm::sinf(self.angle), libm::cosf(self.angle));
+        (self.cx + c * u - s * v, self.cy + s * u + c * v)
+    }
+
+    /// The smallest axis-aligned [`SquareRegion`] holding the turned square (whole pixels).
+    pub fn bounding_region(&self) -> SquareRegion {
+        let (s, c) = (libm::sinf(self.angle), libm::cosf(self.angle));
+        let span = self.side * (c.abs() + s.abs());
+        // One pixel either side, so bilinear taps at the square's edge stay inside.
+        let side = (span.ceil() as usize).max(1) + 2;
+        SquareRegion {
+            x: libm::floorf(self.cx - side as f32 / 2.0) as i64,
+            y: libm::floorf(self.cy - side as f32 / 2.0) as i64,
+            side,
+        }
+    }
+
+    fn check(&self) -> Result<(), HlacError> {
+        let bad = |field: &'static str, v: f32| HlacError::InvalidConfig {
+            field,
+            value: v.to_string(),
+            reason: "must be finite (side > 0 and at most 1e6)",
+        };
+        for (f, v) in [
+            ("TurnedSquare.cx", self.cx),
+            ("TurnedSquare.cy", self.cy),
+            ("TurnedSquare.angle", self.angle),
+        ] {
+            if !v.is_finite() || v.abs() > 1e6 {
+                return Err(bad(f, v));
+            }
+        }
+        if !(self.side > 0.0 && self.side <= 1e6) {
+            return Err(bad("TurnedSquare.side", self.side));
+        }
+        Ok(())
+    }
+}
+
+/// Reusable buffers of [`reduce_turned_into`].
+#[derive(Default, Debug, Clone)]
+pub struct TurnedScratch {
+    inter: Vec<u8>,
+    reduce: ReduceScratch,
+}
+
+impl TurnedScratch {
+    /// Empty scratch; it grows on first use.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+/// Eq. (1) over a turned square: the axis-aligned square around it is first reduced by block
+/// means ([`reduce_into`]) to about the output resolution (a square smaller than twice the
+/// output is kept at the frame's), then each output pixel is
+/// read from that image by bilinear interpolation at its turned position. Two stages keep
+/// the cost near that of the plain reduction (the frame is read once, by the vectorised
+/// block sums) while the block means keep the anti-aliasing of eq. (1). Pixels outside the
+/// frame replicate its edge, as in [`reduce_into`].
+pub fn reduce_turned_into(
+    frame: GrayView<'_>,
+    square: TurnedSquare,
+    size: usize,
+    out: &mut [u8],
+    scratch: &mut TurnedScratch,
+) -> Result<(), HlacError> {
+    square.check()?;
+    if size == 0 || size > 4096 {
+        return Err(HlacError::InvalidConfig {
+            field: "size",
+            value: size.to_string(),
+            reason: "must be between 1 and 4096",
+        });
+    }
+    if out.len() != size * size {
+        return Err(HlacError::OutputLength {
+            expected: size * size,
+            got: out.len(),
+        });
+    }
+    let bound = square.bounding_region();
+    // A small square is read at the frame's own resolution (its block sums are cheap and
+    // bilinear reads of block means of 1–2 pixels would blur thin lines); a large one is
+    // first reduced to about the output pitch, which halves the block sums at no cost in
+    // accuracy (8.62° vs 8.68° RMS exhaustive with a 2× intermediate).
+    let per_output = bound.side as f32 / square.side * size as f32;
+    let m = if 2.0 * per_output >= bound.side as f32 {
+        bound.side
+    } else {
+        (per_output.ceil() as usize).min(bound.side)
+    }
+    .clamp(2, 4 * size);
+    scratch.inter.resize(m * m, 0);
+    reduce_into(frame, bound, m, &mut scratch.inter, &mut scratch.reduce)?;
+    let inter = &scratch.inter;
+    // Bilinear reads in 16.16 fixed point: integer steps along a row keep the loop cheap
+    // and the result exact whatever the platform.
+    const ONE: f32 = 65_536.0;
+    let inv_pitch = m as f32 / bound.side as f32;
+    let (s, c) = (libm::sinf(square.angle), libm::cosf(square.angle));
+    let step = square.side / size as f32 * inv_pitch;
+    let half = square.side / 2.0 * inv_pitch;
+    // The square's centre in intermediate coordinates (block j is centred near j + ½).
+    let (ox, oy) = (
+        (square.cx - bound.x as f32) * inv_pitch - 0.5,
+        (square.cy - bound.y as f32) * inv_pitch - 0.5,
+    );
+    let (dx, dy) = ((c * step * ONE) as i32, (s * step * ONE) as i32);
+    let hi = (((m - 1) << 16) - 1) as i32;
+    for i in 0..size {
+        let v = (i as f32 + 0.5) * step - half;
+        let u = 0.5 * step - half;
+        let mut gx = ((ox + c * u - s * v) * ONE) as i32;
+        let mut gy = ((oy + s * u + c * v) * ONE) as i32;
+        for o in &mut out[i * size..(i + 1) * size] {
+            let (x, y) = (gx.clamp(0, hi), gy.clamp(0, hi));
+            let (x0, y0) = ((x >> 16) as usize, (y >> 16) as usize);
+            let (fx, fy) = (((x >> 8) & 0xff) as u32, ((y >> 8) & 0xff) as u32);
+            let r0 = &inter[y0 * m + x0..y0 * m + x0 + 2];
+            let r1 = &inter[(y0 + 1) * m + x0..(y0 + 1) * m + x0 + 2];
+            let top = u32::from(r0[0]) * (256 - fx) + u32::from(r0[1]) * fx;
+            let bottom = u32::from(r1[0]) * (256 - fx) + u32::from(r1[1]) * fx;
+            *o = ((top * (256 - fy) + bottom * fy + 32_768) >> 16) as u8;
+            gx += dx;
+            gy += dy;
+        }
+    }
+    Ok(())
+}

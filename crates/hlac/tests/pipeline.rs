@@ -283,3 +283,159 @@ fn localisation_ignores_how_much_of_a_cut_object_is_visible() {
         assert!(dist(&base, &f) < 0.15, "dy {dy}: {}", dist(&base, &f));
     }
 }
+
+/// `render_shape` with the shape turned by `deg` degrees (the shape's up turned like
+/// [`hlac::TurnedSquare`]'s: x right, y down).
+#[allow(clippy::too_many_arguments)]
+fn render_turned(
+    w: usize,
+    h: usize,
+    cx: f32,
+    cy: f32,
+    s: f32,
+    deg: f32,
+    fg: u8,
+    bg: u8,
+) -> Vec<u8> {
+    let (sn, cs) = deg.to_radians().sin_cos();
+    // Frame offset (dx, dy) = R (u, v) s, so (u, v) = Rᵀ (dx, dy) / s.
+    render_shape(w, h, 0.0, 0.0, 1.0, fg, bg, move |x, y| {
+        let (dx, dy) = (x - cx, y - cy);
+        shape((cs * dx + sn * dy) / s, (-sn * dx + cs * dy) / s)
+    })
+}
+
+#[test]
+fn derotation_measures_the_arm_and_makes_features_rotation_invariant() {
+    let (w, h) = (320, 240);
+    let on = PipelineConfig::localised();
+    let mut off = on;
+    if let Some(l) = off.localise.as_mut() {
+        l.derotate = false;
+    }
+    let base = render_turned(w, h, 160.0, 105.0, 65.0, 0.0, 210, 30);
+    let (base_on, base_off) = (features(&base, w, h, on), features(&base, w, h, off));
+    let mut p = FeaturePipeline::new(on).unwrap();
+    let mut f = vec![0f32; p.feature_len()];
+    let (mut sum_on, mut sum_off) = (0.0, 0.0);
+    for deg in [-14.0f32, -7.0, 5.0, 12.0] {
+        let img = render_turned(w, h, 160.0, 105.0, 65.0, deg, 210, 30);
+        p.features(GrayView::new(&img, w, h).unwrap(), &mut f)
+            .unwrap();
+        let turned = p.last_located().and_then(|l| l.turned).unwrap();
+        assert!(
+            (turned.angle.to_degrees() - deg).abs() < 1.0,
+            "turned by {deg}°, measured {}°",
+            turned.angle.to_degrees()
+        );
+        let d_on = dist(&base_on, &f);
+        let d_off = dist(&base_off, &features(&img, w, h, off));
+        eprintln!("turned {deg}°: derotated {d_on:.3}, not derotated {d_off:.3}");
+        // Each side of the box is found to a pixel, and the cut axis is sized from the
+        // width (× along_cap), so a pixel of width changes the scale by ≈ 2 %.
+        assert!(d_on < 0.4, "{deg}°: derotated distance {d_on}");
+        assert!(d_on < d_off, "{deg}°: derotated {d_on} vs {d_off}");
+        (sum_on, sum_off) = (sum_on + d_on, sum_off + d_off);
+    }
+    assert!(
+        sum_on < 0.5 * sum_off,
+        "derotated {sum_on} vs not derotated {sum_off} over all angles"
+    );
+}
+
+#[test]
+fn no_rotation_is_measured_without_exactly_one_cut_border() {
+    // A floating object (touching no border): the turned reduction is used at 0°.
+    let (w, h) = (320, 240);
+    let img = render_shape(w, h, 160.0, 115.0, 60.0, 200, 40, |u, v| {
+        shape_with_arm(u, v, 0.6)
+    });
+    let mut p = FeaturePipeline::new(PipelineConfig::localised()).unwrap();
+    let mut f = vec![0f32; p.feature_len()];
+    p.features(GrayView::new(&img, w, h).unwrap(), &mut f)
+        .unwrap();
+    let located = p.last_located().unwrap();
+    assert_eq!(located.touches, [false; 4]);
+    assert_eq!(located.turned.unwrap().angle, 0.0);
+}
+
+#[test]
+fn turned_reduction_at_zero_matches_block_means_and_turns_by_quarter_turns() {
+    use hlac::{TurnedScratch, TurnedSquare, reduce_turned_into};
+    // A smooth image: bilinear resampling of block means stays within a few grey levels
+    // of eq. (1) at 0°, and a quarter turn of the square equals the image turned.
+    let (w, h) = (128, 128);
+    let img: Vec<u8> = (0..w * h)
+        .map(|i| {
+            let (x, y) = ((i % w) as f32, (i / w) as f32);
+            (100.0 + 60.0 * (x / 17.0).sin() + 40.0 * (y / 23.0).cos()) as u8
+        })
+        .collect();
+    let view = GrayView::new(&img, w, h).unwrap();
+    let size = 32;
+    let mut plain = vec![0u8; size * size];
+    reduce_into(
+        view,
+        SquareRegion {
+            x: 16,
+            y: 16,
+            side: 96,
+        },
+        size,
+        &mut plain,
+        &mut ReduceScratch::new(),
+    )
+    .unwrap();
+    let mut scratch = TurnedScratch::new();
+    let mut turned = vec![0u8; size * size];
+    let square = |angle: f32| TurnedSquare {
+        cx: 64.0,
+        cy: 64.0,
+        side: 96.0,
+        angle,
+    };
+    reduce_turned_into(view, square(0.0), size, &mut turned, &mut scratch).unwrap();
+    let worst = plain
+        .iter()
+        .zip(&turned)
+        .map(|(a, b)| (i32::from(*a) - i32::from(*b)).abs())
+        .max()
+        .unwrap();
+    assert!(worst <= 6, "0° turned vs block means: worst {worst}");
+    // Quarter turn: output (i, j) reads square point (u, v) → frame (cx − v, cy + u).
+    let mut quarter = vec![0u8; size * size];
+    reduce_turned_into(
+        view,
+        square(std::f32::consts::FRAC_PI_2),
+        size,
+        &mut quarter,
+        &mut scratch,
+    )
+    .unwrap();
+    let mut worst = 0;
+    for i in 0..size {
+        for j in 0..size {
+            // u ↔ j, v ↔ i; frame column from −v, row from u.
+            let expect = turned[j * size + (size - 1 - i)];
+            worst = worst.max((i32::from(quarter[i * size + j]) - i32::from(expect)).abs());
+        }
+    }
+    assert!(worst <= 3, "quarter turn: worst {worst}");
+    // Bad squares are refused, not turned into garbage.
+    for bad in [
+        TurnedSquare {
+            side: f32::NAN,
+            ..square(0.0)
+        },
+        TurnedSquare {
+            side: 0.0,
+            ..square(0.0)
+        },
+        TurnedSquare {
+            cx: f32::INFINITY,
+            ..square(0.0)
+        },
+    ] {
+        assert!(reduce_turned_into(view, bad, size, &mut turned, &mut scratch).is_err());
+    }
+}
