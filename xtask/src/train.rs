@@ -32,6 +32,12 @@ pub struct TrainArgs {
     /// Per-joint jitter in degrees added to each entry.
     #[arg(long, default_value_t = Sampling::default().jitter_deg)]
     pub jitter: f32,
+    /// Fraction of entries rendered with a camera-like look (0 = the paper's plain CG).
+    #[arg(long, default_value_t = Sampling::default().varied_look)]
+    pub varied_look: f32,
+    /// Varied-look entries also get the look's shift, scale and in-plane rotation.
+    #[arg(long)]
+    pub varied_geometry: bool,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -44,6 +50,9 @@ pub struct TrainArgs {
     /// No position correction (the paper's fixed placement).
     #[arg(long)]
     pub no_localise: bool,
+    /// Position correction without undoing the in-plane rotation.
+    #[arg(long)]
+    pub no_derotate: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -63,10 +72,17 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
     cfg.sampling.individuals = args.individuals;
     cfg.sampling.max_blend = args.max_blend;
     cfg.sampling.jitter_deg = args.jitter;
+    cfg.sampling.varied_look = args.varied_look;
+    cfg.sampling.varied_geometry = args.varied_geometry;
     cfg.chunk = args.chunk;
     if args.silhouette_only {
         if let Some(c) = cfg.pipeline.contour.as_mut() {
             c.internal_edges = false;
+        }
+    }
+    if args.no_derotate {
+        if let Some(l) = cfg.pipeline.localise.as_mut() {
+            l.derotate = false;
         }
     }
     if args.no_localise {

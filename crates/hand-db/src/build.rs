@@ -4,14 +4,14 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use hand_model::KeyPosture;
-use hand_render::{Appearance, Frame, RenderConfig, Renderer};
+use hand_render::{Frame, RenderConfig, Renderer};
 use hlac::{FeaturePipeline, GrayView, PipelineConfig};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use som_index::{Index, IndexConfig};
 
-use crate::sampling::{Sampling, entry_pose, individual_shape};
+use crate::sampling::{Sampling, entry_look, entry_pose, individual_shape};
 use crate::{Database, DbError, DbHeader, FORMAT_VERSION, PAYLOAD_DIM};
 
 /// What to build.
@@ -130,7 +130,6 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
     let shapes: Vec<_> = (0..config.sampling.individuals as u32)
         .map(|i| individual_shape(config.seed, i))
         .collect();
-    let look = Appearance::database();
 
     let bar = if config.progress {
         ProgressBar::with_draw_target(Some(n as u64), ProgressDrawTarget::stderr())
@@ -190,6 +189,7 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
                         |k| shapes[k as usize].clone(),
                     )?;
                     let t1 = Instant::now();
+                    let look = entry_look(config.seed, index, &config.sampling);
                     w.renderer.render_into(
                         &pose,
                         &shapes[individual as usize],

@@ -14,7 +14,7 @@ use som_index::{EntryId, Index};
 
 pub use build::{BuildConfig, BuildReport, StageTimes, build, default_pipeline, peak_rss_kib};
 pub use format::{FORMAT_VERSION, MAGIC};
-pub use sampling::{Sampling, entry_pose, individual_shape, mix_seed};
+pub use sampling::{Sampling, entry_look, entry_pose, individual_shape, mix_seed};
 pub use spec::{ContourSpec, LocaliseSpec, PipelineSpec};
 
 /// Number of payload values per entry: the 22 joint angles.

@@ -2,6 +2,7 @@
 //! the database is the same whatever the thread count or chunk size.
 
 use hand_model::{HandPose, HandShape, JOINT_COUNT, KeyPosture};
+use hand_render::Appearance;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -12,6 +13,7 @@ use crate::DbError;
 /// camera crate uses other tags with the same mixing function).
 const TAG_ENTRY: u64 = 0x4442_454e_5452_5900; // "DBENTRY"
 const TAG_INDIVIDUAL: u64 = 0x4442_494e_4449_5600; // "DBINDIV"
+const TAG_LOOK: u64 = 0x4442_4c4f_4f4b_0000; // "DBLOOK"
 
 pub use hand_model::mix_seed;
 
@@ -28,6 +30,17 @@ pub struct Sampling {
     pub triple_fraction: f32,
     /// Per-joint jitter (degrees, uniform in ±this) added before clamping to the limits.
     pub jitter_deg: f32,
+    /// Fraction of entries rendered with a camera-like look (`Appearance::sample`: skin
+    /// tone, light direction and intensity, background, sensor noise) instead of the
+    /// paper's plain CG look. The contour's internal edges follow shading, so a database
+    /// that has seen varied light matches camera frames better (docs/accuracy.md). Files
+    /// written before this field existed used the plain look: it defaults to 0 there.
+    #[serde(default)]
+    pub varied_look: f32,
+    /// Whether varied-look entries also take the look's image-plane shift, scale and
+    /// in-plane rotation (which the position correction mostly undoes).
+    #[serde(default)]
+    pub varied_geometry: bool,
 }
 
 impl Default for Sampling {
@@ -37,6 +50,8 @@ impl Default for Sampling {
             max_blend: 3,
             triple_fraction: 0.5,
             jitter_deg: 0.0,
+            varied_look: 1.0,
+            varied_geometry: false,
         }
     }
 }
@@ -63,6 +78,9 @@ impl Sampling {
         if !(self.jitter_deg.is_finite() && self.jitter_deg >= 0.0) {
             return bad("jitter_deg must be finite and >= 0".into());
         }
+        if !(0.0..=1.0).contains(&self.varied_look) {
+            return bad("varied_look must lie in [0, 1]".into());
+        }
         Ok(())
     }
 }
@@ -70,6 +88,27 @@ impl Sampling {
 /// The individual (index and shape) of a database built from `seed`.
 pub fn individual_shape(seed: u64, individual: u32) -> HandShape {
     HandShape::sample(mix_seed(seed, TAG_INDIVIDUAL, 0), individual as u64)
+}
+
+/// The look entry `index` of a database built from `seed` is rendered with: the plain
+/// database look, or (for a `varied_look` fraction of entries) a camera-like one.
+pub fn entry_look(seed: u64, index: u64, sampling: &Sampling) -> Appearance {
+    let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, TAG_LOOK, index));
+    if rng.random::<f32>() >= sampling.varied_look {
+        return Appearance::database();
+    }
+    let look = Appearance::sample(mix_seed(seed, TAG_LOOK, u64::MAX), index);
+    if sampling.varied_geometry {
+        look
+    } else {
+        let plain = Appearance::database();
+        Appearance {
+            shift: plain.shift,
+            scale: plain.scale,
+            rotation_deg: plain.rotation_deg,
+            ..look
+        }
+    }
 }
 
 /// The pose and individual of entry `index` of a database built from `seed`.

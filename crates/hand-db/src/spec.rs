@@ -48,6 +48,16 @@ pub struct LocaliseSpec {
     pub min_contrast: u8,
     /// Smallest object component kept, fraction of the largest.
     pub min_component: f32,
+    /// Undo the in-plane rotation (databases written before it existed did not: default off).
+    #[serde(default)]
+    pub derotate: bool,
+    /// Largest rotation undone, degrees.
+    #[serde(default = "default_max_rotation_deg")]
+    pub max_rotation_deg: f32,
+}
+
+fn default_max_rotation_deg() -> f32 {
+    LocaliseConfig::default().max_rotation_deg
 }
 
 impl From<PipelineConfig> for PipelineSpec {
@@ -91,12 +101,16 @@ impl From<PipelineConfig> for PipelineSpec {
                      along_cap,
                      min_contrast,
                      min_component,
+                     derotate,
+                     max_rotation_deg,
                  }| {
                     LocaliseSpec {
                         margin,
                         along_cap,
                         min_contrast,
                         min_component,
+                        derotate,
+                        max_rotation_deg,
                     }
                 },
             ),
@@ -125,6 +139,8 @@ impl From<PipelineSpec> for PipelineConfig {
                 along_cap: l.along_cap,
                 min_contrast: l.min_contrast,
                 min_component: l.min_component,
+                derotate: l.derotate,
+                max_rotation_deg: l.max_rotation_deg,
             }),
         }
     }

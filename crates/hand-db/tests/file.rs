@@ -126,3 +126,51 @@ fn invalid_build_options_are_errors() {
     c.sampling.individuals = 0;
     assert!(matches!(hand_db::build(&c), Err(DbError::Config(_))));
 }
+
+#[test]
+fn entry_looks_are_deterministic_varied_and_old_headers_mean_plain() {
+    use hand_db::{Sampling, entry_look};
+    use hand_render::Appearance;
+    let varied = Sampling::default();
+    assert_eq!(varied.varied_look, 1.0);
+    let looks: Vec<Appearance> = (0..50).map(|i| entry_look(1, i, &varied)).collect();
+    // Deterministic per (seed, index), different between entries and between seeds.
+    assert_eq!(looks[7], entry_look(1, 7, &varied));
+    assert_ne!(looks[7], looks[8]);
+    assert_ne!(looks[7], entry_look(2, 7, &varied));
+    for l in &looks {
+        assert!((170.0..=235.0).contains(&l.skin), "{l:?}");
+        // Without varied_geometry the image-plane transform stays the plain one.
+        assert_eq!((l.shift, l.scale, l.rotation_deg), ([0.0, 0.0], 1.0, 0.0));
+    }
+    let geometric = Sampling {
+        varied_geometry: true,
+        ..Sampling::default()
+    };
+    assert!((0..50).any(|i| entry_look(1, i, &geometric).rotation_deg != 0.0));
+    // A fraction: about half the entries keep the plain look.
+    let half = Sampling {
+        varied_look: 0.5,
+        ..Sampling::default()
+    };
+    let plain = (0..400)
+        .filter(|&i| entry_look(1, i, &half) == Appearance::database())
+        .count();
+    assert!((150..250).contains(&plain), "{plain} of 400 plain");
+    let none = Sampling {
+        varied_look: 0.0,
+        ..Sampling::default()
+    };
+    assert!((0..50).all(|i| entry_look(1, i, &none) == Appearance::database()));
+    // A header written before the field existed describes a plain-look database.
+    let mut json = serde_json::to_value(&varied).unwrap();
+    let obj = json.as_object_mut().unwrap();
+    obj.remove("varied_look");
+    obj.remove("varied_geometry");
+    let old: Sampling = serde_json::from_value(json).unwrap();
+    assert_eq!((old.varied_look, old.varied_geometry), (0.0, false));
+    // Out-of-range fractions are refused by the build.
+    let mut c = small_config(10, 1);
+    c.sampling.varied_look = 1.5;
+    assert!(matches!(hand_db::build(&c), Err(DbError::Config(_))));
+}
