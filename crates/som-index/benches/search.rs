@@ -44,7 +44,7 @@ fn queries(index: &Index, synth: &Synthetic) -> (Vec<f32>, Vec<u32>) {
     let mut from = Vec::with_capacity(QUERIES);
     for (j, out) in q.chunks_exact_mut(FD).enumerate() {
         let i = (j as u64 * 2_654_435_761) % index.len() as u64;
-        synth.query(index.feature(i as u32), j as u64, SIGMA, out);
+        synth.query(&index.feature(i as u32), j as u64, SIGMA, out);
         from.push(index.class_of(i as u32));
     }
     (q, from)

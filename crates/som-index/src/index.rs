@@ -1,5 +1,7 @@
 //! The layered index: building, accessors, the three searches and incremental insertion.
 
+use std::borrow::Cow;
+
 use serde::{Deserialize, Serialize};
 use som::distance::{
     squared_euclidean, squared_euclidean_bounded, squared_euclidean_bytes_bounded,
@@ -63,10 +65,12 @@ pub(crate) struct IndexData {
     pub config: IndexConfig,
     pub feature_dim: u32,
     pub payload_dim: u32,
-    /// Storage rows, class after class.
+    /// Storage rows, class after class, as `f32`; empty when `features_u8` holds them.
     pub features: Vec<f32>,
-    /// The same rows as bytes when every feature is an integer in 0..=255 (lossless; searches
-    /// then read a quarter of the bytes), else empty.
+    /// The storage rows as bytes when every feature is an integer in 0..=255 (lossless;
+    /// searches read a quarter of the bytes and the index takes a quarter of the memory),
+    /// else empty. Exactly one of the two tables is in use (format version 1 files held both;
+    /// loading drops their float rows).
     pub features_u8: Vec<u8>,
     pub payloads: Vec<f32>,
     pub row_entry: Vec<u32>,
@@ -82,6 +86,57 @@ pub(crate) struct IndexData {
     pub upper: Vec<Layer>,
 }
 
+impl IndexData {
+    /// Whether the rows are held as bytes.
+    pub(crate) fn bytes_mode(&self) -> bool {
+        !self.features_u8.is_empty()
+    }
+
+    /// Holds the rows as bytes when every value is an integer in 0..=255: the float rows
+    /// would cost four times the memory for the same values.
+    pub(crate) fn compact_rows(&mut self) {
+        if !self.features.is_empty() && self.features.iter().all(|&v| byte_exact(v)) {
+            self.features_u8 = self.features.iter().map(|&v| v as u8).collect();
+            self.features = Vec::new();
+        }
+    }
+
+    /// Rows `start .. start + n` as `f32` (borrowed from float rows, converted from bytes).
+    fn rows_f32(&self, start: usize, n: usize) -> Cow<'_, [f32]> {
+        let fd = self.feature_dim as usize;
+        let range = start * fd..(start + n) * fd;
+        if self.bytes_mode() {
+            Cow::Owned(self.features_u8[range].iter().map(|&v| v as f32).collect())
+        } else {
+            Cow::Borrowed(&self.features[range])
+        }
+    }
+
+    /// Writes consecutive rows from `at` into the table in use (values must be byte-exact
+    /// when the rows are bytes).
+    fn write_rows(&mut self, at: usize, f: &[f32]) {
+        let fd = self.feature_dim as usize;
+        if self.bytes_mode() {
+            for (o, &v) in self.features_u8[at * fd..at * fd + f.len()]
+                .iter_mut()
+                .zip(f)
+            {
+                *o = v as u8;
+            }
+        } else {
+            self.features[at * fd..at * fd + f.len()].copy_from_slice(f);
+        }
+    }
+
+    /// Gives up the byte rows for float rows (an entry a byte cannot hold was inserted).
+    fn switch_to_float_rows(&mut self) {
+        if self.bytes_mode() {
+            self.features = self.features_u8.iter().map(|&v| v as f32).collect();
+            self.features_u8 = Vec::new();
+        }
+    }
+}
+
 /// A layered, self-organised index of entries (a feature vector paired with a payload vector).
 ///
 /// Bottom classes hold about `class_size` entries each, between
@@ -91,7 +146,7 @@ pub(crate) struct IndexData {
 pub struct Index {
     pub(crate) d: IndexData,
     /// `parents[l][x]`: the class of layer `upper[l]` holding class `x` of the layer below.
-    parents: Vec<Vec<u32>>,
+    pub(crate) parents: Vec<Vec<u32>>,
 }
 
 /// What the last search read: how many class representatives it compared the query with, and
@@ -323,9 +378,7 @@ impl Index {
                     .extend_from_slice(&payloads[i * pd..(i + 1) * pd]);
             }
         }
-        if d.features.iter().all(|&v| byte_exact(v)) {
-            d.features_u8 = d.features.iter().map(|&v| v as u8).collect();
-        }
+        d.compact_rows();
         Index::from_data(d).map_err(|reason| IndexError::Format {
             origin: "<build>".into(),
             reason,
@@ -334,18 +387,23 @@ impl Index {
 
     /// Checks every invariant of stored data, so that a damaged or hand-made file can never make
     /// a search panic or return garbage, and derives the parent lookups.
-    pub(crate) fn from_data(d: IndexData) -> Result<Index, String> {
+    pub(crate) fn from_data(mut d: IndexData) -> Result<Index, String> {
         let fd = d.feature_dim as usize;
         let pd = d.payload_dim as usize;
         if fd == 0 || pd == 0 {
             return Err("zero dimension".into());
         }
         let rows = d.row_entry.len();
-        if d.features.len() != rows as u64 as usize * fd || d.features.len() / fd != rows {
-            return Err(format!(
-                "{} feature values for {rows} rows of {fd}",
-                d.features.len()
-            ));
+        // Format version 1 kept float rows beside the byte rows; both are checked, then the
+        // floats dropped.
+        let both = d.bytes_mode() && !d.features.is_empty();
+        let table = if d.bytes_mode() {
+            d.features_u8.len()
+        } else {
+            d.features.len()
+        };
+        if table != rows as u64 as usize * fd || table / fd != rows {
+            return Err(format!("{table} feature values for {rows} rows of {fd}"));
         }
         if d.payloads.len() / pd != rows || d.payloads.len() % pd != 0 {
             return Err(format!(
@@ -353,7 +411,7 @@ impl Index {
                 d.payloads.len()
             ));
         }
-        if !d.features_u8.is_empty() && d.features_u8.len() != d.features.len() {
+        if both && d.features_u8.len() != d.features.len() {
             return Err("byte and float feature tables differ in length".into());
         }
         let e = d.entry_row.len();
@@ -389,7 +447,7 @@ impl Index {
             if b.len > b.cap || b.start as u64 + b.cap as u64 > rows as u64 || b.len == 0 {
                 return Err(format!("class {k} has a bad block {b:?}"));
             }
-            if !d.features_u8.is_empty() {
+            if both {
                 let range = b.start as usize * fd..(b.start + b.len) as usize * fd;
                 let (f, u) = (&d.features[range.clone()], &d.features_u8[range]);
                 if f.iter().zip(u).any(|(&f, &u)| f != u as f32) {
@@ -406,6 +464,9 @@ impl Index {
         }
         if total != e {
             return Err(format!("classes hold {total} entries, the index has {e}"));
+        }
+        if both {
+            d.features = Vec::new();
         }
         let kmax = d.config.neighbour_count();
         let mut seen = vec![u32::MAX; c];
@@ -502,11 +563,18 @@ impl Index {
     fn row_of(&self, e: EntryId) -> usize {
         self.d.entry_row[e as usize] as usize
     }
-    /// Features of entry `e`. Panics if `e` is not an entry id (`e >= len()`); see
-    /// [`try_feature`](Self::try_feature).
-    pub fn feature(&self, e: EntryId) -> &[f32] {
+    /// Features of entry `e` (borrowed from float rows, converted from byte rows). Panics if
+    /// `e` is not an entry id (`e >= len()`); see [`try_feature`](Self::try_feature).
+    pub fn feature(&self, e: EntryId) -> Cow<'_, [f32]> {
+        self.d.rows_f32(self.row_of(e), 1)
+    }
+    /// Features of entry `e` as stored bytes, when the index holds its rows as bytes
+    /// ([`uses_byte_storage`](Self::uses_byte_storage)). Panics if `e >= len()`.
+    pub fn feature_bytes(&self, e: EntryId) -> Option<&[u8]> {
         let (r, fd) = (self.row_of(e), self.feature_dim());
-        &self.d.features[r * fd..(r + 1) * fd]
+        self.d
+            .bytes_mode()
+            .then(|| &self.d.features_u8[r * fd..(r + 1) * fd])
     }
     /// Payload of entry `e`. Panics if `e >= len()`; see [`try_payload`](Self::try_payload).
     pub fn payload(&self, e: EntryId) -> &[f32] {
@@ -528,7 +596,7 @@ impl Index {
         }
     }
     /// Features of entry `e`, or an error for an unknown id.
-    pub fn try_feature(&self, e: EntryId) -> Result<&[f32], IndexError> {
+    pub fn try_feature(&self, e: EntryId) -> Result<Cow<'_, [f32]>, IndexError> {
         self.entry_check(e).map(|_| self.feature(e))
     }
     /// Payload of entry `e`, or an error for an unknown id.
@@ -539,9 +607,9 @@ impl Index {
     pub fn bottom_class_count(&self) -> usize {
         self.d.blocks.len()
     }
-    /// Whether features are also held as bytes (every feature an integer in 0..=255, as
-    /// binary-contour HLAC counts are): searches then read a quarter of the bytes, with the
-    /// same results.
+    /// Whether features are held as bytes (every feature an integer in 0..=255, as
+    /// binary-contour HLAC counts are): the rows take a quarter of the memory and searches
+    /// read a quarter of the bytes, with the same results as float rows.
     pub fn uses_byte_storage(&self) -> bool {
         !self.d.features_u8.is_empty()
     }
@@ -935,9 +1003,10 @@ impl Index {
         let (fd, pd) = (self.feature_dim(), self.payload_dim());
         // Inserted entries land in relocated or split blocks: about 1.5 rows per entry.
         let rows = additional + additional / 2;
-        self.d.features.reserve(rows * fd);
-        if !self.d.features_u8.is_empty() {
+        if self.d.bytes_mode() {
             self.d.features_u8.reserve(rows * fd);
+        } else {
+            self.d.features.reserve(rows * fd);
         }
         self.d.payloads.reserve(rows * pd);
         self.d.row_entry.reserve(rows);
@@ -978,19 +1047,12 @@ impl Index {
             b = self.d.blocks[c];
         }
         let r = (b.start + b.len) as usize;
-        let (fd, pd) = (self.feature_dim(), self.payload_dim());
-        self.d.features[r * fd..(r + 1) * fd].copy_from_slice(feature);
-        if !self.d.features_u8.is_empty() {
-            if feature.iter().all(|&v| byte_exact(v)) {
-                let row = &mut self.d.features_u8[r * fd..(r + 1) * fd];
-                for (o, &v) in row.iter_mut().zip(feature) {
-                    *o = v as u8;
-                }
-            } else {
-                // Bytes can no longer hold every entry exactly: fall back to floats.
-                self.d.features_u8 = Vec::new();
-            }
+        let pd = self.payload_dim();
+        if self.d.bytes_mode() && !feature.iter().all(|&v| byte_exact(v)) {
+            // Bytes can no longer hold every entry exactly: go on with floats.
+            self.d.switch_to_float_rows();
         }
+        self.d.write_rows(r, feature);
         self.d.payloads[r * pd..(r + 1) * pd].copy_from_slice(payload);
         self.d.row_entry[r] = e as u32;
         self.d.entry_row.push(r as u32);
@@ -1006,11 +1068,11 @@ impl Index {
     fn grow_rows(&mut self, cap: u32) -> u32 {
         let (fd, pd) = (self.feature_dim(), self.payload_dim());
         let start = self.d.row_entry.len() as u32;
-        self.d
-            .features
-            .resize(self.d.features.len() + cap as usize * fd, 0.0);
-        if !self.d.features_u8.is_empty() {
-            self.d.features_u8.resize(self.d.features.len(), 0);
+        let len = (start as usize + cap as usize) * fd;
+        if self.d.bytes_mode() {
+            self.d.features_u8.resize(len, 0);
+        } else {
+            self.d.features.resize(len, 0.0);
         }
         self.d
             .payloads
@@ -1027,9 +1089,10 @@ impl Index {
         let old = self.d.blocks[c];
         let start = self.grow_rows(cap.max(old.len + 1));
         let (s, n, t) = (old.start as usize, old.len as usize, start as usize);
-        self.d.features.copy_within(s * fd..(s + n) * fd, t * fd);
-        if !self.d.features_u8.is_empty() {
+        if self.d.bytes_mode() {
             self.d.features_u8.copy_within(s * fd..(s + n) * fd, t * fd);
+        } else {
+            self.d.features.copy_within(s * fd..(s + n) * fd, t * fd);
         }
         self.d.payloads.copy_within(s * pd..(s + n) * pd, t * pd);
         for i in 0..n {
@@ -1051,8 +1114,8 @@ impl Index {
         let b = self.d.blocks[c];
         let (s, n) = (b.start as usize, b.len as usize);
         let local: Vec<u32> = (0..n as u32).collect();
-        let (first, second) =
-            som::split_two(&self.d.features[s * fd..(s + n) * fd], fd, &local, lo, hi);
+        let block = self.d.rows_f32(s, n).into_owned();
+        let (first, second) = som::split_two(&block, fd, &local, lo, hi);
         // Copy both halves out, then write them back: the first into this block, the second
         // into a new block at the end.
         let take = |idx: &[u32], d: &IndexData| -> (Vec<f32>, Vec<f32>, Vec<u32>) {
@@ -1061,7 +1124,7 @@ impl Index {
             let mut ids = Vec::with_capacity(idx.len());
             for &i in idx {
                 let r = s + i as usize;
-                f.extend_from_slice(&d.features[r * fd..(r + 1) * fd]);
+                f.extend_from_slice(&block[i as usize * fd..(i as usize + 1) * fd]);
                 p.extend_from_slice(&d.payloads[r * pd..(r + 1) * pd]);
                 ids.push(d.row_entry[r]);
             }
@@ -1074,13 +1137,7 @@ impl Index {
         let t = self.grow_rows(cap) as usize;
         let write =
             |d: &mut IndexData, at: usize, f: &[f32], p: &[f32], ids: &[u32], class: usize| {
-                d.features[at * fd..at * fd + f.len()].copy_from_slice(f);
-                if !d.features_u8.is_empty() {
-                    let row = &mut d.features_u8[at * fd..at * fd + f.len()];
-                    for (o, &v) in row.iter_mut().zip(f) {
-                        *o = v as u8;
-                    }
-                }
+                d.write_rows(at, f);
                 d.payloads[at * pd..at * pd + p.len()].copy_from_slice(p);
                 for (i, &en) in ids.iter().enumerate() {
                     d.row_entry[at + i] = en;

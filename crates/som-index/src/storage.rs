@@ -28,8 +28,11 @@ use crate::index::{Index, IndexData};
 
 /// First eight bytes of every index file.
 pub const MAGIC: [u8; 8] = *b"SOMINDEX";
-/// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The format version this build writes. It also reads version 1, whose files held float
+/// rows beside the byte rows (version 2 keeps only the bytes when they hold every value).
+pub const FORMAT_VERSION: u32 = 2;
+/// The oldest format version this build reads.
+pub const OLDEST_READABLE_VERSION: u32 = 1;
 /// Header length in bytes.
 pub const HEADER_LEN: usize = 44;
 
@@ -82,7 +85,7 @@ pub fn read_header(bytes: &[u8], origin: &str) -> Result<Header, IndexError> {
         return Err(format_err(origin, "bad magic number: not a som-index file"));
     }
     let version = u32_at(bytes, 8);
-    if version != FORMAT_VERSION {
+    if !(OLDEST_READABLE_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(IndexError::Version {
             origin: origin.to_string(),
             found: version,
@@ -247,5 +250,99 @@ impl<'de> Deserialize<'de> for Index {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         let data = IndexData::deserialize(d)?;
         Index::from_data(data).map_err(serde::de::Error::custom)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::{Synthetic, SyntheticSpec};
+    use crate::{IndexConfig, SearchScratch};
+
+    /// A version 1 file (float rows beside the byte rows) loads into the byte-only index.
+    #[test]
+    fn version_1_files_with_both_tables_load() {
+        let synth = Synthetic::new(SyntheticSpec {
+            feature_dim: 16,
+            payload_dim: 3,
+            ..Default::default()
+        });
+        let (f, p) = synth.generate(200);
+        let index = Index::build(&f, 16, &p, 3, &IndexConfig::default()).unwrap();
+        assert!(index.uses_byte_storage() && index.d.features.is_empty());
+        let mut old = index.d.clone();
+        old.features = old.features_u8.iter().map(|&v| v as f32).collect();
+        let body = postcard::to_allocvec(&old).unwrap();
+        let mut v1 = Vec::new();
+        v1.extend_from_slice(&MAGIC);
+        v1.extend_from_slice(&1u32.to_le_bytes());
+        v1.extend_from_slice(&16u32.to_le_bytes());
+        v1.extend_from_slice(&3u32.to_le_bytes());
+        v1.extend_from_slice(&200u64.to_le_bytes());
+        v1.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        v1.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
+        let h = crc32fast::hash(&v1[0..40]);
+        v1.extend_from_slice(&h.to_le_bytes());
+        v1.extend_from_slice(&body);
+        let back = Index::from_bytes(&v1).unwrap();
+        assert_eq!(back, index);
+        // Float and byte tables that disagree are rejected.
+        old.features[5] += 0.5;
+        let mut bad = v1[..HEADER_LEN].to_vec();
+        let body = postcard::to_allocvec(&old).unwrap();
+        bad[28..36].copy_from_slice(&(body.len() as u64).to_le_bytes());
+        bad[36..40].copy_from_slice(&crc32fast::hash(&body).to_le_bytes());
+        let h = crc32fast::hash(&bad[0..40]);
+        bad[40..44].copy_from_slice(&h.to_le_bytes());
+        bad.extend_from_slice(&body);
+        let e = Index::from_bytes(&bad).unwrap_err();
+        assert!(
+            e.to_string().contains("byte and float features differ"),
+            "{e}"
+        );
+    }
+
+    /// Inserting a value a byte cannot hold turns the rows into floats; nothing is lost.
+    #[test]
+    fn a_non_integer_insert_switches_to_float_rows() {
+        let synth = Synthetic::new(SyntheticSpec {
+            feature_dim: 16,
+            payload_dim: 3,
+            ..Default::default()
+        });
+        let (f, p) = synth.generate(300);
+        let mut index = Index::build(
+            &f[..200 * 16],
+            16,
+            &p[..200 * 3],
+            3,
+            &IndexConfig::default(),
+        )
+        .unwrap();
+        assert!(index.uses_byte_storage());
+        for i in 200..250 {
+            index
+                .insert(&f[i * 16..(i + 1) * 16], &p[i * 3..(i + 1) * 3])
+                .unwrap();
+        }
+        assert!(index.uses_byte_storage());
+        let odd: Vec<f32> = f[250 * 16..251 * 16].iter().map(|v| v + 0.25).collect();
+        let e = index.insert(&odd, &p[250 * 3..251 * 3]).unwrap();
+        assert!(!index.uses_byte_storage());
+        for i in 251..300 {
+            index
+                .insert(&f[i * 16..(i + 1) * 16], &p[i * 3..(i + 1) * 3])
+                .unwrap();
+        }
+        assert_eq!(index.feature(e), &odd[..]);
+        for i in [0usize, 199, 200, 249, 251, 299] {
+            assert_eq!(index.feature(i as u32), &f[i * 16..(i + 1) * 16]);
+        }
+        let mut s = SearchScratch::new();
+        assert_eq!(
+            index.search_exhaustive(&odd, 1, &mut s).unwrap()[0].entry,
+            e
+        );
+        assert_eq!(Index::from_bytes(&index.to_bytes()).unwrap(), index);
     }
 }

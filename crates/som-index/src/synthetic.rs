@@ -14,6 +14,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+use crate::error::IndexError;
+use crate::rows::FeatureRows;
+
 /// Parameters of the generator.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SyntheticSpec {
@@ -155,6 +158,32 @@ impl Synthetic {
                 self.item(i as u64, f, p);
             });
         (f, p)
+    }
+
+    /// Items `0..n` as compact [`FeatureRows`] (bytes for integer features) and payloads,
+    /// generated in parallel chunks so that no `f32` copy of all the features is ever held.
+    /// Fails only for a zero feature or payload dimension.
+    pub fn generate_rows(&self, n: usize) -> Result<(FeatureRows, Vec<f32>), IndexError> {
+        const CHUNK: usize = 4096;
+        let (fd, pd) = (self.spec.feature_dim, self.spec.payload_dim);
+        if pd == 0 {
+            return Err(IndexError::Config("payload dimension 0".into()));
+        }
+        let mut rows = FeatureRows::with_capacity(fd, n)?;
+        let mut p = vec![0.0f32; n * pd];
+        let mut f = vec![0.0f32; CHUNK * fd];
+        let mut pc = vec![0.0f32; CHUNK * pd];
+        for start in (0..n).step_by(CHUNK) {
+            let m = CHUNK.min(n - start);
+            f[..m * fd]
+                .par_chunks_exact_mut(fd)
+                .zip(pc[..m * pd].par_chunks_exact_mut(pd))
+                .enumerate()
+                .for_each(|(i, (f, p))| self.item((start + i) as u64, f, p));
+            p[start * pd..(start + m) * pd].copy_from_slice(&pc[..m * pd]);
+            rows.push_rows(&f[..m * fd])?;
+        }
+        Ok((rows, p))
     }
 
     /// Query `j`: `base` (an item's features) plus Gaussian noise of standard deviation `sigma`

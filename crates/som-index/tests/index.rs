@@ -148,7 +148,7 @@ fn k_best_are_sorted_and_exhaustive_matches_brute_force() {
     let mut brute: Vec<(f32, u32)> = (0..N as u32)
         .map(|e| {
             (
-                som::distance::squared_euclidean_portable(&q, index.feature(e)),
+                som::distance::squared_euclidean_portable(&q, &index.feature(e)),
                 e,
             )
         })
@@ -173,7 +173,7 @@ fn k_best_are_sorted_and_exhaustive_matches_brute_force() {
     let mut bi: Vec<(f32, u32)> = (0..N as u32)
         .map(|e| {
             (
-                som::distance::squared_euclidean_portable(&qi, index.feature(e)),
+                som::distance::squared_euclidean_portable(&qi, &index.feature(e)),
                 e,
             )
         })
