@@ -3,8 +3,10 @@
 //!
 //! `cargo run --release -p som-index --example scale -- --entries 15000`
 //!
-//! Up to `--build-entries` items (default 15,000) are organised by `Index::build`; the rest are
-//! added with `Index::insert`, generated one at a time so a million entries fit in memory.
+//! By default every entry goes through `Index::build_sampled`: the layered SOM of `--sample`
+//! entries (default 20,000), the rest assigned and re-organised. With `--insert`, up to
+//! `--build-entries` items (default 15,000) are organised by `Index::build` and the rest are
+//! added one by one with `Index::insert` (the earlier way, for comparison).
 
 use std::time::Instant;
 
@@ -18,7 +20,13 @@ struct Args {
     /// Total entries.
     #[arg(long, default_value_t = 15_000)]
     entries: usize,
-    /// Entries organised by the SOM build; the rest are inserted.
+    /// Entries the sampled build self-organises.
+    #[arg(long, default_value_t = som_index::DEFAULT_SAMPLE)]
+    sample: usize,
+    /// Build `--build-entries` with the SOM and insert the rest one by one instead.
+    #[arg(long)]
+    insert: bool,
+    /// With `--insert`: entries organised by the SOM build; the rest are inserted.
     #[arg(long, default_value_t = 15_000)]
     build_entries: usize,
     /// Feature dimension.
@@ -86,15 +94,9 @@ fn report(name: &str, times: &mut [f64]) {
     );
 }
 
-fn main() -> Result<()> {
-    let a = Args::parse();
+/// The earlier way: the SOM of the first `--build-entries` items, then one insert per item.
+fn build_and_insert(a: &Args, synth: &Synthetic, config: &IndexConfig) -> Result<Index> {
     let (fd, pd) = (a.feature_dim, a.payload_dim);
-    let synth = Synthetic::new(SyntheticSpec {
-        feature_dim: fd,
-        payload_dim: pd,
-        seed: a.seed,
-        ..Default::default()
-    });
     let nb = a.build_entries.min(a.entries);
     println!(
         "som-index scale: {} entries ({} built, {} inserted), {fd} features, {pd} payload, {} rayon threads",
@@ -106,14 +108,9 @@ fn main() -> Result<()> {
     let t = Instant::now();
     let (f, p) = synth.generate(nb);
     println!("generate {nb}: {:.2} s", t.elapsed().as_secs_f64());
-    let mut cb = IndexConfig::builder();
-    if let Some(e) = a.epochs {
-        cb = cb.max_epochs(e);
-    }
-    let config = cb.check()?;
     let t = Instant::now();
     let cpu0 = cpu_seconds();
-    let mut index = Index::build(&f, fd, &p, pd, &config)?;
+    let mut index = Index::build(&f, fd, &p, pd, config)?;
     let cpu = match (cpu0, cpu_seconds()) {
         (Some(a), Some(b)) => format!(", {:.2} s of CPU", b - a),
         _ => String::new(),
@@ -145,6 +142,77 @@ fn main() -> Result<()> {
             dt * 1e6 / (a.entries - nb) as f64
         );
     }
+    Ok(index)
+}
+
+/// Peak resident memory (VmHWM) of this process, where /proc is available.
+fn peak_rss() -> String {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+        })
+        .map_or_else(|| "n/a".into(), |k| format!("{:.2} GiB", k / 1048576.0))
+}
+
+fn main() -> Result<()> {
+    let a = Args::parse();
+    let (fd, pd) = (a.feature_dim, a.payload_dim);
+    let synth = Synthetic::new(SyntheticSpec {
+        feature_dim: fd,
+        payload_dim: pd,
+        seed: a.seed,
+        ..Default::default()
+    });
+    let mut cb = IndexConfig::builder();
+    if let Some(e) = a.epochs {
+        cb = cb.max_epochs(e);
+    }
+    let config = cb.check()?;
+    let mut index = if a.insert {
+        build_and_insert(&a, &synth, &config)?
+    } else {
+        println!(
+            "som-index scale: {} entries (sampled build, sample {}), {fd} features, {pd} payload, {} rayon threads",
+            a.entries,
+            a.sample.min(a.entries),
+            rayon::current_num_threads()
+        );
+        let t = Instant::now();
+        let (rows, p) = synth.generate_rows(a.entries)?;
+        println!(
+            "generate {}: {:.2} s ({})",
+            a.entries,
+            t.elapsed().as_secs_f64(),
+            if rows.is_bytes() { "bytes" } else { "floats" }
+        );
+        let t = Instant::now();
+        let cpu0 = cpu_seconds();
+        let (index, r) = Index::build_sampled(rows, p, pd, &config, a.sample)?;
+        let cpu = match (cpu0, cpu_seconds()) {
+            (Some(a), Some(b)) => format!(", {:.2} s of CPU", b - a),
+            _ => String::new(),
+        };
+        println!(
+            "build {}: {:.2} s wall{cpu}; peak memory so far {}",
+            a.entries,
+            t.elapsed().as_secs_f64(),
+            peak_rss()
+        );
+        println!(
+            "  sample SOM {:.2} s ({} cells), assign {:.2} s, bottom classes {:.2} s, upper layers {:.2} s, neighbours {:.2} s, assemble {:.2} s",
+            r.sample_build.as_secs_f64(),
+            r.cells,
+            r.assign.as_secs_f64(),
+            r.bottom.as_secs_f64(),
+            r.upper.as_secs_f64(),
+            r.neighbours.as_secs_f64(),
+            r.assemble.as_secs_f64()
+        );
+        index
+    };
     if a.rebuild_neighbours {
         let t = Instant::now();
         index.rebuild_neighbours();
@@ -281,5 +349,6 @@ fn main() -> Result<()> {
     report("exhaustive", &mut t_ex);
     report("coarse", &mut t_co);
     report("neighbourhood", &mut t_nb);
+    println!("peak memory (VmHWM): {}", peak_rss());
     Ok(())
 }

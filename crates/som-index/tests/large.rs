@@ -9,6 +9,8 @@ const FD: usize = 256;
 const PD: usize = 22;
 const N: usize = 3000;
 const SAMPLE: usize = 600;
+/// The sample the build uses: at most N / 20.
+const USED: usize = N / som_index::CELL_RATIO;
 const SIGMA: f32 = 8.0;
 
 fn synth(integer: bool) -> Synthetic {
@@ -78,7 +80,7 @@ fn the_reorganised_index_has_the_trained_shape() {
     let (index, report) = sampled();
     let (f, p) = data();
     assert_eq!(index.len(), N);
-    assert_eq!((report.entries, report.sample), (N, SAMPLE));
+    assert_eq!((report.entries, report.sample), (N, USED));
     assert!(index.uses_byte_storage());
     let (lo, hi) = index.config().class_size_range();
     assert!(
