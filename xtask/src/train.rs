@@ -41,6 +41,11 @@ pub struct TrainArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Most entries the index's SOM self-organises together; beyond, the SOM of a sample (at
+    /// most this, at most 1 entry in 20) is built, the other entries are assigned to its
+    /// classes and the index is re-organised.
+    #[arg(long, default_value_t = hand_db::DEFAULT_INDEX_SAMPLE)]
+    pub sample: usize,
     /// Entries per parallel chunk.
     #[arg(long, default_value_t = 4096)]
     pub chunk: usize,
@@ -75,6 +80,7 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
     cfg.sampling.varied_look = args.varied_look;
     cfg.sampling.varied_geometry = args.varied_geometry;
     cfg.chunk = args.chunk;
+    cfg.sample = args.sample;
     if args.silhouette_only {
         if let Some(c) = cfg.pipeline.contour.as_mut() {
             c.internal_edges = false;
@@ -131,9 +137,18 @@ pub fn print_report(report: &BuildReport, out: &Path, write_secs: f64) {
         s.render.as_secs_f64(),
         s.features.as_secs_f64()
     );
+    let x = &s.index_stages;
     println!(
-        "  index (self-organisation): {:.1} s",
-        s.index.as_secs_f64()
+        "  index: {:.1} s (SOM of {} entries {:.1} s, {} cells; assign {:.1} s; bottom classes {:.1} s; upper layers {:.1} s; neighbours {:.1} s; storage {:.1} s)",
+        s.index.as_secs_f64(),
+        x.sample,
+        x.sample_build.as_secs_f64(),
+        x.cells,
+        x.assign.as_secs_f64(),
+        x.bottom.as_secs_f64(),
+        x.upper.as_secs_f64(),
+        x.neighbours.as_secs_f64(),
+        x.assemble.as_secs_f64()
     );
     match hand_db::peak_rss_kib() {
         Some(k) => println!("  peak memory (VmHWM): {:.1} MiB", k as f64 / 1024.0),

@@ -9,7 +9,7 @@ use hlac::{FeaturePipeline, GrayView, PipelineConfig};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use som_index::{Index, IndexConfig};
+use som_index::{FeatureRows, Index, IndexConfig, SampledBuildReport};
 
 use crate::sampling::{Sampling, entry_look, entry_pose, individual_shape};
 use crate::{Database, DbError, DbHeader, FORMAT_VERSION, PAYLOAD_DIM};
@@ -27,6 +27,11 @@ pub struct BuildConfig {
     pub pipeline: PipelineConfig,
     /// The index (self-organised classes) configuration.
     pub index: IndexConfig,
+    /// Entries the index's SOM is trained on: up to this many entries are self-organised all
+    /// together (the paper's build); beyond, a seeded sample of this size is, the other
+    /// entries are assigned to its classes and the index is re-organised
+    /// (`som_index::Index::build_sampled`). Default `som_index::DEFAULT_SAMPLE` (20,000).
+    pub sample: usize,
     /// The key postures.
     pub postures: Vec<KeyPosture>,
     /// Entries rendered per parallel chunk (bounds the memory of in-flight images).
@@ -45,6 +50,7 @@ impl BuildConfig {
             sampling: Sampling::default(),
             pipeline: default_pipeline(),
             index: IndexConfig::default(),
+            sample: som_index::DEFAULT_SAMPLE,
             postures,
             chunk: 4096,
             progress: false,
@@ -71,6 +77,8 @@ pub struct StageTimes {
     pub parallel_wall: Duration,
     /// Building the index (self-organisation, layers, neighbours).
     pub index: Duration,
+    /// The index build's own stages (sample SOM, assignment, re-organisation).
+    pub index_stages: SampledBuildReport,
 }
 
 /// What a build cost.
@@ -118,13 +126,21 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
     if config.chunk == 0 {
         return Err(DbError::Config("chunk must be at least 1".into()));
     }
+    if config.sample == 0 {
+        return Err(DbError::Config(
+            "the index sample must be at least 1 entry".into(),
+        ));
+    }
     config.sampling.validate(config.postures.len())?;
     let probe = FeaturePipeline::new(config.pipeline)?;
     let dim = probe.feature_len();
     drop(probe);
 
     let n = config.entries;
-    let mut features = vec![0f32; n * dim];
+    // Features are kept compactly (one byte per value for contour HLAC counts); only one
+    // chunk is ever held as f32, and no rendered image outlives its entry.
+    let mut rows = FeatureRows::with_capacity(dim, n)?;
+    let mut chunk_features = vec![0f32; config.chunk.min(n) * dim];
     let mut payloads = vec![0f32; n * PAYLOAD_DIM];
     let mut individuals = vec![0u32; n];
     let shapes: Vec<_> = (0..config.sampling.individuals as u32)
@@ -149,13 +165,13 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
     let t_features = AtomicU64::new(0);
     let par_start = Instant::now();
     let chunk = config.chunk;
-    for (c, ((feat_chunk, pay_chunk), ind_chunk)) in features
-        .chunks_mut(chunk * dim)
-        .zip(payloads.chunks_mut(chunk * PAYLOAD_DIM))
+    for (c, (pay_chunk, ind_chunk)) in payloads
+        .chunks_mut(chunk * PAYLOAD_DIM)
         .zip(individuals.chunks_mut(chunk))
         .enumerate()
     {
         let base = c * chunk;
+        let feat_chunk = &mut chunk_features[..ind_chunk.len() * dim];
         feat_chunk
             .par_chunks_mut(dim)
             .zip(pay_chunk.par_chunks_mut(PAYLOAD_DIM))
@@ -208,13 +224,15 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
                     Ok(())
                 },
             )?;
+        rows.push_rows(feat_chunk)?;
         bar.inc(ind_chunk.len() as u64);
     }
+    drop(chunk_features);
     let parallel_wall = par_start.elapsed();
     bar.set_message("index");
     let t_index = Instant::now();
-    let index = Index::build(&features, dim, &payloads, PAYLOAD_DIM, &config.index)?;
-    drop(features);
+    let (index, index_stages) =
+        Index::build_sampled(rows, payloads, PAYLOAD_DIM, &config.index, config.sample)?;
     let index_time = t_index.elapsed();
     bar.finish_and_clear();
 
@@ -244,6 +262,7 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
             features: Duration::from_nanos(t_features.into_inner()),
             parallel_wall,
             index: index_time,
+            index_stages,
         },
         peak_rss_kib: peak_rss_kib(),
     };

@@ -16,6 +16,9 @@ pub use build::{BuildConfig, BuildReport, StageTimes, build, default_pipeline, p
 pub use format::{FORMAT_VERSION, MAGIC};
 pub use sampling::{Sampling, entry_look, entry_pose, individual_shape, mix_seed};
 pub use spec::{ContourSpec, LocaliseSpec, PipelineSpec};
+/// The default [`BuildConfig::sample`]: up to this many entries the index is self-organised
+/// all together; beyond, from a sample (`som_index::Index::build_sampled`).
+pub const DEFAULT_INDEX_SAMPLE: usize = som_index::DEFAULT_SAMPLE;
 
 /// Number of payload values per entry: the 22 joint angles.
 pub const PAYLOAD_DIM: usize = hand_model::JOINT_COUNT;

@@ -32,6 +32,52 @@ fn same_seed_gives_identical_bytes_whatever_the_thread_count() {
 }
 
 #[test]
+fn sampled_index_build_is_identical_whatever_the_thread_count() {
+    // 300 entries, the SOM trained on 15 of them (at most 1 in 20), the rest assigned and
+    // re-organised.
+    let build = |threads: usize, sample: usize| {
+        let mut c = small_config(300, 7);
+        c.sample = sample;
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| hand_db::build(&c))
+            .unwrap()
+    };
+    let (db1, report) = build(1, 100);
+    assert_eq!(report.stages.index_stages.sample, 15);
+    assert!(report.stages.index_stages.cells >= 1);
+    let bytes = db1.to_bytes();
+    assert_eq!(bytes, build(2, 100).0.to_bytes());
+    assert_eq!(bytes, build(3, 100).0.to_bytes());
+    // The database is complete and valid: every entry's angles, classes in range.
+    let back = Database::from_bytes(&bytes).unwrap();
+    assert_eq!(back.len(), 300);
+    let (lo, hi) = back.index().config().class_size_range();
+    assert!(
+        back.index()
+            .class_sizes()
+            .iter()
+            .all(|&s| (lo..=hi).contains(&s))
+    );
+    assert!(back.index().uses_byte_storage());
+    // Another sample size is another (equally valid) index; a sample of at least the
+    // entries is the full build.
+    assert_ne!(bytes, build(1, 10).0.to_bytes());
+    let mut c = small_config(300, 7);
+    c.sample = 300;
+    assert_eq!(
+        hand_db::build(&c).unwrap().0.to_bytes(),
+        build_bytes(300, 7, 1),
+        "a sample of every entry is the full SOM build"
+    );
+    let mut c = small_config(10, 1);
+    c.sample = 0;
+    assert!(matches!(hand_db::build(&c), Err(DbError::Config(_))));
+}
+
+#[test]
 fn save_load_round_trip_and_contents() {
     let (db, report) = hand_db::build(&small_config(120, 3)).unwrap();
     assert_eq!(report.entries, 120);
