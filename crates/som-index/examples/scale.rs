@@ -47,6 +47,12 @@ struct Args {
     /// Maximum SOM epochs per round (default: the configuration's).
     #[arg(long)]
     epochs: Option<usize>,
+    /// Coarse-to-fine beam per upper layer (default: the configuration's).
+    #[arg(long)]
+    beam: Option<usize>,
+    /// Coarse-to-fine bottom beam (default: the configuration's).
+    #[arg(long)]
+    bottom_beam: Option<usize>,
     /// Recompute the neighbour lists exactly after the insertions.
     #[arg(long)]
     rebuild_neighbours: bool,
@@ -169,6 +175,12 @@ fn main() -> Result<()> {
     let mut cb = IndexConfig::builder();
     if let Some(e) = a.epochs {
         cb = cb.max_epochs(e);
+    }
+    if let Some(b) = a.beam {
+        cb = cb.beam(b);
+    }
+    if let Some(b) = a.bottom_beam {
+        cb = cb.bottom_beam(b);
     }
     let config = cb.check()?;
     let mut index = if a.insert {
