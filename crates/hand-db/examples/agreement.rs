@@ -9,7 +9,7 @@ use std::error::Error;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use hand_render::{Appearance, Frame, RenderConfig, Renderer};
+use hand_render::{Frame, RenderConfig, Renderer};
 use hlac::GrayView;
 use som_index::SearchScratch;
 
@@ -50,7 +50,6 @@ fn main() -> Result<(), Box<dyn Error>> {
         depth: Vec::new(),
         prim: Vec::new(),
     };
-    let look = Appearance::database();
     let mut q = vec![0.0f32; h.feature_dim];
     let mut s = SearchScratch::new();
     let index = db.index();
@@ -61,6 +60,8 @@ fn main() -> Result<(), Box<dyn Error>> {
         let (pose, _, shape) = hand_db::entry_pose(seed, j as u64, &h.sampling, &postures, |k| {
             hand_db::individual_shape(seed, k)
         })?;
+        // The look a database entry of that seed and index would have.
+        let look = hand_db::entry_look(seed, j as u64, &h.sampling);
         renderer.render_into(&pose, &shape, &look, &mut frame);
         pipeline.features(
             GrayView::new(&frame.grey, frame.width, frame.height)?,

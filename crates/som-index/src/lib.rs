@@ -15,5 +15,3 @@ pub use index::{ClassId, EntryId, Hit, Index, SearchScratch, SearchWork};
 pub use large::{CELL_RATIO, DEFAULT_SAMPLE, SampledBuildReport};
 pub use rows::FeatureRows;
 pub use storage::{FORMAT_VERSION, Header, MAGIC, OLDEST_READABLE_VERSION, read_header};
-pub use rows::FeatureRows;
-pub use storage::{FORMAT_VERSION, Header, MAGIC, OLDEST_READABLE_VERSION, read_header};
