@@ -241,7 +241,7 @@ proptest! {
     #[test]
     fn any_frame_size_works(w in prop_oneof![1usize..4, 1usize..400, Just(3000usize)],
                             h in prop_oneof![1usize..4, 1usize..400, Just(2000usize)],
-                            seed: u64, blob: bool) {
+                            seed: u64, blob: bool, arm in proptest::option::of(-60i32..60)) {
         prop_assume!(w * h <= 600_000);
         let mut s = seed | 1;
         let mut f: Vec<u8> = (0..w * h).map(|_| { s ^= s << 13; s ^= s >> 7; s ^= s << 17; (s >> 40) as u8 }).collect();
@@ -250,6 +250,14 @@ proptest! {
             for (i, v) in f.iter_mut().enumerate() {
                 let (x, y) = (i % w, i / w);
                 *v = if x > w / 3 && x < 2 * w / 3 + 1 && y > h / 4 && y < 3 * h / 4 + 1 { 200 } else { 30 };
+            }
+        }
+        if let Some(slope) = arm {
+            // A slanted bar leaving through the bottom border: the de-rotation path.
+            for (i, v) in f.iter_mut().enumerate() {
+                let (x, y) = ((i % w) as i64, (i / w) as i64);
+                let centre = w as i64 / 2 + (h as i64 - y) * i64::from(slope) / 100;
+                *v = if (x - centre).abs() < (w as i64 / 6).max(1) && y > h as i64 / 5 { 190 } else { 25 };
             }
         }
         let view = GrayView::new(&f, w, h).unwrap();
