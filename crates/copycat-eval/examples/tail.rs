@@ -17,7 +17,10 @@ use std::time::Instant;
 
 use camera::SyntheticConfig;
 use hand_db::Database;
-use hlac::{ContourExtractor, GrayView, Hlac, Localiser, ReduceScratch, SquareRegion, reduce_into};
+use hlac::{
+    ContourExtractor, GrayView, Hlac, Localiser, ReduceScratch, SquareRegion, TurnedScratch,
+    reduce_into, reduce_turned_into,
+};
 use som_index::SearchScratch;
 use tracker::{SearchMode, Tracker, TrackerConfig};
 
@@ -166,6 +169,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut contour = cfg.contour.map(ContourExtractor::new).transpose()?;
     let mut hlac = Hlac::new(cfg.hlac)?;
     let mut reduce = ReduceScratch::new();
+    let mut turned = TurnedScratch::new();
     let s = cfg.size;
     let (mut working, mut cimg) = (vec![0u8; s * s], vec![0u8; s * s]);
     let mut check = vec![0f32; dim];
@@ -175,13 +179,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for (k, frame) in frames.iter().enumerate() {
             let view = GrayView::new(&frame.data, frame.width, frame.height)?;
             let t0 = Instant::now();
-            let region = localiser
-                .as_mut()
-                .and_then(|l| l.locate(view))
-                .map(|l| l.region)
-                .unwrap_or_else(|| SquareRegion::paper(frame.width, frame.height));
+            let located = localiser.as_mut().and_then(|l| l.locate(view));
             let t1 = Instant::now();
-            reduce_into(view, region, s, &mut working, &mut reduce)?;
+            match located.and_then(|l| l.turned) {
+                Some(sq) => reduce_turned_into(view, sq, s, &mut working, &mut turned)?,
+                None => {
+                    let region = located
+                        .map(|l| l.region)
+                        .unwrap_or_else(|| SquareRegion::paper(frame.width, frame.height));
+                    reduce_into(view, region, s, &mut working, &mut reduce)?
+                }
+            }
             let t2 = Instant::now();
             if let Some(c) = contour.as_mut() {
                 c.extract(GrayView::new(&working, s, s)?, &mut cimg)?;
