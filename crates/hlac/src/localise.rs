@@ -262,9 +262,12 @@ impl Localiser {
         // true one.
         let band = |c: usize, n: usize| (c.saturating_sub(b + 1), (c + b + 1).min(n - 1));
         // Object test as arithmetic (vectorises): (v > t) XOR "object is dark".
-        let (t, flip) = (seg.threshold, u32::from(!seg.object_is_bright));
-        let obj = move |v: u8| u32::from(v > t) ^ flip;
-        let row_count = |y: usize| -> u32 { frame.row(y)[fx0..=fx1].iter().map(|&v| obj(v)).sum() };
+        let obj = ObjTest {
+            threshold: seg.threshold,
+            flip: u32::from(!seg.object_is_bright),
+        };
+        let row_count =
+            |y: usize| -> u32 { frame.row(y)[fx0..=fx1].iter().map(|&v| obj.of(v)).sum() };
         let (lo, hi) = band(fy0, h);
         let y0 = (lo..=hi)
             .find(|&y| row_count(y) >= MIN_FULL_COUNT)
@@ -285,10 +288,10 @@ impl Localiser {
             let row = frame.row(y);
             let (left, right) = self.band.split_at_mut(nl);
             for (c, &v) in left.iter_mut().zip(&row[llo..=lhi]) {
-                *c += obj(v);
+                *c += obj.of(v);
             }
             for (c, &v) in right.iter_mut().zip(&row[rlo..=rhi]) {
-                *c += obj(v);
+                *c += obj.of(v);
             }
         }
         let x0 = self.band[..nl]
@@ -322,7 +325,7 @@ impl Localiser {
     fn turned_square(
         &self,
         frame: GrayView<'_>,
-        obj: impl Fn(u8) -> u32 + Copy,
+        obj: ObjTest,
         bbox: (usize, usize, usize, usize),
         touches: [bool; 4],
         angle: f32,
@@ -364,21 +367,22 @@ impl Localiser {
             // Refine each side: turned lines one pixel apart, from the coarse (outer) edge
             // inwards, until one holds enough object pixels.
             let band = 3 * side.div_ceil(SURVEY) + 2;
+            // Object pixels on the turned line at `at` on `axis`, sampled at t + ½ for t from
+            // `from` while below `to` (only whether there are enough matters).
             let count = |axis: usize, at: f32, from: f32, to: f32| -> u32 {
-                let mut n = 0;
-                let mut t = libm::floorf(from) + 0.5;
-                while t < to {
-                    let (u, v) = if axis == 0 { (at, t) } else { (t, at) };
-                    let (fx, fy) = to_frame(u, v);
-                    if fx >= 0.0 && fy >= 0.0 {
-                        let (ix, iy) = (fx as usize, fy as usize);
-                        if ix < frame.width() && iy < frame.height() {
-                            n += obj(frame.row(iy)[ix]);
-                        }
+                // `to_frame` regrouped as (a + b·t) + c per coordinate: the same roundings.
+                let line = if axis == 0 {
+                    TurnedLine {
+                        x: [px + cs * at, -sn, 0.0],
+                        y: [py + sn * at, cs, 0.0],
                     }
-                    t += 1.0;
-                }
-                n
+                } else {
+                    TurnedLine {
+                        x: [px, cs, -(sn * at)],
+                        y: [py, sn, cs * at],
+                    }
+                };
+                line.count(frame, obj, libm::floorf(from) + 0.5, to, MIN_FULL_COUNT)
             };
             let coarse = (lo, hi);
             for axis in 0..2 {
@@ -492,7 +496,7 @@ impl Localiser {
 /// border, are fitted by least squares: the slope is the axis.
 fn axis_angle(
     frame: GrayView<'_>,
-    obj: impl Fn(u8) -> u32 + Copy,
+    obj: ObjTest,
     bbox: (usize, usize, usize, usize),
     touches: [bool; 4],
 ) -> f32 {
@@ -506,30 +510,21 @@ fn axis_angle(
         0 | 2 => ((y0, y1), x1 - x0),
         _ => ((x0, x1), y1 - y0),
     };
-    let pixel = |k: usize, a: usize| -> u32 {
-        obj(match border {
-            0 => frame.row(a)[x0 + k],
-            1 => frame.row(y0 + k)[a],
-            2 => frame.row(a)[x1 - k],
-            _ => frame.row(y1 - k)[a],
-        })
-    };
+    let (data, stride) = (frame.data(), frame.stride());
     // Midpoint and length of the longest run of object pixels on line k.
     let run = |k: usize| -> Option<(f64, usize)> {
-        let (mut best, mut best_start, mut start, mut len) = (0usize, 0usize, 0usize, 0usize);
-        for a in along.0..=along.1 {
-            if pixel(k, a) == 1 {
-                if len == 0 {
-                    start = a;
-                }
-                len += 1;
-                if len > best {
-                    (best, best_start) = (len, start);
-                }
-            } else {
-                len = 0;
+        let (best, best_start) = match border {
+            0 | 2 => {
+                let x = if border == 0 { x0 + k } else { x1 - k };
+                let column = data[along.0 * stride + x..].iter().step_by(stride);
+                longest_run(column.take(along.1 - along.0 + 1), obj)
             }
-        }
+            _ => {
+                let y = if border == 1 { y0 + k } else { y1 - k };
+                longest_run(frame.row(y)[along.0..=along.1].iter(), obj)
+            }
+        };
+        let best_start = along.0 + best_start;
         (best >= 3).then(|| (best_start as f64 + (best as f64 - 1.0) / 2.0, best))
     };
     const FIRST: usize = 2;
@@ -564,4 +559,284 @@ fn axis_angle(
         -1.0
     };
     libm::atanf((sign * slope) as f32)
+}
+
+/// The object test of a segmentation as arithmetic (it vectorises): `(v > threshold)` XOR
+/// "the object is the dark class".
+#[derive(Clone, Copy, Debug)]
+struct ObjTest {
+    threshold: u8,
+    flip: u32,
+}
+
+impl ObjTest {
+    /// 1 for an object pixel, else 0.
+    #[inline(always)]
+    fn of(self, v: u8) -> u32 {
+        u32::from(v > self.threshold) ^ self.flip
+    }
+}
+
+/// Length and start (index in `values`) of the first longest run of object pixels (the start
+/// means nothing when the length is 0). Branch-free per pixel.
+#[inline]
+fn longest_run<'a>(values: impl Iterator<Item = &'a u8>, obj: ObjTest) -> (usize, usize) {
+    let (mut best, mut best_end, mut len) = (0usize, 0usize, 0usize);
+    for (a, &v) in values.enumerate() {
+        len = (len + 1) * obj.of(v) as usize;
+        // Strictly longer only: the first of equal runs is kept.
+        let longer = len > best;
+        best = if longer { len } else { best };
+        best_end = if longer { a } else { best_end };
+    }
+    (best, (best_end + 1).saturating_sub(best))
+}
+
+/// A line of frame points `(x[0] + x[1]·t) + x[2]`, `(y[0] + y[1]·t) + y[2]`.
+#[derive(Clone, Copy, Debug)]
+struct TurnedLine {
+    x: [f32; 3],
+    y: [f32; 3],
+}
+
+/// Below this magnitude, `t0 + k` equals `k` additions of 1 to `t0` (both exact).
+const EXACT_STEPS: f32 = 4_194_304.0;
+
+impl TurnedLine {
+    /// Object pixels at the line's points for `t = t0, t0 + 1, …` while `t < to`, each read
+    /// at the pixel holding it (points outside the frame count nothing); stops once
+    /// `enough` are counted.
+    #[inline]
+    fn count(&self, frame: GrayView<'_>, obj: ObjTest, t0: f32, to: f32, enough: u32) -> u32 {
+        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+        if crate::kernel::avx2_supported()
+            && t0.abs() < EXACT_STEPS
+            && to.abs() < EXACT_STEPS
+            && frame.data().len() >= 4
+            && frame.data().len() < (1 << 30)
+        {
+            // SAFETY: AVX2 was detected on this CPU just above.
+            return unsafe { self.count_avx2(frame, obj, t0, to, enough) };
+        }
+        self.count_scalar(frame, obj, t0, to, enough)
+    }
+
+    /// One point at a time.
+    fn count_scalar(
+        &self,
+        frame: GrayView<'_>,
+        obj: ObjTest,
+        t0: f32,
+        to: f32,
+        enough: u32,
+    ) -> u32 {
+        let (mut n, mut t) = (0, t0);
+        while t < to {
+            let fx = (self.x[0] + self.x[1] * t) + self.x[2];
+            let fy = (self.y[0] + self.y[1] * t) + self.y[2];
+            if fx >= 0.0 && fy >= 0.0 {
+                let (ix, iy) = (fx as usize, fy as usize);
+                if ix < frame.width() && iy < frame.height() {
+                    n += obj.of(frame.row(iy)[ix]);
+                    if n >= enough {
+                        return n;
+                    }
+                }
+            }
+            t += 1.0;
+        }
+        n
+    }
+
+    /// Eight points at a time: the same float operations per lane (`t0 + k` is exact, see
+    /// [`EXACT_STEPS`]), the in-frame test as `0 <= f < size` (equal to truncating then
+    /// comparing), and the pixels fetched by a gather.
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    #[allow(clippy::incompatible_msrv)]
+    #[target_feature(enable = "avx2")]
+    fn count_avx2(&self, frame: GrayView<'_>, obj: ObjTest, t0: f32, to: f32, enough: u32) -> u32 {
+        use std::arch::x86_64::*;
+        let data = frame.data();
+        let last = data.len() as i32 - 1;
+        let lanes = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
+        let [ax, bx, cx] = [0, 1, 2].map(|i| _mm256_set1_ps(self.x[i]));
+        let [ay, by, cy] = [0, 1, 2].map(|i| _mm256_set1_ps(self.y[i]));
+        let (zero, wf, hf) = (
+            _mm256_setzero_ps(),
+            _mm256_set1_ps(frame.width() as f32),
+            _mm256_set1_ps(frame.height() as f32),
+        );
+        let (stride, three) = (
+            _mm256_set1_epi32(frame.stride() as i32),
+            _mm256_set1_epi32(3),
+        );
+        let (thr, flip, byte) = (
+            _mm256_set1_epi32(i32::from(obj.threshold)),
+            _mm256_set1_epi32(-(obj.flip as i32)),
+            _mm256_set1_epi32(0xff),
+        );
+        let tov = _mm256_set1_ps(to);
+        let (mut n, mut base) = (0u32, t0);
+        while base < to {
+            let t = _mm256_add_ps(_mm256_set1_ps(base), lanes);
+            let fx = _mm256_add_ps(_mm256_add_ps(ax, _mm256_mul_ps(bx, t)), cx);
+            let fy = _mm256_add_ps(_mm256_add_ps(ay, _mm256_mul_ps(by, t)), cy);
+            let inside = _mm256_and_ps(
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_GE_OQ>(fx, zero),
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(fx, wf),
+                ),
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_GE_OQ>(fy, zero),
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(fy, hf),
+                ),
+            );
+            let live =
+                _mm256_castps_si256(_mm256_and_ps(inside, _mm256_cmp_ps::<_CMP_LT_OQ>(t, tov)));
+            // Lanes outside read pixel 0 (their result is masked off below).
+            let at = _mm256_and_si256(
+                _mm256_add_epi32(
+                    _mm256_mullo_epi32(_mm256_cvttps_epi32(fy), stride),
+                    _mm256_cvttps_epi32(fx),
+                ),
+                live,
+            );
+            // Four bytes ending at the pixel (fewer before it near the start), so no read
+            // passes the end of the data.
+            let back = _mm256_min_epi32(at, three);
+            let from = _mm256_sub_epi32(at, back);
+            debug_assert!({
+                let mut v = [0i32; 8];
+                // SAFETY: an unaligned store of eight lanes into eight i32s.
+                unsafe { _mm256_storeu_si256(v.as_mut_ptr().cast(), at) };
+                v.iter().all(|&i| (0..=last).contains(&i))
+            });
+            // SAFETY: every lane's `at` is a pixel of the frame (in-frame lanes) or 0, so
+            // `from..from + 4` lies within `data` (at least 4 bytes, checked by the caller).
+            let g = unsafe { _mm256_i32gather_epi32::<1>(data.as_ptr().cast(), from) };
+            let v = _mm256_and_si256(_mm256_srlv_epi32(g, _mm256_slli_epi32::<3>(back)), byte);
+            let is_obj = _mm256_xor_si256(_mm256_cmpgt_epi32(v, thr), flip);
+            let hits = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_and_si256(is_obj, live)));
+            n += hits.count_ones();
+            if n >= enough {
+                return n;
+            }
+            base += 8.0;
+        }
+        n
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn noise(n: usize, seed: u64) -> Vec<u8> {
+        let mut s = seed | 1;
+        (0..n)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 24) as u8
+            })
+            .collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+        /// The turned-line count equals the plain loop over `to_frame` points (running `t`,
+        /// bounds checked per point), up to the early stop.
+        #[test]
+        fn turned_line_count_equals_the_plain_loop(
+            w in 1usize..120, h in 1usize..90, extra in 0usize..5,
+            angle in prop_oneof![Just(0.0f32), Just(std::f32::consts::FRAC_PI_2), -1.2f32..1.2],
+            px2 in -40i32..280, py2 in -40i32..220, at2 in -180i32..180,
+            from in -150f32..150.0, len in 0f32..260.0, axis in 0usize..2,
+            threshold in prop_oneof![Just(250u8), any::<u8>()], dark: bool, enough in 1u32..6,
+            seed: u64,
+        ) {
+            // Half-integer positions: at 0° and 90° points land exactly on pixel borders
+            // and on the frame's edges.
+            let (px, py, at) = (px2 as f32 / 2.0, py2 as f32 / 2.0, at2 as f32 / 2.0);
+            let stride = w + extra;
+            let img = noise(stride * h, seed);
+            let frame = GrayView::with_stride(&img, w, h, stride).unwrap();
+            let obj = ObjTest { threshold, flip: u32::from(dark) };
+            let (sn, cs) = (libm::sinf(angle), libm::cosf(angle));
+            let to = from + len;
+            let mut want = 0;
+            let mut t = libm::floorf(from) + 0.5;
+            while t < to {
+                let (u, v) = if axis == 0 { (at, t) } else { (t, at) };
+                let (fx, fy) = (px + cs * u - sn * v, py + sn * u + cs * v);
+                if fx >= 0.0 && fy >= 0.0 {
+                    let (ix, iy) = (fx as usize, fy as usize);
+                    if ix < w && iy < h {
+                        want += obj.of(frame.row(iy)[ix]);
+                    }
+                }
+                t += 1.0;
+            }
+            let line = if axis == 0 {
+                TurnedLine { x: [px + cs * at, -sn, 0.0], y: [py + sn * at, cs, 0.0] }
+            } else {
+                TurnedLine { x: [px, cs, -(sn * at)], y: [py, sn, cs * at] }
+            };
+            let t0 = libm::floorf(from) + 0.5;
+            let got = line.count(frame, obj, t0, to, enough);
+            prop_assert_eq!(got >= enough, want >= enough);
+            if want < enough {
+                prop_assert_eq!(got, want);
+            }
+            let scalar = line.count_scalar(frame, obj, t0, to, enough);
+            prop_assert_eq!(scalar.min(enough), want.min(enough));
+        }
+
+        /// Points exactly on the frame's far edges (x = width, y = height) are outside:
+        /// an all-object frame counts exactly its in-frame points, the last row included.
+        #[test]
+        fn turned_line_count_stops_at_the_frame_edges(w in 1usize..40, h in 1usize..40, row in 0usize..40) {
+            let img = vec![200u8; w * h];
+            let frame = GrayView::new(&img, w, h).unwrap();
+            let obj = ObjTest { threshold: 100, flip: 0 };
+            let many = u32::MAX;
+            // Along a row: x = t from −5.5 past w + 5 (pixel centres), then the same points
+            // shifted by ½ (on pixel borders, the far edge included); likewise a column.
+            let y = (row % h) as f32 + 0.5;
+            for shift in [0.0, 0.5] {
+                let line = TurnedLine { x: [shift, 1.0, -0.0], y: [0.0, 0.0, y] };
+                prop_assert_eq!(line.count(frame, obj, -5.5, w as f32 + 5.0, many), w as u32);
+                let column = TurnedLine { x: [0.0, 0.0, (row % w) as f32 + 0.5], y: [shift, 1.0, -0.0] };
+                prop_assert_eq!(column.count(frame, obj, -5.5, h as f32 + 5.0, many), h as u32);
+            }
+        }
+
+        /// The branch-free longest run equals the plain run tracking.
+        #[test]
+        fn longest_run_equals_the_plain_loop(v in proptest::collection::vec(0u8..4, 0..80), threshold in 0u8..3) {
+            let obj = ObjTest { threshold, flip: 0 };
+            let (mut best, mut best_start, mut start, mut len) = (0usize, 0usize, 0usize, 0usize);
+            for (a, &p) in v.iter().enumerate() {
+                if obj.of(p) == 1 {
+                    if len == 0 {
+                        start = a;
+                    }
+                    len += 1;
+                    if len > best {
+                        (best, best_start) = (len, start);
+                    }
+                } else {
+                    len = 0;
+                }
+            }
+            let (got, got_start) = longest_run(v.iter(), obj);
+            prop_assert_eq!(got, best);
+            if best > 0 {
+                prop_assert_eq!(got_start, best_start);
+            }
+        }
+    }
 }

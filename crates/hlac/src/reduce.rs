@@ -43,6 +43,10 @@ pub struct ReduceScratch {
     rows: Vec<(usize, usize, f32)>,
     /// Frame rows of the current block.
     row_idx: Vec<usize>,
+    /// Per output column, for mixed block widths: where its sum is read in `window`.
+    pick: Vec<u32>,
+    /// Per output column: reciprocal width (the `cols` values, contiguous).
+    inv_cols: Vec<f32>,
 }
 
 impl ReduceScratch {
@@ -143,18 +147,82 @@ fn hsum_equal<const K: usize>(rowsum: &[u32], acc: &mut [f32], inv: f32) {
 }
 
 /// `acc[j] = inv_j · Σ rowsum[start_j .. start_j + n_j]` for blocks of width `K` or
-/// `K + 1` (branch-free: the extra column is weighted by 0 or 1).
+/// `K + 1`: whole-row window sums first (`win[x]` = the `K` columns from `x`, then
+/// `win[off + x]` = the `K + 1` columns from `x`), so each block is one indexed read
+/// (`pick[j]` = `start_j`, plus `off` for a wide block). Integer sums: the order of
+/// additions changes nothing.
 #[inline(always)]
-fn hsum<const K: usize>(rowsum: &[u32], cols: &[(usize, usize, f32)], acc: &mut [f32]) {
-    let last = rowsum.len() - 1;
-    for (a, &(start, n, inv)) in acc.iter_mut().zip(cols) {
-        let block = &rowsum[start..start + K];
+fn hsum<const K: usize>(
+    rowsum: &[u32],
+    pick: &[u32],
+    inv: &[f32],
+    win: &mut Vec<u32>,
+    acc: &mut [f32],
+) {
+    let side = rowsum.len();
+    let n = side + 1 - K;
+    // Every value is overwritten below: resized (and zeroed) only when the length changes.
+    if win.len() != 2 * n {
+        win.clear();
+        win.resize(2 * n, 0);
+    }
+    let (narrow, wide) = win.split_at_mut(n);
+    for (x, w) in narrow.iter_mut().enumerate() {
         let mut sum = 0u32;
-        for &v in block {
+        for &v in &rowsum[x..x + K] {
             sum += v;
         }
-        sum += rowsum[(start + K).min(last)] * u32::from(n > K);
-        *a = sum as f32 * inv;
+        *w = sum;
+    }
+    for ((w, &a), &b) in wide.iter_mut().zip(narrow.iter()).zip(&rowsum[K..]) {
+        *w = a + b;
+    }
+    pick_scaled(win, pick, inv, acc);
+}
+
+/// `acc[j] = win[pick[j]] as f32 * inv[j]`.
+#[inline]
+fn pick_scaled(win: &[u32], pick: &[u32], inv: &[f32], acc: &mut [f32]) {
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    if crate::kernel::avx2_supported() {
+        // SAFETY: AVX2 was detected on this CPU just above.
+        return unsafe { pick_scaled_avx2(win, pick, inv, acc) };
+    }
+    for ((a, &p), &r) in acc.iter_mut().zip(pick).zip(inv) {
+        *a = win[p as usize] as f32 * r;
+    }
+}
+
+/// [`pick_scaled`] eight columns at a time with a gather (the compiler does not vectorise
+/// the indexed reads). Sums stay below 2³¹, where the signed conversion equals `as f32`.
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
+#[allow(clippy::incompatible_msrv)]
+#[target_feature(enable = "avx2")]
+fn pick_scaled_avx2(win: &[u32], pick: &[u32], inv: &[f32], acc: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let n = acc.len().min(pick.len()).min(inv.len());
+    // The gather reads unchecked: one pass proves every index in bounds.
+    let top = pick[..n].iter().fold(0u32, |a, &p| a.max(p));
+    assert!(
+        n == 0 || (top as usize) < win.len(),
+        "block index out of range"
+    );
+    let n8 = n - n % 8;
+    for j in (0..n8).step_by(8) {
+        // SAFETY: `j + 8 <= n` for the unaligned loads and store; every gathered index is
+        // below `win.len()` (checked above).
+        unsafe {
+            let idx = _mm256_loadu_si256(pick.as_ptr().add(j).cast());
+            let g = _mm256_i32gather_epi32::<4>(win.as_ptr().cast(), idx);
+            let r = _mm256_loadu_ps(inv.as_ptr().add(j));
+            _mm256_storeu_ps(
+                acc.as_mut_ptr().add(j),
+                _mm256_mul_ps(_mm256_cvtepi32_ps(g), r),
+            );
+        }
+    }
+    for j in n8..n {
+        acc[j] = win[pick[j] as usize] as f32 * inv[j];
     }
 }
 
@@ -228,7 +296,10 @@ fn reduce_body(
         window,
         rows,
         row_idx,
+        pick,
+        inv_cols,
     } = scratch;
+    pick.clear();
     rowsum.clear();
     rowsum.resize(side, 0);
     acc.clear();
@@ -317,15 +388,26 @@ fn reduce_body(
             }
         } else if (1..=8).contains(&narrowest) && widest <= narrowest + 1 {
             // Other sizes mix widths k and k + 1: sums with k known at compile time.
+            if pick.len() != size {
+                let off = (side + 1 - narrowest) as u32;
+                pick.clear();
+                pick.extend(
+                    cols.iter()
+                        .map(|&(start, n, _)| start as u32 + u32::from(n > narrowest) * off),
+                );
+                inv_cols.clear();
+                inv_cols.extend(cols.iter().map(|c| c.2));
+            }
+            let (p, r) = (&pick[..], &inv_cols[..]);
             match narrowest {
-                1 => hsum::<1>(rowsum, cols, acc),
-                2 => hsum::<2>(rowsum, cols, acc),
-                3 => hsum::<3>(rowsum, cols, acc),
-                4 => hsum::<4>(rowsum, cols, acc),
-                5 => hsum::<5>(rowsum, cols, acc),
-                6 => hsum::<6>(rowsum, cols, acc),
-                7 => hsum::<7>(rowsum, cols, acc),
-                _ => hsum::<8>(rowsum, cols, acc),
+                1 => hsum::<1>(rowsum, p, r, window, acc),
+                2 => hsum::<2>(rowsum, p, r, window, acc),
+                3 => hsum::<3>(rowsum, p, r, window, acc),
+                4 => hsum::<4>(rowsum, p, r, window, acc),
+                5 => hsum::<5>(rowsum, p, r, window, acc),
+                6 => hsum::<6>(rowsum, p, r, window, acc),
+                7 => hsum::<7>(rowsum, p, r, window, acc),
+                _ => hsum::<8>(rowsum, p, r, window, acc),
             }
         } else {
             // Block sums: window[x] holds the sum of n consecutive column sums from x, grown one
@@ -475,8 +557,15 @@ pub fn reduce_turned_into(
         (per_output.ceil() as usize).min(bound.side)
     }
     .clamp(2, 4 * size);
-    scratch.inter.resize(m * m, 0);
-    reduce_into(frame, bound, m, &mut scratch.inter, &mut scratch.reduce)?;
+    // Two bytes of slack: the vector taps read four bytes from each tap's position.
+    scratch.inter.resize(m * m + TAP_SLACK, 0);
+    reduce_into(
+        frame,
+        bound,
+        m,
+        &mut scratch.inter[..m * m],
+        &mut scratch.reduce,
+    )?;
     let inter = &scratch.inter;
     // Bilinear reads in 16.16 fixed point: integer steps along a row keep the loop cheap
     // and the result exact whatever the platform.
@@ -492,13 +581,51 @@ pub fn reduce_turned_into(
     );
     let (dx, dy) = ((c * step * ONE) as i32, (s * step * ONE) as i32);
     let hi = (((m - 1) << 16) - 1) as i32;
+    let taps = Taps { m, dx, dy, hi };
     for i in 0..size {
         let v = (i as f32 + 0.5) * step - half;
         let u = 0.5 * step - half;
-        let mut gx = ((ox + c * u - s * v) * ONE) as i32;
-        let mut gy = ((oy + s * u + c * v) * ONE) as i32;
-        for o in &mut out[i * size..(i + 1) * size] {
-            let (x, y) = (gx.clamp(0, hi), gy.clamp(0, hi));
+        let gx = ((ox + c * u - s * v) * ONE) as i32;
+        let gy = ((oy + s * u + c * v) * ONE) as i32;
+        taps.row(inter, gx, gy, &mut out[i * size..(i + 1) * size]);
+    }
+    Ok(())
+}
+
+/// Bytes after the `m × m` intermediate image that vector tap reads may touch.
+const TAP_SLACK: usize = 4;
+
+/// One output row's bilinear taps into an `m × m` intermediate image: positions in 16.16
+/// fixed point, stepping by `(dx, dy)` per output pixel and clamped to `[0, hi]` with
+/// `hi = ((m − 1) << 16) − 1`, so the integer part is at most `m − 2` on both axes and every
+/// tap `(x0 + {0, 1}, y0 + {0, 1})` lies inside the image.
+#[derive(Clone, Copy, Debug)]
+struct Taps {
+    m: usize,
+    dx: i32,
+    dy: i32,
+    hi: i32,
+}
+
+impl Taps {
+    /// Fills `out` from `inter` (`m * m + TAP_SLACK` bytes) starting at `(gx, gy)`.
+    #[inline]
+    fn row(&self, inter: &[u8], gx: i32, gy: i32, out: &mut [u8]) {
+        debug_assert!(self.m >= 2 && inter.len() >= self.m * self.m + TAP_SLACK);
+        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+        if crate::kernel::avx2_supported() {
+            // SAFETY: AVX2 was detected on this CPU just above.
+            return unsafe { self.row_avx2(inter, gx, gy, out) };
+        }
+        self.row_scalar(inter, gx, gy, out);
+    }
+
+    /// The definition, one pixel at a time (positions advance with wrapping additions).
+    #[inline]
+    fn row_scalar(&self, inter: &[u8], mut gx: i32, mut gy: i32, out: &mut [u8]) {
+        let m = self.m;
+        for o in out {
+            let (x, y) = (gx.clamp(0, self.hi), gy.clamp(0, self.hi));
             let (x0, y0) = ((x >> 16) as usize, (y >> 16) as usize);
             let (fx, fy) = (((x >> 8) & 0xff) as u32, ((y >> 8) & 0xff) as u32);
             let r0 = &inter[y0 * m + x0..y0 * m + x0 + 2];
@@ -506,9 +633,180 @@ pub fn reduce_turned_into(
             let top = u32::from(r0[0]) * (256 - fx) + u32::from(r0[1]) * fx;
             let bottom = u32::from(r1[0]) * (256 - fx) + u32::from(r1[1]) * fx;
             *o = ((top * (256 - fy) + bottom * fy + 32_768) >> 16) as u8;
-            gx += dx;
-            gy += dy;
+            gx = gx.wrapping_add(self.dx);
+            gy = gy.wrapping_add(self.dy);
         }
     }
-    Ok(())
+
+    /// Eight pixels at a time: the same integer arithmetic in 32-bit lanes, each tap pair
+    /// fetched by one 32-bit gather (its low two bytes). Built where `std::arch` intrinsics
+    /// are safe to call in `target_feature` code (the AVX-512 kernels' compilers, Rust 1.89+).
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    #[allow(clippy::incompatible_msrv)]
+    #[target_feature(enable = "avx2")]
+    fn row_avx2(&self, inter: &[u8], gx: i32, gy: i32, out: &mut [u8]) {
+        use std::arch::x86_64::*;
+        let n8 = out.len() - out.len() % 8;
+        let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let (dx, dy) = (_mm256_set1_epi32(self.dx), _mm256_set1_epi32(self.dy));
+        // Lane k starts at g + k·d (wrapping, as the scalar loop's repeated additions).
+        let mut xs = _mm256_add_epi32(_mm256_set1_epi32(gx), _mm256_mullo_epi32(lanes, dx));
+        let mut ys = _mm256_add_epi32(_mm256_set1_epi32(gy), _mm256_mullo_epi32(lanes, dy));
+        let (dx8, dy8) = (
+            _mm256_set1_epi32(self.dx.wrapping_mul(8)),
+            _mm256_set1_epi32(self.dy.wrapping_mul(8)),
+        );
+        let (zero, hi) = (_mm256_setzero_si256(), _mm256_set1_epi32(self.hi));
+        let m = _mm256_set1_epi32(self.m as i32);
+        let (byte, full, half) = (
+            _mm256_set1_epi32(0xff),
+            _mm256_set1_epi32(256),
+            _mm256_set1_epi32(32_768),
+        );
+        let base = inter.as_ptr() as *const i32;
+        for chunk in out[..n8].chunks_exact_mut(8) {
+            let x = _mm256_min_epi32(_mm256_max_epi32(xs, zero), hi);
+            let y = _mm256_min_epi32(_mm256_max_epi32(ys, zero), hi);
+            let (x0, y0) = (_mm256_srli_epi32::<16>(x), _mm256_srli_epi32::<16>(y));
+            let fx = _mm256_and_si256(_mm256_srli_epi32::<8>(x), byte);
+            let fy = _mm256_and_si256(_mm256_srli_epi32::<8>(y), byte);
+            let at = _mm256_add_epi32(_mm256_mullo_epi32(y0, m), x0);
+            // SAFETY: `at ≤ (m − 2)·m + m − 2` and `at + m ≤ m² − 2` (the clamp above), so
+            // each four-byte read ends within the TAP_SLACK bytes after the image.
+            let (g0, g1) = unsafe {
+                (
+                    _mm256_i32gather_epi32::<1>(base, at),
+                    _mm256_i32gather_epi32::<1>(base, _mm256_add_epi32(at, m)),
+                )
+            };
+            let wx = _mm256_sub_epi32(full, fx);
+            let pair = |g: __m256i| {
+                let a = _mm256_and_si256(g, byte);
+                let b = _mm256_and_si256(_mm256_srli_epi32::<8>(g), byte);
+                _mm256_add_epi32(_mm256_mullo_epi32(a, wx), _mm256_mullo_epi32(b, fx))
+            };
+            let (top, bottom) = (pair(g0), pair(g1));
+            let r = _mm256_add_epi32(
+                _mm256_add_epi32(
+                    _mm256_mullo_epi32(top, _mm256_sub_epi32(full, fy)),
+                    _mm256_mullo_epi32(bottom, fy),
+                ),
+                half,
+            );
+            let r = _mm256_srli_epi32::<16>(r);
+            // Values are 0..=255: two saturating packs keep them, lane order 0..3 | 4..7.
+            let p = _mm256_packus_epi16(_mm256_packus_epi32(r, r), zero);
+            let lo = _mm_cvtsi128_si32(_mm256_castsi256_si128(p)) as u32;
+            let hi4 = _mm_cvtsi128_si32(_mm256_extracti128_si256::<1>(p)) as u32;
+            chunk[..4].copy_from_slice(&lo.to_le_bytes());
+            chunk[4..].copy_from_slice(&hi4.to_le_bytes());
+            xs = _mm256_add_epi32(xs, dx8);
+            ys = _mm256_add_epi32(ys, dy8);
+        }
+        let k = n8 as i32;
+        self.row_scalar(
+            inter,
+            gx.wrapping_add(self.dx.wrapping_mul(k)),
+            gy.wrapping_add(self.dy.wrapping_mul(k)),
+            &mut out[n8..],
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Eq. (1) straight from the definition, with the fast code's float steps (integer block
+    /// sum, times the reciprocal width, times the reciprocal row count, rounded to even).
+    fn reduce_reference(
+        frame: GrayView<'_>,
+        region: SquareRegion,
+        size: usize,
+        max_rows: usize,
+    ) -> Vec<u8> {
+        let side = region.side;
+        let block = |j: usize| {
+            let a = (j * side / size).min(side - 1);
+            let b = ((j + 1) * side / size).max(a + 1);
+            (a, b - a)
+        };
+        let px = |x: i64, y: i64| {
+            let x = x.clamp(0, frame.width() as i64 - 1) as usize;
+            let y = y.clamp(0, frame.height() as i64 - 1) as usize;
+            frame.row(y)[x]
+        };
+        let mut out = vec![0u8; size * size];
+        for i in 0..size {
+            let (ra, rn) = block(i);
+            let used = rn.min(max_rows.max(1));
+            let inv_rows = 1.0 / used as f32;
+            for j in 0..size {
+                let (ca, cn) = block(j);
+                let mut sum = 0u32;
+                for t in 0..used {
+                    let k = if used == rn {
+                        t
+                    } else {
+                        (2 * t + 1) * rn / (2 * used)
+                    };
+                    for l in 0..cn {
+                        sum +=
+                            u32::from(px(region.x + (ca + l) as i64, region.y + (ra + k) as i64));
+                    }
+                }
+                let mean = sum as f32 * (1.0 / cn as f32) * inv_rows;
+                out[i * size + j] = mean.clamp(0.0, 255.0).round_ties_even() as u8;
+            }
+        }
+        out
+    }
+
+    fn noise(n: usize, seed: u64) -> Vec<u8> {
+        let mut s = seed | 1;
+        (0..n)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 24) as u8
+            })
+            .collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+
+        /// Every block-width path (equal tiling, mixed widths, wide blocks, blocks smaller
+        /// than a pixel) and the survey's row subsets equal the definition.
+        #[test]
+        fn reduction_equals_the_definition(
+            w in 1usize..90, h in 1usize..70, x in -40i64..60, y in -40i64..60,
+            side in 1usize..160, size in 1usize..40, max_rows in prop_oneof![Just(usize::MAX), 1usize..4],
+            seed: u64,
+        ) {
+            let img = noise(w * h, seed);
+            let frame = GrayView::new(&img, w, h).unwrap();
+            let region = SquareRegion { x, y, side };
+            let mut out = vec![0u8; size * size];
+            reduce_rows(frame, region, size, &mut out, &mut ReduceScratch::new(), max_rows).unwrap();
+            prop_assert_eq!(out, reduce_reference(frame, region, size, max_rows));
+        }
+
+        /// The vector bilinear taps equal the scalar ones, clamping included.
+        #[test]
+        fn vector_taps_equal_scalar_taps(
+            m in 2usize..80, len in 0usize..70, gx in -300_000i32..6_000_000,
+            gy in -300_000i32..6_000_000, dx in -200_000i32..200_000, dy in -200_000i32..200_000,
+            seed: u64,
+        ) {
+            let inter = noise(m * m + TAP_SLACK, seed);
+            let taps = Taps { m, dx, dy, hi: (((m - 1) << 16) - 1) as i32 };
+            let (mut fast, mut slow) = (vec![0u8; len], vec![0u8; len]);
+            taps.row(&inter, gx, gy, &mut fast);
+            taps.row_scalar(&inter, gx, gy, &mut slow);
+            prop_assert_eq!(fast, slow);
+        }
+    }
 }

@@ -82,6 +82,12 @@ impl<'a> GrayView<'a> {
         &self.data[start..start + self.width]
     }
 
+    /// The underlying bytes: row `y` starts at `y * stride`; at least
+    /// `(height − 1) · stride + width` of them.
+    pub(crate) fn data(&self) -> &'a [u8] {
+        self.data
+    }
+
     /// The pixel at column `x`, row `y`, or `None` outside the image.
     pub fn get(&self, x: usize, y: usize) -> Option<u8> {
         (x < self.width && y < self.height).then(|| self.data[y * self.stride + x])
