@@ -8,6 +8,9 @@
 //! time only the search stage, as thread CPU time per frame (immune to preemption; usable
 //! under `valgrind --tool=callgrind`).
 //!
+//! `TAIL_PROBE_BUDGET=N` sets the tracker's [`TrackerConfig::probe_budget`] (default: the
+//! tracker's default; 0 = unbounded).
+//!
 //! Each held-out frame is timed `PASSES` times (default 5, like the evaluation's 10,000 frames
 //! over 2,000 held-out ones). A frame that is slow in every pass is slow because of its
 //! content (the code's tail); a frame slow once is the machine's.
@@ -74,7 +77,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut features = vec![0f32; dim];
 
     // Pass 1: the evaluation's loop, per frame.
-    let mut tracker = Tracker::new(TrackerConfig::default())?;
+    let mut tracker = Tracker::new(tracker_config())?;
     let warm = 500;
     let mut tot = vec![Vec::new(); n];
     let (mut all_t, mut all_f, mut all_s) = (Vec::new(), Vec::new(), Vec::new());
@@ -229,7 +232,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let bytes: Vec<u8> = all_feats.iter().flat_map(|v| v.to_le_bytes()).collect();
         std::fs::write(c, bytes)?;
     }
-    let mut tracker = Tracker::new(TrackerConfig::default())?;
+    let mut tracker = Tracker::new(tracker_config())?;
     let mut prev = Vec::with_capacity(n);
     for q in all_feats.chunks_exact(dim) {
         prev.push(tracker.step(index, q)?.class);
@@ -286,6 +289,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
+/// The tracker's configuration, with `TAIL_PROBE_BUDGET` applied.
+fn tracker_config() -> TrackerConfig {
+    let mut c = TrackerConfig::default();
+    if let Some(b) = std::env::var("TAIL_PROBE_BUDGET")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        c.probe_budget = b;
+    }
+    c
+}
+
 /// Thread CPU time in nanoseconds (time actually spent on a CPU, preemption excluded).
 fn cpu_ns() -> f64 {
     std::fs::read_to_string("/proc/thread-self/schedstat")
@@ -302,7 +317,7 @@ fn search_cpu(
 ) -> Result<(), Box<dyn std::error::Error>> {
     let dim = index.feature_dim();
     let n = feats.len() / dim;
-    let mut tracker = Tracker::new(TrackerConfig::default())?;
+    let mut tracker = Tracker::new(tracker_config())?;
     let mut prev = Vec::with_capacity(n);
     let mut reacq = 0;
     for q in feats.chunks_exact(dim) {

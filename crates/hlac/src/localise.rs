@@ -237,12 +237,15 @@ impl Localiser {
         self.rows.resize(sh, 0);
         self.cols.clear();
         self.cols.resize(sw, 0);
-        for y in 0..sh {
-            for (c, &m) in self.cols.iter_mut().zip(&self.mask[y * sw..(y + 1) * sw]) {
+        for (r, mask) in self.rows.iter_mut().zip(self.mask.chunks_exact(sw)) {
+            // The row total in a register (a store per pixel into `rows` would serialise).
+            let mut total = 0u32;
+            for (c, &m) in self.cols.iter_mut().zip(mask) {
                 let o = u32::from(m);
-                self.rows[y] += o;
+                total += o;
                 *c += o;
             }
+            *r = total;
         }
         let first = |v: &[u32]| v.iter().position(|&c| c >= MIN_SURVEY_COUNT);
         let last = |v: &[u32]| v.iter().rposition(|&c| c >= MIN_SURVEY_COUNT);

@@ -271,6 +271,32 @@ fn push_pruned(
     }
 }
 
+/// Bytes of an item (a representative, a class's rows) requested ahead of its scan.
+const PREFETCH_BYTES: usize = 1024;
+
+/// Asks the CPU to start loading the first [`PREFETCH_BYTES`] of `data` into cache, so the
+/// next scan does not begin with a full memory latency: the searches hop between
+/// representatives and classes scattered over megabytes, each read once per frame (no
+/// effect on results).
+#[inline(always)]
+fn prefetch<T>(data: &[T]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let p = data.as_ptr().cast::<i8>();
+        let n = size_of_val(data).min(PREFETCH_BYTES);
+        for off in (0..n).step_by(64) {
+            // SAFETY: a prefetch only hints the cache; `off` stays inside `data`.
+            #[allow(unused_unsafe)]
+            unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(p.add(off))
+            };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = data;
+}
+
 /// Whether `v` is stored exactly by a byte.
 #[inline]
 fn byte_exact(v: f32) -> bool {
@@ -763,6 +789,19 @@ impl Index {
         }
     }
 
+    /// Starts loading the rows of class `c` (see [`prefetch`]).
+    #[inline(always)]
+    fn prefetch_class(&self, c: usize) {
+        let fd = self.feature_dim();
+        let b = self.d.blocks[c];
+        let rows = b.start as usize * fd..(b.start + b.len) as usize * fd;
+        if self.d.features_u8.is_empty() {
+            prefetch(&self.d.features[rows]);
+        } else {
+            prefetch(&self.d.features_u8[rows]);
+        }
+    }
+
     /// Counts class `c` as scanned.
     #[inline]
     fn count(&self, work: &mut SearchWork, c: usize) {
@@ -875,6 +914,26 @@ impl Index {
         k: usize,
         scratch: &'s mut SearchScratch,
     ) -> Result<(&'s [Hit], &'s [Hit]), IndexError> {
+        self.search_tracked_within(q, from, k, usize::MAX, scratch)
+    }
+
+    /// [`search_tracked`](Self::search_tracked) reading at most `probe_budget` of the probe's
+    /// classes that the neighbourhood does not cover, in the probe's order (its picks best
+    /// first, then their neighbour classes). The neighbourhood result is unchanged; the
+    /// probe result is the coarse search's over the classes read (exactly it while the
+    /// budget is not reached, the usual case when tracking). A probe far from the tracked
+    /// classes (a re-acquisition) then costs no more than one close to them: its best picks
+    /// are read on this frame, and the rest of their neighbourhood is read by the next
+    /// frame's neighbourhood search around the new winner. At most
+    /// `1 + neighbour_count + probe_budget` classes are scanned.
+    pub fn search_tracked_within<'s>(
+        &self,
+        q: &[f32],
+        from: ClassId,
+        k: usize,
+        probe_budget: usize,
+        scratch: &'s mut SearchScratch,
+    ) -> Result<(&'s [Hit], &'s [Hit]), IndexError> {
         self.query_check(q, k)?;
         let c = self.bottom_class_count();
         if from as usize >= c {
@@ -893,21 +952,37 @@ impl Index {
         let local = &self.d.neighbours[from as usize];
         let is_local = |cl: u32| cl == from || local.contains(&cl);
         let (hits, probe_hits, qb) = (&mut scratch.hits, &mut scratch.hits2, &scratch.qbytes);
-        let mut scan_local = |cl: u32, work: &mut SearchWork| {
+        let mut scan_local = |cl: u32, next: Option<&u32>, work: &mut SearchWork| {
+            if let Some(&n) = next {
+                self.prefetch_class(n as usize);
+            }
             // A neighbourhood class the probe also covers feeds both lists.
             let also = (scratch.stamp[cl as usize] == scratch.tick).then_some(&mut *probe_hits);
             self.scan_class_into(cl as usize, q, qb, k, hits, also);
             self.count(work, cl as usize);
         };
-        scan_local(from, &mut scratch.work);
-        for &nb in local {
-            scan_local(nb, &mut scratch.work);
+        self.prefetch_class(from as usize);
+        scan_local(from, local.first(), &mut scratch.work);
+        for (i, &nb) in local.iter().enumerate() {
+            scan_local(nb, local.get(i + 1), &mut scratch.work);
         }
-        for &cl in &scratch.probe {
-            if !is_local(cl) {
-                self.scan_class(cl as usize, q, qb, k, probe_hits);
-                self.count(&mut scratch.work, cl as usize);
+        let mut left = probe_budget;
+        let mut outside = scratch.probe.iter().copied().filter(|&cl| !is_local(cl));
+        let mut next = outside.next();
+        if let Some(n) = next {
+            self.prefetch_class(n as usize);
+        }
+        while let Some(cl) = next {
+            if left == 0 {
+                break;
             }
+            next = outside.next();
+            if let (Some(n), true) = (next, left > 1) {
+                self.prefetch_class(n as usize);
+            }
+            self.scan_class(cl as usize, q, qb, k, probe_hits);
+            self.count(&mut scratch.work, cl as usize);
+            left -= 1;
         }
         Ok((&scratch.hits, &scratch.hits2))
     }
@@ -956,12 +1031,18 @@ impl Index {
             };
             b.clear();
             top.clear();
-            for &(_, p) in a.iter() {
-                for &ch in &self.d.upper[l].children[p as usize] {
-                    let ch = ch as usize;
-                    push_pruned(q, &reps[ch * fd..(ch + 1) * fd], ch as u32, keep, b, top);
-                    work.representatives += 1;
+            let children = &self.d.upper[l].children;
+            let mut cands = a
+                .iter()
+                .flat_map(|&(_, p)| &children[p as usize])
+                .peekable();
+            while let Some(&ch) = cands.next() {
+                if let Some(&&n) = cands.peek() {
+                    prefetch(&reps[n as usize * fd..(n as usize + 1) * fd]);
                 }
+                let ch = ch as usize;
+                push_pruned(q, &reps[ch * fd..(ch + 1) * fd], ch as u32, keep, b, top);
+                work.representatives += 1;
             }
             keep_best(b, keep);
             std::mem::swap(a, b);

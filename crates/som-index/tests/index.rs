@@ -372,7 +372,8 @@ fn tracked_search_is_the_neighbourhood_search_and_the_probe_in_one_pass() {
     let synth = synth();
     let (f, _) = data();
     let (bytes, counts) = byte_index();
-    let (mut s1, mut s2, mut s3) = (
+    let (mut s1, mut s2, mut s3, mut s4) = (
+        SearchScratch::new(),
         SearchScratch::new(),
         SearchScratch::new(),
         SearchScratch::new(),
@@ -408,6 +409,26 @@ fn tracked_search_is_the_neighbourhood_search_and_the_probe_in_one_pass() {
                 assert!(w3.entries <= w1.entries + w2.entries);
                 assert!(w3.entries >= w1.entries.max(w2.entries));
                 overlapped += usize::from(w3.entries < w1.entries + w2.entries);
+                // A probe budget bounds the classes read outside the neighbourhood; the
+                // neighbourhood part is unchanged, and the probe part is the coarse result
+                // whenever the budget covers what the unbounded search read.
+                let outside = w3.classes - s1.work().classes;
+                for budget in [0usize, 1, 3, outside, outside + 1] {
+                    let (bl, bp) = index
+                        .search_tracked_within(&q, from, k, budget, &mut s4)
+                        .unwrap();
+                    let (bl, bp) = (bl.to_vec(), bp.to_vec());
+                    assert_eq!(bl, local, "{name} query {j} budget {budget}");
+                    let w4 = s4.work();
+                    assert_eq!(w4.classes, s1.work().classes + budget.min(outside));
+                    if budget >= outside {
+                        assert_eq!(bp, &probe[..], "{name} query {j} budget {budget}");
+                    } else {
+                        // Fewer classes read: the best found can only be worse or equal.
+                        let (b, p) = (bp.first().map(|h| h.distance), probe[0].distance);
+                        assert!(b.is_none_or(|d| d >= p));
+                    }
+                }
             }
         }
     }

@@ -29,7 +29,24 @@ pub struct TrackerConfig {
     /// The output payload is the distance-weighted mean (weights 1/distance) of the best this
     /// many candidates; 1 gives the nearest entry's payload unchanged.
     pub blend: usize,
+    /// Most probe classes outside the neighbourhood read per frame (see
+    /// [`Index::search_tracked_within`]); 0 (the default) = no bound. A bound caps the frames
+    /// whose probe lands far from the tracked classes (re-acquisitions), which read the most
+    /// entries, mostly from cold memory, at a small cost in accuracy: on the default
+    /// evaluation (15,000 entries) a budget of 12 of the probe's at most 18 classes took the
+    /// search's p99 from 73 to 67 µs and the tracker's RMS from 7.14° to 7.16° (agreement
+    /// with exhaustive search 77.5 % → 77.0 %); 16 still gave 7.15°.
+    #[serde(default = "default_probe_budget")]
+    pub probe_budget: usize,
 }
+
+/// [`TrackerConfig::probe_budget`]'s default.
+fn default_probe_budget() -> usize {
+    PROBE_BUDGET
+}
+
+/// Default probe budget: none (the unbounded probe is the more accurate).
+const PROBE_BUDGET: usize = 0;
 
 impl Default for TrackerConfig {
     fn default() -> Self {
@@ -42,6 +59,7 @@ impl Default for TrackerConfig {
             different_payload_rms: 10.0,
             switch_ratio: 1.0,
             blend: 4,
+            probe_budget: PROBE_BUDGET,
         }
     }
 }
@@ -221,8 +239,12 @@ impl Tracker {
                 let mut probe_hits: Option<&[Hit]> = None;
                 used_local = true;
                 if periodic {
+                    let budget = match self.config.probe_budget {
+                        0 => usize::MAX,
+                        b => b,
+                    };
                     let (local, probe) =
-                        index.search_tracked(features, prev, k, &mut self.local)?;
+                        index.search_tracked_within(features, prev, k, budget, &mut self.local)?;
                     self.kept.extend_from_slice(local);
                     probe_hits = Some(probe);
                 } else {

@@ -202,3 +202,37 @@ fn per_frame_work_is_bounded_and_shared_classes_are_read_once() {
     }
     assert!(shared > 100, "classes shared on only {shared} frames");
 }
+
+#[test]
+fn a_probe_budget_bounds_the_classes_read_and_still_tracks() {
+    let index = toy_index();
+    let nc = index.config().neighbour_count();
+    let budget = 3;
+    let mut bounded = Tracker::new(TrackerConfig {
+        probe_budget: budget,
+        ..TrackerConfig::default()
+    })
+    .unwrap();
+    let mut free = Tracker::new(TrackerConfig::default()).unwrap();
+    let mut f = [0f32; DIM];
+    let (mut capped, mut same) = (0, 0);
+    let frames = path(150, 90);
+    for &(u, v) in frames.iter() {
+        embed(u, v, &mut f);
+        let b = bounded.step(&index, &f).unwrap();
+        let e = free.step(&index, &f).unwrap();
+        let (wb, wf) = (bounded.last_work(), free.last_work());
+        if bounded.frames() > 1 {
+            assert!(wb.classes <= 1 + nc + budget, "{wb:?}");
+        }
+        capped += usize::from(wb.classes < wf.classes);
+        same += usize::from(b.entry == e.entry);
+    }
+    // The bound bites on some frames, and the track stays that of the unbounded probe.
+    assert!(capped > 0, "the budget never applied");
+    assert!(
+        same * 10 >= frames.len() * 9,
+        "only {same} of {} frames agree",
+        frames.len()
+    );
+}
