@@ -226,22 +226,24 @@ fn pick_scaled_avx2(win: &[u32], pick: &[u32], inv: &[f32], acc: &mut [f32]) {
     }
 }
 
-/// `dst[x] += Σ rows[k][x]`, one pass over `dst`.
+/// `dst[x] += Σ rows[k][x]`, one pass over `dst`. At most four rows: their sum (≤ 1020)
+/// is formed in 16-bit lanes (twice the pixels per vector of 32-bit ones), then widened once.
 #[inline(always)]
 fn add_rows<const K: usize>(dst: &mut [u32], rows: [&[u8]; K]) {
-    const CHUNK: usize = 16;
+    const CHUNK: usize = 32;
+    const { assert!(K <= 4, "16-bit sums hold at most 257 rows; four are used") };
     let n = dst.len();
     let full = n - n % CHUNK;
     for (c, d) in dst[..full].chunks_exact_mut(CHUNK).enumerate() {
-        let mut acc = [0u32; CHUNK];
+        let mut acc = [0u16; CHUNK];
         for r in rows {
             let src = &r[c * CHUNK..][..CHUNK];
             for (a, &v) in acc.iter_mut().zip(src) {
-                *a += u32::from(v);
+                *a += u16::from(v);
             }
         }
         for (o, a) in d.iter_mut().zip(acc) {
-            *o += a;
+            *o += u32::from(a);
         }
     }
     for x in full..n {
