@@ -351,13 +351,25 @@ impl Localiser {
             // Survey blocks: centres turned back, widened by the block's turned half-extent.
             let half = side as f32 / SURVEY as f32 / 2.0 * (c.abs() + s.abs());
             let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+            // Block centres per survey column, once (not a division per masked block).
+            let mut centres = [0f32; SURVEY];
+            for (x, cx) in centres.iter_mut().enumerate().take(sw) {
+                *cx = (survey_start(x, side) + survey_start(x + 1, side)) as f32 / 2.0 - px;
+            }
             for y in 0..sh {
+                let row = &self.mask[y * sw..(y + 1) * sw];
+                // Only a row's first and last object blocks can set its extremes: the
+                // turned coordinates are linear in the column, so they are extreme at the
+                // ends of the row's span. (Any interior block's u and v lie between theirs.)
+                let (Some(first), Some(last)) = (
+                    row.iter().position(|&m| m != 0),
+                    row.iter().rposition(|&m| m != 0),
+                ) else {
+                    continue;
+                };
                 let cy = (survey_start(y, side) + survey_start(y + 1, side)) as f32 / 2.0 - py;
-                for x in 0..sw {
-                    if self.mask[y * sw + x] == 0 {
-                        continue;
-                    }
-                    let cx = (survey_start(x, side) + survey_start(x + 1, side)) as f32 / 2.0 - px;
+                for x in [first, last] {
+                    let cx = centres[x];
                     let (u, v) = (c * cx + s * cy, -s * cx + c * cy);
                     lo = [lo[0].min(u - half), lo[1].min(v - half)];
                     hi = [hi[0].max(u + half), hi[1].max(v + half)];
