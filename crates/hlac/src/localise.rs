@@ -536,7 +536,7 @@ fn axis_angle(
             }
             _ => {
                 let y = if border == 1 { y0 + k } else { y1 - k };
-                longest_run(frame.row(y)[along.0..=along.1].iter(), obj)
+                longest_run_row(&frame.row(y)[along.0..=along.1], obj)
             }
         };
         let best_start = along.0 + best_start;
@@ -605,6 +605,45 @@ fn longest_run<'a>(values: impl Iterator<Item = &'a u8>, obj: ObjTest) -> (usize
         best_end = if longer { a } else { best_end };
     }
     (best, (best_end + 1).saturating_sub(best))
+}
+
+/// [`longest_run`] over a contiguous row: the object test packed 64 pixels to a word, then
+/// whole runs of ones and zeros skipped by bit counts (a few steps per run, not per pixel).
+#[inline]
+fn longest_run_row(row: &[u8], obj: ObjTest) -> (usize, usize) {
+    let (mut best, mut best_start) = (0usize, 0usize);
+    // The current run of object pixels (it may continue into the next word).
+    let (mut start, mut len) = (0usize, 0usize);
+    for (k, chunk) in row.chunks(64).enumerate() {
+        let mut w = 0u64;
+        for (i, &v) in chunk.iter().enumerate() {
+            w |= u64::from(obj.of(v)) << i;
+        }
+        let (n, base) = (chunk.len(), k * 64);
+        let mut pos = 0;
+        while pos < n {
+            let rest = w >> pos;
+            if rest & 1 == 0 {
+                len = 0;
+                pos += if rest == 0 {
+                    n - pos
+                } else {
+                    (rest.trailing_zeros() as usize).min(n - pos)
+                };
+                continue;
+            }
+            if len == 0 {
+                start = base + pos;
+            }
+            let ones = ((!rest).trailing_zeros() as usize).min(n - pos);
+            len += ones;
+            pos += ones;
+            if len > best {
+                (best, best_start) = (len, start);
+            }
+        }
+    }
+    (best, best_start)
 }
 
 /// A line of frame points `(x[0] + x[1]·t) + x[2]`, `(y[0] + y[1]·t) + y[2]`.
@@ -829,9 +868,21 @@ mod tests {
             }
         }
 
+        /// Long runs crossing 64-pixel words: the packed row scan equals the plain one.
+        #[test]
+        fn packed_runs_cross_words(runs in proptest::collection::vec((0u8..2, 1usize..150), 0..8)) {
+            let v: Vec<u8> = runs.iter().flat_map(|&(b, n)| std::iter::repeat_n(200 * b, n)).collect();
+            let obj = ObjTest { threshold: 100, flip: 0 };
+            let (a, b) = (longest_run_row(&v, obj), longest_run(v.iter(), obj));
+            prop_assert_eq!(a.0, b.0);
+            if a.0 > 0 {
+                prop_assert_eq!(a.1, b.1);
+            }
+        }
+
         /// The branch-free longest run equals the plain run tracking.
         #[test]
-        fn longest_run_equals_the_plain_loop(v in proptest::collection::vec(0u8..4, 0..80), threshold in 0u8..3) {
+        fn longest_run_equals_the_plain_loop(v in proptest::collection::vec(prop_oneof![Just(0u8), Just(3u8), 0u8..4], 0..300), threshold in 0u8..3) {
             let obj = ObjTest { threshold, flip: 0 };
             let (mut best, mut best_start, mut start, mut len) = (0usize, 0usize, 0usize, 0usize);
             for (a, &p) in v.iter().enumerate() {
@@ -849,8 +900,11 @@ mod tests {
             }
             let (got, got_start) = longest_run(v.iter(), obj);
             prop_assert_eq!(got, best);
+            let (row, row_start) = longest_run_row(&v, obj);
+            prop_assert_eq!(row, best);
             if best > 0 {
                 prop_assert_eq!(got_start, best_start);
+                prop_assert_eq!(row_start, best_start);
             }
         }
     }
