@@ -784,19 +784,8 @@ impl TurnedLine {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::reduce::tests::noise;
     use proptest::prelude::*;
-
-    fn noise(n: usize, seed: u64) -> Vec<u8> {
-        let mut s = seed | 1;
-        (0..n)
-            .map(|_| {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                (s >> 24) as u8
-            })
-            .collect()
-    }
 
     proptest! {
         #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]

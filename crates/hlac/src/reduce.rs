@@ -716,7 +716,7 @@ impl Taps {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use proptest::prelude::*;
 
@@ -765,7 +765,8 @@ mod tests {
         out
     }
 
-    fn noise(n: usize, seed: u64) -> Vec<u8> {
+    /// Deterministic pseudo-random bytes (xorshift), shared by the crate's unit tests.
+    pub(crate) fn noise(n: usize, seed: u64) -> Vec<u8> {
         let mut s = seed | 1;
         (0..n)
             .map(|_| {

@@ -707,6 +707,16 @@ impl Index {
         }
     }
 
+    /// [`Self::query_check`] plus: `from` is a bottom class of this index.
+    fn check_from(&self, q: &[f32], from: ClassId, k: usize) -> Result<(), IndexError> {
+        self.query_check(q, k)?;
+        let count = self.bottom_class_count();
+        if from as usize >= count {
+            return Err(IndexError::UnknownClass { class: from, count });
+        }
+        Ok(())
+    }
+
     fn query_check(&self, q: &[f32], k: usize) -> Result<(), IndexError> {
         if k == 0 {
             return Err(IndexError::ZeroK);
@@ -934,18 +944,11 @@ impl Index {
         probe_budget: usize,
         scratch: &'s mut SearchScratch,
     ) -> Result<(&'s [Hit], &'s [Hit]), IndexError> {
-        self.query_check(q, k)?;
-        let c = self.bottom_class_count();
-        if from as usize >= c {
-            return Err(IndexError::UnknownClass {
-                class: from,
-                count: c,
-            });
-        }
+        self.check_from(q, from, k)?;
         self.prepare_query(q, &mut scratch.qbytes);
         scratch.work = SearchWork::default();
         self.coarse_classes(q, scratch);
-        scratch.begin(k, c);
+        scratch.begin(k, self.bottom_class_count());
         scratch.hits2.clear();
         scratch.hits2.reserve(k + 1);
         self.probe_classes(scratch);
@@ -1058,14 +1061,7 @@ impl Index {
         k: usize,
         scratch: &'s mut SearchScratch,
     ) -> Result<&'s [Hit], IndexError> {
-        self.query_check(q, k)?;
-        let c = self.bottom_class_count();
-        if from as usize >= c {
-            return Err(IndexError::UnknownClass {
-                class: from,
-                count: c,
-            });
-        }
+        self.check_from(q, from, k)?;
         self.prepare_query(q, &mut scratch.qbytes);
         scratch.begin(k, 0);
         scratch.work = SearchWork::default();
