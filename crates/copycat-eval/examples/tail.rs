@@ -83,20 +83,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut all_t, mut all_f, mut all_s) = (Vec::new(), Vec::new(), Vec::new());
     let mut modes = [0usize; 4];
     let mut frame_work = vec![(0usize, 0usize, SearchMode::Initial); n];
+    let mut out = [0f32; hand_model::JOINT_COUNT];
     for i in 0..warm + passes * n {
-        let frame = &frames[i % n];
-        let t0 = Instant::now();
-        let view = GrayView::new(&frame.data, frame.width, frame.height)?;
-        pipeline.features(view, &mut features)?;
-        let t1 = Instant::now();
-        let est = tracker.step(index, &features)?;
-        std::hint::black_box(tracker.payload());
-        let t2 = Instant::now();
+        let (est, f_us, s_us) = copycat_eval::timed_frame(
+            &mut pipeline,
+            &mut tracker,
+            index,
+            &frames[i % n],
+            &mut features,
+            &mut out,
+        )?;
         if i >= warm {
-            all_t.push(us(t0, t2));
-            all_f.push(us(t0, t1));
-            all_s.push(us(t1, t2));
-            tot[i % n].push((us(t0, t1), us(t1, t2)));
+            all_t.push(f_us + s_us);
+            all_f.push(f_us);
+            all_s.push(s_us);
+            tot[i % n].push((f_us, s_us));
             let w = tracker.last_work();
             frame_work[i % n] = (w.entries, w.representatives, est.mode);
             modes[match est.mode {

@@ -237,6 +237,29 @@ pub fn held_out_frames(
     Ok((frames, truths))
 }
 
+/// One frame timed as the latency figures define it: a grey frame in memory → features
+/// (hlac's single function) → tracker step → the 22 angles copied into `out`. Returns the
+/// estimate and the features and search times in µs (their sum is the frame's latency).
+pub fn timed_frame(
+    pipeline: &mut hlac::FeaturePipeline,
+    tracker: &mut Tracker,
+    index: &som_index::Index,
+    frame: &GreyFrame,
+    features: &mut [f32],
+    out: &mut [f32; JOINT_COUNT],
+) -> Result<(tracker::Estimate, f64, f64), EvalError> {
+    let t0 = Instant::now();
+    let view = GrayView::new(&frame.data, frame.width, frame.height)?;
+    pipeline.features(view, features)?;
+    let t1 = Instant::now();
+    let est = tracker.step(index, features)?;
+    out.copy_from_slice(&tracker.payload()[..JOINT_COUNT]);
+    let t2 = Instant::now();
+    std::hint::black_box(&*out);
+    let us = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e6;
+    Ok((est, us(t0, t1), us(t1, t2)))
+}
+
 /// Runs the evaluation: accuracy of tracker, exhaustive search and oracle on the held-out
 /// frames, then single-thread latency. Writes the JSON and the plot when asked.
 pub fn run(opts: &EvalOptions) -> Result<EvalReport, EvalError> {
@@ -329,20 +352,18 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
     let mut lat_f = Vec::with_capacity(opts.latency_frames);
     let mut lat_s = Vec::with_capacity(opts.latency_frames);
     for i in 0..total {
-        let frame = &frames[i % n];
-        let t0 = Instant::now();
-        let view = GrayView::new(&frame.data, frame.width, frame.height)?;
-        pipeline.features(view, &mut features)?;
-        let t1 = Instant::now();
-        let est = tracker.step(index, &features)?;
-        std::hint::black_box(est.entry);
-        out.copy_from_slice(&tracker.payload()[..JOINT_COUNT]);
-        let t2 = Instant::now();
-        std::hint::black_box(&out);
+        let (_, f_us, s_us) = timed_frame(
+            &mut pipeline,
+            &mut tracker,
+            index,
+            &frames[i % n],
+            &mut features,
+            &mut out,
+        )?;
         if i >= opts.warmup_frames {
-            lat.push((t2 - t0).as_secs_f64() * 1e6);
-            lat_f.push((t1 - t0).as_secs_f64() * 1e6);
-            lat_s.push((t2 - t1).as_secs_f64() * 1e6);
+            lat.push(f_us + s_us);
+            lat_f.push(f_us);
+            lat_s.push(s_us);
         }
     }
     let latency_us = latency(lat);
