@@ -58,6 +58,10 @@ pub struct TrainArgs {
     /// Position correction without undoing the in-plane rotation.
     #[arg(long)]
     pub no_derotate: bool,
+    /// Coordinates the features are reduced to before indexing (principal components,
+    /// one byte each); 0 indexes the 1,600 HLAC features as they are (the paper).
+    #[arg(long, default_value_t = hand_db::DEFAULT_REDUCE)]
+    pub reduce: usize,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -81,6 +85,7 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
     cfg.sampling.varied_geometry = args.varied_geometry;
     cfg.chunk = args.chunk;
     cfg.sample = args.sample;
+    cfg.reduce = args.reduce;
     if args.silhouette_only {
         if let Some(c) = cfg.pipeline.contour.as_mut() {
             c.internal_edges = false;
@@ -131,11 +136,12 @@ pub fn print_report(report: &BuildReport, out: &Path, write_secs: f64) {
         size as f64 / 1e6
     );
     println!(
-        "  render+features: {:.1} s wall (CPU: poses {:.1} s, render {:.1} s, features {:.1} s)",
+        "  render+features: {:.1} s wall (CPU: poses {:.1} s, render {:.1} s, features {:.1} s; projection fit {:.1} s)",
         s.parallel_wall.as_secs_f64(),
         s.poses.as_secs_f64(),
         s.render.as_secs_f64(),
-        s.features.as_secs_f64()
+        s.features.as_secs_f64(),
+        s.projection_fit.as_secs_f64()
     );
     let x = &s.index_stages;
     println!(

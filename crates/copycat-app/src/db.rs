@@ -87,7 +87,13 @@ fn print_info(path: &Path, db: &Database) {
     println!("{}", path.display());
     println!("  format version   {}", h.format_version);
     println!("  entries          {}", h.entries);
-    println!("  features/entry   {}", h.feature_dim);
+    match h.projection {
+        Some(p) => println!(
+            "  features/entry   {} (the pipeline's {} reduced by principal components fitted on {} entries)",
+            h.feature_dim, p.from, p.fit_rows
+        ),
+        None => println!("  features/entry   {}", h.feature_dim),
+    }
     println!("  angles/entry     {}", h.payload_dim);
     println!("  seed             {}", h.seed);
     println!("  key postures     {}", h.postures.len());

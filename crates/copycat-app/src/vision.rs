@@ -6,7 +6,8 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use camera::GreyFrame;
 use hand_db::Database;
-use hlac::{FeaturePipeline, GrayView};
+use hand_db::FramePipeline;
+use hlac::GrayView;
 use motor_bus::{HandEstimate, TrackingState};
 use tracker::{Estimate, Tracker, TrackerConfig};
 
@@ -24,7 +25,7 @@ pub struct FrameResult {
 
 /// Owns the buffers of the per-frame path: nothing allocates per frame.
 pub struct Vision {
-    pipeline: FeaturePipeline,
+    pipeline: FramePipeline,
     tracker: Tracker,
     features: Vec<f32>,
 }

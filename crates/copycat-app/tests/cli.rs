@@ -158,6 +158,9 @@ fn db_info_reports_the_fixture_database() {
     let out = copycat(&["db", "info", db.to_str().unwrap()]);
     let (stdout, stderr) = text(&out);
     assert!(out.status.success(), "{stderr}");
-    assert!(stdout.contains("features/entry   1600"), "{stdout}");
+    assert!(
+        stdout.contains("features/entry   128 (the pipeline's 1600 reduced"),
+        "{stdout}"
+    );
     assert!(stdout.contains("angles/entry     22"), "{stdout}");
 }

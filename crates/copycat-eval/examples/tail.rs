@@ -72,7 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (frames, _) = copycat_eval::held_out_frames(&db, &SyntheticConfig::default())?;
     let n = frames.len();
     let mut pipeline = db.feature_pipeline()?;
-    let cfg = *pipeline.config();
+    let cfg = *pipeline.hlac().config();
     let dim = pipeline.feature_len();
     let mut features = vec![0f32; dim];
 
@@ -177,8 +177,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let s = cfg.size;
     let (mut working, mut cimg) = (vec![0u8; s * s], vec![0u8; s * s]);
     let mut check = vec![0f32; dim];
-    let mut parts: [Vec<f64>; 4] = Default::default();
-    let mut per_frame_parts = vec![[f64::INFINITY; 4]; n];
+    let mut raw = vec![0f32; pipeline.hlac().feature_len()];
+    let projection = pipeline.projection().cloned();
+    let mut parts: [Vec<f64>; 5] = Default::default();
+    let mut per_frame_parts = vec![[f64::INFINITY; 5]; n];
     for p in 0..passes {
         for (k, frame) in frames.iter().enumerate() {
             let view = GrayView::new(&frame.data, frame.width, frame.height)?;
@@ -199,10 +201,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 c.extract(GrayView::new(&working, s, s)?, &mut cimg)?;
             }
             let t3 = Instant::now();
-            hlac.binary(GrayView::new(&cimg, s, s)?, &mut features)?;
+            hlac.binary(GrayView::new(&cimg, s, s)?, &mut raw)?;
             let t4 = Instant::now();
-            let t = [us(t0, t1), us(t1, t2), us(t2, t3), us(t3, t4)];
-            for j in 0..4 {
+            match &projection {
+                Some(pr) => pr.apply(&raw, &mut features)?,
+                None => features.copy_from_slice(&raw),
+            }
+            let t5 = Instant::now();
+            let t = [us(t0, t1), us(t1, t2), us(t2, t3), us(t3, t4), us(t4, t5)];
+            for j in 0..5 {
                 parts[j].push(t[j]);
                 per_frame_parts[k][j] = per_frame_parts[k][j].min(t[j]);
             }
@@ -213,7 +220,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     println!("== features stage split, {} frames (µs)", parts[0].len());
-    for (j, name) in ["localise", "reduce", "contour", "hlac binary"]
+    for (j, name) in ["localise", "reduce", "contour", "hlac binary", "projection"]
         .iter()
         .enumerate()
     {

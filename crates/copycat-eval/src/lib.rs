@@ -241,7 +241,7 @@ pub fn held_out_frames(
 /// (hlac's single function) → tracker step → the 22 angles copied into `out`. Returns the
 /// estimate and the features and search times in µs (their sum is the frame's latency).
 pub fn timed_frame(
-    pipeline: &mut hlac::FeaturePipeline,
+    pipeline: &mut hand_db::FramePipeline,
     tracker: &mut Tracker,
     index: &som_index::Index,
     frame: &GreyFrame,

@@ -11,8 +11,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use som_index::{FeatureRows, Index, IndexConfig, SampledBuildReport};
 
+use crate::projection::{FIT_ROWS, Projection};
 use crate::sampling::{Sampling, entry_look, entry_pose, individual_shape};
-use crate::{Database, DbError, DbHeader, FORMAT_VERSION, PAYLOAD_DIM};
+use crate::{Database, DbError, DbHeader, FORMAT_VERSION, PAYLOAD_DIM, ProjectionSpec};
 
 /// What to build.
 #[derive(Clone, Debug)]
@@ -38,7 +39,16 @@ pub struct BuildConfig {
     pub chunk: usize,
     /// Draw a progress bar on stderr.
     pub progress: bool,
+    /// Coordinates the features are reduced to before indexing ([`Projection`], principal
+    /// components fitted on the first [`FIT_ROWS`] entries); 0 indexes the pipeline's
+    /// features as they are (the paper). Default [`DEFAULT_REDUCE`].
+    pub reduce: usize,
 }
+
+/// [`BuildConfig::reduce`]'s default: 128 coordinates (one byte each) for the 1,600 HLAC
+/// features; the nearest neighbours are the same within the evaluation's noise and every
+/// search reads 12× less memory (docs/accuracy.md).
+pub const DEFAULT_REDUCE: usize = 128;
 
 impl BuildConfig {
     /// The defaults: 15,000 entries, seed 1, the default key postures, the default pipeline
@@ -54,6 +64,7 @@ impl BuildConfig {
             postures,
             chunk: 4096,
             progress: false,
+            reduce: DEFAULT_REDUCE,
         }
     }
 }
@@ -75,6 +86,8 @@ pub struct StageTimes {
     pub features: Duration,
     /// Wall time of the parallel poses+render+features section.
     pub parallel_wall: Duration,
+    /// Fitting the feature projection (inside the parallel section's wall time).
+    pub projection_fit: Duration,
     /// Building the index (self-organisation, layers, neighbours).
     pub index: Duration,
     /// The index build's own stages (sample SOM, assignment, re-organisation).
@@ -135,11 +148,34 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
     let probe = FeaturePipeline::new(config.pipeline)?;
     let dim = probe.feature_len();
     drop(probe);
+    if config.reduce > dim {
+        return Err(DbError::Config(format!(
+            "cannot reduce {dim} features to {} coordinates",
+            config.reduce
+        )));
+    }
 
     let n = config.entries;
-    // Features are kept compactly (one byte per value for contour HLAC counts); only one
-    // chunk is ever held as f32, and no rendered image outlives its entry.
-    let mut rows = FeatureRows::with_capacity(dim, n)?;
+    let out_dim = if config.reduce == 0 {
+        dim
+    } else {
+        config.reduce
+    };
+    // The projection is fitted on the first entries (an independent sample), whatever the
+    // chunk size, so the file does not depend on it.
+    let fit_target = if config.reduce == 0 {
+        0
+    } else {
+        n.min(FIT_ROWS)
+    };
+    let mut fit_rows: Vec<f32> = Vec::new();
+    let mut projection: Option<Projection> = None;
+    let mut projected: Vec<f32> = Vec::new();
+    let mut t_fit = Duration::ZERO;
+    // Features are kept compactly (one byte per value for contour HLAC counts and for
+    // projected coordinates); only one chunk is ever held as f32, and no rendered image
+    // outlives its entry.
+    let mut rows = FeatureRows::with_capacity(out_dim, n)?;
     let mut chunk_features = vec![0f32; config.chunk.min(n) * dim];
     let mut payloads = vec![0f32; n * PAYLOAD_DIM];
     let mut individuals = vec![0u32; n];
@@ -224,10 +260,30 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
                     Ok(())
                 },
             )?;
-        rows.push_rows(feat_chunk)?;
+        if config.reduce == 0 {
+            rows.push_rows(feat_chunk)?;
+        } else {
+            if projection.is_none() {
+                fit_rows.extend_from_slice(feat_chunk);
+                if fit_rows.len() / dim >= fit_target {
+                    let t = Instant::now();
+                    let p =
+                        Projection::fit(&fit_rows[..fit_target * dim], dim, out_dim, config.seed)?;
+                    t_fit = t.elapsed();
+                    project_rows(&p, &fit_rows, &mut projected);
+                    rows.push_rows(&projected)?;
+                    fit_rows = Vec::new();
+                    projection = Some(p);
+                }
+            } else if let Some(p) = &projection {
+                project_rows(p, feat_chunk, &mut projected);
+                rows.push_rows(&projected)?;
+            }
+        }
         bar.inc(ind_chunk.len() as u64);
     }
     drop(chunk_features);
+    drop(projected);
     let parallel_wall = par_start.elapsed();
     bar.set_message("index");
     let t_index = Instant::now();
@@ -239,7 +295,7 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
     let header = DbHeader {
         format_version: FORMAT_VERSION,
         entries: n,
-        feature_dim: dim,
+        feature_dim: out_dim,
         payload_dim: PAYLOAD_DIM,
         seed: config.seed,
         pipeline: config.pipeline.into(),
@@ -250,8 +306,13 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
             .map(|p| (p.name.clone(), p.pose.angles().to_vec()))
             .collect(),
         builder: format!("hand-db {}", env!("CARGO_PKG_VERSION")),
+        projection: projection.as_ref().map(|_| ProjectionSpec {
+            from: dim,
+            to: out_dim,
+            fit_rows: fit_target,
+        }),
     };
-    let db = Database::new(header, index, individuals)?;
+    let db = Database::new(header, index, individuals, projection)?;
     let report = BuildReport {
         entries: n,
         threads: rayon::current_num_threads(),
@@ -261,10 +322,21 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
             render: Duration::from_nanos(t_render.into_inner()),
             features: Duration::from_nanos(t_features.into_inner()),
             parallel_wall,
+            projection_fit: t_fit,
             index: index_time,
             index_stages,
         },
         peak_rss_kib: peak_rss_kib(),
     };
     Ok((db, report))
+}
+
+/// Projects whole rows of `dim_in` features into `out` (resized), in parallel; each row is
+/// computed on its own, so the result does not depend on the thread count.
+fn project_rows(p: &Projection, rows: &[f32], out: &mut Vec<f32>) {
+    let n = rows.len() / p.dim_in();
+    out.resize(n * p.dim_out(), 0.0);
+    out.par_chunks_mut(p.dim_out())
+        .zip(rows.par_chunks(p.dim_in()))
+        .for_each(|(o, r)| p.project_into(r, o));
 }

@@ -8,6 +8,8 @@
 //! 16      H     header, UTF-8 JSON (DbHeader: dims, entries, seed, pipeline config, sampling)
 //! ..      8     index length L, u64 LE
 //! ..      L     the som-index (its own to_bytes format, itself versioned and checksummed)
+//! ..      8     projection length P, u64 LE (version 2 on; 0 = features indexed as computed)
+//! ..      P     the feature projection (`Projection::to_bytes`)
 //! ..      4·N   individual id of every entry, u32 LE
 //! end−32  32    BLAKE3 of every byte before it
 //! ```
@@ -20,13 +22,18 @@ use crate::DbError;
 /// The file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"CCHANDDB";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
+
+/// The oldest version this build reads (version 1 has no projection section).
+pub const OLDEST_READABLE_VERSION: u32 = 1;
 const CHECKSUM_LEN: usize = 32;
 
 /// The three sections of a file, still encoded.
 pub(crate) struct Sections<'a> {
     pub header: &'a [u8],
     pub index: &'a [u8],
+    /// Empty when the file has no projection.
+    pub projection: &'a [u8],
     pub individuals: &'a [u8],
 }
 
@@ -36,6 +43,7 @@ pub(crate) fn encode_to<W: Write>(
     w: &mut W,
     header: &[u8],
     index: &[u8],
+    projection: &[u8],
     individuals: &[u32],
 ) -> std::io::Result<()> {
     let mut hasher = blake3::Hasher::new();
@@ -49,6 +57,8 @@ pub(crate) fn encode_to<W: Write>(
     put(w, header)?;
     put(w, &(index.len() as u64).to_le_bytes())?;
     put(w, index)?;
+    put(w, &(projection.len() as u64).to_le_bytes())?;
+    put(w, projection)?;
     let mut buf = Vec::with_capacity(4096);
     for chunk in individuals.chunks(1024) {
         buf.clear();
@@ -79,7 +89,7 @@ pub(crate) fn decode<'a>(bytes: &'a [u8], origin: &str) -> Result<Sections<'a>, 
         )));
     }
     let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
-    if version != FORMAT_VERSION {
+    if !(OLDEST_READABLE_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(DbError::Version {
             origin: origin.to_string(),
             found: version,
@@ -108,7 +118,23 @@ pub(crate) fn decode<'a>(bytes: &'a [u8], origin: &str) -> Result<Sections<'a>, 
         .and_then(|l| index_start.checked_add(l))
         .filter(|&e| e <= body_len)
         .ok_or_else(|| corrupt(format!("index length {index_len} runs past the end")))?;
-    let individuals = &body[index_end..];
+    let (projection, individuals_start) = if version >= 2 {
+        let len8: [u8; 8] = body
+            .get(index_end..index_end + 8)
+            .and_then(|b| b.try_into().ok())
+            .ok_or_else(|| corrupt("the projection length runs past the end".to_string()))?;
+        let len = u64::from_le_bytes(len8);
+        let start = index_end + 8;
+        let end = usize::try_from(len)
+            .ok()
+            .and_then(|l| start.checked_add(l))
+            .filter(|&e| e <= body_len)
+            .ok_or_else(|| corrupt(format!("projection length {len} runs past the end")))?;
+        (&body[start..end], end)
+    } else {
+        (&body[index_end..index_end], index_end)
+    };
+    let individuals = &body[individuals_start..];
     if individuals.len() % 4 != 0 {
         return Err(corrupt(format!(
             "individual ids section has {} bytes, not a multiple of 4",
@@ -118,6 +144,7 @@ pub(crate) fn decode<'a>(bytes: &'a [u8], origin: &str) -> Result<Sections<'a>, 
     Ok(Sections {
         header,
         index: &body[index_start..index_end],
+        projection,
         individuals,
     })
 }

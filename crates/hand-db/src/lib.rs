@@ -3,17 +3,23 @@
 
 mod build;
 mod format;
+mod projection;
 mod sampling;
 mod spec;
 
 use std::path::{Path, PathBuf};
 
-use hlac::{FeaturePipeline, PipelineConfig};
+use std::sync::Arc;
+
+use hlac::{FeaturePipeline, GrayView, HlacError, PipelineConfig};
 use serde::{Deserialize, Serialize};
 use som_index::{EntryId, Index};
 
-pub use build::{BuildConfig, BuildReport, StageTimes, build, default_pipeline, peak_rss_kib};
-pub use format::{FORMAT_VERSION, MAGIC};
+pub use build::{
+    BuildConfig, BuildReport, DEFAULT_REDUCE, StageTimes, build, default_pipeline, peak_rss_kib,
+};
+pub use format::{FORMAT_VERSION, MAGIC, OLDEST_READABLE_VERSION};
+pub use projection::{FIT_ROWS, Projection};
 pub use sampling::{Sampling, entry_look, entry_pose, individual_shape, mix_seed};
 pub use spec::{ContourSpec, LocaliseSpec, PipelineSpec};
 /// The default [`BuildConfig::sample`]: up to this many entries the index is self-organised
@@ -39,7 +45,7 @@ pub enum DbError {
     },
     /// The feature pipeline failed.
     #[error("features: {0}")]
-    Features(#[from] hlac::HlacError),
+    Features(#[from] HlacError),
     /// The index could not be built or decoded.
     #[error("index: {0}")]
     Index(#[from] som_index::IndexError),
@@ -58,7 +64,9 @@ pub enum DbError {
         origin: String,
     },
     /// The file was written by an incompatible format version.
-    #[error("{origin}: database format version {found}, this build reads version {supported}")]
+    #[error(
+        "{origin}: database format version {found}, this build reads versions 1 to {supported}"
+    )]
     Version {
         /// The file.
         origin: String,
@@ -100,6 +108,22 @@ pub struct DbHeader {
     pub postures: Vec<(String, Vec<f32>)>,
     /// The software that wrote the file.
     pub builder: String,
+    /// The learnt reduction between the pipeline's features and the index, if any
+    /// (absent in files written before it existed: features indexed as computed).
+    #[serde(default)]
+    pub projection: Option<ProjectionSpec>,
+}
+
+/// What the header records of a database's feature projection (the map itself is a section
+/// of the file).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ProjectionSpec {
+    /// Features the pipeline computes.
+    pub from: usize,
+    /// Coordinates the index holds (`DbHeader::feature_dim`).
+    pub to: usize,
+    /// Entries the principal components were fitted on (the first ones).
+    pub fit_rows: usize,
 }
 
 /// A loaded (or freshly built) database: header, index and each entry's individual.
@@ -108,11 +132,18 @@ pub struct Database {
     header: DbHeader,
     index: Index,
     individuals: Vec<u32>,
+    projection: Option<Arc<Projection>>,
 }
 
 impl Database {
-    /// Assembles a database, checking that the parts agree.
-    pub fn new(header: DbHeader, index: Index, individuals: Vec<u32>) -> Result<Self, DbError> {
+    /// Assembles a database, checking that the parts agree (`projection`: the map from the
+    /// pipeline's features to the index's, if the index holds reduced features).
+    pub fn new(
+        header: DbHeader,
+        index: Index,
+        individuals: Vec<u32>,
+        projection: Option<Projection>,
+    ) -> Result<Self, DbError> {
         let origin = "database";
         let mismatch = |what: String| DbError::Corrupt {
             origin: origin.into(),
@@ -135,17 +166,38 @@ impl Database {
                 index.payload_dim()
             )));
         }
-        let expect = FeaturePipeline::new(header.pipeline.into())?.feature_len();
-        if expect != header.feature_dim {
-            return Err(mismatch(format!(
-                "the stored pipeline makes {expect} features, the header says {}",
-                header.feature_dim
-            )));
+        let computed = FeaturePipeline::new(header.pipeline.into())?.feature_len();
+        let spec = projection.as_ref().map(|p| (p.dim_in(), p.dim_out()));
+        match (spec, header.projection) {
+            (None, None) if computed != header.feature_dim => {
+                return Err(mismatch(format!(
+                    "the stored pipeline makes {computed} features, the header says {}",
+                    header.feature_dim
+                )));
+            }
+            (None, None) => {}
+            (Some((from, to)), Some(h))
+                if from == computed && to == header.feature_dim && h.from == from && h.to == to => {
+            }
+            (Some((from, to)), h) => {
+                return Err(mismatch(format!(
+                    "the projection maps {from} → {to} features; the pipeline makes {computed}, \
+                     the index holds {}, the header records {h:?}",
+                    header.feature_dim
+                )));
+            }
+            (None, Some(h)) => {
+                return Err(mismatch(format!(
+                    "the header records a projection {} → {} but the file has none",
+                    h.from, h.to
+                )));
+            }
         }
         Ok(Self {
             header,
             index,
             individuals,
+            projection: projection.map(Arc::new),
         })
     }
 
@@ -184,9 +236,19 @@ impl Database {
         self.header.pipeline.into()
     }
 
-    /// A feature pipeline configured exactly as the database's, for camera frames.
-    pub fn feature_pipeline(&self) -> Result<FeaturePipeline, DbError> {
-        Ok(FeaturePipeline::new(self.header.pipeline.into())?)
+    /// The frame-to-query function for this database: hlac's pipeline configured exactly as
+    /// the database's, then its projection (if any), so camera frames and database entries
+    /// cannot disagree on preprocessing.
+    pub fn feature_pipeline(&self) -> Result<FramePipeline, DbError> {
+        FramePipeline::new(
+            FeaturePipeline::new(self.header.pipeline.into())?,
+            self.projection.clone(),
+        )
+    }
+
+    /// The learnt reduction from the pipeline's features to the index's, if any.
+    pub fn projection(&self) -> Option<&Projection> {
+        self.projection.as_deref()
     }
 
     /// Writes the database to `path` atomically (temporary file, then rename).
@@ -196,8 +258,9 @@ impl Database {
             what: format!("cannot encode header: {e}"),
         })?;
         let index = self.index.to_bytes();
+        let projection = self.projection_bytes();
         format::write_atomic(path, |w| {
-            format::encode_to(w, &header, &index, &self.individuals)
+            format::encode_to(w, &header, &index, &projection, &self.individuals)
         })
     }
 
@@ -208,8 +271,16 @@ impl Database {
         let index = self.index.to_bytes();
         let mut out = Vec::new();
         // Writing into a Vec cannot fail.
-        let _ = format::encode_to(&mut out, &header, &index, &self.individuals);
+        let projection = self.projection_bytes();
+        let _ = format::encode_to(&mut out, &header, &index, &projection, &self.individuals);
         out
+    }
+
+    fn projection_bytes(&self) -> Vec<u8> {
+        self.projection
+            .as_ref()
+            .map(|p| p.to_bytes())
+            .unwrap_or_default()
     }
 
     /// Reads a database file, checking magic, version, checksum and consistency.
@@ -234,7 +305,7 @@ impl Database {
         };
         let header: DbHeader =
             serde_json::from_slice(s.header).map_err(|e| corrupt(format!("header: {e}")))?;
-        if header.format_version != FORMAT_VERSION {
+        if !(OLDEST_READABLE_VERSION..=FORMAT_VERSION).contains(&header.format_version) {
             return Err(DbError::Version {
                 origin: origin.to_string(),
                 found: header.format_version,
@@ -242,14 +313,103 @@ impl Database {
             });
         }
         let index = Index::from_bytes(s.index).map_err(|e| corrupt(format!("index: {e}")))?;
+        let projection = if s.projection.is_empty() {
+            None
+        } else {
+            Some(Projection::from_bytes(s.projection).map_err(|e| corrupt(e.to_string()))?)
+        };
         let individuals = s
             .individuals
             .chunks_exact(4)
             .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
             .collect();
-        Self::new(header, index, individuals).map_err(|e| match e {
+        Self::new(header, index, individuals, projection).map_err(|e| match e {
             DbError::Corrupt { what, .. } => corrupt(what),
             other => other,
         })
+    }
+}
+
+/// Frame → query features for one database: hlac's pipeline, then the database's projection.
+/// Holds its buffers, so a frame allocates nothing.
+#[derive(Debug)]
+pub struct FramePipeline {
+    pipeline: FeaturePipeline,
+    projection: Option<Arc<Projection>>,
+    raw: Vec<f32>,
+}
+
+impl FramePipeline {
+    /// Wraps `pipeline`, checking that `projection` (if any) takes its features.
+    pub fn new(
+        pipeline: FeaturePipeline,
+        projection: Option<Arc<Projection>>,
+    ) -> Result<Self, DbError> {
+        let n = pipeline.feature_len();
+        if let Some(p) = &projection
+            && p.dim_in() != n
+        {
+            return Err(DbError::Config(format!(
+                "the projection takes {} features, the pipeline makes {n}",
+                p.dim_in()
+            )));
+        }
+        let raw = if projection.is_some() {
+            vec![0.0; n]
+        } else {
+            Vec::new()
+        };
+        Ok(Self {
+            pipeline,
+            projection,
+            raw,
+        })
+    }
+
+    /// Query features of a grey frame of any size into `out` (`feature_len()` values): the
+    /// values the index holds for its entries.
+    pub fn features(&mut self, frame: GrayView<'_>, out: &mut [f32]) -> Result<(), HlacError> {
+        match &self.projection {
+            None => self.pipeline.features(frame, out),
+            Some(p) => {
+                if out.len() != p.dim_out() {
+                    return Err(HlacError::OutputLength {
+                        expected: p.dim_out(),
+                        got: out.len(),
+                    });
+                }
+                self.pipeline.features(frame, &mut self.raw)?;
+                // Lengths are checked above and the pipeline never yields NaN.
+                p.project_into(&self.raw, out);
+                Ok(())
+            }
+        }
+    }
+
+    /// Number of query features (the index's dimension).
+    pub fn feature_len(&self) -> usize {
+        self.projection
+            .as_ref()
+            .map_or(self.pipeline.feature_len(), |p| p.dim_out())
+    }
+
+    /// The HLAC features of the last frame before the projection (empty without one).
+    pub fn raw_features(&self) -> &[f32] {
+        &self.raw
+    }
+
+    /// The projection applied after hlac, if any.
+    pub fn projection(&self) -> Option<&Projection> {
+        self.projection.as_deref()
+    }
+
+    /// hlac's pipeline (its configuration, working and contour images).
+    pub fn hlac(&self) -> &FeaturePipeline {
+        &self.pipeline
+    }
+
+    /// hlac's pipeline, mutably (to time its stages).
+    pub fn hlac_mut(&mut self) -> &mut FeaturePipeline {
+        &mut self.pipeline
     }
 }

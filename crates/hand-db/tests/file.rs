@@ -220,3 +220,132 @@ fn entry_looks_are_deterministic_varied_and_old_headers_mean_plain() {
     c.sampling.varied_look = 1.5;
     assert!(matches!(hand_db::build(&c), Err(DbError::Config(_))));
 }
+
+/// Renders entry `e` of a database built by `small_config(_, seed)` and returns its query
+/// features through the database's own frame pipeline.
+fn query_of_entry(db: &Database, seed: u64, e: u64) -> Vec<f32> {
+    let h = db.header();
+    let postures = hand_model::default_postures().unwrap();
+    let (pose, ind, _) = hand_db::entry_pose(seed, e, &h.sampling, &postures, |k| {
+        hand_db::individual_shape(seed, k)
+    })
+    .unwrap();
+    let renderer = hand_render::Renderer::new(hand_render::RenderConfig::default());
+    let frame = renderer.render(
+        &pose,
+        &hand_db::individual_shape(seed, ind),
+        &hand_db::entry_look(seed, e, &h.sampling),
+    );
+    let mut pipe = db.feature_pipeline().unwrap();
+    let mut q = vec![0f32; pipe.feature_len()];
+    pipe.features(
+        hlac::GrayView::new(&frame.grey, frame.width, frame.height).unwrap(),
+        &mut q,
+    )
+    .unwrap();
+    q
+}
+
+#[test]
+fn reduced_features_are_what_the_index_holds_and_survive_the_file() {
+    let (db, _) = hand_db::build(&small_config(120, 5)).unwrap();
+    let h = db.header();
+    let spec = h.projection.expect("reduced by default");
+    assert_eq!((spec.from, spec.to, spec.fit_rows), (1600, 128, 120));
+    assert_eq!(h.feature_dim, 128);
+    assert_eq!(db.index().feature_dim(), 128);
+    // A re-rendered entry's frame gives exactly the stored row: the database and the camera
+    // path share one frame-to-query function.
+    for e in [0u64, 57, 119] {
+        let q = query_of_entry(&db, 5, e);
+        assert_eq!(&q[..], &db.index().feature(e as u32)[..], "entry {e}");
+        assert!(
+            q.iter()
+                .all(|v| v.fract() == 0.0 && (0.0..=255.0).contains(v))
+        );
+    }
+    // The projection is stored and read back bit for bit.
+    let back = Database::from_bytes(&db.to_bytes()).unwrap();
+    assert_eq!(back.projection(), db.projection());
+    assert_eq!(back.to_bytes(), db.to_bytes());
+    assert_eq!(
+        back.feature_pipeline()
+            .unwrap()
+            .projection()
+            .map(|p| p.dim_out()),
+        Some(128)
+    );
+}
+
+#[test]
+fn unreduced_builds_index_the_hlac_features_and_bad_reductions_are_refused() {
+    let mut c = small_config(60, 2);
+    c.reduce = 0;
+    let (db, _) = hand_db::build(&c).unwrap();
+    assert!(db.projection().is_none() && db.header().projection.is_none());
+    assert_eq!(db.header().feature_dim, 1600);
+    let q = query_of_entry(&db, 2, 9);
+    assert_eq!(&q[..], &db.index().feature(9)[..]);
+    c.reduce = 1601;
+    let err = hand_db::build(&c).unwrap_err().to_string();
+    assert!(err.contains("cannot reduce 1600 features to 1601"), "{err}");
+}
+
+/// Rewrites a version-2 file image of a database without projection as version 1 (no
+/// projection section), with a fresh checksum.
+fn as_version_1(v2: &[u8]) -> Vec<u8> {
+    let body = &v2[..v2.len() - 32];
+    let header_len = u32::from_le_bytes(body[12..16].try_into().unwrap()) as usize;
+    let index_at = 16 + header_len;
+    let index_len = u64::from_le_bytes(body[index_at..index_at + 8].try_into().unwrap()) as usize;
+    let proj_at = index_at + 8 + index_len;
+    assert_eq!(
+        &body[proj_at..proj_at + 8],
+        &0u64.to_le_bytes(),
+        "no projection"
+    );
+    let header = String::from_utf8(body[16..index_at].to_vec()).unwrap();
+    let header = header
+        .replace("\"format_version\":2", "\"format_version\":1")
+        .replace(",\"projection\":null", "");
+    let mut out = Vec::new();
+    out.extend_from_slice(&body[..8]);
+    out.extend_from_slice(&1u32.to_le_bytes());
+    out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend_from_slice(&body[index_at..proj_at]);
+    out.extend_from_slice(&body[proj_at + 8..]);
+    let sum = blake3::hash(&out);
+    out.extend_from_slice(sum.as_bytes());
+    out
+}
+
+#[test]
+fn version_1_files_still_load_and_damaged_projections_are_named() {
+    let mut c = small_config(40, 3);
+    c.reduce = 0;
+    let (db, _) = hand_db::build(&c).unwrap();
+    let v1 = as_version_1(&db.to_bytes());
+    let old = Database::from_bytes(&v1).unwrap();
+    assert_eq!(old.header().format_version, 1);
+    assert!(old.projection().is_none());
+    assert_eq!(old.index().to_bytes(), db.index().to_bytes());
+
+    // A projection section whose lengths disagree with its dimensions.
+    let (reduced, _) = hand_db::build(&small_config(40, 3)).unwrap();
+    let good = reduced.to_bytes();
+    let body = &good[..good.len() - 32];
+    let header_len = u32::from_le_bytes(body[12..16].try_into().unwrap()) as usize;
+    let index_at = 16 + header_len;
+    let index_len = u64::from_le_bytes(body[index_at..index_at + 8].try_into().unwrap()) as usize;
+    let proj = index_at + 8 + index_len + 8;
+    let mut bad = body.to_vec();
+    bad[proj + 4..proj + 8].copy_from_slice(&127u32.to_le_bytes()); // dim_out 128 → 127
+    let sum = blake3::hash(&bad);
+    bad.extend_from_slice(sum.as_bytes());
+    let err = Database::from_bytes(&bad).unwrap_err().to_string();
+    assert!(
+        err.contains("corrupt") && err.contains("projection"),
+        "{err}"
+    );
+}

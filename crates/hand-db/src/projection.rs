@@ -1,0 +1,603 @@
+//! A learnt linear reduction of the HLAC features before they are indexed.
+//!
+//! 1,600 contour HLAC counts per image are sparse (≈ 15 % non-zero) and strongly correlated:
+//! their first 128 principal components hold ≈ 95 % of the variance, and nearest-neighbour
+//! answers on those 128 components match the full features' within the noise of the
+//! evaluation (docs/accuracy.md). Indexing 128 bytes per entry instead of 1,600 makes every
+//! search read 12× less memory, so the per-frame time is short and nearly uniform (the
+//! database fits in the core's L2 cache).
+//!
+//! The map is affine, `y = bias + x · W`, learnt by principal component analysis on the
+//! database's own features, and scaled so the projected coordinates fill bytes centred on
+//! 128; each output is rounded and clamped to `0..=255`. Rounding keeps the index's compact
+//! byte rows and its byte distance kernels. Only a rotation plus one common scale is
+//! applied, so Euclidean distances between projected features approximate the original
+//! ones (times the scale) up to the discarded variance and the rounding.
+
+use rayon::prelude::*;
+
+use crate::DbError;
+
+/// Most rows the principal components are fitted on (the first entries of the database,
+/// which are an independent sample: every entry's pose and look come from its own seed).
+pub const FIT_ROWS: usize = 4096;
+
+/// Subspace iterations of the fit. The basis only has to span the dominant subspace
+/// (distances do not depend on a rotation within it), which converges quickly: on the
+/// default database's features, 8 iterations capture 94.90 % of the variance in 128
+/// coordinates against 94.93 % for the exact eigenvectors.
+const ITERATIONS: usize = 8;
+
+/// Projected coordinates of the fit sample reach at most this far from 128.
+const HALF_RANGE: f64 = 120.0;
+
+/// An affine map from `dim_in` features to `dim_out` byte-valued coordinates.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Projection {
+    dim_in: usize,
+    dim_out: usize,
+    /// `dim_in` rows of `dim_out` weights: row `i` is what feature `i` adds per unit.
+    weights: Vec<f32>,
+    bias: Vec<f32>,
+}
+
+impl Projection {
+    /// Fits the map on `rows` (row-major, `dim_in` values each) by principal component
+    /// analysis: the mean, the covariance, its `dim_out` dominant eigenvectors by subspace
+    /// iteration from a basis seeded by `seed`, and one scale for all coordinates.
+    /// Deterministic: the same rows and seed give the same bits on any machine and thread
+    /// count (every sum runs in a fixed order, in `f64`).
+    pub fn fit(rows: &[f32], dim_in: usize, dim_out: usize, seed: u64) -> Result<Self, DbError> {
+        let bad = |m: String| DbError::Config(format!("feature projection: {m}"));
+        if dim_in == 0 || dim_out == 0 || dim_out > dim_in {
+            return Err(bad(format!(
+                "cannot reduce {dim_in} features to {dim_out} (need 1 ≤ out ≤ in)"
+            )));
+        }
+        if rows.len() % dim_in != 0 {
+            return Err(bad(format!(
+                "{} values are not whole rows of {dim_in}",
+                rows.len()
+            )));
+        }
+        let m = rows.len() / dim_in;
+        if m < 2 {
+            return Err(bad(format!("{m} rows cannot give a covariance (need 2)")));
+        }
+        if let Some(i) = rows.iter().position(|v| !v.is_finite()) {
+            return Err(bad(format!(
+                "row {} feature {} is not finite ({})",
+                i / dim_in,
+                i % dim_in,
+                rows[i]
+            )));
+        }
+        let d = dim_in;
+        let k = dim_out;
+        let mut mean = vec![0f64; d];
+        for r in rows.chunks_exact(d) {
+            for (a, &x) in mean.iter_mut().zip(r) {
+                *a += f64::from(x);
+            }
+        }
+        mean.iter_mut().for_each(|a| *a /= m as f64);
+
+        // Second moments from the non-zero values only (HLAC rows are sparse), upper
+        // triangle, then mirrored and centred.
+        let nz: Vec<Vec<(usize, f64)>> = rows
+            .par_chunks(d)
+            .map(|r| {
+                r.iter()
+                    .enumerate()
+                    .filter(|(_, v)| **v != 0.0)
+                    .map(|(i, &v)| (i, f64::from(v)))
+                    .collect()
+            })
+            .collect();
+        let mut cov = vec![0f64; d * d];
+        // Row `i` of the upper triangle sums over the sample rows in order, on one thread.
+        cov.par_chunks_mut(d).enumerate().for_each(|(i, row)| {
+            for r in &nz {
+                if let Ok(a) = r.binary_search_by_key(&i, |e| e.0) {
+                    let xi = r[a].1;
+                    for &(j, xj) in &r[a..] {
+                        row[j] += xi * xj;
+                    }
+                }
+            }
+        });
+        for i in 0..d {
+            for j in i..d {
+                let c = cov[i * d + j] / m as f64 - mean[i] * mean[j];
+                cov[i * d + j] = c;
+                cov[j * d + i] = c;
+            }
+        }
+
+        // Subspace iteration: V ← orth(C V); V stored as k basis vectors of d values.
+        let mut state = seed ^ 0x005E_EDC0_DE0F_AC75;
+        let mut v: Vec<f64> = (0..d * k)
+            .map(|_| {
+                state = splitmix(state);
+                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect();
+        orthonormalise(&mut v, d, k);
+        let mut w = vec![0f64; d * k];
+        for _ in 0..ITERATIONS {
+            // Each product C·v_c on its own thread, summed in a fixed order: deterministic.
+            w.par_chunks_mut(d)
+                .zip(v.par_chunks(d))
+                .for_each(|(out, vc)| {
+                    for (o, crow) in out.iter_mut().zip(cov.chunks_exact(d)) {
+                        *o = dot(crow, vc);
+                    }
+                });
+            std::mem::swap(&mut v, &mut w);
+            orthonormalise(&mut v, d, k);
+        }
+        // Row-major d × k copy: feature i's contribution to every coordinate, contiguous.
+        let mut vt = vec![0f64; d * k];
+        for (c, vc) in v.chunks_exact(d).enumerate() {
+            for (i, &b) in vc.iter().enumerate() {
+                vt[i * k + c] = b;
+            }
+        }
+
+        // One scale for every coordinate (keeps distances Euclidean), from the sample's
+        // largest centred coordinate: (x − μ)·V = x·V − μ·V, x·V over non-zero features.
+        let shift: Vec<f64> = v.chunks_exact(d).map(|vc| dot(&mean, vc)).collect();
+        // A maximum does not depend on the order it is taken in.
+        let reach = nz
+            .par_iter()
+            .map(|r| {
+                let mut y = shift.iter().map(|s| -s).collect::<Vec<f64>>();
+                for &(i, x) in r {
+                    for (o, &b) in y.iter_mut().zip(&vt[i * k..(i + 1) * k]) {
+                        *o += x * b;
+                    }
+                }
+                y.iter().fold(0f64, |a, b| a.max(b.abs()))
+            })
+            .reduce(|| 0.0, f64::max);
+        let scale = if reach > 0.0 { HALF_RANGE / reach } else { 1.0 };
+        let weights: Vec<f32> = vt.iter().map(|&b| (b * scale) as f32).collect();
+        let bias: Vec<f32> = shift.iter().map(|s| (128.0 - scale * s) as f32).collect();
+        Self::from_parts(d, k, weights, bias)
+    }
+
+    /// A map from its parts (`weights`: `dim_in` rows of `dim_out`), checked.
+    pub fn from_parts(
+        dim_in: usize,
+        dim_out: usize,
+        weights: Vec<f32>,
+        bias: Vec<f32>,
+    ) -> Result<Self, DbError> {
+        let bad = |m: String| DbError::Config(format!("feature projection: {m}"));
+        if dim_in == 0 || dim_out == 0 {
+            return Err(bad(format!("dimensions {dim_in} → {dim_out}")));
+        }
+        if Some(weights.len()) != dim_in.checked_mul(dim_out) || bias.len() != dim_out {
+            return Err(bad(format!(
+                "{dim_in} → {dim_out} needs {} weights and {dim_out} offsets, got {} and {}",
+                dim_in.saturating_mul(dim_out),
+                weights.len(),
+                bias.len()
+            )));
+        }
+        if weights.iter().chain(&bias).any(|v| !v.is_finite()) {
+            return Err(bad("a weight or offset is not finite".into()));
+        }
+        Ok(Self {
+            dim_in,
+            dim_out,
+            weights,
+            bias,
+        })
+    }
+
+    /// Features in.
+    pub fn dim_in(&self) -> usize {
+        self.dim_in
+    }
+
+    /// Coordinates out.
+    pub fn dim_out(&self) -> usize {
+        self.dim_out
+    }
+
+    /// Projects `x` (`dim_in` values) into `out` (`dim_out` whole numbers in `0..=255`).
+    /// Zero features cost nothing (HLAC rows are mostly zeros). A NaN feature is refused.
+    pub fn apply(&self, x: &[f32], out: &mut [f32]) -> Result<(), DbError> {
+        if x.len() != self.dim_in || out.len() != self.dim_out {
+            return Err(DbError::Config(format!(
+                "feature projection {} → {}: got {} features and room for {}",
+                self.dim_in,
+                self.dim_out,
+                x.len(),
+                out.len()
+            )));
+        }
+        if let Some(i) = x.iter().position(|v| v.is_nan()) {
+            return Err(DbError::Config(format!(
+                "feature projection: feature {i} is NaN"
+            )));
+        }
+        self.project_into(x, out);
+        Ok(())
+    }
+
+    /// [`Projection::apply`] without the checks, for callers that made them (lengths equal
+    /// to `dim_in`/`dim_out`, no NaN).
+    pub(crate) fn project_into(&self, x: &[f32], out: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        if avx2() {
+            // SAFETY: the CPU has AVX2 (checked at run time).
+            unsafe { project_avx2(self, x, out) };
+            return;
+        }
+        project_blocks(self, x, out);
+    }
+
+    /// Little-endian image: `dim_in`, `dim_out` (u32), weights, offsets (f32).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(8 + 4 * (self.weights.len() + self.bias.len()));
+        out.extend_from_slice(&(self.dim_in as u32).to_le_bytes());
+        out.extend_from_slice(&(self.dim_out as u32).to_le_bytes());
+        for v in self.weights.iter().chain(&self.bias) {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out
+    }
+
+    /// Decodes [`Projection::to_bytes`], checking lengths and values.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, DbError> {
+        let bad = |m: String| DbError::Config(format!("feature projection section: {m}"));
+        if bytes.len() < 8 {
+            return Err(bad(format!(
+                "{} bytes, shorter than its 8-byte head",
+                bytes.len()
+            )));
+        }
+        let dim_in = u32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]) as usize;
+        let dim_out = u32::from_le_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]) as usize;
+        let values = dim_in
+            .checked_mul(dim_out)
+            .and_then(|n| n.checked_add(dim_out))
+            .ok_or_else(|| bad(format!("dimensions {dim_in} → {dim_out} overflow")))?;
+        if Some(bytes.len() - 8) != values.checked_mul(4) {
+            return Err(bad(format!(
+                "{dim_in} → {dim_out} needs {} bytes of values, found {}",
+                values.saturating_mul(4),
+                bytes.len() - 8
+            )));
+        }
+        let mut vals = bytes[8..]
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
+        let weights: Vec<f32> = vals.by_ref().take(dim_in * dim_out).collect();
+        let bias: Vec<f32> = vals.collect();
+        Self::from_parts(dim_in, dim_out, weights, bias)
+    }
+}
+
+/// Outputs accumulated per block of this many, in registers, over the non-zero features.
+const BLOCK: usize = 32;
+
+/// The projection, a block of outputs at a time so the partial sums stay in registers
+/// (row `i` of the weights is only read where `x[i] ≠ 0`). Every output is the same sum in
+/// the same order whatever the block or instruction set (no fused multiply-add), so the
+/// database and the camera path agree bit for bit on every machine.
+#[inline(always)]
+fn project_blocks(p: &Projection, x: &[f32], out: &mut [f32]) {
+    let k = p.dim_out;
+    let mut start = 0;
+    while start < k {
+        let len = BLOCK.min(k - start);
+        let mut acc = [0f32; BLOCK];
+        acc[..len].copy_from_slice(&p.bias[start..start + len]);
+        if len == BLOCK {
+            for (&xi, row) in x.iter().zip(p.weights.chunks_exact(k)) {
+                if xi != 0.0 {
+                    let w: &[f32; BLOCK] = row[start..start + BLOCK]
+                        .try_into()
+                        .unwrap_or(&[0.0; BLOCK]);
+                    for (a, &wv) in acc.iter_mut().zip(w) {
+                        *a += xi * wv;
+                    }
+                }
+            }
+        } else {
+            for (&xi, row) in x.iter().zip(p.weights.chunks_exact(k)) {
+                if xi != 0.0 {
+                    for (a, &wv) in acc[..len].iter_mut().zip(&row[start..start + len]) {
+                        *a += xi * wv;
+                    }
+                }
+            }
+        }
+        for (o, a) in out[start..start + len].iter_mut().zip(&acc[..len]) {
+            // Infinite features saturate; halves round away from zero (`f32::round`).
+            *o = a.round().clamp(0.0, 255.0);
+        }
+        start += len;
+    }
+}
+
+/// [`project_blocks`] compiled for AVX2 (8 lanes; still separate multiply and add).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn project_avx2(p: &Projection, x: &[f32], out: &mut [f32]) {
+    project_blocks(p, x, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+fn avx2() -> bool {
+    static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *AVX2.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
+}
+
+/// Dot product in a fixed order.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Gram–Schmidt (modified, twice for stability) on the `k` vectors of `d` values stored one
+/// after the other. A vector that vanishes is replaced by an axis not yet spanned.
+fn orthonormalise(v: &mut [f64], d: usize, k: usize) {
+    let remove_earlier = |v: &mut [f64], c: usize| {
+        let (done, rest) = v.split_at_mut(c * d);
+        let vc = &mut rest[..d];
+        for p in done.chunks_exact(d) {
+            let t = dot(vc, p);
+            for (x, &y) in vc.iter_mut().zip(p) {
+                *x -= t * y;
+            }
+        }
+    };
+    for c in 0..k {
+        remove_earlier(v, c);
+        remove_earlier(v, c);
+        let mut norm = dot(&v[c * d..(c + 1) * d], &v[c * d..(c + 1) * d]).sqrt();
+        if norm < 1e-12 {
+            // Degenerate data (fewer directions than k): the first axis not yet spanned.
+            for axis in 0..d {
+                v[c * d..(c + 1) * d]
+                    .iter_mut()
+                    .enumerate()
+                    .for_each(|(i, x)| {
+                        *x = if i == axis { 1.0 } else { 0.0 };
+                    });
+                remove_earlier(v, c);
+                norm = dot(&v[c * d..(c + 1) * d], &v[c * d..(c + 1) * d]).sqrt();
+                if norm > 1e-6 {
+                    break;
+                }
+            }
+        }
+        v[c * d..(c + 1) * d].iter_mut().for_each(|x| *x /= norm);
+    }
+}
+
+fn splitmix(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows spread widely along two planted orthonormal directions of R^6 and slightly along
+    /// the others, around a mean that is not zero.
+    fn planted(n: usize) -> (Vec<f32>, [[f64; 6]; 2]) {
+        let s = 0.5f64.sqrt();
+        let dirs = [[s, s, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.6, 0.8, 0.0, 0.0]];
+        let mut state = 7u64;
+        let mut u = || {
+            state = splitmix(state);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut rows = Vec::new();
+        for _ in 0..n {
+            let (a, b) = (40.0 * u(), 25.0 * u());
+            for (d0, d1) in dirs[0].iter().zip(&dirs[1]) {
+                let x = 10.0 + a * d0 + b * d1 + 0.3 * u();
+                rows.push(x as f32);
+            }
+        }
+        (rows, dirs)
+    }
+
+    #[test]
+    fn fit_finds_the_planted_subspace() {
+        let (rows, dirs) = planted(2000);
+        let p = Projection::fit(&rows, 6, 2, 1).unwrap();
+        // Each planted direction lies (almost) in the span of the weight columns.
+        let col =
+            |j: usize| -> Vec<f64> { (0..6).map(|i| f64::from(p.weights[i * 2 + j])).collect() };
+        let (c0, c1) = (col(0), col(1));
+        let n0: f64 = c0.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let n1: f64 = c1.iter().map(|x| x * x).sum::<f64>().sqrt();
+        // One common scale: both columns have the same length.
+        assert!((n0 / n1 - 1.0).abs() < 1e-6, "{n0} vs {n1}");
+        for dir in dirs {
+            let a: f64 = dir.iter().zip(&c0).map(|(d, c)| d * c).sum::<f64>() / n0;
+            let b: f64 = dir.iter().zip(&c1).map(|(d, c)| d * c).sum::<f64>() / n1;
+            assert!(
+                a * a + b * b > 0.999,
+                "direction {dir:?} outside the fit: {}",
+                a * a + b * b
+            );
+        }
+    }
+
+    #[test]
+    fn projected_distances_follow_the_original_ones() {
+        let (rows, _) = planted(2000);
+        let p = Projection::fit(&rows, 6, 2, 3).unwrap();
+        let proj: Vec<[f32; 2]> = rows
+            .chunks_exact(6)
+            .map(|r| {
+                let mut o = [0f32; 2];
+                p.apply(r, &mut o).unwrap();
+                o
+            })
+            .collect();
+        // Coordinates are whole bytes within range, centred on 128.
+        assert!(
+            proj.iter()
+                .flatten()
+                .all(|v| v.fract() == 0.0 && (0.0..=255.0).contains(v))
+        );
+        let mean: f32 = proj.iter().map(|o| o[0]).sum::<f32>() / proj.len() as f32;
+        assert!((mean - 128.0).abs() < 3.0, "{mean}");
+        // Ratios of distances survive (up to the dropped noise and the rounding).
+        let d = |a: &[f32], b: &[f32]| -> f32 {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y) * (x - y))
+                .sum::<f32>()
+                .sqrt()
+        };
+        let mut ratios = Vec::new();
+        for i in (0..1900).step_by(37) {
+            let (a, b) = (
+                &rows[i * 6..i * 6 + 6],
+                &rows[(i + 50) * 6..(i + 50) * 6 + 6],
+            );
+            let orig = d(a, b);
+            if orig > 10.0 {
+                ratios.push(d(&proj[i], &proj[i + 50]) / orig);
+            }
+        }
+        let lo = ratios.iter().cloned().fold(f32::MAX, f32::min);
+        let hi = ratios.iter().cloned().fold(0.0, f32::max);
+        assert!(
+            ratios.len() > 20 && hi / lo < 1.15,
+            "{lo}..{hi} over {}",
+            ratios.len()
+        );
+    }
+
+    #[test]
+    fn fit_is_deterministic() {
+        let (rows, _) = planted(500);
+        let a = Projection::fit(&rows, 6, 3, 9).unwrap();
+        assert_eq!(a, Projection::fit(&rows, 6, 3, 9).unwrap());
+        assert_eq!(a.dim_in(), 6);
+        assert_eq!(a.dim_out(), 3);
+    }
+
+    #[test]
+    fn bytes_round_trip_and_damage_is_refused() {
+        let (rows, _) = planted(300);
+        let p = Projection::fit(&rows, 6, 2, 1).unwrap();
+        let bytes = p.to_bytes();
+        assert_eq!(Projection::from_bytes(&bytes).unwrap(), p);
+        for cut in [0, 7, 8, bytes.len() - 1] {
+            let e = Projection::from_bytes(&bytes[..cut])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("projection"), "{e}");
+        }
+        let mut nan = bytes.clone();
+        nan[8..12].copy_from_slice(&f32::NAN.to_le_bytes());
+        assert!(
+            Projection::from_bytes(&nan)
+                .unwrap_err()
+                .to_string()
+                .contains("finite")
+        );
+        let mut huge = bytes;
+        huge[0..4].copy_from_slice(&u32::MAX.to_le_bytes());
+        huge[4..8].copy_from_slice(&u32::MAX.to_le_bytes());
+        assert!(Projection::from_bytes(&huge).is_err());
+    }
+
+    #[test]
+    fn bad_inputs_are_refused() {
+        let (rows, _) = planted(10);
+        assert!(Projection::fit(&rows, 6, 7, 1).is_err());
+        assert!(Projection::fit(&rows, 6, 0, 1).is_err());
+        assert!(Projection::fit(&rows[..7], 6, 2, 1).is_err());
+        assert!(Projection::fit(&rows[..6], 6, 2, 1).is_err());
+        let mut nan = rows.clone();
+        nan[13] = f32::NAN;
+        let e = Projection::fit(&nan, 6, 2, 1).unwrap_err().to_string();
+        assert!(e.contains("row 2 feature 1"), "{e}");
+        let p = Projection::fit(&rows, 6, 2, 1).unwrap();
+        let mut out = [0f32; 2];
+        assert!(p.apply(&rows[..5], &mut out).is_err());
+        assert!(p.apply(&rows[..6], &mut [0f32; 3]).is_err());
+        let mut q = rows[..6].to_vec();
+        q[2] = f32::NAN;
+        assert!(
+            p.apply(&q, &mut out)
+                .unwrap_err()
+                .to_string()
+                .contains("feature 2 is NaN")
+        );
+        // Out-of-range inputs saturate instead of wrapping.
+        q[2] = 1e30;
+        p.apply(&q, &mut out).unwrap();
+        assert!(out.iter().all(|v| (0.0..=255.0).contains(v)));
+        assert!(Projection::from_parts(2, 1, vec![1.0], vec![0.0]).is_err());
+    }
+
+    proptest::proptest! {
+        /// The blocked (and AVX2) projection is the plain in-order sum, bit for bit, for any
+        /// sizes (blocks and remainders), sparse inputs and weights.
+        #[test]
+        fn blocked_projection_is_the_plain_sum(
+            dim_in in 1usize..40,
+            dim_out in 1usize..80,
+            seed in 0u64..1000,
+        ) {
+            let mut state = seed;
+            let mut u = || {
+                state = splitmix(state);
+                (state >> 11) as f64 / (1u64 << 53) as f64
+            };
+            let weights: Vec<f32> = (0..dim_in * dim_out).map(|_| (u() * 8.0 - 4.0) as f32).collect();
+            let bias: Vec<f32> = (0..dim_out).map(|_| (u() * 255.0) as f32).collect();
+            let p = Projection::from_parts(dim_in, dim_out, weights.clone(), bias.clone()).unwrap();
+            let x: Vec<f32> = (0..dim_in)
+                .map(|_| if u() < 0.6 { 0.0 } else { (u() * 20.0).floor() as f32 })
+                .collect();
+            let mut got = vec![0f32; dim_out];
+            p.apply(&x, &mut got).unwrap();
+            let mut plain = vec![0f32; dim_out];
+            p.project_into(&x, &mut plain);
+            for j in 0..dim_out {
+                let mut a = bias[j];
+                for i in 0..dim_in {
+                    if x[i] != 0.0 {
+                        a += x[i] * weights[i * dim_out + j];
+                    }
+                }
+                let want = a.round().clamp(0.0, 255.0);
+                proptest::prop_assert_eq!(got[j].to_bits(), want.to_bits(), "output {}", j);
+                proptest::prop_assert_eq!(plain[j].to_bits(), want.to_bits());
+            }
+            let mut scalar = vec![0f32; dim_out];
+            project_blocks(&p, &x, &mut scalar);
+            proptest::prop_assert_eq!(scalar, got);
+        }
+    }
+
+    #[test]
+    fn degenerate_data_still_gives_an_orthonormal_map() {
+        // Every row equal but one coordinate: one direction of variance, three asked for.
+        let mut rows = Vec::new();
+        for i in 0..50 {
+            rows.extend_from_slice(&[1.0, i as f32, 2.0, 3.0]);
+        }
+        let p = Projection::fit(&rows, 4, 3, 1).unwrap();
+        let mut out = [0f32; 3];
+        p.apply(&rows[..4], &mut out).unwrap();
+        assert!(out.iter().all(|v| v.is_finite()));
+    }
+}
