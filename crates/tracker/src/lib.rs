@@ -27,7 +27,8 @@ pub struct TrackerConfig {
     /// fraction of the neighbourhood's best (hysteresis against flicker).
     pub switch_ratio: f32,
     /// The output payload is the distance-weighted mean (weights 1/distance) of the best this
-    /// many candidates; 1 gives the nearest entry's payload unchanged.
+    /// many candidates; 1 gives the nearest entry's payload unchanged. Default 8 (on the
+    /// default evaluation 4 gave 7.14° RMS, 8 gave 6.99°, 16 gave 7.09°).
     pub blend: usize,
     /// Most probe classes outside the neighbourhood read per frame (see
     /// [`Index::search_tracked_within`]); 0 (the default) = no bound. A bound caps the frames
@@ -38,6 +39,19 @@ pub struct TrackerConfig {
     /// with exhaustive search 77.5 % → 77.0 %); 16 still gave 7.15°.
     #[serde(default = "default_probe_budget")]
     pub probe_budget: usize,
+    /// Weight of the newest frame's blended payload in the output (exponential smoothing
+    /// over frames); 1 answers each frame on its own. The first frame and re-acquisitions
+    /// restart it, so a jump is followed at once. On the default evaluation 0.5 took the
+    /// tracker's RMS error from 6.99° to 6.67° (the errors are excursions to other entries
+    /// lasting a frame or two, which smoothing halves) at a lag of about one frame on
+    /// smooth motion.
+    #[serde(default = "default_smoothing")]
+    pub smoothing: f32,
+}
+
+/// [`TrackerConfig::smoothing`]'s default.
+fn default_smoothing() -> f32 {
+    0.5
 }
 
 /// [`TrackerConfig::probe_budget`]'s default.
@@ -58,8 +72,9 @@ impl Default for TrackerConfig {
             warmup_frames: 5,
             different_payload_rms: 10.0,
             switch_ratio: 1.0,
-            blend: 4,
+            blend: 8,
             probe_budget: PROBE_BUDGET,
+            smoothing: default_smoothing(),
         }
     }
 }
@@ -123,6 +138,7 @@ pub struct Tracker {
     probe: SearchScratch,
     kept: Vec<Hit>,
     output: Vec<f32>,
+    blended: Vec<f32>,
     previous: Option<ClassId>,
     typical: Option<f32>,
     frames: u64,
@@ -164,6 +180,9 @@ impl Tracker {
                 "switch_ratio must lie in (0, 1]".into(),
             ));
         }
+        if !(config.smoothing > 0.0 && config.smoothing <= 1.0) {
+            return Err(TrackerError::Config("smoothing must lie in (0, 1]".into()));
+        }
         let kept = Vec::with_capacity(2 * config.candidates);
         Ok(Self {
             config,
@@ -171,6 +190,7 @@ impl Tracker {
             probe: SearchScratch::new(),
             kept,
             output: Vec::new(),
+            blended: Vec::new(),
             previous: None,
             typical: None,
             frames: 0,
@@ -187,6 +207,7 @@ impl Tracker {
     /// Forgets the history: the next frame is searched coarse-to-fine.
     pub fn reset(&mut self) {
         self.previous = None;
+        self.output.clear();
         self.typical = None;
         self.frames = 0;
     }
@@ -196,8 +217,9 @@ impl Tracker {
         self.frames
     }
 
-    /// The payload answered for the last frame (the blend of the best candidates, or the
-    /// winner's payload when `blend` is 1); empty before the first frame.
+    /// The payload answered for the last frame: the blend of the best candidates (the
+    /// winner's payload when `blend` is 1), smoothed over frames by
+    /// [`TrackerConfig::smoothing`]; empty before the first frame.
     pub fn payload(&self) -> &[f32] {
         &self.output
     }
@@ -315,8 +337,8 @@ impl Tracker {
             Some(_) => 0.0,
             None => 1.0,
         };
-        self.blend_payload(index);
         let reacquired = mode == SearchMode::Reacquired;
+        self.blend_payload(index, mode == SearchMode::Initial || reacquired);
         if reacquired {
             self.reacquisitions += 1;
         }
@@ -347,29 +369,39 @@ impl Tracker {
         })
     }
 
-    /// Fills `output` with the weighted mean payload of the best `blend` candidates.
-    fn blend_payload(&mut self, index: &Index) {
+    /// Sets `output` from the weighted mean payload of the best `blend` candidates, smoothed
+    /// over frames unless `restart`.
+    fn blend_payload(&mut self, index: &Index, restart: bool) {
         let dim = index.payload_dim();
         // Sized once (the first frame): no allocation afterwards.
-        self.output.resize(dim, 0.0);
+        self.blended.resize(dim, 0.0);
         let n = self.config.blend.min(self.kept.len());
         if n <= 1 {
             if let Some(h) = self.kept.first() {
-                self.output.copy_from_slice(index.payload(h.entry));
+                self.blended.copy_from_slice(index.payload(h.entry));
             }
-            return;
+        } else {
+            let floor = 1e-6 * (1.0 + self.kept[0].distance);
+            self.blended.iter_mut().for_each(|v| *v = 0.0);
+            let mut total = 0.0f32;
+            for h in &self.kept[..n] {
+                let w = 1.0 / h.distance.max(floor);
+                total += w;
+                for (o, p) in self.blended.iter_mut().zip(index.payload(h.entry)) {
+                    *o += w * p;
+                }
+            }
+            self.blended.iter_mut().for_each(|v| *v /= total);
         }
-        let floor = 1e-6 * (1.0 + self.kept[0].distance);
-        self.output.iter_mut().for_each(|v| *v = 0.0);
-        let mut total = 0.0f32;
-        for h in &self.kept[..n] {
-            let w = 1.0 / h.distance.max(floor);
-            total += w;
-            for (o, p) in self.output.iter_mut().zip(index.payload(h.entry)) {
-                *o += w * p;
+        let a = self.config.smoothing;
+        if restart || a >= 1.0 || self.output.len() != dim {
+            self.output.resize(dim, 0.0);
+            self.output.copy_from_slice(&self.blended);
+        } else {
+            for (o, b) in self.output.iter_mut().zip(&self.blended) {
+                *o += a * (b - *o);
             }
         }
-        self.output.iter_mut().for_each(|v| *v /= total);
     }
 
     /// The best kept candidate whose payload differs clearly from the winner's.

@@ -236,3 +236,55 @@ fn a_probe_budget_bounds_the_classes_read_and_still_tracks() {
         frames.len()
     );
 }
+
+#[test]
+fn smoothing_halves_each_step_and_restarts_on_a_jump() {
+    let index = toy_index();
+    let mut f = [0f32; DIM];
+    let plain = TrackerConfig {
+        blend: 1,
+        smoothing: 1.0,
+        ..TrackerConfig::default()
+    };
+    let smooth = TrackerConfig {
+        smoothing: 0.5,
+        ..plain.clone()
+    };
+    let (mut a, mut b) = (Tracker::new(plain).unwrap(), Tracker::new(smooth).unwrap());
+    let mut prev: Vec<f32> = Vec::new();
+    // A slow move (neighbourhood steps), then a jump across the grid (a re-acquisition).
+    let mut steps: Vec<(f32, f32)> = (0..12).map(|t| (0.30 + 0.01 * t as f32, 0.40)).collect();
+    steps.push((0.85, 0.10));
+    for (t, &(u, v)) in steps.iter().enumerate() {
+        embed(u, v, &mut f);
+        let ea = a.step(&index, &f).unwrap();
+        let eb = b.step(&index, &f).unwrap();
+        assert_eq!(ea.entry, eb.entry, "smoothing does not change the search");
+        let raw = a.payload().to_vec();
+        let out = b.payload().to_vec();
+        if t == 0 || ea.mode == SearchMode::Reacquired {
+            assert_eq!(out, raw, "frame {t} ({:?}) restarts", ea.mode);
+        } else {
+            for c in 0..raw.len() {
+                let want = prev[c] + 0.5 * (raw[c] - prev[c]);
+                assert!(
+                    (out[c] - want).abs() < 1e-4,
+                    "frame {t}: {} vs {want}",
+                    out[c]
+                );
+            }
+        }
+        prev = out;
+    }
+    assert_eq!(a.reacquisitions(), 1, "the jump is a re-acquisition");
+    assert_eq!(b.payload(), a.payload(), "followed at once after the jump");
+    b.reset();
+    assert!(b.payload().is_empty());
+    for bad in [0.0, -0.5, 1.5, f32::NAN] {
+        let c = TrackerConfig {
+            smoothing: bad,
+            ..TrackerConfig::default()
+        };
+        assert!(Tracker::new(c).is_err(), "smoothing {bad}");
+    }
+}
