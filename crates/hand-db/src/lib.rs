@@ -19,7 +19,7 @@ pub use build::{
     BuildConfig, BuildReport, DEFAULT_REDUCE, StageTimes, build, default_pipeline, peak_rss_kib,
 };
 pub use format::{FORMAT_VERSION, MAGIC, OLDEST_READABLE_VERSION};
-pub use projection::{FIT_ROWS, Projection};
+pub use projection::{FIT_ROWS, MAX_COORDINATE, Projection};
 pub use sampling::{Sampling, entry_look, entry_pose, individual_shape, mix_seed};
 pub use spec::{ContourSpec, LocaliseSpec, PipelineSpec};
 /// The default [`BuildConfig::sample`]: up to this many entries the index is self-organised

@@ -9,8 +9,10 @@
 //!
 //! The map is affine, `y = bias + x · W`, learnt by principal component analysis on the
 //! database's own features, and scaled so the projected coordinates fill bytes centred on
-//! 128; each output is rounded and clamped to `0..=255`. Rounding keeps the index's compact
-//! byte rows and its byte distance kernels. Only a rotation plus one common scale is
+//! 64; each output is rounded and clamped to `0..=127`. Rounding keeps the index's compact
+//! byte rows, and values below 128 keep its byte distance kernels on their fast path (a
+//! byte of 128 or more sends a block to an exact scalar fallback, ≈ 10× slower), so every
+//! entry costs the same. Only a rotation plus one common scale is
 //! applied, so Euclidean distances between projected features approximate the original
 //! ones (times the scale) up to the discarded variance and the rounding.
 
@@ -28,8 +30,15 @@ pub const FIT_ROWS: usize = 4096;
 /// coordinates against 94.93 % for the exact eigenvectors.
 const ITERATIONS: usize = 8;
 
-/// Projected coordinates of the fit sample reach at most this far from 128.
-const HALF_RANGE: f64 = 120.0;
+/// Projected coordinates of the fit sample reach at most this far from [`CENTRE`] (the
+/// rest of the byte range is margin for frames beyond the sample's).
+const HALF_RANGE: f64 = 60.0;
+
+/// The value a coordinate at the sample's mean gets.
+const CENTRE: f64 = 64.0;
+
+/// Largest coordinate: the index's byte kernels are exact and fastest below 128.
+pub const MAX_COORDINATE: f32 = 127.0;
 
 /// An affine map from `dim_in` features to `dim_out` byte-valued coordinates.
 #[derive(Clone, Debug, PartialEq)]
@@ -162,7 +171,7 @@ impl Projection {
             .reduce(|| 0.0, f64::max);
         let scale = if reach > 0.0 { HALF_RANGE / reach } else { 1.0 };
         let weights: Vec<f32> = vt.iter().map(|&b| (b * scale) as f32).collect();
-        let bias: Vec<f32> = shift.iter().map(|s| (128.0 - scale * s) as f32).collect();
+        let bias: Vec<f32> = shift.iter().map(|s| (CENTRE - scale * s) as f32).collect();
         Self::from_parts(d, k, weights, bias)
     }
 
@@ -206,7 +215,8 @@ impl Projection {
         self.dim_out
     }
 
-    /// Projects `x` (`dim_in` values) into `out` (`dim_out` whole numbers in `0..=255`).
+    /// Projects `x` (`dim_in` values) into `out` (`dim_out` whole numbers in
+    /// `0..=`[`MAX_COORDINATE`]).
     /// Zero features cost nothing (HLAC rows are mostly zeros). A NaN feature is refused.
     pub fn apply(&self, x: &[f32], out: &mut [f32]) -> Result<(), DbError> {
         if x.len() != self.dim_in || out.len() != self.dim_out {
@@ -281,46 +291,61 @@ impl Projection {
     }
 }
 
-/// Outputs accumulated per block of this many, in registers, over the non-zero features.
+/// Outputs accumulated per block of this many, in registers.
 const BLOCK: usize = 32;
 
-/// The projection, a block of outputs at a time so the partial sums stay in registers
-/// (row `i` of the weights is only read where `x[i] ≠ 0`). Every output is the same sum in
-/// the same order whatever the block or instruction set (no fused multiply-add), so the
-/// database and the camera path agree bit for bit on every machine.
+/// Features gathered per pass (their non-zero ones, on the stack).
+const GATHER: usize = 512;
+
+/// The projection: the non-zero features of a stretch of `x` are gathered without branches,
+/// then each block of outputs is accumulated in registers over them. Every output is the
+/// same sum in the same order (bias, then features in increasing order) whatever the block,
+/// stretch or instruction set (no fused multiply-add), so the database and the camera path
+/// agree bit for bit on every machine.
 #[inline(always)]
 fn project_blocks(p: &Projection, x: &[f32], out: &mut [f32]) {
     let k = p.dim_out;
-    let mut start = 0;
-    while start < k {
-        let len = BLOCK.min(k - start);
-        let mut acc = [0f32; BLOCK];
-        acc[..len].copy_from_slice(&p.bias[start..start + len]);
-        if len == BLOCK {
-            for (&xi, row) in x.iter().zip(p.weights.chunks_exact(k)) {
-                if xi != 0.0 {
-                    let w: &[f32; BLOCK] = row[start..start + BLOCK]
-                        .try_into()
-                        .unwrap_or(&[0.0; BLOCK]);
+    out.copy_from_slice(&p.bias);
+    let mut idx = [0u32; GATHER];
+    let mut val = [0f32; GATHER];
+    for (c, xs) in x.chunks(GATHER).enumerate() {
+        let mut n = 0;
+        for (i, &v) in xs.iter().enumerate() {
+            // Written always, kept only when non-zero: no unpredictable branch.
+            idx[n] = (c * GATHER + i) as u32;
+            val[n] = v;
+            n += usize::from(v != 0.0);
+        }
+        let (idx, val) = (&idx[..n], &val[..n]);
+        let mut start = 0;
+        while start < k {
+            let len = BLOCK.min(k - start);
+            let o = &mut out[start..start + len];
+            if len == BLOCK {
+                let mut acc = [0f32; BLOCK];
+                acc.copy_from_slice(o);
+                for (&i, &xi) in idx.iter().zip(val) {
+                    let at = i as usize * k + start;
+                    let w = &p.weights[at..at + BLOCK];
                     for (a, &wv) in acc.iter_mut().zip(w) {
                         *a += xi * wv;
                     }
                 }
-            }
-        } else {
-            for (&xi, row) in x.iter().zip(p.weights.chunks_exact(k)) {
-                if xi != 0.0 {
-                    for (a, &wv) in acc[..len].iter_mut().zip(&row[start..start + len]) {
+                o.copy_from_slice(&acc);
+            } else {
+                for (&i, &xi) in idx.iter().zip(val) {
+                    let at = i as usize * k + start;
+                    for (a, &wv) in o.iter_mut().zip(&p.weights[at..at + len]) {
                         *a += xi * wv;
                     }
                 }
             }
+            start += len;
         }
-        for (o, a) in out[start..start + len].iter_mut().zip(&acc[..len]) {
-            // Infinite features saturate; halves round away from zero (`f32::round`).
-            *o = a.round().clamp(0.0, 255.0);
-        }
-        start += len;
+    }
+    for o in out.iter_mut() {
+        // Infinite features saturate; halves round away from zero (`f32::round`).
+        *o = o.round().clamp(0.0, MAX_COORDINATE);
     }
 }
 
@@ -446,14 +471,14 @@ mod tests {
                 o
             })
             .collect();
-        // Coordinates are whole bytes within range, centred on 128.
+        // Coordinates are whole numbers within range, centred on 64.
         assert!(
             proj.iter()
                 .flatten()
-                .all(|v| v.fract() == 0.0 && (0.0..=255.0).contains(v))
+                .all(|v| v.fract() == 0.0 && (0.0..=MAX_COORDINATE).contains(v))
         );
         let mean: f32 = proj.iter().map(|o| o[0]).sum::<f32>() / proj.len() as f32;
-        assert!((mean - 128.0).abs() < 3.0, "{mean}");
+        assert!((mean - 64.0).abs() < 2.0, "{mean}");
         // Ratios of distances survive (up to the dropped noise and the rounding).
         let d = |a: &[f32], b: &[f32]| -> f32 {
             a.iter()
@@ -543,7 +568,7 @@ mod tests {
         // Out-of-range inputs saturate instead of wrapping.
         q[2] = 1e30;
         p.apply(&q, &mut out).unwrap();
-        assert!(out.iter().all(|v| (0.0..=255.0).contains(v)));
+        assert!(out.iter().all(|v| (0.0..=MAX_COORDINATE).contains(v)));
         assert!(Projection::from_parts(2, 1, vec![1.0], vec![0.0]).is_err());
     }
 
@@ -562,7 +587,7 @@ mod tests {
                 (state >> 11) as f64 / (1u64 << 53) as f64
             };
             let weights: Vec<f32> = (0..dim_in * dim_out).map(|_| (u() * 8.0 - 4.0) as f32).collect();
-            let bias: Vec<f32> = (0..dim_out).map(|_| (u() * 255.0) as f32).collect();
+            let bias: Vec<f32> = (0..dim_out).map(|_| (u() * 127.0) as f32).collect();
             let p = Projection::from_parts(dim_in, dim_out, weights.clone(), bias.clone()).unwrap();
             let x: Vec<f32> = (0..dim_in)
                 .map(|_| if u() < 0.6 { 0.0 } else { (u() * 20.0).floor() as f32 })
@@ -578,7 +603,7 @@ mod tests {
                         a += x[i] * weights[i * dim_out + j];
                     }
                 }
-                let want = a.round().clamp(0.0, 255.0);
+                let want = a.round().clamp(0.0, MAX_COORDINATE);
                 proptest::prop_assert_eq!(got[j].to_bits(), want.to_bits(), "output {}", j);
                 proptest::prop_assert_eq!(plain[j].to_bits(), want.to_bits());
             }

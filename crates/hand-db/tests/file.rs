@@ -261,7 +261,7 @@ fn reduced_features_are_what_the_index_holds_and_survive_the_file() {
         assert_eq!(&q[..], &db.index().feature(e as u32)[..], "entry {e}");
         assert!(
             q.iter()
-                .all(|v| v.fract() == 0.0 && (0.0..=255.0).contains(v))
+                .all(|v| v.fract() == 0.0 && (0.0..=hand_db::MAX_COORDINATE).contains(v))
         );
     }
     // The projection is stored and read back bit for bit.
