@@ -62,6 +62,14 @@ pub struct TrainArgs {
     /// one byte each); 0 indexes the 1,600 HLAC features as they are (the paper).
     #[arg(long, default_value_t = hand_db::DEFAULT_REDUCE)]
     pub reduce: usize,
+    /// Classes kept per upper layer by the coarse-to-fine search (stored in the index;
+    /// default hand_db::DEFAULT_BEAM).
+    #[arg(long)]
+    pub beam: Option<usize>,
+    /// Bottom classes the coarse-to-fine search scans with their neighbours (default
+    /// hand_db::DEFAULT_BOTTOM_BEAM).
+    #[arg(long)]
+    pub bottom_beam: Option<usize>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -86,6 +94,14 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
     cfg.chunk = args.chunk;
     cfg.sample = args.sample;
     cfg.reduce = args.reduce;
+    let mut index = cfg.index.to_builder();
+    if let Some(b) = args.beam {
+        index = index.beam(b);
+    }
+    if let Some(b) = args.bottom_beam {
+        index = index.bottom_beam(b);
+    }
+    cfg.index = index.check()?;
     if args.silhouette_only {
         if let Some(c) = cfg.pipeline.contour.as_mut() {
             c.internal_edges = false;

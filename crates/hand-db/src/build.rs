@@ -26,7 +26,7 @@ pub struct BuildConfig {
     pub sampling: Sampling,
     /// The frame-to-features pipeline (position correction on by default).
     pub pipeline: PipelineConfig,
-    /// The index (self-organised classes) configuration.
+    /// The index (self-organised classes) configuration (default [`default_index`]).
     pub index: IndexConfig,
     /// Entries the index's SOM is trained on: up to this many entries are self-organised all
     /// together (the paper's build); beyond, a seeded sample of this size is, the other
@@ -45,6 +45,27 @@ pub struct BuildConfig {
     pub reduce: usize,
 }
 
+/// Classes kept per upper layer by the database's coarse-to-fine search (som-index's
+/// default is 4). With 128-coordinate rows a wider search is cheap: on the default
+/// evaluation, beams of 4/2, 6/3, 10/5 and 8/6 (upper/bottom) made the tracker agree with
+/// exhaustive search on 80.8, 89.3, 95.5 and 96.3 % of frames, at a search median of
+/// ≈ 7.5 → 12 µs (docs/accuracy.md).
+pub const DEFAULT_BEAM: usize = 8;
+
+/// Bottom classes the database's coarse-to-fine search scans with their neighbours
+/// (som-index's default is 2).
+pub const DEFAULT_BOTTOM_BEAM: usize = 6;
+
+/// The database's index configuration: som-index's defaults (the paper's classes and
+/// layers) with the wider search of [`DEFAULT_BEAM`] / [`DEFAULT_BOTTOM_BEAM`].
+pub fn default_index() -> IndexConfig {
+    IndexConfig::builder()
+        .beam(DEFAULT_BEAM)
+        .bottom_beam(DEFAULT_BOTTOM_BEAM)
+        .check()
+        .unwrap_or_default()
+}
+
 /// [`BuildConfig::reduce`]'s default: 128 coordinates (one byte each) for the 1,600 HLAC
 /// features; the nearest neighbours are the same within the evaluation's noise and every
 /// search reads 12× less memory (docs/accuracy.md).
@@ -59,7 +80,7 @@ impl BuildConfig {
             seed: 1,
             sampling: Sampling::default(),
             pipeline: default_pipeline(),
-            index: IndexConfig::default(),
+            index: default_index(),
             sample: som_index::DEFAULT_SAMPLE,
             postures,
             chunk: 4096,
@@ -339,4 +360,18 @@ fn project_rows(p: &Projection, rows: &[f32], out: &mut Vec<f32>) {
     out.par_chunks_mut(p.dim_out())
         .zip(rows.par_chunks(p.dim_in()))
         .for_each(|(o, r)| p.project_into(r, o));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_database_index_keeps_the_paper_classes_with_the_wider_search() {
+        let c = default_index();
+        assert_eq!((c.beam(), c.bottom_beam()), (DEFAULT_BEAM, DEFAULT_BOTTOM_BEAM));
+        let paper = IndexConfig::default();
+        assert_eq!(c.neighbour_count(), paper.neighbour_count());
+        assert_eq!(c.class_size_range(), paper.class_size_range());
+    }
 }
