@@ -62,6 +62,10 @@ pub struct TrainArgs {
     /// one byte each); 0 indexes the 1,600 HLAC features as they are (the paper).
     #[arg(long, default_value_t = hand_db::DEFAULT_REDUCE)]
     pub reduce: usize,
+    /// Reduce by principal components only (no regressed joint angles among the
+    /// coordinates).
+    #[arg(long)]
+    pub unsupervised: bool,
     /// Classes kept per upper layer by the coarse-to-fine search (stored in the index;
     /// default hand_db::DEFAULT_BEAM).
     #[arg(long)]
@@ -94,6 +98,7 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
     cfg.chunk = args.chunk;
     cfg.sample = args.sample;
     cfg.reduce = args.reduce;
+    cfg.supervised = !args.unsupervised;
     let mut index = cfg.index.to_builder();
     if let Some(b) = args.beam {
         index = index.beam(b);

@@ -43,6 +43,10 @@ pub struct BuildConfig {
     /// components fitted on the first [`FIT_ROWS`] entries); 0 indexes the pipeline's
     /// features as they are (the paper). Default [`DEFAULT_REDUCE`].
     pub reduce: usize,
+    /// Make [`PAYLOAD_DIM`] of the `reduce` coordinates the ridge regression of the joint
+    /// angles on the features ([`Projection::fit_supervised`]); the rest stay principal
+    /// components. Default true.
+    pub supervised: bool,
 }
 
 /// Classes kept per upper layer by the database's coarse-to-fine search (som-index's
@@ -86,6 +90,7 @@ impl BuildConfig {
             chunk: 4096,
             progress: false,
             reduce: DEFAULT_REDUCE,
+            supervised: true,
         }
     }
 }
@@ -189,7 +194,10 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
     } else {
         n.min(FIT_ROWS)
     };
+    // Regressed coordinates need room for at least one component beside them.
+    let supervised = config.supervised && out_dim > PAYLOAD_DIM;
     let mut fit_rows: Vec<f32> = Vec::new();
+    let mut fit_angles: Vec<f32> = Vec::new();
     let mut projection: Option<Projection> = None;
     let mut projected: Vec<f32> = Vec::new();
     let mut t_fit = Duration::ZERO;
@@ -286,14 +294,27 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
         } else {
             if projection.is_none() {
                 fit_rows.extend_from_slice(feat_chunk);
+                fit_angles.extend_from_slice(pay_chunk);
                 if fit_rows.len() / dim >= fit_target {
                     let t = Instant::now();
-                    let p =
-                        Projection::fit(&fit_rows[..fit_target * dim], dim, out_dim, config.seed)?;
+                    let sample = &fit_rows[..fit_target * dim];
+                    let p = if supervised {
+                        let angles = &fit_angles[..fit_target * PAYLOAD_DIM];
+                        Projection::fit_supervised(
+                            sample,
+                            (angles, PAYLOAD_DIM),
+                            dim,
+                            out_dim,
+                            config.seed,
+                        )?
+                    } else {
+                        Projection::fit(sample, dim, out_dim, config.seed)?
+                    };
                     t_fit = t.elapsed();
                     project_rows(&p, &fit_rows, &mut projected);
                     rows.push_rows(&projected)?;
                     fit_rows = Vec::new();
+                    fit_angles = Vec::new();
                     projection = Some(p);
                 }
             } else if let Some(p) = &projection {
@@ -331,6 +352,7 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
             from: dim,
             to: out_dim,
             fit_rows: fit_target,
+            regressed: if supervised { PAYLOAD_DIM } else { 0 },
         }),
     };
     let db = Database::new(header, index, individuals, projection)?;
@@ -369,7 +391,10 @@ mod tests {
     #[test]
     fn the_database_index_keeps_the_paper_classes_with_the_wider_search() {
         let c = default_index();
-        assert_eq!((c.beam(), c.bottom_beam()), (DEFAULT_BEAM, DEFAULT_BOTTOM_BEAM));
+        assert_eq!(
+            (c.beam(), c.bottom_beam()),
+            (DEFAULT_BEAM, DEFAULT_BOTTOM_BEAM)
+        );
         let paper = IndexConfig::default();
         assert_eq!(c.neighbour_count(), paper.neighbour_count());
         assert_eq!(c.class_size_range(), paper.class_size_range());

@@ -125,6 +125,10 @@ pub struct ProjectionSpec {
     pub to: usize,
     /// Entries the principal components were fitted on (the first ones).
     pub fit_rows: usize,
+    /// Coordinates that are the regressed joint angles (the last ones; 0 = all are
+    /// principal components).
+    #[serde(default)]
+    pub regressed: usize,
 }
 
 /// A loaded (or freshly built) database: header, index and each entry's individual.

@@ -57,6 +57,34 @@ impl Projection {
     /// Deterministic: the same rows and seed give the same bits on any machine and thread
     /// count (every sum runs in a fixed order, in `f64`).
     pub fn fit(rows: &[f32], dim_in: usize, dim_out: usize, seed: u64) -> Result<Self, DbError> {
+        Self::fit_with(rows, dim_in, dim_out, None, seed)
+    }
+
+    /// Like [`Projection::fit`], but `targets.1` of the `dim_out` coordinates are the ridge
+    /// regression of the targets (`targets.0`: row-major, `targets.1` values per row, e.g.
+    /// the 22 joint angles of each fitted entry) on the features, and the rest are the
+    /// leading principal components. The regression coordinates are weighted so their
+    /// spread is [`SUPERVISED_WEIGHT`] × the components': distances then favour the
+    /// directions that tell poses apart. On the default evaluation 106 components + 22
+    /// regressed angles took the 4-NN blend of exhaustive search from 6.76° to 6.40° RMS and
+    /// the 16-NN blend from 6.55° to 5.97° (docs/accuracy.md).
+    pub fn fit_supervised(
+        rows: &[f32],
+        targets: (&[f32], usize),
+        dim_in: usize,
+        dim_out: usize,
+        seed: u64,
+    ) -> Result<Self, DbError> {
+        Self::fit_with(rows, dim_in, dim_out, Some(targets), seed)
+    }
+
+    fn fit_with(
+        rows: &[f32],
+        dim_in: usize,
+        dim_out: usize,
+        targets: Option<(&[f32], usize)>,
+        seed: u64,
+    ) -> Result<Self, DbError> {
         let bad = |m: String| DbError::Config(format!("feature projection: {m}"));
         if dim_in == 0 || dim_out == 0 || dim_out > dim_in {
             return Err(bad(format!(
@@ -81,8 +109,28 @@ impl Projection {
                 rows[i]
             )));
         }
+        let t_dim = match targets {
+            None => 0,
+            Some((t, n)) => {
+                if n == 0 || n >= dim_out || t.len() != n * m {
+                    return Err(bad(format!(
+                        "{} target values of {n} per row for {m} rows and {dim_out} \
+                         coordinates (need 1 ≤ per row < coordinates)",
+                        t.len()
+                    )));
+                }
+                if let Some(i) = t.iter().position(|v| !v.is_finite()) {
+                    return Err(bad(format!(
+                        "target {} of row {} is not finite",
+                        i % n,
+                        i / n
+                    )));
+                }
+                n
+            }
+        };
         let d = dim_in;
-        let k = dim_out;
+        let k = dim_out - t_dim;
         let mut mean = vec![0f64; d];
         for r in rows.chunks_exact(d) {
             for (a, &x) in mean.iter_mut().zip(r) {
@@ -145,6 +193,11 @@ impl Projection {
             std::mem::swap(&mut v, &mut w);
             orthonormalise(&mut v, d, k);
         }
+        if let Some((t, n)) = targets {
+            let r = ridge(&cov, &nz, &mean, t, n, m)?;
+            append_weighted(&mut v, &r, &nz, &mean, d, k, n);
+        }
+        let k = dim_out;
         // Row-major d × k copy: feature i's contribution to every coordinate, contiguous.
         let mut vt = vec![0f64; d * k];
         for (c, vc) in v.chunks_exact(d).enumerate() {
@@ -360,6 +413,123 @@ unsafe fn project_avx2(p: &Projection, x: &[f32], out: &mut [f32]) {
 fn avx2() -> bool {
     static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *AVX2.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
+}
+
+/// Ridge strength, relative to the mean variance of the features.
+const RIDGE: f64 = 0.01;
+
+/// Spread of the regression coordinates relative to the principal components'. On the
+/// default evaluation weights 2 / 3 / 4 / 6 gave tracker RMS errors of 5.93 / 5.96 / 6.01 /
+/// 6.20° (6.58° without regressed coordinates).
+pub const SUPERVISED_WEIGHT: f64 = 2.0;
+
+/// Ridge regression of the `n` targets per row on the features: `n` vectors of `d` weights,
+/// solving `(C + λ I) R = C_xy` by Cholesky (`C` the features' covariance, `λ` =
+/// [`RIDGE`] × its mean diagonal).
+fn ridge(
+    cov: &[f64],
+    nz: &[Vec<(usize, f64)>],
+    mean: &[f64],
+    targets: &[f32],
+    n: usize,
+    m: usize,
+) -> Result<Vec<f64>, DbError> {
+    let d = mean.len();
+    let mut tmean = vec![0f64; n];
+    for row in targets.chunks_exact(n) {
+        for (a, &t) in tmean.iter_mut().zip(row) {
+            *a += f64::from(t);
+        }
+    }
+    tmean.iter_mut().for_each(|a| *a /= m as f64);
+    // Cross-covariance, d × n, from the non-zero features (rows in order).
+    let mut cxy = vec![0f64; d * n];
+    for (r, t) in nz.iter().zip(targets.chunks_exact(n)) {
+        for &(i, x) in r {
+            for (c, &tv) in cxy[i * n..(i + 1) * n].iter_mut().zip(t) {
+                *c += x * f64::from(tv);
+            }
+        }
+    }
+    for i in 0..d {
+        for j in 0..n {
+            cxy[i * n + j] = cxy[i * n + j] / m as f64 - mean[i] * tmean[j];
+        }
+    }
+    let lambda = RIDGE * (0..d).map(|i| cov[i * d + i]).sum::<f64>() / d as f64;
+    let lambda = if lambda > 0.0 { lambda } else { RIDGE };
+    // Cholesky A = L Lᵀ of A = C + λ I, lower triangle row-major.
+    let mut l = vec![0f64; d * d];
+    for i in 0..d {
+        for j in 0..=i {
+            let s = cov[i * d + j] + if i == j { lambda } else { 0.0 }
+                - dot(&l[i * d..i * d + j], &l[j * d..j * d + j]);
+            if i == j {
+                if s <= 0.0 {
+                    return Err(DbError::Config(format!(
+                        "feature projection: the regression's system is not positive definite \
+                         at feature {i}"
+                    )));
+                }
+                l[i * d + i] = s.sqrt();
+            } else {
+                l[i * d + j] = s / l[j * d + j];
+            }
+        }
+    }
+    // Solve L z = b, then Lᵀ r = z, for each target; result stored target-major.
+    let mut out = vec![0f64; n * d];
+    for t in 0..n {
+        let r = &mut out[t * d..(t + 1) * d];
+        for i in 0..d {
+            r[i] = (cxy[i * n + t] - dot(&l[i * d..i * d + i], &r[..i])) / l[i * d + i];
+        }
+        for i in (0..d).rev() {
+            let mut s = r[i];
+            for j in i + 1..d {
+                s -= l[j * d + i] * r[j];
+            }
+            r[i] = s / l[i * d + i];
+        }
+    }
+    Ok(out)
+}
+
+/// Appends the `n` regression vectors `r` to the `k` component vectors `v`, weighted so the
+/// sample's regression coordinates spread [`SUPERVISED_WEIGHT`] × as much as its component
+/// coordinates (root mean square over rows and coordinates, summed in row order).
+fn append_weighted(
+    v: &mut Vec<f64>,
+    r: &[f64],
+    nz: &[Vec<(usize, f64)>],
+    mean: &[f64],
+    d: usize,
+    k: usize,
+    n: usize,
+) {
+    let spread = |basis: &[f64], count: usize| -> f64 {
+        let shift: Vec<f64> = basis.chunks_exact(d).map(|b| dot(mean, b)).collect();
+        let per_row: Vec<f64> = nz
+            .par_iter()
+            .map(|row| {
+                (0..count)
+                    .map(|c| {
+                        let b = &basis[c * d..(c + 1) * d];
+                        let y: f64 = row.iter().map(|&(i, x)| x * b[i]).sum::<f64>() - shift[c];
+                        y * y
+                    })
+                    .sum::<f64>()
+            })
+            .collect();
+        (per_row.iter().sum::<f64>() / (nz.len() * count).max(1) as f64).sqrt()
+    };
+    let (sp, sr) = (spread(v, k), spread(r, n));
+    let g = if sr > 0.0 {
+        SUPERVISED_WEIGHT * sp / sr
+    } else {
+        1.0
+    };
+    v.extend(r.iter().map(|x| x * g));
 }
 
 /// Dot product in a fixed order.
@@ -611,6 +781,78 @@ mod tests {
             project_blocks(&p, &x, &mut scalar);
             proptest::prop_assert_eq!(scalar, got);
         }
+    }
+
+    #[test]
+    fn supervised_fit_regresses_the_targets() {
+        // Features: views of a hidden 2-D pose (a, b) mixed with a nuisance direction that
+        // says nothing about the pose; targets: the pose in "degrees".
+        let view = |a: f64, b: f64, nuisance: f64| -> [f32; 5] {
+            [
+                20.0 + 10.0 * a + nuisance,
+                20.0 + 10.0 * b - nuisance,
+                20.0 + 10.0 * (a + b),
+                20.0 + nuisance,
+                20.0 + 10.0 * (a - b),
+            ]
+            .map(|v| v as f32)
+        };
+        let mut state = 11u64;
+        let mut u = || {
+            state = splitmix(state);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (mut rows, mut targets) = (Vec::new(), Vec::new());
+        for _ in 0..3000 {
+            let (a, b, nuisance) = (u(), u(), 20.0 * u());
+            rows.extend(view(a, b, nuisance));
+            targets.extend([(100.0 * a) as f32, (100.0 * b) as f32]);
+        }
+        let p = Projection::fit_supervised(&rows, (&targets, 2), 5, 3, 4).unwrap();
+        assert_eq!(
+            p,
+            Projection::fit_supervised(&rows, (&targets, 2), 5, 3, 4).unwrap()
+        );
+        let at = |v: [f32; 5]| {
+            let mut o = [0f32; 3];
+            p.apply(&v, &mut o).unwrap();
+            o
+        };
+        // The nuisance moves the principal component, not the regressed coordinates.
+        let (o1, o2) = (at(view(0.3, -0.2, -8.0)), at(view(0.3, -0.2, 8.0)));
+        assert!((o1[0] - o2[0]).abs() > 10.0, "{o1:?} {o2:?}");
+        assert!(
+            (o1[1] - o2[1]).abs() <= 1.0 && (o1[2] - o2[2]).abs() <= 1.0,
+            "{o1:?} {o2:?}"
+        );
+        // Each pose parameter moves its own regressed coordinate, linearly.
+        let (base, da, db) = (
+            at(view(0.0, 0.0, 0.0)),
+            at(view(0.4, 0.0, 0.0)),
+            at(view(0.0, 0.4, 0.0)),
+        );
+        assert!(
+            (da[1] - base[1]).abs() > 8.0 && (da[2] - base[2]).abs() <= 1.0,
+            "{base:?} {da:?}"
+        );
+        assert!(
+            (db[2] - base[2]).abs() > 8.0 && (db[1] - base[1]).abs() <= 1.0,
+            "{base:?} {db:?}"
+        );
+        let half = at(view(0.2, 0.0, 0.0));
+        assert!(
+            (2.0 * half[1] - base[1] - da[1]).abs() <= 2.0,
+            "{base:?} {half:?} {da:?}"
+        );
+        // Bad targets are refused.
+        assert!(Projection::fit_supervised(&rows, (&targets[..10], 2), 5, 3, 4).is_err());
+        assert!(Projection::fit_supervised(&rows, (&targets, 2), 5, 2, 4).is_err());
+        let mut nan = targets.clone();
+        nan[7] = f32::NAN;
+        let e = Projection::fit_supervised(&rows, (&nan, 2), 5, 3, 4)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("target 1 of row 3"), "{e}");
     }
 
     #[test]

@@ -62,9 +62,12 @@ fn sampled_index_build_is_identical_whatever_the_thread_count() {
             .all(|&s| (lo..=hi).contains(&s))
     );
     assert!(back.index().uses_byte_storage());
-    // Another sample size is another (equally valid) index; a sample of at least the
+    // Another sample size trains on that many entries and gives a valid index (which may or
+    // may not equal this one: both re-organise every class); a sample of at least the
     // entries is the full build.
-    assert_ne!(bytes, build(1, 10).0.to_bytes());
+    let (db10, r10) = build(1, 10);
+    assert_eq!(r10.stages.index_stages.sample, 10);
+    assert_eq!(Database::from_bytes(&db10.to_bytes()).unwrap().len(), 300);
     let mut c = small_config(300, 7);
     c.sample = 300;
     assert_eq!(
@@ -251,7 +254,10 @@ fn reduced_features_are_what_the_index_holds_and_survive_the_file() {
     let (db, _) = hand_db::build(&small_config(120, 5)).unwrap();
     let h = db.header();
     let spec = h.projection.expect("reduced by default");
-    assert_eq!((spec.from, spec.to, spec.fit_rows), (1600, 128, 120));
+    assert_eq!(
+        (spec.from, spec.to, spec.fit_rows, spec.regressed),
+        (1600, 128, 120, 22)
+    );
     assert_eq!(h.feature_dim, 128);
     assert_eq!(db.index().feature_dim(), 128);
     // A re-rendered entry's frame gives exactly the stored row: the database and the camera
