@@ -109,28 +109,24 @@ pub(crate) fn decode<'a>(bytes: &'a [u8], origin: &str) -> Result<Sections<'a>, 
         .filter(|&e| e + 8 <= body_len)
         .ok_or_else(|| corrupt(format!("header length {header_len} runs past the end")))?;
     let header = &body[16..header_end];
-    let mut len8 = [0u8; 8];
-    len8.copy_from_slice(&body[header_end..header_end + 8]);
-    let index_len = u64::from_le_bytes(len8);
-    let index_start = header_end + 8;
-    let index_end = usize::try_from(index_len)
-        .ok()
-        .and_then(|l| index_start.checked_add(l))
-        .filter(|&e| e <= body_len)
-        .ok_or_else(|| corrupt(format!("index length {index_len} runs past the end")))?;
-    let (projection, individuals_start) = if version >= 2 {
+    // A section: its u64 LE length at `at`, then its bytes; returns it and where it ends.
+    let section = |at: usize, what: &str| -> Result<(&'a [u8], usize), DbError> {
         let len8: [u8; 8] = body
-            .get(index_end..index_end + 8)
+            .get(at..at + 8)
             .and_then(|b| b.try_into().ok())
-            .ok_or_else(|| corrupt("the projection length runs past the end".to_string()))?;
+            .ok_or_else(|| corrupt(format!("the {what} length runs past the end")))?;
         let len = u64::from_le_bytes(len8);
-        let start = index_end + 8;
+        let start = at + 8;
         let end = usize::try_from(len)
             .ok()
             .and_then(|l| start.checked_add(l))
             .filter(|&e| e <= body_len)
-            .ok_or_else(|| corrupt(format!("projection length {len} runs past the end")))?;
-        (&body[start..end], end)
+            .ok_or_else(|| corrupt(format!("{what} length {len} runs past the end")))?;
+        Ok((&body[start..end], end))
+    };
+    let (index, index_end) = section(header_end, "index")?;
+    let (projection, individuals_start) = if version >= 2 {
+        section(index_end, "projection")?
     } else {
         (&body[index_end..index_end], index_end)
     };
@@ -143,7 +139,7 @@ pub(crate) fn decode<'a>(bytes: &'a [u8], origin: &str) -> Result<Sections<'a>, 
     }
     Ok(Sections {
         header,
-        index: &body[index_start..index_end],
+        index,
         projection,
         individuals,
     })
