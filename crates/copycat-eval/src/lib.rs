@@ -145,6 +145,11 @@ pub struct EvalReport {
     pub latency_us: Latency,
     /// Frames timed.
     pub latency_frames: usize,
+    /// Per held-out frame, the fastest of its timed passes (the latency pass cycles through
+    /// the held-out frames, `latency_frames / frames` times each): the code's own cost with
+    /// the machine's preemptions removed. `None` when no frame was timed twice.
+    #[serde(default)]
+    pub latency_fastest_pass_us: Option<Latency>,
     /// Per-stage latency.
     pub stages_us: StageLatency,
     /// Frames per second at the mean latency.
@@ -351,6 +356,7 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
     let mut lat = Vec::with_capacity(opts.latency_frames);
     let mut lat_f = Vec::with_capacity(opts.latency_frames);
     let mut lat_s = Vec::with_capacity(opts.latency_frames);
+    let mut fastest = vec![f64::INFINITY; n];
     for i in 0..total {
         let (_, f_us, s_us) = timed_frame(
             &mut pipeline,
@@ -361,11 +367,14 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
             &mut out,
         )?;
         if i >= opts.warmup_frames {
+            fastest[i % n] = fastest[i % n].min(f_us + s_us);
             lat.push(f_us + s_us);
             lat_f.push(f_us);
             lat_s.push(s_us);
         }
     }
+    let latency_fastest_pass_us = (opts.latency_frames >= 2 * n)
+        .then(|| latency(fastest.into_iter().filter(|t| t.is_finite()).collect()));
     let latency_us = latency(lat);
     let fps = if latency_us.mean > 0.0 {
         1e6 / latency_us.mean
@@ -390,6 +399,7 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
         mean_confidence: conf_sum / n as f64,
         latency_us,
         latency_frames: opts.latency_frames,
+        latency_fastest_pass_us,
         stages_us: StageLatency {
             features: latency(lat_f),
             search: latency(lat_s),
@@ -504,6 +514,17 @@ pub fn format_report(r: &EvalReport) -> String {
         l.max,
         r.fps
     );
+    if let Some(b) = &r.latency_fastest_pass_us {
+        let _ = writeln!(
+            s,
+            "fastest pass per held-out frame ({} passes each): p50 {:.1} µs, p99 {:.1} µs (p99/p50 {:.2}), max {:.1} µs",
+            r.latency_frames / r.frames.max(1),
+            b.p50,
+            b.p99,
+            if b.p50 > 0.0 { b.p99 / b.p50 } else { 0.0 },
+            b.max
+        );
+    }
     let _ = writeln!(
         s,
         "stages p50: features {:.1} µs, search {:.1} µs",

@@ -48,6 +48,11 @@ fn report_has_the_documented_fields_and_the_oracle_is_the_floor() {
     assert!((0.0..=1.0).contains(&a));
     assert!(report.latency_us.p50 > 0.0 && report.latency_us.p99 >= report.latency_us.p50);
     assert!(report.latency_us.max >= report.latency_us.p99 && report.fps > 0.0);
+    // 200 timed frames over 60 held-out frames: each timed 3 or 4 times, the fastest pass
+    // of a frame never slower than the slowest frame of the single passes.
+    let fastest = report.latency_fastest_pass_us.as_ref().unwrap();
+    assert!(fastest.p50 > 0.0 && fastest.p99 >= fastest.p50);
+    assert!(fastest.max <= report.latency_us.max && fastest.p50 <= report.latency_us.p99);
 
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(opts.json.as_ref().unwrap()).unwrap())
@@ -72,6 +77,7 @@ fn report_has_the_documented_fields_and_the_oracle_is_the_floor() {
     }
     for key in ["p50", "p99", "max"] {
         assert!(json["latency_us"][key].is_number());
+        assert!(json["latency_fastest_pass_us"][key].is_number());
     }
     let img = image::open(opts.plot.as_ref().unwrap()).unwrap();
     assert_eq!(img.width(), 1000);
@@ -90,6 +96,8 @@ fn accuracy_figures_are_reproducible() {
     assert_eq!(a.exhaustive, b.exhaustive);
     assert_eq!(a.oracle, b.oracle);
     assert_eq!(a.agreement_with_exhaustive, b.agreement_with_exhaustive);
+    // 10 timed frames for 60 held-out ones: no frame timed twice, no fastest-pass figure.
+    assert!(a.latency_fastest_pass_us.is_none());
 }
 
 #[test]
