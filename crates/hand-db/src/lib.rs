@@ -398,11 +398,6 @@ impl FramePipeline {
             .map_or(self.pipeline.feature_len(), |p| p.dim_out())
     }
 
-    /// The HLAC features of the last frame before the projection (empty without one).
-    pub fn raw_features(&self) -> &[f32] {
-        &self.raw
-    }
-
     /// The projection applied after hlac, if any.
     pub fn projection(&self) -> Option<&Projection> {
         self.projection.as_deref()
@@ -411,10 +406,5 @@ impl FramePipeline {
     /// hlac's pipeline (its configuration, working and contour images).
     pub fn hlac(&self) -> &FeaturePipeline {
         &self.pipeline
-    }
-
-    /// hlac's pipeline, mutably (to time its stages).
-    pub fn hlac_mut(&mut self) -> &mut FeaturePipeline {
-        &mut self.pipeline
     }
 }
