@@ -140,6 +140,34 @@ pub struct Localiser {
     last_segmentation: Segmentation,
 }
 
+/// Asks the cache for every row of the frame before the survey reads it. A fresh camera
+/// frame is not in the cache, and the survey's sparse rows (two of every block) defeat the
+/// hardware's own prefetching: issued all at once, the loads overlap (≈ 10 % of a frame's
+/// features, `cargo bench -p copycat-eval --bench frame -- features_only`). A hint only:
+/// results do not depend on it.
+#[inline]
+fn prefetch_frame(frame: GrayView<'_>) {
+    #[cfg(target_arch = "x86_64")]
+    for y in 0..frame.height() {
+        let row = frame.row(y);
+        // Every 64-byte line the row touches: steps of 64, and its last byte.
+        let last = row.len().saturating_sub(1);
+        for off in (0..row.len())
+            .step_by(64)
+            .chain((row.len() > 1).then_some(last))
+        {
+            // SAFETY: the address lies inside the row, and a prefetch never faults anyway.
+            #[allow(unused_unsafe)]
+            unsafe {
+                use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+                _mm_prefetch::<_MM_HINT_T0>(row.as_ptr().add(off).cast());
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = frame;
+}
+
 /// Start of survey block `j` in frame pixels.
 fn survey_start(j: usize, side: usize) -> usize {
     j * side / SURVEY
@@ -199,6 +227,7 @@ impl Localiser {
         // Survey: the paper's reduction over a square as large as the longer side, anchored
         // top-left; only its blocks that cover the frame are used.
         let region = SquareRegion { x: 0, y: 0, side };
+        prefetch_frame(frame);
         reduce_rows(
             frame,
             region,
