@@ -13,7 +13,7 @@ use hand_model::{HandPose, JOINT_COUNT, KeyPosture};
 use hlac::GrayView;
 use serde::{Deserialize, Serialize};
 use som_index::{EntryId, SearchScratch};
-use tracker::{Tracker, TrackerConfig};
+use tracker::{Blender, Tracker, TrackerConfig, payload_far};
 
 pub use metrics::{ErrorAccumulator, EstimatorStats, FINGER_JOINTS, JointStats, Mae, Pooled};
 
@@ -127,6 +127,17 @@ pub struct EvalReport {
     pub exhaustive: Option<EstimatorStats>,
     /// The database entry nearest to the truth in finger-joint angle space.
     pub oracle: EstimatorStats,
+    /// Exhaustive search with the tracker's estimator ([`tracker::Blender`]: the same blend
+    /// of the best candidates, the same smoothing, restarted when the winner jumps to a
+    /// clearly different answer): what the tracker would answer if its search were exact, so
+    /// its difference from `tracker` is the cost of searching only the neighbourhood and the
+    /// probe. Absent when exhaustive search is off.
+    #[serde(default)]
+    pub exhaustive_blended: Option<EstimatorStats>,
+    /// RMS (finger joints) of the difference between the tracker's answers and
+    /// `exhaustive_blended`'s.
+    #[serde(default)]
+    pub tracker_vs_exhaustive_blended_rms: Option<f64>,
     /// Fraction of frames where the tracker returned the exhaustive search's entry.
     pub agreement_with_exhaustive: Option<f64>,
     /// RMS (finger joints) of the difference between tracker and exhaustive answers.
@@ -190,6 +201,15 @@ fn copy_angles(src: &[f32]) -> [f32; JOINT_COUNT] {
     let mut a = [0f32; JOINT_COUNT];
     a.copy_from_slice(&src[..JOINT_COUNT]);
     a
+}
+
+/// Sum of squared differences over the finger joints.
+fn finger_sq_diff(a: &[f32; JOINT_COUNT], b: &[f32; JOINT_COUNT]) -> f64 {
+    a[..FINGER_JOINTS]
+        .iter()
+        .zip(&b[..FINGER_JOINTS])
+        .map(|(x, y)| ((x - y) as f64).powi(2))
+        .sum()
 }
 
 /// The entry nearest to `truth` over the finger joints.
@@ -294,6 +314,10 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
 
     let mut acc_t = ErrorAccumulator::new();
     let mut acc_e = ErrorAccumulator::new();
+    let mut acc_b = ErrorAccumulator::new();
+    let mut blender = Blender::new(opts.tracker.blend, opts.tracker.smoothing)?;
+    let mut previous_winner: Option<EntryId> = None;
+    let mut diff_b_sq = 0f64;
     let mut acc_o = ErrorAccumulator::new();
     let mut series = Series::default();
     let mut agree = 0usize;
@@ -312,21 +336,31 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
         losses += est.loss_detected as u64;
         conf_sum += est.confidence as f64;
         if opts.exhaustive {
-            let hits = index.search_exhaustive(&features, 1, &mut scratch)?;
+            let hits = index.search_exhaustive(&features, opts.tracker.blend, &mut scratch)?;
             let e = hits
                 .first()
                 .map(|h| h.entry)
                 .ok_or(tracker::TrackerError::Empty)?;
             let e_ang = copy_angles(index.payload(e));
             acc_e.push(&e_ang, &truth.angles);
+            // The tracker restarts its smoothing on a re-acquisition (its winner jumping to
+            // a clearly different answer); the exact search's winner jumping does the same.
+            let restart = previous_winner.is_none_or(|p| {
+                payload_far(
+                    index.payload(p),
+                    index.payload(e),
+                    opts.tracker.different_payload_rms,
+                )
+            });
+            previous_winner = Some(e);
+            blender.update(index, hits, restart);
+            let b_ang = copy_angles(blender.output());
+            acc_b.push(&b_ang, &truth.angles);
+            diff_b_sq += finger_sq_diff(&t_ang, &b_ang);
             let same = e == est.entry;
             agree += same as usize;
             agree_flags.push(same);
-            diff_sq += t_ang[..FINGER_JOINTS]
-                .iter()
-                .zip(&e_ang[..FINGER_JOINTS])
-                .map(|(a, b)| ((a - b) as f64).powi(2))
-                .sum::<f64>();
+            diff_sq += finger_sq_diff(&t_ang, &e_ang);
             series.exhaustive.push(e_ang);
         }
         let o = oracle(db, &truth.angles);
@@ -388,6 +422,10 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
         tracker: acc_t.stats(),
         exhaustive: opts.exhaustive.then(|| acc_e.stats()),
         oracle: acc_o.stats(),
+        exhaustive_blended: opts.exhaustive.then(|| acc_b.stats()),
+        tracker_vs_exhaustive_blended_rms: opts
+            .exhaustive
+            .then(|| (diff_b_sq / (n * FINGER_JOINTS) as f64).sqrt()),
         agreement_with_exhaustive: opts.exhaustive.then(|| agree as f64 / n as f64),
         tracker_vs_exhaustive_rms: opts
             .exhaustive
@@ -484,6 +522,9 @@ pub fn format_report(r: &EvalReport) -> String {
     if let Some(e) = &r.exhaustive {
         row("exhaustive", e);
     }
+    if let Some(e) = &r.exhaustive_blended {
+        row("exh. blend", e);
+    }
     row("oracle", &r.oracle);
     if let (Some(a), Some(d)) = (r.agreement_with_exhaustive, r.tracker_vs_exhaustive_rms) {
         let _ = writeln!(
@@ -491,6 +532,12 @@ pub fn format_report(r: &EvalReport) -> String {
             "tracker = exhaustive on {:.1} % of frames; tracker vs exhaustive RMS {:.2}°",
             100.0 * a,
             d
+        );
+    }
+    if let Some(d) = r.tracker_vs_exhaustive_blended_rms {
+        let _ = writeln!(
+            s,
+            "tracker vs exhaustive search with the tracker's blend and smoothing: RMS {d:.2}°"
         );
     }
     let _ = writeln!(

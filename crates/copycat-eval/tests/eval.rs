@@ -66,7 +66,7 @@ fn report_has_the_documented_fields_and_the_oracle_is_the_floor() {
     ] {
         assert!(json.get(key).is_some(), "missing {key}");
     }
-    for est in ["tracker", "exhaustive", "oracle"] {
+    for est in ["tracker", "exhaustive", "exhaustive_blended", "oracle"] {
         for key in ["mean", "std", "mae", "rms", "p95"] {
             assert!(json[est]["finger"][key].is_number(), "{est}.finger.{key}");
         }
@@ -85,6 +85,31 @@ fn report_has_the_documented_fields_and_the_oracle_is_the_floor() {
 }
 
 #[test]
+fn exhaustive_blended_is_the_trackers_estimator_on_exact_search() {
+    let db = Database::load(&fixture_db()).unwrap();
+    let mut opts = small_options();
+    opts.latency_frames = 10;
+    // Blend 1 without smoothing: the estimator is the nearest entry, so exhaustive search
+    // with it is plain exhaustive search, figure for figure.
+    opts.tracker.blend = 1;
+    opts.tracker.smoothing = 1.0;
+    let (plain, _) = evaluate(&db, &opts).unwrap();
+    assert_eq!(plain.exhaustive_blended, plain.exhaustive);
+    // The default blend and smoothing answer differently, and closer to the truth than the
+    // single nearest entry on these frames.
+    opts.tracker = Default::default();
+    let (r, _) = evaluate(&db, &opts).unwrap();
+    let (blended, exhaustive) = (
+        r.exhaustive_blended.as_ref().unwrap(),
+        r.exhaustive.as_ref().unwrap(),
+    );
+    assert_ne!(blended, exhaustive);
+    assert!(blended.finger.rms < exhaustive.finger.rms);
+    let d = r.tracker_vs_exhaustive_blended_rms.unwrap();
+    assert!(d.is_finite() && d >= 0.0);
+}
+
+#[test]
 fn accuracy_figures_are_reproducible() {
     let db = Database::load(&fixture_db()).unwrap();
     let mut opts = small_options();
@@ -96,6 +121,7 @@ fn accuracy_figures_are_reproducible() {
     assert_eq!(a.exhaustive, b.exhaustive);
     assert_eq!(a.oracle, b.oracle);
     assert_eq!(a.agreement_with_exhaustive, b.agreement_with_exhaustive);
+    assert_eq!(a.exhaustive_blended, b.exhaustive_blended);
     // 10 timed frames for 60 held-out ones: no frame timed twice, no fastest-pass figure.
     assert!(a.latency_fastest_pass_us.is_none());
 }

@@ -137,8 +137,7 @@ pub struct Tracker {
     local: SearchScratch,
     probe: SearchScratch,
     kept: Vec<Hit>,
-    output: Vec<f32>,
-    blended: Vec<f32>,
+    blender: Blender,
     previous: Option<ClassId>,
     typical: Option<f32>,
     frames: u64,
@@ -180,17 +179,14 @@ impl Tracker {
                 "switch_ratio must lie in (0, 1]".into(),
             ));
         }
-        if !(config.smoothing > 0.0 && config.smoothing <= 1.0) {
-            return Err(TrackerError::Config("smoothing must lie in (0, 1]".into()));
-        }
+        let blender = Blender::new(config.blend, config.smoothing)?;
         let kept = Vec::with_capacity(2 * config.candidates);
         Ok(Self {
             config,
             local: SearchScratch::new(),
             probe: SearchScratch::new(),
             kept,
-            output: Vec::new(),
-            blended: Vec::new(),
+            blender,
             previous: None,
             typical: None,
             frames: 0,
@@ -207,7 +203,7 @@ impl Tracker {
     /// Forgets the history: the next frame is searched coarse-to-fine.
     pub fn reset(&mut self) {
         self.previous = None;
-        self.output.clear();
+        self.blender.reset();
         self.typical = None;
         self.frames = 0;
     }
@@ -221,7 +217,7 @@ impl Tracker {
     /// winner's payload when `blend` is 1), smoothed over frames by
     /// [`TrackerConfig::smoothing`]; empty before the first frame.
     pub fn payload(&self) -> &[f32] {
-        &self.output
+        self.blender.output()
     }
 
     /// Re-acquisitions since the tracker was made.
@@ -338,7 +334,8 @@ impl Tracker {
             None => 1.0,
         };
         let reacquired = mode == SearchMode::Reacquired;
-        self.blend_payload(index, mode == SearchMode::Initial || reacquired);
+        self.blender
+            .update(index, &self.kept, mode == SearchMode::Initial || reacquired);
         if reacquired {
             self.reacquisitions += 1;
         }
@@ -369,41 +366,6 @@ impl Tracker {
         })
     }
 
-    /// Sets `output` from the weighted mean payload of the best `blend` candidates, smoothed
-    /// over frames unless `restart`.
-    fn blend_payload(&mut self, index: &Index, restart: bool) {
-        let dim = index.payload_dim();
-        // Sized once (the first frame): no allocation afterwards.
-        self.blended.resize(dim, 0.0);
-        let n = self.config.blend.min(self.kept.len());
-        if n <= 1 {
-            if let Some(h) = self.kept.first() {
-                self.blended.copy_from_slice(index.payload(h.entry));
-            }
-        } else {
-            let floor = 1e-6 * (1.0 + self.kept[0].distance);
-            self.blended.iter_mut().for_each(|v| *v = 0.0);
-            let mut total = 0.0f32;
-            for h in &self.kept[..n] {
-                let w = 1.0 / h.distance.max(floor);
-                total += w;
-                for (o, p) in self.blended.iter_mut().zip(index.payload(h.entry)) {
-                    *o += w * p;
-                }
-            }
-            self.blended.iter_mut().for_each(|v| *v /= total);
-        }
-        let a = self.config.smoothing;
-        if restart || a >= 1.0 || self.output.len() != dim {
-            self.output.resize(dim, 0.0);
-            self.output.copy_from_slice(&self.blended);
-        } else {
-            for (o, b) in self.output.iter_mut().zip(&self.blended) {
-                *o += a * (b - *o);
-            }
-        }
-    }
-
     /// The best kept candidate whose payload differs clearly from the winner's.
     fn rival(&self, index: &Index, best: &Hit) -> Option<f32> {
         let a = index.payload(best.entry);
@@ -415,8 +377,88 @@ impl Tracker {
     }
 }
 
-/// True when two payloads differ by more than `rms` per component (root mean square).
-fn payload_far(a: &[f32], b: &[f32], rms: f32) -> bool {
+/// The tracker's estimator on its own: the distance-weighted mean payload (weights
+/// 1/distance) of the best `blend` hits of a frame, smoothed over frames. The tracker feeds it
+/// its candidates; fed the hits of an exhaustive search instead, it gives the answer the
+/// tracker would give if its search were exact (the evaluation's measure of what the
+/// restricted search costs). No allocation after the first frame.
+#[derive(Clone, Debug)]
+pub struct Blender {
+    blend: usize,
+    smoothing: f32,
+    blended: Vec<f32>,
+    output: Vec<f32>,
+}
+
+impl Blender {
+    /// Blends the best `blend` (≥ 1) hits; `smoothing` in (0, 1] is the newest frame's weight
+    /// ([`TrackerConfig::blend`], [`TrackerConfig::smoothing`]).
+    pub fn new(blend: usize, smoothing: f32) -> Result<Self, TrackerError> {
+        if blend == 0 {
+            return Err(TrackerError::Config("blend must be at least 1".into()));
+        }
+        if !(smoothing > 0.0 && smoothing <= 1.0) {
+            return Err(TrackerError::Config("smoothing must lie in (0, 1]".into()));
+        }
+        Ok(Self {
+            blend,
+            smoothing,
+            blended: Vec::new(),
+            output: Vec::new(),
+        })
+    }
+
+    /// Takes one frame's hits (sorted, best first; distances ≥ 0). `restart` drops the
+    /// history (a first frame, a re-acquisition), so a jump is followed at once. No hits
+    /// leave the output unchanged.
+    pub fn update(&mut self, index: &Index, hits: &[Hit], restart: bool) {
+        let Some(first) = hits.first() else {
+            return;
+        };
+        let dim = index.payload_dim();
+        // Sized once (the first frame): no allocation afterwards.
+        self.blended.resize(dim, 0.0);
+        let n = self.blend.min(hits.len());
+        if n <= 1 {
+            self.blended.copy_from_slice(index.payload(first.entry));
+        } else {
+            let floor = 1e-6 * (1.0 + first.distance);
+            self.blended.iter_mut().for_each(|v| *v = 0.0);
+            let mut total = 0.0f32;
+            for h in &hits[..n] {
+                let w = 1.0 / h.distance.max(floor);
+                total += w;
+                for (o, p) in self.blended.iter_mut().zip(index.payload(h.entry)) {
+                    *o += w * p;
+                }
+            }
+            self.blended.iter_mut().for_each(|v| *v /= total);
+        }
+        let a = self.smoothing;
+        if restart || a >= 1.0 || self.output.len() != dim {
+            self.output.resize(dim, 0.0);
+            self.output.copy_from_slice(&self.blended);
+        } else {
+            for (o, b) in self.output.iter_mut().zip(&self.blended) {
+                *o += a * (b - *o);
+            }
+        }
+    }
+
+    /// The last output; empty before the first frame and after [`Self::reset`].
+    pub fn output(&self) -> &[f32] {
+        &self.output
+    }
+
+    /// Forgets the history.
+    pub fn reset(&mut self) {
+        self.output.clear();
+    }
+}
+
+/// True when two payloads differ by more than `rms` per component (root mean square): the
+/// tracker's test of "clearly different" answers ([`TrackerConfig::different_payload_rms`]).
+pub fn payload_far(a: &[f32], b: &[f32], rms: f32) -> bool {
     let d: f32 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
     d > rms * rms * a.len().max(1) as f32
 }

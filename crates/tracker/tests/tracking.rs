@@ -5,7 +5,7 @@ mod common;
 
 use common::{DIM, embed, path, toy_index};
 use som_index::SearchScratch;
-use tracker::{SearchMode, Tracker, TrackerConfig, TrackerError};
+use tracker::{Blender, SearchMode, Tracker, TrackerConfig, TrackerError};
 
 #[test]
 fn follows_a_smooth_path_like_exhaustive_search_and_reacquires_after_a_jump() {
@@ -286,5 +286,41 @@ fn smoothing_halves_each_step_and_restarts_on_a_jump() {
             ..TrackerConfig::default()
         };
         assert!(Tracker::new(c).is_err(), "smoothing {bad}");
+    }
+}
+
+#[test]
+fn blender_weights_by_inverse_distance_smooths_and_restarts() {
+    let index = toy_index();
+    let hit = |entry: u32, distance: f32| som_index::Hit {
+        entry,
+        distance,
+        class: 0,
+    };
+    let (p, q) = (index.payload(3).to_vec(), index.payload(700).to_vec());
+    assert_ne!(p, q);
+    let mut b = Blender::new(2, 0.25).unwrap();
+    assert!(b.output().is_empty());
+    b.update(&index, &[], false);
+    assert!(b.output().is_empty(), "no hits leave the output as it was");
+    // Distances 1 and 3: weights 1 and 1/3, so the blend is (3·p + q) / 4.
+    b.update(&index, &[hit(3, 1.0), hit(700, 3.0), hit(5, 0.5)], true);
+    let first: Vec<f32> = p.iter().zip(&q).map(|(a, c)| (3.0 * a + c) / 4.0).collect();
+    for (o, w) in b.output().iter().zip(&first) {
+        assert!((o - w).abs() < 1e-4, "{o} vs {w}");
+    }
+    // The next frame moves a quarter of the way to its own blend (q alone, distance 0).
+    b.update(&index, &[hit(700, 0.0)], false);
+    for ((o, f), t) in b.output().iter().zip(&first).zip(&q) {
+        let want = f + 0.25 * (t - f);
+        assert!((o - want).abs() < 1e-4, "{o} vs {want}");
+    }
+    b.update(&index, &[hit(3, 2.0)], true);
+    assert_eq!(b.output(), &p[..], "a restart answers the frame alone");
+    b.reset();
+    assert!(b.output().is_empty());
+    assert!(Blender::new(0, 0.5).is_err());
+    for bad in [0.0, 1.5, f32::NAN] {
+        assert!(Blender::new(4, bad).is_err(), "smoothing {bad}");
     }
 }
