@@ -74,6 +74,10 @@ pub struct TrainArgs {
     /// hand_db::DEFAULT_BOTTOM_BEAM).
     #[arg(long)]
     pub bottom_beam: Option<usize>,
+    /// Fan-outs of the index's upper layers, top first, comma-separated (the paper: 5,10);
+    /// default: hand_db::layer_fanouts_for the number of entries.
+    #[arg(long, value_delimiter = ',')]
+    pub layers: Option<Vec<usize>>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -105,6 +109,10 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
     }
     if let Some(b) = args.bottom_beam {
         index = index.bottom_beam(b);
+    }
+    if let Some(l) = &args.layers {
+        index = index.layer_fanouts(l.clone());
+        cfg.scale_layers = false;
     }
     cfg.index = index.check()?;
     if args.silhouette_only {

@@ -102,6 +102,8 @@ fn print_info(path: &Path, db: &Database) {
         db.individuals().iter().max().map_or(0, |m| m + 1)
     );
     println!("  bottom classes   {classes}");
+    let layers: Vec<String> = index.layer_sizes().iter().map(|n| n.to_string()).collect();
+    println!("  classes/layer    {} (top first)", layers.join(" / "));
     if let (Some(min), Some(max)) = (sizes.first(), sizes.last()) {
         println!(
             "  class sizes      min {min}, median {}, max {max}",

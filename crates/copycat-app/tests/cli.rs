@@ -163,4 +163,20 @@ fn db_info_reports_the_fixture_database() {
         "{stdout}"
     );
     assert!(stdout.contains("angles/entry     22"), "{stdout}");
+    // The paper's three layers, the last being the bottom classes.
+    let field = |name: &str| {
+        stdout
+            .lines()
+            .find_map(|l| l.trim().strip_prefix(name))
+            .unwrap_or_else(|| panic!("no {name} line: {stdout}"))
+            .trim()
+            .to_string()
+    };
+    let layers = field("classes/layer");
+    let counts: Vec<&str> = layers
+        .trim_end_matches("(top first)")
+        .split(" / ")
+        .collect();
+    assert_eq!(counts.len(), 3, "{layers}");
+    assert_eq!(counts[2].trim(), field("bottom classes"), "{stdout}");
 }

@@ -47,6 +47,28 @@ pub struct BuildConfig {
     /// angles on the features ([`Projection::fit_supervised`]); the rest stay principal
     /// components. Default true.
     pub supervised: bool,
+    /// Give the index as many upper layers as the number of entries needs
+    /// ([`layer_fanouts_for`], replacing `index`'s fan-outs); false keeps `index`'s as they
+    /// are. Default true: the paper's layers up to ≈ 30,000 entries, more beyond.
+    pub scale_layers: bool,
+}
+
+/// Most classes the index's top layer should hold: the coarse-to-fine search compares every
+/// frame with all of them (≈ 30 for the paper's 15,000 entries).
+pub const MAX_TOP_CLASSES: usize = 64;
+
+/// Fan-outs of the index's upper layers (top first) for `entries` entries in bottom classes of
+/// about `class_size`: the paper's `[5, 10]`, with layers of fan-out 10 added under the top
+/// while the top layer would hold more than [`MAX_TOP_CLASSES`]. So the search's first step
+/// stays small as the database grows: 1,000,000 entries get `[5, 10, 10, 10]` (≈ 20 top
+/// classes instead of ≈ 2,000).
+pub fn layer_fanouts_for(entries: usize, class_size: usize) -> Vec<usize> {
+    let mut fanouts = vec![5, 10];
+    let top = |f: &[usize]| entries / f.iter().fold(class_size.max(1), |a, &b| a * b);
+    while top(&fanouts) > MAX_TOP_CLASSES {
+        fanouts.insert(1, 10);
+    }
+    fanouts
 }
 
 /// Classes kept per upper layer by the database's coarse-to-fine search (som-index's
@@ -91,6 +113,7 @@ impl BuildConfig {
             progress: false,
             reduce: DEFAULT_REDUCE,
             supervised: true,
+            scale_layers: true,
         }
     }
 }
@@ -329,8 +352,16 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
     let parallel_wall = par_start.elapsed();
     bar.set_message("index");
     let t_index = Instant::now();
+    let scaled;
+    let index_config = if config.scale_layers {
+        let fanouts = layer_fanouts_for(n, config.index.class_size());
+        scaled = config.index.to_builder().layer_fanouts(fanouts).check()?;
+        &scaled
+    } else {
+        &config.index
+    };
     let (index, index_stages) =
-        Index::build_sampled(rows, payloads, PAYLOAD_DIM, &config.index, config.sample)?;
+        Index::build_sampled(rows, payloads, PAYLOAD_DIM, index_config, config.sample)?;
     let index_time = t_index.elapsed();
     bar.finish_and_clear();
 
@@ -398,5 +429,27 @@ mod tests {
         let paper = IndexConfig::default();
         assert_eq!(c.neighbour_count(), paper.neighbour_count());
         assert_eq!(c.class_size_range(), paper.class_size_range());
+    }
+
+    #[test]
+    fn layers_grow_with_the_database_and_keep_the_top_small() {
+        // The paper's layers for its 15,000 entries (≈ 30 top classes) and anything smaller.
+        for n in [1, 500, 15_000, 32_000] {
+            assert_eq!(layer_fanouts_for(n, 10), vec![5, 10], "{n} entries");
+        }
+        assert_eq!(layer_fanouts_for(150_000, 10), vec![5, 10, 10]);
+        assert_eq!(layer_fanouts_for(1_000_000, 10), vec![5, 10, 10, 10]);
+        for n in (0..40).map(|k| 1usize << k) {
+            let f = layer_fanouts_for(n, 10);
+            let span = f.iter().fold(10, |a, &b| a * b);
+            assert!(n / span <= MAX_TOP_CLASSES, "{n} entries: {f:?}");
+            // Only as deep as needed: one layer fewer would leave too many top classes.
+            if f.len() > 2 {
+                assert!(
+                    n / (span / 10) > MAX_TOP_CLASSES,
+                    "{n} entries: {f:?} too deep"
+                );
+            }
+        }
     }
 }

@@ -16,8 +16,8 @@ use serde::{Deserialize, Serialize};
 use som_index::{EntryId, Index};
 
 pub use build::{
-    BuildConfig, BuildReport, DEFAULT_BEAM, DEFAULT_BOTTOM_BEAM, DEFAULT_REDUCE, StageTimes, build,
-    default_index, default_pipeline, peak_rss_kib,
+    BuildConfig, BuildReport, DEFAULT_BEAM, DEFAULT_BOTTOM_BEAM, DEFAULT_REDUCE, MAX_TOP_CLASSES,
+    StageTimes, build, default_index, default_pipeline, layer_fanouts_for, peak_rss_kib,
 };
 pub use format::{FORMAT_VERSION, MAGIC, OLDEST_READABLE_VERSION};
 pub use projection::{FIT_ROWS, MAX_COORDINATE, Projection};
