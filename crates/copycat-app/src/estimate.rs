@@ -1,5 +1,6 @@
 //! `copycat estimate IMAGE...`: each image searched on its own (coarse-to-fine, as a first
-//! frame), one CSV row per image with the 22 angles under their CyberGlove names.
+//! frame), one CSV row per image with the 22 angles under their CyberGlove names (the
+//! tracker's blend of its best candidates; no smoothing, as no image follows another).
 
 use std::io::Write;
 
@@ -53,7 +54,7 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
             r.estimate.distance,
             r.estimate.confidence
         )?;
-        for a in db.angles(r.estimate.entry) {
+        for a in r.angles {
             write!(out, ",{a:.1}")?;
         }
         writeln!(out)?;

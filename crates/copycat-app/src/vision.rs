@@ -13,8 +13,11 @@ use tracker::{Estimate, Tracker, TrackerConfig};
 
 /// One frame's answer and what it cost.
 pub struct FrameResult {
-    /// The tracker's answer.
+    /// The tracker's answer (its winning entry, distance, confidence, mode).
     pub estimate: Estimate,
+    /// The 22 angles: the tracker's output (its best candidates blended, smoothed over
+    /// frames), the figure the evaluation measures, not the winning entry's own angles.
+    pub angles: [f32; 22],
     /// What goes to the robot.
     pub hand: HandEstimate,
     /// Frame → features.
@@ -63,7 +66,7 @@ impl Vision {
         let t1 = Instant::now();
         let estimate = self.tracker.step(db.index(), &self.features)?;
         let mut angles = [0.0f32; 22];
-        angles.copy_from_slice(db.angles(estimate.entry));
+        angles.copy_from_slice(&self.tracker.payload()[..22]);
         let t2 = Instant::now();
         // No object in view (all features zero): the robot applies its lost-hand policy.
         let empty = self.features.iter().all(|&f| f == 0.0);
@@ -78,6 +81,7 @@ impl Vision {
         };
         Ok(FrameResult {
             estimate,
+            angles,
             hand,
             features_time: t1 - t0,
             search_time: t2 - t1,

@@ -93,16 +93,46 @@ fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
     assert_eq!(&header[3..], &hand_model::JOINT_NAMES[..]);
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 10, "{stdout}");
+    // Each row is the tracker's answer for the photo alone (a fresh tracker, its blend of the
+    // best candidates), recomputed here in-process, not the winning entry's own angles.
+    use camera::FrameSource;
+    let database = hand_db::Database::load(&db).unwrap();
+    let mut files = camera::ImageFiles::open(&photos).unwrap();
+    let mut pipeline = database.feature_pipeline().unwrap();
+    let mut features = vec![0f32; pipeline.feature_len()];
+    let mut frame = camera::GreyFrame::default();
+    let mut blended_differs = 0;
     for row in rows {
         let cols: Vec<&str> = row.split(',').collect();
         assert_eq!(cols.len(), 25, "{row}");
-        for c in &cols[1..] {
-            let v: f32 = c
-                .parse()
-                .unwrap_or_else(|_| panic!("not a number: {c} in {row}"));
-            assert!(v.is_finite());
+        let values: Vec<f32> = cols[1..]
+            .iter()
+            .map(|c| {
+                c.parse()
+                    .unwrap_or_else(|_| panic!("not a number: {c} in {row}"))
+            })
+            .collect();
+        assert!(values.iter().all(|v| v.is_finite()), "{row}");
+        assert!(files.next_into(&mut frame).unwrap());
+        let view = hlac::GrayView::new(&frame.data, frame.width, frame.height).unwrap();
+        pipeline.features(view, &mut features).unwrap();
+        let mut tracker = tracker::Tracker::new(tracker::TrackerConfig::default()).unwrap();
+        let est = tracker.step(database.index(), &features).unwrap();
+        for (got, want) in values[2..].iter().zip(tracker.payload()) {
+            assert!((got - want).abs() <= 0.051, "{row}: {got} vs {want}");
         }
+        blended_differs += usize::from(
+            database
+                .angles(est.entry)
+                .iter()
+                .zip(tracker.payload())
+                .any(|(a, b)| (a - b).abs() > 0.1),
+        );
     }
+    assert!(
+        blended_differs > 0,
+        "the rows are blends, not single entries"
+    );
 }
 
 #[test]
