@@ -49,9 +49,11 @@ pub struct TrainArgs {
     /// Entries per parallel chunk.
     #[arg(long, default_value_t = 4096)]
     pub chunk: usize,
-    /// Contours without internal edges (silhouette only), through hlac's public config.
+    /// Contours with internal edges (fingers over the palm, from the shading) beside the
+    /// silhouette, through hlac's public config (the database's default is the silhouette
+    /// only: hand_db::default_pipeline).
     #[arg(long)]
-    pub silhouette_only: bool,
+    pub internal_edges: bool,
     /// No position correction (the paper's fixed placement).
     #[arg(long)]
     pub no_localise: bool,
@@ -115,9 +117,9 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
         cfg.scale_layers = false;
     }
     cfg.index = index.check()?;
-    if args.silhouette_only {
+    if args.internal_edges {
         if let Some(c) = cfg.pipeline.contour.as_mut() {
-            c.internal_edges = false;
+            c.internal_edges = true;
         }
     }
     if args.no_derotate {

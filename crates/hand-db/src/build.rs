@@ -118,9 +118,18 @@ impl BuildConfig {
     }
 }
 
-/// The pipeline the database uses by default: hlac's paper defaults plus position correction.
+/// The pipeline the database uses by default: hlac's paper defaults plus position
+/// correction, with the silhouette's contour only (no internal edges). Internal edges follow
+/// the shading, which changes with the light and the skin; over the learnt projection the
+/// silhouette alone is the more accurate on camera-like frames: on the default evaluation
+/// (three held-out seeds) the tracker's RMS went from 5.93 / 6.97 / 5.79° to 5.82 / 6.54 /
+/// 5.65°, and it skips the contour stage's edge detection (docs/accuracy.md).
 pub fn default_pipeline() -> PipelineConfig {
-    PipelineConfig::localised()
+    let mut p = PipelineConfig::localised();
+    if let Some(c) = p.contour.as_mut() {
+        c.internal_edges = false;
+    }
+    p
 }
 
 /// Time spent in each stage. Render and features are summed over worker threads (CPU time);
