@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 
 use camera::{FrameSource, GreyFrame, ImageFiles};
 use hand_db::Database;
+use hand_model::Joint;
 use hlac::GrayView;
 use tracker::{Tracker, TrackerConfig};
 
@@ -86,20 +87,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if paths.is_empty() {
         return Err(format!("no digit photos under {}", dir.display()).into());
     }
-    // Each finger's MCP and PIP joints, by name (the abductions sit between the fingers).
-    let joint = |name: String| {
-        hand_model::JOINT_NAMES
-            .iter()
-            .position(|&j| j == name)
-            .ok_or(format!("no joint {name}"))
-    };
-    let mut joints = [(0, 0); 4];
-    for (j, finger) in joints.iter_mut().zip(FINGERS) {
-        *j = (
-            joint(format!("{finger}_mcp"))?,
-            joint(format!("{finger}_pip"))?,
-        );
-    }
+    // Each finger's MCP and PIP joints (the abductions sit between the fingers).
+    let joints = [
+        (Joint::IndexMcp, Joint::IndexPip),
+        (Joint::MiddleMcp, Joint::MiddlePip),
+        (Joint::RingMcp, Joint::RingPip),
+        (Joint::LittleMcp, Joint::LittlePip),
+    ];
     let mut pipeline = db.feature_pipeline()?;
     let mut features = vec![0f32; pipeline.feature_len()];
     let mut files = ImageFiles::from_list(paths.iter().map(|(p, _)| p.clone()).collect())?;
@@ -117,7 +111,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let angles = tracker.payload();
         let mut all = true;
         for (f, &(mcp, pip)) in joints.iter().enumerate() {
-            let extended = angles[mcp] + angles[pip] < threshold;
+            let extended = angles[mcp.index()] + angles[pip.index()] < threshold;
             let truth = EXTENDED[*digit][f];
             extended_truth[f] += usize::from(truth);
             right[f] += usize::from(extended == truth);
