@@ -54,6 +54,10 @@ pub struct TrainArgs {
     /// only: hand_db::default_pipeline).
     #[arg(long)]
     pub internal_edges: bool,
+    /// The HLAC counts alone, without the silhouette thumbnail (coverage and shading on
+    /// 16×16 blocks) that the database appends by default.
+    #[arg(long)]
+    pub no_thumbnail: bool,
     /// No position correction (the paper's fixed placement).
     #[arg(long)]
     pub no_localise: bool,
@@ -121,6 +125,9 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
         if let Some(c) = cfg.pipeline.contour.as_mut() {
             c.internal_edges = true;
         }
+    }
+    if args.no_thumbnail {
+        cfg.pipeline.thumbnail = None;
     }
     if args.no_derotate {
         if let Some(l) = cfg.pipeline.localise.as_mut() {

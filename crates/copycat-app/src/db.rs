@@ -87,12 +87,25 @@ fn print_info(path: &Path, db: &Database) {
     println!("{}", path.display());
     println!("  format version   {}", h.format_version);
     println!("  entries          {}", h.entries);
+    let hlac_len = h.pipeline.cols * h.pipeline.rows * hlac::PATTERN_COUNT;
+    let parts = match h.pipeline.thumbnail {
+        Some(t) => format!("{hlac_len} HLAC + {} thumbnail", 2 * t.side * t.side),
+        None => format!("{hlac_len} HLAC"),
+    };
     match h.projection {
         Some(p) => println!(
-            "  features/entry   {} (the pipeline's {} reduced by principal components fitted on {} entries)",
-            h.feature_dim, p.from, p.fit_rows
+            "  features/entry   {} (the pipeline's {} = {parts}, reduced to {} principal components{} fitted on {} entries)",
+            h.feature_dim,
+            p.from,
+            p.to - p.regressed,
+            if p.regressed > 0 {
+                format!(" + {} regressed angles", p.regressed)
+            } else {
+                String::new()
+            },
+            p.fit_rows
         ),
-        None => println!("  features/entry   {}", h.feature_dim),
+        None => println!("  features/entry   {} ({parts})", h.feature_dim),
     }
     println!("  angles/entry     {}", h.payload_dim);
     println!("  seed             {}", h.seed);

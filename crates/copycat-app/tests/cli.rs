@@ -189,7 +189,9 @@ fn db_info_reports_the_fixture_database() {
     let (stdout, stderr) = text(&out);
     assert!(out.status.success(), "{stderr}");
     assert!(
-        stdout.contains("features/entry   128 (the pipeline's 1600 reduced"),
+        stdout.contains(
+            "features/entry   128 (the pipeline's 2112 = 1600 HLAC + 512 thumbnail, reduced to 106 principal components + 22 regressed angles fitted on 200 entries)"
+        ),
         "{stdout}"
     );
     assert!(stdout.contains("angles/entry     22"), "{stdout}");

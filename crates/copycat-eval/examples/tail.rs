@@ -21,8 +21,8 @@ use std::time::Instant;
 use camera::SyntheticConfig;
 use hand_db::Database;
 use hlac::{
-    ContourExtractor, GrayView, Hlac, Localiser, ReduceScratch, SquareRegion, TurnedScratch,
-    reduce_into, reduce_turned_into,
+    ContourExtractor, GrayView, Hlac, Localiser, ReduceScratch, SquareRegion, Thumbnail,
+    TurnedScratch, reduce_into, reduce_turned_into,
 };
 use som_index::SearchScratch;
 use tracker::{SearchMode, Tracker, TrackerConfig};
@@ -172,15 +172,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut localiser = cfg.localise.map(Localiser::new).transpose()?;
     let mut contour = cfg.contour.map(ContourExtractor::new).transpose()?;
     let mut hlac = Hlac::new(cfg.hlac)?;
+    let mut thumbnail = cfg.thumbnail.map(Thumbnail::new).transpose()?;
     let mut reduce = ReduceScratch::new();
     let mut turned = TurnedScratch::new();
     let s = cfg.size;
     let (mut working, mut cimg) = (vec![0u8; s * s], vec![0u8; s * s]);
     let mut check = vec![0f32; dim];
     let mut raw = vec![0f32; pipeline.hlac().feature_len()];
+    let hlac_len = cfg.hlac.feature_len();
     let projection = pipeline.projection().cloned();
-    let mut parts: [Vec<f64>; 5] = Default::default();
-    let mut per_frame_parts = vec![[f64::INFINITY; 5]; n];
+    let mut parts: [Vec<f64>; 6] = Default::default();
+    let mut per_frame_parts = vec![[f64::INFINITY; 6]; n];
     for p in 0..passes {
         for (k, frame) in frames.iter().enumerate() {
             let view = GrayView::new(&frame.data, frame.width, frame.height)?;
@@ -201,15 +203,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 c.extract(GrayView::new(&working, s, s)?, &mut cimg)?;
             }
             let t3 = Instant::now();
-            hlac.binary(GrayView::new(&cimg, s, s)?, &mut raw)?;
+            let (raw_hlac, raw_thumb) = raw.split_at_mut(hlac_len);
+            hlac.binary(GrayView::new(&cimg, s, s)?, raw_hlac)?;
             let t4 = Instant::now();
+            if let (Some(t), Some(c)) = (thumbnail.as_mut(), contour.as_ref()) {
+                t.compute(GrayView::new(&working, s, s)?, c, raw_thumb)?;
+            }
+            let t4b = Instant::now();
             match &projection {
                 Some(pr) => pr.apply(&raw, &mut features)?,
                 None => features.copy_from_slice(&raw),
             }
             let t5 = Instant::now();
-            let t = [us(t0, t1), us(t1, t2), us(t2, t3), us(t3, t4), us(t4, t5)];
-            for j in 0..5 {
+            let t = [
+                us(t0, t1),
+                us(t1, t2),
+                us(t2, t3),
+                us(t3, t4),
+                us(t4, t4b),
+                us(t4b, t5),
+            ];
+            for j in 0..6 {
                 parts[j].push(t[j]);
                 per_frame_parts[k][j] = per_frame_parts[k][j].min(t[j]);
             }
@@ -220,9 +234,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     println!("== features stage split, {} frames (µs)", parts[0].len());
-    for (j, name) in ["localise", "reduce", "contour", "hlac binary", "projection"]
-        .iter()
-        .enumerate()
+    for (j, name) in [
+        "localise",
+        "reduce",
+        "contour",
+        "hlac binary",
+        "thumbnail",
+        "projection",
+    ]
+    .iter()
+    .enumerate()
     {
         stats(name, &parts[j]);
         let col: Vec<f64> = per_frame_parts.iter().map(|x| x[j]).collect();

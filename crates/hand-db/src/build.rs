@@ -124,11 +124,17 @@ impl BuildConfig {
 /// silhouette alone is the more accurate on camera-like frames: on the default evaluation
 /// (three held-out seeds) the tracker's RMS went from 5.93 / 6.97 / 5.79° to 5.82 / 6.54 /
 /// 5.65°, and it skips the contour stage's edge detection (docs/accuracy.md).
+///
+/// The silhouette thumbnail ([`hlac::ThumbnailConfig`]: coverage and shading on 16×16
+/// blocks, 512 values) follows the 1,600 HLAC counts. The counts see where the outline runs;
+/// the thumbnail sees how much of each block the hand covers and the pattern of its shading,
+/// which is where a finger folded over the palm shows.
 pub fn default_pipeline() -> PipelineConfig {
     let mut p = PipelineConfig::localised();
     if let Some(c) = p.contour.as_mut() {
         c.internal_edges = false;
     }
+    p.thumbnail = Some(hlac::ThumbnailConfig::default());
     p
 }
 

@@ -2,7 +2,7 @@
 //! this mirror gives it a stable, readable (JSON) form; every field is stored, and adding a
 //! field to hlac's configuration breaks this file's build on purpose (the format must follow).
 
-use hlac::{ContourConfig, HlacConfig, LocaliseConfig, PipelineConfig};
+use hlac::{ContourConfig, HlacConfig, LocaliseConfig, PipelineConfig, ThumbnailConfig};
 use serde::{Deserialize, Serialize};
 
 /// [`PipelineConfig`] in storable form.
@@ -22,6 +22,19 @@ pub struct PipelineSpec {
     pub contour: Option<ContourSpec>,
     /// The localisation (position correction) stage.
     pub localise: Option<LocaliseSpec>,
+    /// The silhouette thumbnail after the HLAC features (databases written before it existed
+    /// had none).
+    #[serde(default)]
+    pub thumbnail: Option<ThumbnailSpec>,
+}
+
+/// [`ThumbnailConfig`] in storable form.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ThumbnailSpec {
+    /// Blocks across and down.
+    pub side: usize,
+    /// Factor on coverage and shading.
+    pub scale: f32,
 }
 
 /// [`ContourConfig`] in storable form.
@@ -73,6 +86,7 @@ impl From<PipelineConfig> for PipelineSpec {
                 },
             contour,
             localise,
+            thumbnail,
         } = c;
         Self {
             size,
@@ -114,6 +128,8 @@ impl From<PipelineConfig> for PipelineSpec {
                     }
                 },
             ),
+            thumbnail: thumbnail
+                .map(|ThumbnailConfig { side, scale }| ThumbnailSpec { side, scale }),
         }
     }
 }
@@ -141,6 +157,10 @@ impl From<PipelineSpec> for PipelineConfig {
                 min_component: l.min_component,
                 derotate: l.derotate,
                 max_rotation_deg: l.max_rotation_deg,
+            }),
+            thumbnail: s.thumbnail.map(|t| ThumbnailConfig {
+                side: t.side,
+                scale: t.scale,
             }),
         }
     }

@@ -256,7 +256,12 @@ fn reduced_features_are_what_the_index_holds_and_survive_the_file() {
     let spec = h.projection.expect("reduced by default");
     assert_eq!(
         (spec.from, spec.to, spec.fit_rows, spec.regressed),
-        (1600, 128, 120, 22)
+        (1600 + 512, 128, 120, 22)
+    );
+    assert_eq!(
+        h.pipeline.thumbnail.map(|t| (t.side, t.scale)),
+        Some((16, 12.0)),
+        "the default pipeline appends the silhouette thumbnail"
     );
     assert_eq!(h.feature_dim, 128);
     assert_eq!(db.index().feature_dim(), 128);
@@ -289,12 +294,21 @@ fn unreduced_builds_index_the_hlac_features_and_bad_reductions_are_refused() {
     c.reduce = 0;
     let (db, _) = hand_db::build(&c).unwrap();
     assert!(db.projection().is_none() && db.header().projection.is_none());
-    assert_eq!(db.header().feature_dim, 1600);
+    // 1,600 HLAC counts and the 512 thumbnail values.
+    assert_eq!(db.header().feature_dim, 2112);
     let q = query_of_entry(&db, 2, 9);
     assert_eq!(&q[..], &db.index().feature(9)[..]);
-    c.reduce = 1601;
+    c.reduce = 2113;
     let err = hand_db::build(&c).unwrap_err().to_string();
-    assert!(err.contains("cannot reduce 1600 features to 1601"), "{err}");
+    assert!(err.contains("cannot reduce 2112 features to 2113"), "{err}");
+    // Without the thumbnail, the paper's 1,600 values.
+    c.pipeline.thumbnail = None;
+    c.reduce = 0;
+    let (db, _) = hand_db::build(&c).unwrap();
+    assert_eq!(db.header().feature_dim, 1600);
+    assert!(db.header().pipeline.thumbnail.is_none());
+    let q = query_of_entry(&db, 2, 9);
+    assert_eq!(&q[..], &db.index().feature(9)[..]);
 }
 
 /// Rewrites a version-2 file image of a database without projection as version 1 (no
@@ -313,7 +327,8 @@ fn as_version_1(v2: &[u8]) -> Vec<u8> {
     let header = String::from_utf8(body[16..index_at].to_vec()).unwrap();
     let header = header
         .replace("\"format_version\":2", "\"format_version\":1")
-        .replace(",\"projection\":null", "");
+        .replace(",\"projection\":null", "")
+        .replace(",\"thumbnail\":null", "");
     let mut out = Vec::new();
     out.extend_from_slice(&body[..8]);
     out.extend_from_slice(&1u32.to_le_bytes());
@@ -328,13 +343,18 @@ fn as_version_1(v2: &[u8]) -> Vec<u8> {
 
 #[test]
 fn version_1_files_still_load_and_damaged_projections_are_named() {
+    // Version 1 had neither the projection nor the thumbnail.
     let mut c = small_config(40, 3);
     c.reduce = 0;
+    c.pipeline.thumbnail = None;
     let (db, _) = hand_db::build(&c).unwrap();
     let v1 = as_version_1(&db.to_bytes());
+    assert!(!String::from_utf8_lossy(&v1).contains("thumbnail"));
     let old = Database::from_bytes(&v1).unwrap();
     assert_eq!(old.header().format_version, 1);
     assert!(old.projection().is_none());
+    assert!(old.header().pipeline.thumbnail.is_none());
+    assert_eq!(old.header().feature_dim, 1600);
     assert_eq!(old.index().to_bytes(), db.index().to_bytes());
 
     // A projection section whose lengths disagree with its dimensions.

@@ -270,6 +270,17 @@ impl ContourExtractor {
         Ok(())
     }
 
+    /// Width and height of the last image.
+    pub(crate) fn mask_size(&self) -> (usize, usize) {
+        (self.width, self.height)
+    }
+
+    /// Row `y` of the last image's object mask (1 = object), `width` values.
+    pub(crate) fn mask_row(&self, y: usize) -> &[u8] {
+        let pw = self.width + 2;
+        &self.mask[(y + 1) * pw + 1..][..self.width]
+    }
+
     /// Extracts the contour of `img` into `out` (`width × height`, 1 on the contour, 0
     /// elsewhere).
     pub fn extract(

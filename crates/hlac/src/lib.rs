@@ -14,6 +14,7 @@ mod masks;
 mod pipeline;
 pub mod reduce;
 pub mod reference;
+mod thumbnail;
 mod view;
 
 pub use config::{HlacConfig, MAX_CELLS, MAX_DISTANCE};
@@ -27,4 +28,5 @@ pub use pipeline::{FeaturePipeline, PipelineConfig, frame_features};
 pub use reduce::{
     ReduceScratch, SquareRegion, TurnedScratch, TurnedSquare, reduce_into, reduce_turned_into,
 };
+pub use thumbnail::{Thumbnail, ThumbnailConfig};
 pub use view::GrayView;

@@ -5,6 +5,7 @@ use crate::contour::{ContourConfig, ContourExtractor};
 use crate::extractor::Hlac;
 use crate::localise::{LocaliseConfig, Localiser, Located};
 use crate::reduce::{ReduceScratch, SquareRegion, TurnedScratch, reduce_into, reduce_turned_into};
+use crate::thumbnail::{Thumbnail, ThumbnailConfig};
 use crate::{GrayView, HlacError};
 
 /// Configuration of the whole path from a grey frame to features.
@@ -23,6 +24,10 @@ pub struct PipelineConfig {
     /// Position correction before the reduction; `None` is the paper's fixed placement
     /// ([`SquareRegion::paper`]).
     pub localise: Option<LocaliseConfig>,
+    /// The silhouette thumbnail appended after the HLAC features (coverage and shading on a
+    /// coarse grid, see [`ThumbnailConfig`]); needs the contour stage. `None` (the default)
+    /// gives the HLAC features alone.
+    pub thumbnail: Option<ThumbnailConfig>,
 }
 
 impl Default for PipelineConfig {
@@ -32,6 +37,7 @@ impl Default for PipelineConfig {
             hlac: HlacConfig::default(),
             contour: Some(ContourConfig::default()),
             localise: None,
+            thumbnail: None,
         }
     }
 }
@@ -45,9 +51,10 @@ impl PipelineConfig {
         }
     }
 
-    /// Number of features: `hlac.cols * hlac.rows * 25`.
+    /// Number of features: `hlac.cols * hlac.rows * 25`, plus the thumbnail's
+    /// `2 · side²` when it is on.
     pub fn feature_len(&self) -> usize {
-        self.hlac.feature_len()
+        self.hlac.feature_len() + self.thumbnail.map_or(0, |t| t.feature_len())
     }
 
     /// Checks every stage's configuration and that the working image divides into the grid.
@@ -65,6 +72,16 @@ impl PipelineConfig {
         }
         if let Some(l) = &self.localise {
             l.validate()?;
+        }
+        if let Some(t) = &self.thumbnail {
+            t.validate(self.size)?;
+            if self.contour.is_none() {
+                return Err(HlacError::InvalidConfig {
+                    field: "PipelineConfig.thumbnail",
+                    value: "Some".into(),
+                    reason: "the thumbnail reads the contour stage's object mask: turn the contour on",
+                });
+            }
         }
         Ok(())
     }
@@ -85,6 +102,7 @@ pub struct FeaturePipeline {
     localiser: Option<Localiser>,
     contour: Option<ContourExtractor>,
     hlac: Hlac,
+    thumbnail: Option<Thumbnail>,
     working: Vec<u8>,
     contour_img: Vec<u8>,
     last_region: Option<SquareRegion>,
@@ -103,6 +121,7 @@ impl FeaturePipeline {
             localiser: config.localise.map(Localiser::new).transpose()?,
             contour: config.contour.map(ContourExtractor::new).transpose()?,
             hlac: Hlac::new(config.hlac)?,
+            thumbnail: config.thumbnail.map(Thumbnail::new).transpose()?,
             working: vec![0; n],
             contour_img: vec![0; n],
             last_region: None,
@@ -175,11 +194,19 @@ impl FeaturePipeline {
         }
         self.prepare(frame)?;
         let s = self.config.size;
-        if self.contour.is_some() {
-            self.hlac
-                .binary(GrayView::packed(&self.contour_img, s, s), out)
-        } else {
-            self.hlac.grey(GrayView::packed(&self.working, s, s), out)
+        let (hlac_out, thumb_out) = out.split_at_mut(self.config.hlac.feature_len());
+        match &self.contour {
+            Some(contour) => {
+                self.hlac
+                    .binary(GrayView::packed(&self.contour_img, s, s), hlac_out)?;
+                match self.thumbnail.as_mut() {
+                    Some(t) => t.compute(GrayView::packed(&self.working, s, s), contour, thumb_out),
+                    None => Ok(()),
+                }
+            }
+            None => self
+                .hlac
+                .grey(GrayView::packed(&self.working, s, s), hlac_out),
         }
     }
 
@@ -204,6 +231,13 @@ impl FeaturePipeline {
     }
 
     fn require_contour(&self) -> Result<(), HlacError> {
+        if self.config.thumbnail.is_some() {
+            return Err(HlacError::InvalidConfig {
+                field: "PipelineConfig.thumbnail",
+                value: "Some".into(),
+                reason: "integer output holds HLAC counts only: the thumbnail is not counts",
+            });
+        }
         if self.contour.is_none() {
             return Err(HlacError::InvalidConfig {
                 field: "PipelineConfig.contour",

@@ -231,6 +231,10 @@ fn configs() -> Vec<PipelineConfig> {
             contour: None,
             ..PipelineConfig::localised()
         },
+        PipelineConfig {
+            thumbnail: Some(hlac::ThumbnailConfig::default()),
+            ..PipelineConfig::localised()
+        },
     ]
 }
 
@@ -263,7 +267,7 @@ proptest! {
         let view = GrayView::new(&f, w, h).unwrap();
         for cfg in configs() {
             let mut p = FeaturePipeline::new(cfg).unwrap();
-            let mut out = vec![f32::NAN; 1600];
+            let mut out = vec![f32::NAN; p.feature_len()];
             p.features(view, &mut out).unwrap();
             prop_assert!(out.iter().all(|v| v.is_finite() && *v >= 0.0));
         }

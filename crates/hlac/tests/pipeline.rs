@@ -2,7 +2,7 @@
 
 use hlac::{
     ContourConfig, ContourExtractor, FeaturePipeline, GrayView, PipelineConfig, ReduceScratch,
-    SquareRegion, reduce_into,
+    SquareRegion, ThumbnailConfig, reduce_into,
 };
 
 /// A synthetic "hand" in unit coordinates (palm disc, four fingers, a thumb, a forearm
@@ -438,4 +438,104 @@ fn turned_reduction_at_zero_matches_block_means_and_turns_by_quarter_turns() {
     ] {
         assert!(reduce_turned_into(view, bad, size, &mut turned, &mut scratch).is_err());
     }
+}
+
+fn with_thumbnail(side: usize) -> PipelineConfig {
+    PipelineConfig {
+        thumbnail: Some(ThumbnailConfig { side, scale: 1.0 }),
+        ..PipelineConfig::localised()
+    }
+}
+
+#[test]
+fn thumbnail_follows_the_hlac_features() {
+    let (w, h) = (320, 240);
+    let img = render(w, h, 150.0, 130.0, 90.0, 190, 30);
+    let plain = features(&img, w, h, PipelineConfig::localised());
+    let cfg = with_thumbnail(16);
+    assert_eq!(cfg.feature_len(), 1600 + 512);
+    let f = features(&img, w, h, cfg);
+    assert_eq!(f.len(), 2112);
+    // The HLAC part is untouched.
+    assert_eq!(&f[..1600], &plain[..]);
+    // Coverage: the mean over blocks is the fraction of the working image that is object.
+    let mut p = FeaturePipeline::new(cfg).unwrap();
+    p.prepare(GrayView::new(&img, w, h).unwrap()).unwrap();
+    let contour = p.config().contour.unwrap();
+    let mut ex = ContourExtractor::new(contour).unwrap();
+    let mut c = vec![0u8; 64 * 64];
+    ex.extract(p.working_image(), &mut c).unwrap();
+    let mut mask = vec![0u8; 64 * 64];
+    ex.mask_into(&mut mask).unwrap();
+    let area = mask.iter().map(|&m| m as f32).sum::<f32>() / 4096.0;
+    let cover = &f[1600..1856];
+    let mean_cover = cover.iter().sum::<f32>() / 256.0;
+    assert!((mean_cover - area).abs() < 1e-4, "{mean_cover} vs {area}");
+    assert!(
+        area > 0.2 && area < 0.8,
+        "the hand fills part of the image: {area}"
+    );
+    assert!(cover.iter().all(|&v| (0.0..=1.0).contains(&v)));
+    // Shading: the object is flat, so a fully covered block reads its grey value over the
+    // object's mean (the bright class's mean, which the anti-aliased edge pulls a little
+    // below 190); blocks touching that edge read a little less.
+    let want = 190.0 / ex.segmentation().bright_mean;
+    let shade = &f[1856..];
+    let full: Vec<f32> = cover
+        .iter()
+        .zip(shade)
+        .filter(|&(&cv, _)| cv == 1.0)
+        .map(|(_, &sv)| sv)
+        .collect();
+    assert!(full.len() > 40, "{} fully covered blocks", full.len());
+    assert!(full.iter().all(|&sv| (sv - want).abs() < 0.15), "{full:?}");
+    let flat = full.iter().filter(|&&sv| (sv - want).abs() < 1e-4).count();
+    assert!(
+        flat * 10 >= full.len() * 6,
+        "{flat} of {} blocks read {want}",
+        full.len()
+    );
+}
+
+#[test]
+fn thumbnail_ignores_light_and_skin() {
+    let (w, h) = (320, 240);
+    let base = features(
+        &render(w, h, 160.0, 120.0, 100.0, 200, 40),
+        w,
+        h,
+        with_thumbnail(16),
+    );
+    for (fg, bg) in [(120, 20), (250, 60), (160, 10)] {
+        let f = features(
+            &render(w, h, 160.0, 120.0, 100.0, fg, bg),
+            w,
+            h,
+            with_thumbnail(16),
+        );
+        let d = dist(&base[1600..], &f[1600..]);
+        assert!(d < 0.03, "fg {fg} bg {bg}: thumbnail moved by {d}");
+    }
+}
+
+#[test]
+fn thumbnail_config_errors() {
+    let no_contour = PipelineConfig {
+        contour: None,
+        ..with_thumbnail(16)
+    };
+    let e = FeaturePipeline::new(no_contour).unwrap_err().to_string();
+    assert!(e.contains("thumbnail"), "{e}");
+    let e = FeaturePipeline::new(with_thumbnail(7))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("ThumbnailConfig.side"), "{e}");
+    let mut p = FeaturePipeline::new(with_thumbnail(16)).unwrap();
+    let img = vec![0u8; 64 * 64];
+    let mut out = vec![0u8; 1600];
+    let e = p
+        .features_u8(GrayView::new(&img, 64, 64).unwrap(), &mut out)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("thumbnail"), "{e}");
 }
