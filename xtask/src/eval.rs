@@ -43,6 +43,13 @@ pub struct EvalArgs {
     /// Tracker output: distance-weighted mean of the best this many candidates (1 = nearest).
     #[arg(long, default_value_t = EvalOptions::default().tracker.blend)]
     pub blend: usize,
+    /// Weight of the database's angle regressor in the tracker's answer (0 = the nearest
+    /// neighbours alone).
+    #[arg(long, default_value_t = EvalOptions::default().tracker.direct_weight)]
+    pub direct_weight: f32,
+    /// Weight of the newest frame in the tracker's smoothing (1 = none).
+    #[arg(long, default_value_t = EvalOptions::default().tracker.smoothing)]
+    pub smoothing: f32,
     /// Render held-out frames with the database's plain look (no camera-like perturbation).
     #[arg(long)]
     pub plain: bool,
@@ -70,6 +77,8 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     opts.synthetic.max_scale_change = args.max_scale;
     opts.synthetic.max_rotation_deg = args.max_rotation;
     opts.tracker.blend = args.blend;
+    opts.tracker.direct_weight = args.direct_weight;
+    opts.tracker.smoothing = args.smoothing;
     let report = copycat_eval::run(&opts)?;
     print!("{}", copycat_eval::format_report(&report));
     println!("plot: {}", args.plot.display());

@@ -58,6 +58,19 @@ pub struct TrainArgs {
     /// 16×16 blocks) that the database appends by default.
     #[arg(long)]
     pub no_thumbnail: bool,
+    /// No angle regressor in the file (the tracker then answers from its nearest
+    /// neighbours alone).
+    #[arg(long)]
+    pub no_regressor: bool,
+    /// The angle regressor's random units.
+    #[arg(long, default_value_t = hand_db::RegressorConfig::default().hidden)]
+    pub regressor_hidden: usize,
+    /// Inputs each of the regressor's units sums.
+    #[arg(long, default_value_t = hand_db::RegressorConfig::default().fan_in)]
+    pub regressor_fan_in: usize,
+    /// The regressor's ridge strength, relative to its units' mean variance.
+    #[arg(long, default_value_t = hand_db::RegressorConfig::default().ridge)]
+    pub regressor_ridge: f64,
     /// No position correction (the paper's fixed placement).
     #[arg(long)]
     pub no_localise: bool,
@@ -126,6 +139,11 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
             c.internal_edges = true;
         }
     }
+    cfg.regressor = (!args.no_regressor).then_some(hand_db::RegressorConfig {
+        hidden: args.regressor_hidden,
+        fan_in: args.regressor_fan_in,
+        ridge: args.regressor_ridge,
+    });
     if args.no_thumbnail {
         cfg.pipeline.thumbnail = None;
     }
@@ -194,6 +212,12 @@ pub fn print_report(report: &BuildReport, out: &Path, write_secs: f64) {
         x.neighbours.as_secs_f64(),
         x.assemble.as_secs_f64()
     );
+    if !s.regressor_fit.is_zero() {
+        println!(
+            "  angle regressor fit: {:.1} s",
+            s.regressor_fit.as_secs_f64()
+        );
+    }
     match hand_db::peak_rss_kib() {
         Some(k) => println!("  peak memory (VmHWM): {:.1} MiB", k as f64 / 1024.0),
         None => println!("  peak memory: not available (no /proc/self/status)"),

@@ -64,7 +64,8 @@ impl Vision {
         let view = GrayView::new(&frame.data, frame.width, frame.height)?;
         self.pipeline.features(view, &mut self.features)?;
         let t1 = Instant::now();
-        let estimate = self.tracker.step(db.index(), &self.features)?;
+        let direct = self.pipeline.direct_estimate(&self.features)?;
+        let estimate = self.tracker.step_with(db.index(), &self.features, direct)?;
         let mut angles = [0.0f32; 22];
         angles.copy_from_slice(&self.tracker.payload()[..22]);
         let t2 = Instant::now();

@@ -94,7 +94,8 @@ fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 10, "{stdout}");
     // Each row is the tracker's answer for the photo alone (a fresh tracker, its blend of the
-    // best candidates), recomputed here in-process, not the winning entry's own angles.
+    // best candidates mixed with the database's regressor), recomputed here in-process, not
+    // the winning entry's own angles.
     use camera::FrameSource;
     let database = hand_db::Database::load(&db).unwrap();
     let mut files = camera::ImageFiles::open(&photos).unwrap();
@@ -117,7 +118,12 @@ fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
         let view = hlac::GrayView::new(&frame.data, frame.width, frame.height).unwrap();
         pipeline.features(view, &mut features).unwrap();
         let mut tracker = tracker::Tracker::new(tracker::TrackerConfig::default()).unwrap();
-        let est = tracker.step(database.index(), &features).unwrap();
+        // With the database's regressor mixed in, as the app's vision step does.
+        let direct = pipeline.direct_estimate(&features).unwrap();
+        assert!(direct.is_some(), "the fixture database has a regressor");
+        let est = tracker
+            .step_with(database.index(), &features, direct)
+            .unwrap();
         for (got, want) in values[2..].iter().zip(tracker.payload()) {
             assert!((got - want).abs() <= 0.051, "{row}: {got} vs {want}");
         }

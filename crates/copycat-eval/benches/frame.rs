@@ -1,4 +1,4 @@
-//! The per-frame path, frame → 22 angles: features (hlac's single function) + tracker step,
+//! The per-frame path, frame → 22 angles: features (hlac's single function), the database's angle regressor and the tracker step,
 //! on held-out frames against the fixture database (or $COPYCAT_DB).
 #![allow(missing_docs)] // criterion_group! generates undocumented functions
 
@@ -38,7 +38,8 @@ fn bench(c: &mut Criterion) {
             i += 1;
             let view = GrayView::new(&f.data, f.width, f.height).expect("view");
             pipeline.features(view, &mut features).expect("features");
-            let est = tracker.step(index, &features).expect("step");
+            let direct = pipeline.direct_estimate(&features).expect("regressor");
+            let est = tracker.step_with(index, &features, direct).expect("step");
             std::hint::black_box(est.entry);
             out.copy_from_slice(tracker.payload());
             std::hint::black_box(&out);
@@ -51,6 +52,12 @@ fn bench(c: &mut Criterion) {
             let view = GrayView::new(&f.data, f.width, f.height).expect("view");
             pipeline.features(view, &mut features).expect("features");
             std::hint::black_box(&features);
+        })
+    });
+    c.bench_function("regressor", |b| {
+        b.iter(|| {
+            let direct = pipeline.direct_estimate(&features).expect("regressor");
+            std::hint::black_box(direct.map(|d| d[0]));
         })
     });
     let mut scratch = SearchScratch::new();

@@ -107,7 +107,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let view = GrayView::new(&frame.data, frame.width, frame.height)?;
         pipeline.features(view, &mut features)?;
         let mut tracker = Tracker::new(TrackerConfig::default())?;
-        tracker.step(db.index(), &features)?;
+        let direct = pipeline.direct_estimate(&features)?;
+        tracker.step_with(db.index(), &features, direct)?;
         let angles = tracker.payload();
         let mut all = true;
         for (f, &(mcp, pip)) in joints.iter().enumerate() {

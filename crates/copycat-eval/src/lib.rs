@@ -277,7 +277,8 @@ pub fn timed_frame(
     let view = GrayView::new(&frame.data, frame.width, frame.height)?;
     pipeline.features(view, features)?;
     let t1 = Instant::now();
-    let est = tracker.step(index, features)?;
+    let direct = pipeline.direct_estimate(features)?;
+    let est = tracker.step_with(index, features, direct)?;
     out.copy_from_slice(&tracker.payload()[..JOINT_COUNT]);
     let t2 = Instant::now();
     std::hint::black_box(&*out);
@@ -315,7 +316,8 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
     let mut acc_t = ErrorAccumulator::new();
     let mut acc_e = ErrorAccumulator::new();
     let mut acc_b = ErrorAccumulator::new();
-    let mut blender = Blender::new(opts.tracker.blend, opts.tracker.smoothing)?;
+    let mut blender = Blender::new(opts.tracker.blend, opts.tracker.smoothing)?
+        .with_direct_weight(opts.tracker.direct_weight)?;
     let mut previous_winner: Option<EntryId> = None;
     let mut diff_b_sq = 0f64;
     let mut acc_o = ErrorAccumulator::new();
@@ -329,7 +331,8 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
     for (frame, truth) in frames.iter().zip(&truths) {
         let view = GrayView::new(&frame.data, frame.width, frame.height)?;
         pipeline.features(view, &mut features)?;
-        let est = tracker.step(index, &features)?;
+        let direct = pipeline.direct_estimate(&features)?;
+        let est = tracker.step_with(index, &features, direct)?;
         let t_ang = copy_angles(tracker.payload());
         acc_t.push(&t_ang, &truth.angles);
         reacq += est.reacquired as u64;
@@ -353,7 +356,7 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
                 )
             });
             previous_winner = Some(e);
-            blender.update(index, hits, restart);
+            blender.update_with(index, hits, restart, direct);
             let b_ang = copy_angles(blender.output());
             acc_b.push(&b_ang, &truth.angles);
             diff_b_sq += finger_sq_diff(&t_ang, &b_ang);

@@ -89,12 +89,19 @@ fn exhaustive_blended_is_the_trackers_estimator_on_exact_search() {
     let db = Database::load(&fixture_db()).unwrap();
     let mut opts = small_options();
     opts.latency_frames = 10;
-    // Blend 1 without smoothing: the estimator is the nearest entry, so exhaustive search
-    // with it is plain exhaustive search, figure for figure.
+    // Blend 1 without smoothing or regressor: the estimator is the nearest entry, so
+    // exhaustive search with it is plain exhaustive search, figure for figure.
     opts.tracker.blend = 1;
     opts.tracker.smoothing = 1.0;
+    opts.tracker.direct_weight = 0.0;
     let (plain, _) = evaluate(&db, &opts).unwrap();
     assert_eq!(plain.exhaustive_blended, plain.exhaustive);
+    // The regressor's estimate mixed in changes the answer, on both.
+    opts.tracker.direct_weight = 0.5;
+    let (mixed, _) = evaluate(&db, &opts).unwrap();
+    assert_ne!(mixed.exhaustive_blended, mixed.exhaustive);
+    assert_ne!(mixed.tracker, plain.tracker);
+    assert_eq!(mixed.exhaustive, plain.exhaustive, "1-NN does not use it");
     // The default blend and smoothing answer differently, and closer to the truth than the
     // single nearest entry on these frames.
     opts.tracker = Default::default();

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use som_index::{FeatureRows, Index, IndexConfig, SampledBuildReport};
 
 use crate::projection::{FIT_ROWS, Projection};
+use crate::regressor::{REGRESSOR_FIT_ROWS, Regressor, RegressorConfig};
 use crate::sampling::{Sampling, entry_look, entry_pose, individual_shape};
 use crate::{Database, DbError, DbHeader, FORMAT_VERSION, PAYLOAD_DIM, ProjectionSpec};
 
@@ -51,6 +52,10 @@ pub struct BuildConfig {
     /// ([`layer_fanouts_for`], replacing `index`'s fan-outs); false keeps `index`'s as they
     /// are. Default true: the paper's layers up to ≈ 30,000 entries, more beyond.
     pub scale_layers: bool,
+    /// Fit a direct estimate of the angles from the index's features ([`Regressor`], on the
+    /// first [`REGRESSOR_FIT_ROWS`] entries) and store it in the file; the tracker averages
+    /// it with its nearest neighbours' blend. `None` for none. Default on.
+    pub regressor: Option<RegressorConfig>,
 }
 
 /// Most classes the index's top layer should hold: the coarse-to-fine search compares every
@@ -114,6 +119,7 @@ impl BuildConfig {
             reduce: DEFAULT_REDUCE,
             supervised: true,
             scale_layers: true,
+            regressor: Some(RegressorConfig::default()),
         }
     }
 }
@@ -154,6 +160,9 @@ pub struct StageTimes {
     pub projection_fit: Duration,
     /// Building the index (self-organisation, layers, neighbours).
     pub index: Duration,
+    /// Fitting the angle regressor (after the index).
+    #[serde(default)]
+    pub regressor_fit: Duration,
     /// The index build's own stages (sample SOM, assignment, re-organisation).
     pub index_stages: SampledBuildReport,
 }
@@ -378,6 +387,31 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
     let (index, index_stages) =
         Index::build_sampled(rows, payloads, PAYLOAD_DIM, index_config, config.sample)?;
     let index_time = t_index.elapsed();
+    let t_reg = Instant::now();
+    let regressor = match &config.regressor {
+        Some(rc) => {
+            bar.set_message("regressor");
+            // The first entries (an independent sample), by entry id: the index's order of
+            // storage does not matter.
+            let m = n.min(REGRESSOR_FIT_ROWS);
+            let mut x = Vec::with_capacity(m * out_dim);
+            let mut t = Vec::with_capacity(m * PAYLOAD_DIM);
+            for e in 0..m as u32 {
+                x.extend_from_slice(&index.feature(e));
+                t.extend_from_slice(index.payload(e));
+            }
+            Some(Regressor::fit(
+                &x,
+                out_dim,
+                &t,
+                PAYLOAD_DIM,
+                rc,
+                config.seed,
+            )?)
+        }
+        None => None,
+    };
+    let regressor_time = t_reg.elapsed();
     bar.finish_and_clear();
 
     let header = DbHeader {
@@ -402,6 +436,10 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
         }),
     };
     let db = Database::new(header, index, individuals, projection)?;
+    let db = match regressor {
+        Some(r) => db.with_regressor(r)?,
+        None => db,
+    };
     let report = BuildReport {
         entries: n,
         threads: rayon::current_num_threads(),
@@ -413,6 +451,7 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
             parallel_wall,
             projection_fit: t_fit,
             index: index_time,
+            regressor_fit: regressor_time,
             index_stages,
         },
         peak_rss_kib: peak_rss_kib(),

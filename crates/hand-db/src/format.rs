@@ -10,6 +10,8 @@
 //! ..      L     the som-index (its own to_bytes format, itself versioned and checksummed)
 //! ..      8     projection length P, u64 LE (version 2 on; 0 = features indexed as computed)
 //! ..      P     the feature projection (`Projection::to_bytes`)
+//! ..      8     regressor length R, u64 LE (version 3 on; 0 = none)
+//! ..      R     the angle regressor (`Regressor::to_bytes`)
 //! ..      4·N   individual id of every entry, u32 LE
 //! end−32  32    BLAKE3 of every byte before it
 //! ```
@@ -22,9 +24,10 @@ use crate::DbError;
 /// The file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"CCHANDDB";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
-/// The oldest version this build reads (version 1 has no projection section).
+/// The oldest version this build reads (version 1 has no projection section, version 2 no
+/// regressor section).
 pub const OLDEST_READABLE_VERSION: u32 = 1;
 const CHECKSUM_LEN: usize = 32;
 
@@ -34,6 +37,8 @@ pub(crate) struct Sections<'a> {
     pub index: &'a [u8],
     /// Empty when the file has no projection.
     pub projection: &'a [u8],
+    /// Empty when the file has no regressor.
+    pub regressor: &'a [u8],
     pub individuals: &'a [u8],
 }
 
@@ -44,6 +49,7 @@ pub(crate) fn encode_to<W: Write>(
     header: &[u8],
     index: &[u8],
     projection: &[u8],
+    regressor: &[u8],
     individuals: &[u32],
 ) -> std::io::Result<()> {
     let mut hasher = blake3::Hasher::new();
@@ -59,6 +65,8 @@ pub(crate) fn encode_to<W: Write>(
     put(w, index)?;
     put(w, &(projection.len() as u64).to_le_bytes())?;
     put(w, projection)?;
+    put(w, &(regressor.len() as u64).to_le_bytes())?;
+    put(w, regressor)?;
     let mut buf = Vec::with_capacity(4096);
     for chunk in individuals.chunks(1024) {
         buf.clear();
@@ -125,10 +133,15 @@ pub(crate) fn decode<'a>(bytes: &'a [u8], origin: &str) -> Result<Sections<'a>, 
         Ok((&body[start..end], end))
     };
     let (index, index_end) = section(header_end, "index")?;
-    let (projection, individuals_start) = if version >= 2 {
+    let (projection, projection_end) = if version >= 2 {
         section(index_end, "projection")?
     } else {
         (&body[index_end..index_end], index_end)
+    };
+    let (regressor, individuals_start) = if version >= 3 {
+        section(projection_end, "regressor")?
+    } else {
+        (&body[projection_end..projection_end], projection_end)
     };
     let individuals = &body[individuals_start..];
     if individuals.len() % 4 != 0 {
@@ -141,6 +154,7 @@ pub(crate) fn decode<'a>(bytes: &'a [u8], origin: &str) -> Result<Sections<'a>, 
         header,
         index,
         projection,
+        regressor,
         individuals,
     })
 }

@@ -4,6 +4,7 @@
 mod build;
 mod format;
 mod projection;
+mod regressor;
 mod sampling;
 mod spec;
 
@@ -21,6 +22,9 @@ pub use build::{
 };
 pub use format::{FORMAT_VERSION, MAGIC, OLDEST_READABLE_VERSION};
 pub use projection::{FIT_ROWS, MAX_COORDINATE, Projection};
+pub use regressor::{
+    REGRESSOR_FIT_ROWS, Regressor, RegressorConfig, RegressorParts, RegressorScratch,
+};
 pub use sampling::{Sampling, entry_look, entry_pose, individual_shape, mix_seed};
 pub use spec::{ContourSpec, LocaliseSpec, PipelineSpec};
 /// The default [`BuildConfig::sample`]: up to this many entries the index is self-organised
@@ -138,6 +142,7 @@ pub struct Database {
     index: Index,
     individuals: Vec<u32>,
     projection: Option<Arc<Projection>>,
+    regressor: Option<Arc<Regressor>>,
 }
 
 impl Database {
@@ -203,7 +208,35 @@ impl Database {
             index,
             individuals,
             projection: projection.map(Arc::new),
+            regressor: None,
         })
+    }
+
+    /// Attaches the learnt angle regressor, checking that it reads the index's features and
+    /// writes its payload.
+    pub fn with_regressor(mut self, regressor: Regressor) -> Result<Self, DbError> {
+        if regressor.dim_in() != self.header.feature_dim
+            || regressor.dim_out() != self.header.payload_dim
+        {
+            return Err(DbError::Corrupt {
+                origin: "database".into(),
+                what: format!(
+                    "the regressor maps {} → {} values; the index holds {} features and {} angles",
+                    regressor.dim_in(),
+                    regressor.dim_out(),
+                    self.header.feature_dim,
+                    self.header.payload_dim
+                ),
+            });
+        }
+        self.regressor = Some(Arc::new(regressor));
+        Ok(self)
+    }
+
+    /// The learnt direct estimate of the angles from the index's features, if the file has
+    /// one (files before format version 3 do not).
+    pub fn regressor(&self) -> Option<&Regressor> {
+        self.regressor.as_deref()
     }
 
     /// The header.
@@ -245,10 +278,12 @@ impl Database {
     /// the database's, then its projection (if any), so camera frames and database entries
     /// cannot disagree on preprocessing.
     pub fn feature_pipeline(&self) -> Result<FramePipeline, DbError> {
-        FramePipeline::new(
+        let mut p = FramePipeline::new(
             FeaturePipeline::new(self.header.pipeline.into())?,
             self.projection.clone(),
-        )
+        )?;
+        p.regressor = self.regressor.clone();
+        Ok(p)
     }
 
     /// The learnt reduction from the pipeline's features to the index's, if any.
@@ -264,8 +299,16 @@ impl Database {
         })?;
         let index = self.index.to_bytes();
         let projection = self.projection_bytes();
+        let regressor = self.regressor_bytes();
         format::write_atomic(path, |w| {
-            format::encode_to(w, &header, &index, &projection, &self.individuals)
+            format::encode_to(
+                w,
+                &header,
+                &index,
+                &projection,
+                &regressor,
+                &self.individuals,
+            )
         })
     }
 
@@ -277,8 +320,23 @@ impl Database {
         let mut out = Vec::new();
         // Writing into a Vec cannot fail.
         let projection = self.projection_bytes();
-        let _ = format::encode_to(&mut out, &header, &index, &projection, &self.individuals);
+        let regressor = self.regressor_bytes();
+        let _ = format::encode_to(
+            &mut out,
+            &header,
+            &index,
+            &projection,
+            &regressor,
+            &self.individuals,
+        );
         out
+    }
+
+    fn regressor_bytes(&self) -> Vec<u8> {
+        self.regressor
+            .as_ref()
+            .map(|r| r.to_bytes())
+            .unwrap_or_default()
     }
 
     fn projection_bytes(&self) -> Vec<u8> {
@@ -328,7 +386,17 @@ impl Database {
             .chunks_exact(4)
             .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
             .collect();
-        Self::new(header, index, individuals, projection).map_err(|e| match e {
+        let regressor = if s.regressor.is_empty() {
+            None
+        } else {
+            Some(Regressor::from_bytes(s.regressor).map_err(|e| corrupt(e.to_string()))?)
+        };
+        let db = Self::new(header, index, individuals, projection);
+        let db = match regressor {
+            Some(r) => db.and_then(|d| d.with_regressor(r)),
+            None => db,
+        };
+        db.map_err(|e| match e {
             DbError::Corrupt { what, .. } => corrupt(what),
             other => other,
         })
@@ -341,7 +409,10 @@ impl Database {
 pub struct FramePipeline {
     pipeline: FeaturePipeline,
     projection: Option<Arc<Projection>>,
+    regressor: Option<Arc<Regressor>>,
     raw: Vec<f32>,
+    direct: Vec<f32>,
+    direct_scratch: RegressorScratch,
 }
 
 impl FramePipeline {
@@ -367,7 +438,10 @@ impl FramePipeline {
         Ok(Self {
             pipeline,
             projection,
+            regressor: None,
             raw,
+            direct: Vec::new(),
+            direct_scratch: RegressorScratch::default(),
         })
     }
 
@@ -401,6 +475,24 @@ impl FramePipeline {
     /// The projection applied after hlac, if any.
     pub fn projection(&self) -> Option<&Projection> {
         self.projection.as_deref()
+    }
+
+    /// The database's learnt direct estimate of the angles from these query features, if it
+    /// has one ([`Regressor::predict`]).
+    pub fn regressor(&self) -> Option<&Regressor> {
+        self.regressor.as_deref()
+    }
+
+    /// The regressor's estimate of the angles from `features` (this pipeline's output for
+    /// one frame), or `None` when the database has no regressor. The buffer is reused: no
+    /// allocation after the first frame.
+    pub fn direct_estimate(&mut self, features: &[f32]) -> Result<Option<&[f32]>, DbError> {
+        let Some(r) = &self.regressor else {
+            return Ok(None);
+        };
+        self.direct.resize(r.dim_out(), 0.0);
+        r.predict_into(features, &mut self.direct, &mut self.direct_scratch)?;
+        Ok(Some(&self.direct))
     }
 
     /// hlac's pipeline (its configuration, working and contour images).

@@ -131,45 +131,7 @@ impl Projection {
         };
         let d = dim_in;
         let k = dim_out - t_dim;
-        let mut mean = vec![0f64; d];
-        for r in rows.chunks_exact(d) {
-            for (a, &x) in mean.iter_mut().zip(r) {
-                *a += f64::from(x);
-            }
-        }
-        mean.iter_mut().for_each(|a| *a /= m as f64);
-
-        // Second moments from the non-zero values only (HLAC rows are sparse), upper
-        // triangle, then mirrored and centred.
-        let nz: Vec<Vec<(usize, f64)>> = rows
-            .par_chunks(d)
-            .map(|r| {
-                r.iter()
-                    .enumerate()
-                    .filter(|(_, v)| **v != 0.0)
-                    .map(|(i, &v)| (i, f64::from(v)))
-                    .collect()
-            })
-            .collect();
-        let mut cov = vec![0f64; d * d];
-        // Row `i` of the upper triangle sums over the sample rows in order, on one thread.
-        cov.par_chunks_mut(d).enumerate().for_each(|(i, row)| {
-            for r in &nz {
-                if let Ok(a) = r.binary_search_by_key(&i, |e| e.0) {
-                    let xi = r[a].1;
-                    for &(j, xj) in &r[a..] {
-                        row[j] += xi * xj;
-                    }
-                }
-            }
-        });
-        for i in 0..d {
-            for j in i..d {
-                let c = cov[i * d + j] / m as f64 - mean[i] * mean[j];
-                cov[i * d + j] = c;
-                cov[j * d + i] = c;
-            }
-        }
+        let (mean, nz, cov) = sparse_moments(rows, d);
 
         // Subspace iteration: V ← orth(C V); V stored as k basis vectors of d values.
         let mut state = seed ^ 0x005E_EDC0_DE0F_AC75;
@@ -194,7 +156,7 @@ impl Projection {
             orthonormalise(&mut v, d, k);
         }
         if let Some((t, n)) = targets {
-            let r = ridge(&cov, &nz, &mean, t, n, m)?;
+            let r = ridge(&cov, &nz, &mean, t, n, m, RIDGE)?;
             append_weighted(&mut v, &r, &nz, &mean, d, k, n);
         }
         let k = dim_out;
@@ -425,14 +387,15 @@ pub const SUPERVISED_WEIGHT: f64 = 2.0;
 
 /// Ridge regression of the `n` targets per row on the features: `n` vectors of `d` weights,
 /// solving `(C + λ I) R = C_xy` by Cholesky (`C` the features' covariance, `λ` =
-/// [`RIDGE`] × its mean diagonal).
-fn ridge(
+/// `relative` × its mean diagonal).
+pub(crate) fn ridge(
     cov: &[f64],
     nz: &[Vec<(usize, f64)>],
     mean: &[f64],
     targets: &[f32],
     n: usize,
     m: usize,
+    relative: f64,
 ) -> Result<Vec<f64>, DbError> {
     let d = mean.len();
     let mut tmean = vec![0f64; n];
@@ -456,8 +419,8 @@ fn ridge(
             cxy[i * n + j] = cxy[i * n + j] / m as f64 - mean[i] * tmean[j];
         }
     }
-    let lambda = RIDGE * (0..d).map(|i| cov[i * d + i]).sum::<f64>() / d as f64;
-    let lambda = if lambda > 0.0 { lambda } else { RIDGE };
+    let lambda = relative * (0..d).map(|i| cov[i * d + i]).sum::<f64>() / d as f64;
+    let lambda = if lambda > 0.0 { lambda } else { relative };
     // Cholesky A = L Lᵀ of A = C + λ I, lower triangle row-major.
     let mut l = vec![0f64; d * d];
     for i in 0..d {
@@ -532,8 +495,69 @@ fn append_weighted(
     v.extend(r.iter().map(|x| x * g));
 }
 
+/// What [`sparse_moments`] returns: the mean, each row's non-zero values (index, value),
+/// and the covariance.
+pub(crate) type Moments = (Vec<f64>, Vec<Vec<(usize, f64)>>, Vec<f64>);
+
+/// Sample rows per block of [`sparse_moments`] (≈ 64 × 700 non-zero values × 16 bytes:
+/// well inside the L2 cache).
+const MOMENT_BLOCK: usize = 64;
+
+/// Mean, non-zero values per row and covariance (`d` × `d`, row-major) of `rows` (`d` values
+/// each, at least one row). Deterministic: every sum runs in row order, in `f64`, whatever
+/// the thread count.
+pub(crate) fn sparse_moments(rows: &[f32], d: usize) -> Moments {
+    let m = rows.len() / d;
+    let mut mean = vec![0f64; d];
+    for r in rows.chunks_exact(d) {
+        for (a, &x) in mean.iter_mut().zip(r) {
+            *a += f64::from(x);
+        }
+    }
+    mean.iter_mut().for_each(|a| *a /= m as f64);
+
+    // Second moments from the non-zero values only (HLAC rows are sparse), upper
+    // triangle, then mirrored and centred.
+    let nz: Vec<Vec<(usize, f64)>> = rows
+        .par_chunks(d)
+        .map(|r| {
+            r.iter()
+                .enumerate()
+                .filter(|(_, v)| **v != 0.0)
+                .map(|(i, &v)| (i, f64::from(v)))
+                .collect()
+        })
+        .collect();
+    let mut cov = vec![0f64; d * d];
+    // Row `i` of the upper triangle sums over the sample rows in order, on one thread. The
+    // sample is taken a block of rows at a time so the block stays in cache while every
+    // row of the triangle reads it (the whole sample can be 100 MB); the order of each sum
+    // is the same as without blocks.
+    for block in nz.chunks(MOMENT_BLOCK) {
+        cov.par_chunks_mut(d).enumerate().for_each(|(i, row)| {
+            for r in block {
+                if let Ok(a) = r.binary_search_by_key(&i, |e| e.0) {
+                    let xi = r[a].1;
+                    for &(j, xj) in &r[a..] {
+                        row[j] += xi * xj;
+                    }
+                }
+            }
+        });
+    }
+    for i in 0..d {
+        for j in i..d {
+            let c = cov[i * d + j] / m as f64 - mean[i] * mean[j];
+            cov[i * d + j] = c;
+            cov[j * d + i] = c;
+        }
+    }
+
+    (mean, nz, cov)
+}
+
 /// Dot product in a fixed order.
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 

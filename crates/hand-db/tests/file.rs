@@ -311,34 +311,95 @@ fn unreduced_builds_index_the_hlac_features_and_bad_reductions_are_refused() {
     assert_eq!(&q[..], &db.index().feature(9)[..]);
 }
 
-/// Rewrites a version-2 file image of a database without projection as version 1 (no
-/// projection section), with a fresh checksum.
-fn as_version_1(v2: &[u8]) -> Vec<u8> {
-    let body = &v2[..v2.len() - 32];
+/// Where a version-3 file image's sections start: (index length field, projection length
+/// field, regressor length field, individuals), the body (without checksum).
+fn layout(v3: &[u8]) -> (usize, usize, usize, usize, &[u8]) {
+    let body = &v3[..v3.len() - 32];
+    let u64_at = |at: usize| u64::from_le_bytes(body[at..at + 8].try_into().unwrap()) as usize;
     let header_len = u32::from_le_bytes(body[12..16].try_into().unwrap()) as usize;
     let index_at = 16 + header_len;
-    let index_len = u64::from_le_bytes(body[index_at..index_at + 8].try_into().unwrap()) as usize;
-    let proj_at = index_at + 8 + index_len;
-    assert_eq!(
-        &body[proj_at..proj_at + 8],
-        &0u64.to_le_bytes(),
-        "no projection"
-    );
+    let proj_at = index_at + 8 + u64_at(index_at);
+    let reg_at = proj_at + 8 + u64_at(proj_at);
+    let ind_at = reg_at + 8 + u64_at(reg_at);
+    (index_at, proj_at, reg_at, ind_at, body)
+}
+
+/// Rewrites a file image as an older `version`: its header's version, and without the
+/// sections that version lacks (version 1: projection and regressor, both empty; version
+/// 2: the regressor), with a fresh checksum.
+fn as_version(v3: &[u8], version: u32) -> Vec<u8> {
+    let (index_at, proj_at, reg_at, ind_at, body) = layout(v3);
     let header = String::from_utf8(body[16..index_at].to_vec()).unwrap();
-    let header = header
-        .replace("\"format_version\":2", "\"format_version\":1")
-        .replace(",\"projection\":null", "")
-        .replace(",\"thumbnail\":null", "");
+    let mut header = header.replace(
+        "\"format_version\":3",
+        &format!("\"format_version\":{version}"),
+    );
     let mut out = Vec::new();
     out.extend_from_slice(&body[..8]);
-    out.extend_from_slice(&1u32.to_le_bytes());
+    out.extend_from_slice(&version.to_le_bytes());
+    if version == 1 {
+        assert_eq!(proj_at + 8, reg_at, "no projection");
+        header = header
+            .replace(",\"projection\":null", "")
+            .replace(",\"thumbnail\":null", "");
+    }
     out.extend_from_slice(&(header.len() as u32).to_le_bytes());
     out.extend_from_slice(header.as_bytes());
-    out.extend_from_slice(&body[index_at..proj_at]);
-    out.extend_from_slice(&body[proj_at + 8..]);
+    let kept_end = if version == 1 { proj_at } else { reg_at };
+    out.extend_from_slice(&body[index_at..kept_end]);
+    out.extend_from_slice(&body[ind_at..]);
     let sum = blake3::hash(&out);
     out.extend_from_slice(sum.as_bytes());
     out
+}
+
+#[test]
+fn the_regressor_is_stored_and_older_files_load_without_it() {
+    let (db, report) = hand_db::build(&small_config(80, 4)).unwrap();
+    let r = db.regressor().expect("the default build fits a regressor");
+    assert_eq!((r.dim_in(), r.dim_out()), (128, 22));
+    assert!(report.stages.regressor_fit > std::time::Duration::ZERO);
+    let bytes = db.to_bytes();
+    let back = Database::from_bytes(&bytes).unwrap();
+    assert_eq!(back.regressor(), db.regressor());
+    assert_eq!(back.to_bytes(), bytes);
+    // The frame path gives the regressor's answer on the query features.
+    let mut pipe = back.feature_pipeline().unwrap();
+    let q = query_of_entry(&back, 4, 7);
+    let direct = pipe.direct_estimate(&q).unwrap().unwrap().to_vec();
+    let mut want = vec![0f32; 22];
+    r.predict(&q, &mut want).unwrap();
+    assert_eq!(direct, want);
+    assert!(direct.iter().all(|v| v.is_finite()));
+    // A version-2 file (no regressor section) loads, without a regressor.
+    let v2 = as_version(&bytes, 2);
+    let old = Database::from_bytes(&v2).unwrap();
+    assert_eq!(old.header().format_version, 2);
+    assert!(old.regressor().is_none());
+    assert!(
+        old.feature_pipeline()
+            .unwrap()
+            .direct_estimate(&q)
+            .unwrap()
+            .is_none()
+    );
+    assert_eq!(old.index().to_bytes(), db.index().to_bytes());
+    // A damaged regressor section is named.
+    let (_, _, reg_at, _, body) = layout(&bytes);
+    let mut bad = body.to_vec();
+    bad[reg_at + 8..reg_at + 12].copy_from_slice(&127u32.to_le_bytes()); // dim_in 128 → 127
+    let sum = blake3::hash(&bad);
+    bad.extend_from_slice(sum.as_bytes());
+    let err = Database::from_bytes(&bad).unwrap_err().to_string();
+    assert!(
+        err.contains("corrupt") && err.contains("regressor"),
+        "{err}"
+    );
+    // Built without one, the file has none.
+    let mut c = small_config(40, 4);
+    c.regressor = None;
+    let (none, _) = hand_db::build(&c).unwrap();
+    assert!(none.regressor().is_none());
 }
 
 #[test]
@@ -347,8 +408,9 @@ fn version_1_files_still_load_and_damaged_projections_are_named() {
     let mut c = small_config(40, 3);
     c.reduce = 0;
     c.pipeline.thumbnail = None;
+    c.regressor = None;
     let (db, _) = hand_db::build(&c).unwrap();
-    let v1 = as_version_1(&db.to_bytes());
+    let v1 = as_version(&db.to_bytes(), 1);
     assert!(!String::from_utf8_lossy(&v1).contains("thumbnail"));
     let old = Database::from_bytes(&v1).unwrap();
     assert_eq!(old.header().format_version, 1);

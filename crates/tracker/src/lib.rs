@@ -47,6 +47,19 @@ pub struct TrackerConfig {
     /// smooth motion.
     #[serde(default = "default_smoothing")]
     pub smoothing: f32,
+    /// Weight of a direct estimate of the payload, when the caller passes one to
+    /// [`Tracker::step_with`] (the database's learnt regressor), in each frame's answer
+    /// before the smoothing: `(1 − w) · neighbours' blend + w · direct`. The two make
+    /// errors of different kinds (the neighbours jump between look-alike entries, the
+    /// regressor interpolates), so their mean beats either: on the default evaluation 0.5
+    /// took the tracker from 5.35° to 4.9° RMS (docs/accuracy.md). 0 ignores it.
+    #[serde(default = "default_direct_weight")]
+    pub direct_weight: f32,
+}
+
+/// [`TrackerConfig::direct_weight`]'s default.
+fn default_direct_weight() -> f32 {
+    0.5
 }
 
 /// [`TrackerConfig::smoothing`]'s default.
@@ -75,6 +88,7 @@ impl Default for TrackerConfig {
             blend: 8,
             probe_budget: PROBE_BUDGET,
             smoothing: default_smoothing(),
+            direct_weight: default_direct_weight(),
         }
     }
 }
@@ -179,7 +193,8 @@ impl Tracker {
                 "switch_ratio must lie in (0, 1]".into(),
             ));
         }
-        let blender = Blender::new(config.blend, config.smoothing)?;
+        let blender = Blender::new(config.blend, config.smoothing)?
+            .with_direct_weight(config.direct_weight)?;
         let kept = Vec::with_capacity(2 * config.candidates);
         Ok(Self {
             config,
@@ -238,6 +253,28 @@ impl Tracker {
 
     /// Finds the entry for one frame's features.
     pub fn step(&mut self, index: &Index, features: &[f32]) -> Result<Estimate, TrackerError> {
+        self.step_with(index, features, None)
+    }
+
+    /// [`Self::step`] with a direct estimate of this frame's payload (`index.payload_dim()`
+    /// values, e.g. the database's learnt regressor on the same features), mixed into the
+    /// output with [`TrackerConfig::direct_weight`]. The search, the winner and the
+    /// re-acquisitions do not depend on it.
+    pub fn step_with(
+        &mut self,
+        index: &Index,
+        features: &[f32],
+        direct: Option<&[f32]>,
+    ) -> Result<Estimate, TrackerError> {
+        if let Some(d) = direct
+            && d.len() != index.payload_dim()
+        {
+            return Err(TrackerError::Config(format!(
+                "the direct estimate has {} values, the payload {}",
+                d.len(),
+                index.payload_dim()
+            )));
+        }
         let k = self.config.candidates;
         self.kept.clear();
         // Which scratch buffers the searches of this frame used (for `last_work`).
@@ -334,8 +371,12 @@ impl Tracker {
             None => 1.0,
         };
         let reacquired = mode == SearchMode::Reacquired;
-        self.blender
-            .update(index, &self.kept, mode == SearchMode::Initial || reacquired);
+        self.blender.update_with(
+            index,
+            &self.kept,
+            mode == SearchMode::Initial || reacquired,
+            direct,
+        );
         if reacquired {
             self.reacquisitions += 1;
         }
@@ -386,6 +427,7 @@ impl Tracker {
 pub struct Blender {
     blend: usize,
     smoothing: f32,
+    direct_weight: f32,
     blended: Vec<f32>,
     output: Vec<f32>,
 }
@@ -403,15 +445,41 @@ impl Blender {
         Ok(Self {
             blend,
             smoothing,
+            direct_weight: 0.0,
             blended: Vec::new(),
             output: Vec::new(),
         })
+    }
+
+    /// Sets the weight in [0, 1] of the direct estimates passed to [`Self::update_with`]
+    /// ([`TrackerConfig::direct_weight`]; 0 until set).
+    pub fn with_direct_weight(mut self, weight: f32) -> Result<Self, TrackerError> {
+        if !(0.0..=1.0).contains(&weight) {
+            return Err(TrackerError::Config(
+                "direct_weight must lie in [0, 1]".into(),
+            ));
+        }
+        self.direct_weight = weight;
+        Ok(self)
     }
 
     /// Takes one frame's hits (sorted, best first; distances ≥ 0). `restart` drops the
     /// history (a first frame, a re-acquisition), so a jump is followed at once. No hits
     /// leave the output unchanged.
     pub fn update(&mut self, index: &Index, hits: &[Hit], restart: bool) {
+        self.update_with(index, hits, restart, None);
+    }
+
+    /// [`Self::update`] with a direct estimate of the frame's payload, mixed into the blend
+    /// with the direct weight before the smoothing (ignored unless it has
+    /// `index.payload_dim()` values).
+    pub fn update_with(
+        &mut self,
+        index: &Index,
+        hits: &[Hit],
+        restart: bool,
+        direct: Option<&[f32]>,
+    ) {
         let Some(first) = hits.first() else {
             return;
         };
@@ -433,6 +501,15 @@ impl Blender {
                 }
             }
             self.blended.iter_mut().for_each(|v| *v /= total);
+        }
+        if let Some(d) = direct
+            && d.len() == dim
+            && self.direct_weight > 0.0
+        {
+            let w = self.direct_weight;
+            for (o, &v) in self.blended.iter_mut().zip(d) {
+                *o += w * (v - *o);
+            }
         }
         let a = self.smoothing;
         if restart || a >= 1.0 || self.output.len() != dim {

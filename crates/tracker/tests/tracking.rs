@@ -324,3 +324,49 @@ fn blender_weights_by_inverse_distance_smooths_and_restarts() {
         assert!(Blender::new(4, bad).is_err(), "smoothing {bad}");
     }
 }
+
+#[test]
+fn a_direct_estimate_is_mixed_in_with_its_weight_and_checked() {
+    let index = toy_index();
+    let mut f = [0f32; DIM];
+    let plain = TrackerConfig {
+        smoothing: 1.0,
+        ..TrackerConfig::default()
+    };
+    let dim = index.payload_dim();
+    let direct: Vec<f32> = (0..dim).map(|i| 100.0 + i as f32).collect();
+    for w in [0.0f32, 0.3, 1.0] {
+        let cfg = TrackerConfig {
+            direct_weight: w,
+            ..plain.clone()
+        };
+        let (mut with, mut without) = (
+            Tracker::new(cfg.clone()).unwrap(),
+            Tracker::new(cfg).unwrap(),
+        );
+        for &(u, v) in path(20, 10).iter() {
+            embed(u, v, &mut f);
+            let a = with.step_with(&index, &f, Some(&direct)).unwrap();
+            let b = without.step(&index, &f).unwrap();
+            // The search does not depend on the estimate; only the output does.
+            assert_eq!((a.entry, a.mode), (b.entry, b.mode));
+            for ((o, n), d) in with.payload().iter().zip(without.payload()).zip(&direct) {
+                let want = (1.0 - w) * n + w * d;
+                assert!((o - want).abs() < 1e-3, "weight {w}: {o} vs {want}");
+            }
+        }
+    }
+    let mut t = Tracker::new(TrackerConfig::default()).unwrap();
+    embed(0.5, 0.5, &mut f);
+    let e = t
+        .step_with(&index, &f, Some(&direct[..dim - 1]))
+        .unwrap_err();
+    assert!(e.to_string().contains("direct estimate"), "{e}");
+    for bad in [-0.1, 1.5, f32::NAN] {
+        let cfg = TrackerConfig {
+            direct_weight: bad,
+            ..TrackerConfig::default()
+        };
+        assert!(Tracker::new(cfg).is_err(), "direct_weight {bad}");
+    }
+}

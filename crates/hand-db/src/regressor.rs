@@ -1,0 +1,964 @@
+//! A learnt direct estimate of the joint angles from the query coordinates.
+//!
+//! Nearest neighbours answer with angles the database holds; between its entries and for
+//! hands unlike its individuals they are off by the features' ambiguity. A regressor
+//! trained on the same entries makes errors of another kind (it interpolates and smooths),
+//! so a mix of the two is better than either (docs/accuracy.md).
+//!
+//! The model is an extreme learning machine: `hidden` rectified units, each the sum of
+//! `fan_in` input coordinates with random signs plus a random offset (fixed from the build
+//! seed, never trained), then a ridge regression of the angles on the units and the inputs
+//! themselves. The only fit is one linear solve, so it is deterministic (every sum in a
+//! fixed order, in `f64`) and takes seconds.
+//!
+//! Which inputs a unit sums is random but laid out for speed: the inputs are shuffled into
+//! `blocks` random orders once per query, and each unit reads `fan_in` consecutive values of
+//! one shuffled block, so its inputs are distinct and random. Units come in groups of eight
+//! whose windows slide by one (unit `j` starts `j` after its group's random start): term `t`
+//! of the eight units is then one contiguous vector load, and a query costs `blocks ×
+//! dim_in` copies, `hidden × fan_in / 8` vector multiply-adds and one `(hidden + dim_in) ×
+//! dim_out` readout, ≈ 5 µs for 2,048 units.
+
+use rayon::prelude::*;
+
+use crate::DbError;
+use crate::projection::{ridge, sparse_moments};
+
+/// Most entries the regressor is fitted on (the first ones; the fit's cost grows with them).
+pub const REGRESSOR_FIT_ROWS: usize = 16_384;
+
+/// How the regressor is shaped and fitted.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RegressorConfig {
+    /// Random rectified units (default 2,048).
+    pub hidden: usize,
+    /// Inputs each unit sums (default 16).
+    pub fan_in: usize,
+    /// Ridge strength relative to the mean variance of the units (default 0.01).
+    pub ridge: f64,
+}
+
+impl Default for RegressorConfig {
+    fn default() -> Self {
+        Self {
+            hidden: 2048,
+            fan_in: 16,
+            ridge: 1e-2,
+        }
+    }
+}
+
+/// The fitted regressor: query coordinates (`dim_in`) → angles (`dim_out`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Regressor {
+    dim_in: usize,
+    dim_out: usize,
+    hidden: usize,
+    fan_in: usize,
+    blocks: usize,
+    /// `blocks` random orders of the inputs (`blocks × dim_in` input indices).
+    orders: Vec<u32>,
+    /// Where each unit's window starts in the shuffled copy (`block × dim_in + offset`).
+    starts: Vec<u32>,
+    /// Each unit's `fan_in` weights (its signs, scaled to the inputs' spread).
+    weights: Vec<f32>,
+    /// Each unit's offset.
+    offsets: Vec<f32>,
+    /// `(hidden + dim_in)` rows of `stride` values (the first `dim_out` used, the rest 0):
+    /// what each unit, then each input, adds to the output.
+    readout: Vec<f32>,
+    /// The output's constant term.
+    bias: Vec<f32>,
+    /// For groups of eight units with sliding windows (see [`Regressor::fit`]): term `t` of
+    /// the eight units' weights side by side, `hidden / 8 × fan_in × 8` (derived, not
+    /// stored); empty when the units are not so grouped.
+    grouped: Vec<f32>,
+}
+
+/// Readout row stride for `n` outputs: the next multiple of 8 (whole vector registers).
+fn padded(n: usize) -> usize {
+    n.div_ceil(8) * 8
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Buffers of one query, reused between queries.
+#[derive(Clone, Debug, Default)]
+pub struct RegressorScratch {
+    shuffled: Vec<f32>,
+    units: Vec<f32>,
+    acc: Vec<f32>,
+    odd: Vec<f32>,
+}
+
+impl Regressor {
+    /// Fits the regressor on `rows` (row-major, `dim_in` query coordinates each: what the
+    /// index holds) and `targets` (`dim_out` values per row), with the random units drawn
+    /// from `seed`. Deterministic: the same inputs give the same bits on any thread count.
+    pub fn fit(
+        rows: &[f32],
+        dim_in: usize,
+        targets: &[f32],
+        dim_out: usize,
+        config: &RegressorConfig,
+        seed: u64,
+    ) -> Result<Self, DbError> {
+        let bad = |m: String| DbError::Config(format!("angle regressor: {m}"));
+        if dim_in == 0 || dim_out == 0 || rows.len() % dim_in != 0 {
+            return Err(bad(format!(
+                "{} values are not whole rows of {dim_in} inputs",
+                rows.len()
+            )));
+        }
+        let m = rows.len() / dim_in;
+        if m < 2 || targets.len() != m * dim_out {
+            return Err(bad(format!(
+                "{m} rows and {} target values of {dim_out} per row (need ≥ 2 rows, one target \
+                 row each)",
+                targets.len()
+            )));
+        }
+        if config.hidden == 0 || config.fan_in == 0 || config.fan_in > dim_in {
+            return Err(bad(format!(
+                "{} units of {} inputs each over {dim_in} inputs",
+                config.hidden, config.fan_in
+            )));
+        }
+        if !(config.ridge.is_finite() && config.ridge > 0.0) {
+            return Err(bad(format!(
+                "ridge strength {} must be positive",
+                config.ridge
+            )));
+        }
+        if let Some(i) = rows.iter().chain(targets).position(|v| !v.is_finite()) {
+            return Err(bad(format!("value {i} of the fit data is not finite")));
+        }
+        let (h, k) = (config.hidden, config.fan_in);
+        // Inputs centred and scaled to unit spread, so the random offsets are on their scale.
+        let mean_in = rows.iter().map(|&v| f64::from(v)).sum::<f64>() / rows.len() as f64;
+        let var = rows
+            .iter()
+            .map(|&v| (f64::from(v) - mean_in).powi(2))
+            .sum::<f64>()
+            / rows.len() as f64;
+        let spread = if var > 0.0 { var.sqrt() } else { 1.0 };
+        let mut state = seed ^ 0x0E1A_57C0_FFEE_D00D;
+        let mut next = || {
+            state = splitmix(state);
+            state
+        };
+        // Enough shuffled blocks that the units' windows rarely coincide.
+        // Units come in groups of eight whose windows slide by one input (unit j of a group
+        // starts j after the group's start), so a query computes eight units with one vector
+        // load per term; too few inputs for that and each unit gets its own window.
+        let grouped = h % 8 == 0 && dim_in >= k + 7;
+        let windows = if grouped {
+            dim_in - k - 6
+        } else {
+            dim_in - k + 1
+        };
+        let slots = if grouped { h / 8 } else { h };
+        let blocks = slots.div_ceil(windows).max(1);
+        let mut orders = Vec::with_capacity(blocks * dim_in);
+        for _ in 0..blocks {
+            let mut o: Vec<u32> = (0..dim_in as u32).collect();
+            for i in (1..dim_in).rev() {
+                let j = (next() % (i as u64 + 1)) as usize;
+                o.swap(i, j);
+            }
+            orders.extend(o);
+        }
+        let norm = 1.0 / ((k as f64).sqrt() * spread);
+        let mut starts = Vec::with_capacity(h);
+        let mut weights = Vec::with_capacity(h * k);
+        let mut offsets = Vec::with_capacity(h);
+        let mut group_start = 0;
+        for u in 0..h {
+            if !grouped || u % 8 == 0 {
+                let slot = if grouped { u / 8 } else { u };
+                let at = (next() % windows as u64) as usize;
+                group_start = (slot % blocks) * dim_in + at;
+            }
+            let start = if grouped {
+                group_start + u % 8
+            } else {
+                group_start
+            };
+            starts.push(start as u32);
+            let mut sum = 0f64;
+            for _ in 0..k {
+                let w = if next() & 1 == 0 { norm } else { -norm };
+                sum += w;
+                weights.push(w);
+            }
+            // Uniform with spread 0.5 on the centred inputs; the centring folded in.
+            let b = ((next() >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 3f64.sqrt();
+            offsets.push(b - sum * mean_in);
+        }
+        let d = h + dim_in;
+        let z: Vec<f32> = rows
+            .par_chunks(dim_in)
+            .flat_map_iter(|x| {
+                let mut zr = vec![0f32; d];
+                for u in 0..h {
+                    let s = starts[u] as usize;
+                    let (block, at) = (s / dim_in, s % dim_in);
+                    let order = &orders[block * dim_in + at..block * dim_in + at + k];
+                    let mut pre = offsets[u];
+                    for (&i, &w) in order.iter().zip(&weights[u * k..(u + 1) * k]) {
+                        pre += w * f64::from(x[i as usize]);
+                    }
+                    zr[u] = pre.max(0.0) as f32;
+                }
+                for (o, &v) in zr[h..].iter_mut().zip(x) {
+                    *o = ((f64::from(v) - mean_in) / spread) as f32;
+                }
+                zr
+            })
+            .collect();
+        let (zmean, nz, cov) = sparse_moments(&z, d);
+        let r = ridge(&cov, &nz, &zmean, targets, dim_out, m, config.ridge)?;
+        let mut tmean = vec![0f64; dim_out];
+        for t in targets.chunks_exact(dim_out) {
+            for (a, &v) in tmean.iter_mut().zip(t) {
+                *a += f64::from(v);
+            }
+        }
+        tmean.iter_mut().for_each(|a| *a /= m as f64);
+        // out = tmean + Σ_j (z_j − z̄_j) r_j, the inputs' part taken on raw coordinates.
+        let stride = padded(dim_out);
+        let mut readout = vec![0f32; d * stride];
+        let mut bias = tmean;
+        for o in 0..dim_out {
+            let ro = &r[o * d..(o + 1) * d];
+            for (j, &w) in ro.iter().enumerate() {
+                bias[o] -= zmean[j] * w;
+                let w_raw = if j < h {
+                    w
+                } else {
+                    bias[o] -= w * mean_in / spread;
+                    w / spread
+                };
+                readout[j * stride + o] = w_raw as f32;
+            }
+        }
+        Self::from_parts(RegressorParts {
+            dim_in,
+            dim_out,
+            fan_in: k,
+            orders,
+            starts,
+            weights: weights.iter().map(|&w| w as f32).collect(),
+            offsets: offsets.iter().map(|&b| b as f32).collect(),
+            readout,
+            bias: bias.iter().map(|&b| b as f32).collect(),
+        })
+    }
+
+    /// A regressor from its parts, checked.
+    pub fn from_parts(parts: RegressorParts) -> Result<Self, DbError> {
+        let RegressorParts {
+            dim_in,
+            dim_out,
+            fan_in,
+            orders,
+            starts,
+            weights,
+            offsets,
+            readout,
+            bias,
+        } = parts;
+        let bad = |m: String| DbError::Config(format!("angle regressor: {m}"));
+        let hidden = starts.len();
+        let stride = padded(dim_out);
+        let blocks = orders.len().checked_div(dim_in).unwrap_or(0);
+        let shapes_ok = dim_in > 0
+            && dim_out > 0
+            && hidden > 0
+            && (1..=dim_in).contains(&fan_in)
+            && blocks > 0
+            && orders.len() == blocks * dim_in
+            && hidden.checked_mul(fan_in) == Some(weights.len())
+            && offsets.len() == hidden
+            && hidden
+                .checked_add(dim_in)
+                .and_then(|n| n.checked_mul(stride))
+                == Some(readout.len())
+            && bias.len() == dim_out;
+        if !shapes_ok {
+            return Err(bad(format!(
+                "{dim_in} inputs, {dim_out} outputs, {hidden} units of {fan_in}: got {} order \
+                 values, {} weights, {} offsets, {} readout weights, {} biases",
+                orders.len(),
+                weights.len(),
+                offsets.len(),
+                readout.len(),
+                bias.len()
+            )));
+        }
+        for (b, order) in orders.chunks_exact(dim_in).enumerate() {
+            let mut seen = vec![false; dim_in];
+            for &i in order {
+                if i as usize >= dim_in || std::mem::replace(&mut seen[i as usize], true) {
+                    return Err(bad(format!(
+                        "block {b} is not an order of the {dim_in} inputs"
+                    )));
+                }
+            }
+        }
+        if let Some(u) = starts
+            .iter()
+            .position(|&s| s as usize / dim_in >= blocks || s as usize % dim_in + fan_in > dim_in)
+        {
+            return Err(bad(format!(
+                "unit {u}'s window ({}) leaves its block",
+                starts[u]
+            )));
+        }
+        if weights
+            .iter()
+            .chain(&offsets)
+            .chain(&readout)
+            .chain(&bias)
+            .any(|v| !v.is_finite())
+        {
+            return Err(bad("a weight is not finite".into()));
+        }
+        if readout
+            .chunks_exact(stride)
+            .any(|row| row[dim_out..].iter().any(|&v| v != 0.0))
+        {
+            return Err(bad("a readout row's padding is not zero".into()));
+        }
+        let is_grouped = hidden % 8 == 0
+            && starts.chunks_exact(8).all(|g| {
+                g.iter().enumerate().all(|(j, &s)| s == g[0] + j as u32)
+                    && (g[7] as usize % dim_in) + fan_in <= dim_in
+            });
+        let mut grouped = Vec::new();
+        if is_grouped {
+            grouped.reserve(hidden * fan_in);
+            for g in 0..hidden / 8 {
+                for t in 0..fan_in {
+                    for j in 0..8 {
+                        grouped.push(weights[(8 * g + j) * fan_in + t]);
+                    }
+                }
+            }
+        }
+        Ok(Self {
+            dim_in,
+            dim_out,
+            hidden,
+            fan_in,
+            blocks,
+            orders,
+            starts,
+            weights,
+            offsets,
+            readout,
+            bias,
+            grouped,
+        })
+    }
+
+    /// Query coordinates in.
+    pub fn dim_in(&self) -> usize {
+        self.dim_in
+    }
+
+    /// Angles out.
+    pub fn dim_out(&self) -> usize {
+        self.dim_out
+    }
+
+    /// Random units.
+    pub fn hidden(&self) -> usize {
+        self.hidden
+    }
+
+    /// The angles estimated from the query coordinates `x` into `out` (allocates its
+    /// buffers; [`Self::predict_into`] reuses them).
+    pub fn predict(&self, x: &[f32], out: &mut [f32]) -> Result<(), DbError> {
+        self.predict_into(x, out, &mut RegressorScratch::default())
+    }
+
+    /// [`Self::predict`] with reusable buffers: no allocation after the first query.
+    pub fn predict_into(
+        &self,
+        x: &[f32],
+        out: &mut [f32],
+        scratch: &mut RegressorScratch,
+    ) -> Result<(), DbError> {
+        if x.len() != self.dim_in || out.len() != self.dim_out {
+            return Err(DbError::Config(format!(
+                "angle regressor {} → {}: got {} inputs and room for {}",
+                self.dim_in,
+                self.dim_out,
+                x.len(),
+                out.len()
+            )));
+        }
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(DbError::Config(format!(
+                "angle regressor: input {i} is not finite"
+            )));
+        }
+        scratch.shuffled.resize(self.blocks * self.dim_in, 0.0);
+        scratch.units.resize(self.hidden, 0.0);
+        scratch.acc.resize(padded(self.dim_out), 0.0);
+        scratch.odd.resize(padded(self.dim_out), 0.0);
+        #[cfg(target_arch = "x86_64")]
+        if avx2() {
+            // SAFETY: the CPU has AVX2 (checked at run time).
+            unsafe { predict_avx2(self, x, scratch) };
+            out.copy_from_slice(&scratch.acc[..self.dim_out]);
+            return Ok(());
+        }
+        predict_body(self, x, scratch);
+        out.copy_from_slice(&scratch.acc[..self.dim_out]);
+        Ok(())
+    }
+
+    /// Little-endian image: `dim_in`, `dim_out`, `hidden`, `fan_in`, `blocks` (u32), the
+    /// orders and window starts (u32), then weights, offsets, readout and bias (f32).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        let words = [
+            self.dim_in,
+            self.dim_out,
+            self.hidden,
+            self.fan_in,
+            self.blocks,
+        ];
+        for v in words {
+            out.extend_from_slice(&(v as u32).to_le_bytes());
+        }
+        for v in self.orders.iter().chain(&self.starts) {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        for v in self
+            .weights
+            .iter()
+            .chain(&self.offsets)
+            .chain(&self.readout)
+            .chain(&self.bias)
+        {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out
+    }
+
+    /// Decodes [`Regressor::to_bytes`], checking lengths and values.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, DbError> {
+        let bad = |m: String| DbError::Config(format!("angle regressor section: {m}"));
+        if bytes.len() < 20 || bytes.len() % 4 != 0 {
+            return Err(bad(format!("{} bytes is not a regressor", bytes.len())));
+        }
+        let word = |i: usize| {
+            u32::from_le_bytes([
+                bytes[4 * i],
+                bytes[4 * i + 1],
+                bytes[4 * i + 2],
+                bytes[4 * i + 3],
+            ])
+        };
+        let [dim_in, dim_out, hidden, fan_in, blocks] = [0, 1, 2, 3, 4].map(|i| word(i) as usize);
+        let stride = padded(dim_out);
+        let lens = (|| {
+            let orders = blocks.checked_mul(dim_in)?;
+            let weights = hidden.checked_mul(fan_in)?;
+            let readout = hidden.checked_add(dim_in)?.checked_mul(stride)?;
+            let total = 5usize
+                .checked_add(orders)?
+                .checked_add(hidden)?
+                .checked_add(weights)?
+                .checked_add(hidden)?
+                .checked_add(readout)?
+                .checked_add(dim_out)?;
+            Some((orders, weights, readout, total))
+        })();
+        let Some((n_orders, n_weights, n_readout, total)) = lens else {
+            return Err(bad("its dimensions overflow".into()));
+        };
+        if total != bytes.len() / 4 {
+            return Err(bad(format!(
+                "{dim_in} inputs, {dim_out} outputs, {hidden} units of {fan_in} in {blocks} \
+                 blocks do not fit {} bytes",
+                bytes.len()
+            )));
+        }
+        let mut at = 5;
+        let mut take_u32 = |n: usize| {
+            let v: Vec<u32> = (at..at + n).map(word).collect();
+            at += n;
+            v
+        };
+        let orders = take_u32(n_orders);
+        let starts = take_u32(hidden);
+        let floats: Vec<f32> = (5 + n_orders + hidden..total)
+            .map(|i| f32::from_bits(word(i)))
+            .collect();
+        let (weights, rest) = floats.split_at(n_weights);
+        let (offsets, rest) = rest.split_at(hidden);
+        let (readout, bias) = rest.split_at(n_readout);
+        Self::from_parts(RegressorParts {
+            dim_in,
+            dim_out,
+            fan_in,
+            orders,
+            starts,
+            weights: weights.to_vec(),
+            offsets: offsets.to_vec(),
+            readout: readout.to_vec(),
+            bias: bias.to_vec(),
+        })
+    }
+}
+
+/// The parts of a [`Regressor`] ([`Regressor::from_parts`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegressorParts {
+    /// Query coordinates in.
+    pub dim_in: usize,
+    /// Angles out.
+    pub dim_out: usize,
+    /// Inputs each unit sums.
+    pub fan_in: usize,
+    /// Random orders of the inputs, `dim_in` indices each.
+    pub orders: Vec<u32>,
+    /// Each unit's window: `block × dim_in + offset` (one per unit).
+    pub starts: Vec<u32>,
+    /// `fan_in` weights per unit.
+    pub weights: Vec<f32>,
+    /// One offset per unit.
+    pub offsets: Vec<f32>,
+    /// `(units + dim_in)` rows of `dim_out` rounded up to a multiple of 8 (padding zero).
+    pub readout: Vec<f32>,
+    /// `dim_out` constant terms.
+    pub bias: Vec<f32>,
+}
+
+/// Copies the inputs into the model's shuffled orders.
+#[inline(always)]
+fn shuffle(p: &Regressor, x: &[f32], s: &mut RegressorScratch) {
+    for (dst, order) in s
+        .shuffled
+        .chunks_exact_mut(p.dim_in)
+        .zip(p.orders.chunks_exact(p.dim_in))
+    {
+        for (d, &i) in dst.iter_mut().zip(order) {
+            *d = x[i as usize];
+        }
+    }
+}
+
+/// One query without vector instructions: shuffle, units, readout. The sums run in the same
+/// order as [`predict_avx2`]'s (each unit: its offset, then its terms in order; the readout:
+/// even rows and odd rows apart, then their sum, then the bias; no fused multiply-add), so
+/// both give the same bits.
+fn predict_body(p: &Regressor, x: &[f32], s: &mut RegressorScratch) {
+    shuffle(p, x, s);
+    let k = p.fan_in;
+    if p.grouped.is_empty() {
+        for (((u, &start), ws), &off) in s
+            .units
+            .iter_mut()
+            .zip(&p.starts)
+            .zip(p.weights.chunks_exact(k))
+            .zip(&p.offsets)
+        {
+            let v = &s.shuffled[start as usize..start as usize + k];
+            let mut pre = off;
+            for (a, b) in v.iter().zip(ws) {
+                pre += a * b;
+            }
+            *u = pre.max(0.0);
+        }
+    } else {
+        // Lane j of a group is unit j, whose term t is the shuffled input at the group's
+        // start + j + t.
+        for (((us, ws), offs), sts) in s
+            .units
+            .chunks_exact_mut(8)
+            .zip(p.grouped.chunks_exact(8 * k))
+            .zip(p.offsets.chunks_exact(8))
+            .zip(p.starts.chunks_exact(8))
+        {
+            let base = sts[0] as usize;
+            for (j, u) in us.iter_mut().enumerate() {
+                let mut pre = offs[j];
+                for t in 0..k {
+                    pre += s.shuffled[base + t + j] * ws[t * 8 + j];
+                }
+                *u = pre.max(0.0);
+            }
+        }
+    }
+    let stride = s.acc.len();
+    s.acc.fill(0.0);
+    s.odd.fill(0.0);
+    let rows = s.units.iter().chain(x).zip(p.readout.chunks_exact(stride));
+    for (r, (&z, row)) in rows.enumerate() {
+        let part = if r & 1 == 0 { &mut s.acc } else { &mut s.odd };
+        for (a, &w) in part.iter_mut().zip(row) {
+            *a += z * w;
+        }
+    }
+    for (o, (v, &odd)) in s.acc.iter_mut().zip(&s.odd).enumerate() {
+        *v = (*v + odd) + p.bias.get(o).copied().unwrap_or(0.0);
+    }
+}
+
+/// [`predict_body`] in AVX2 registers: eight units per vector (four groups in flight), the
+/// readout eight outputs per vector (up to [`READOUT_GROUPS`] vectors, two partial sums).
+///
+/// # Safety
+/// The CPU must have AVX2, and `s`'s buffers must be sized for `p` (as
+/// [`Regressor::predict_into`] does).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn predict_avx2(p: &Regressor, x: &[f32], s: &mut RegressorScratch) {
+    let stride = s.acc.len();
+    let groups_out = stride / 8;
+    if p.grouped.is_empty() || groups_out > READOUT_GROUPS {
+        predict_body(p, x, s);
+        return;
+    }
+    shuffle(p, x, s);
+    let k = p.fan_in;
+    let groups = p.hidden / 8;
+    // Bounds: `from_parts` checked that every group's windows (start + 7 + fan_in) stay in
+    // their block, so every load below is inside `shuffled`, `grouped` and `offsets`.
+    let sh = s.shuffled.as_ptr();
+    let w = p.grouped.as_ptr();
+    let off = p.offsets.as_ptr();
+    let units = s.units.as_mut_ptr();
+    // Four groups at a time (four sums in flight, in registers), then one at a time.
+    let mut g = 0;
+    while g + 4 <= groups {
+        // SAFETY: groups g..g + 4 exist; see the bounds note above.
+        unsafe { units_avx2::<4>(p, sh, w, off, units, g, k) };
+        g += 4;
+    }
+    while g < groups {
+        // SAFETY: as above, for one group.
+        unsafe { units_avx2::<1>(p, sh, w, off, units, g, k) };
+        g += 1;
+    }
+    let mut out = [0f32; 8 * READOUT_GROUPS];
+    // SAFETY: the readout holds hidden + dim_in rows of 8 × groups_out values.
+    unsafe {
+        match groups_out {
+            1 => readout_avx2::<1>(p, x, &s.units, &mut out),
+            2 => readout_avx2::<2>(p, x, &s.units, &mut out),
+            3 => readout_avx2::<3>(p, x, &s.units, &mut out),
+            _ => readout_avx2::<4>(p, x, &s.units, &mut out),
+        }
+    }
+    for (o, v) in s.acc.iter_mut().enumerate() {
+        *v = out[o] + p.bias.get(o).copied().unwrap_or(0.0);
+    }
+}
+
+/// Units of groups `g .. g + N` (eight per group) into `units`.
+///
+/// # Safety
+/// AVX2; the groups exist and their windows lie inside `sh` (checked by `from_parts`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn units_avx2<const N: usize>(
+    p: &Regressor,
+    sh: *const f32,
+    w: *const f32,
+    off: *const f32,
+    units: *mut f32,
+    g: usize,
+    k: usize,
+) {
+    use std::arch::x86_64::*;
+    let base: [usize; N] = std::array::from_fn(|q| p.starts[8 * (g + q)] as usize);
+    // SAFETY (whole body): the caller's contract.
+    let mut a: [__m256; N] =
+        std::array::from_fn(|q| unsafe { _mm256_loadu_ps(off.add(8 * (g + q))) });
+    for t in 0..k {
+        for q in 0..N {
+            unsafe {
+                let v = _mm256_loadu_ps(sh.add(base[q] + t));
+                let wv = _mm256_loadu_ps(w.add(((g + q) * k + t) * 8));
+                a[q] = _mm256_add_ps(a[q], _mm256_mul_ps(v, wv));
+            }
+        }
+    }
+    for (q, aq) in a.iter().enumerate() {
+        unsafe {
+            _mm256_storeu_ps(
+                units.add(8 * (g + q)),
+                _mm256_max_ps(*aq, _mm256_setzero_ps()),
+            )
+        };
+    }
+}
+
+/// The readout, `G` vectors of 8 outputs, even and odd rows in separate sums, into `out`.
+///
+/// # Safety
+/// AVX2; the readout's rows are `8 × G` values.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn readout_avx2<const G: usize>(
+    p: &Regressor,
+    x: &[f32],
+    units: &[f32],
+    out: &mut [f32; 8 * READOUT_GROUPS],
+) {
+    use std::arch::x86_64::*;
+    let stride = 8 * G;
+    let rows = p.readout.as_ptr();
+    let zero = _mm256_setzero_ps();
+    let mut even = [zero; G];
+    let mut odd = [zero; G];
+    let zs = units.iter().chain(x);
+    let mut r = 0;
+    let mut it = zs.copied();
+    // Two rows per step: the even one into `even`, the odd one into `odd`.
+    while let Some(z0) = it.next() {
+        let b0 = _mm256_set1_ps(z0);
+        for (gi, e) in even.iter_mut().enumerate() {
+            // SAFETY: row r exists (one per value of the chain).
+            unsafe {
+                let wv = _mm256_loadu_ps(rows.add(r * stride + 8 * gi));
+                *e = _mm256_add_ps(*e, _mm256_mul_ps(b0, wv));
+            }
+        }
+        r += 1;
+        let Some(z1) = it.next() else { break };
+        let b1 = _mm256_set1_ps(z1);
+        for (gi, o) in odd.iter_mut().enumerate() {
+            // SAFETY: as above.
+            unsafe {
+                let wv = _mm256_loadu_ps(rows.add(r * stride + 8 * gi));
+                *o = _mm256_add_ps(*o, _mm256_mul_ps(b1, wv));
+            }
+        }
+        r += 1;
+    }
+    for gi in 0..G {
+        // SAFETY: `out` holds READOUT_GROUPS ≥ G vectors.
+        unsafe {
+            _mm256_storeu_ps(
+                out.as_mut_ptr().add(8 * gi),
+                _mm256_add_ps(even[gi], odd[gi]),
+            )
+        };
+    }
+}
+
+/// Outputs up to `8 ×` this keep their readout accumulators in registers.
+const READOUT_GROUPS: usize = 4;
+
+#[cfg(target_arch = "x86_64")]
+fn avx2() -> bool {
+    static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *AVX2.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows of 8 inputs in 0..=127 and two targets: a linear one and a bent one.
+    fn data(m: usize) -> (Vec<f32>, Vec<f32>) {
+        let mut s = 7u64;
+        let mut rows = Vec::new();
+        let mut t = Vec::new();
+        for _ in 0..m {
+            let x: Vec<f32> = (0..8)
+                .map(|_| {
+                    s = splitmix(s);
+                    (s % 128) as f32
+                })
+                .collect();
+            t.push(0.5 * x[0] - 0.25 * x[3] + 3.0);
+            t.push((x[1] - 64.0).abs() * 0.5);
+            rows.extend(x);
+        }
+        (rows, t)
+    }
+
+    fn rms(p: &Regressor, rows: &[f32], t: &[f32]) -> f64 {
+        let mut out = [0f32; 2];
+        let mut s = 0.0;
+        for (x, tt) in rows.chunks_exact(8).zip(t.chunks_exact(2)) {
+            p.predict(x, &mut out).unwrap();
+            s += out
+                .iter()
+                .zip(tt)
+                .map(|(a, b)| f64::from(a - b).powi(2))
+                .sum::<f64>();
+        }
+        (s / t.len() as f64).sqrt()
+    }
+
+    #[test]
+    fn learns_linear_and_bent_targets_on_held_out_rows() {
+        let (rows, t) = data(3000);
+        let cfg = RegressorConfig {
+            hidden: 128,
+            fan_in: 4,
+            ridge: 1e-4,
+        };
+        let p = Regressor::fit(&rows[..2000 * 8], 8, &t[..4000], 2, &cfg, 1).unwrap();
+        // A linear model cannot follow |x − 64| (uncorrelated with x): it leaves ≈ 9.2 RMS on
+        // that target, ≈ 6.5 over both. The units bend it.
+        let held = rms(&p, &rows[2000 * 8..], &t[4000..]);
+        assert!(held < 4.0, "held-out RMS {held}");
+        // The purely linear part is learnt almost exactly.
+        let mut out = [0f32; 2];
+        p.predict(&rows[..8], &mut out).unwrap();
+        assert!((out[0] - t[0]).abs() < 1.0, "{} vs {}", out[0], t[0]);
+    }
+
+    #[test]
+    fn deterministic_and_round_trips() {
+        let (rows, t) = data(600);
+        let cfg = RegressorConfig {
+            hidden: 64,
+            fan_in: 3,
+            ridge: 1e-3,
+        };
+        let a = Regressor::fit(&rows, 8, &t, 2, &cfg, 5).unwrap();
+        let b = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap()
+            .install(|| Regressor::fit(&rows, 8, &t, 2, &cfg, 5).unwrap());
+        assert_eq!(a, b);
+        let c = Regressor::fit(&rows, 8, &t, 2, &cfg, 6).unwrap();
+        assert_ne!(a, c, "the seed draws the units");
+        let back = Regressor::from_bytes(&a.to_bytes()).unwrap();
+        assert_eq!(back, a);
+        assert_eq!(back.to_bytes(), a.to_bytes());
+    }
+
+    #[test]
+    fn predict_is_the_stored_model() {
+        let (rows, t) = data(400);
+        let cfg = RegressorConfig {
+            hidden: 37,
+            fan_in: 5,
+            ridge: 1e-3,
+        };
+        let p = Regressor::fit(&rows, 8, &t, 2, &cfg, 9).unwrap();
+        let mut scratch = RegressorScratch::default();
+        for x in rows.chunks_exact(8).take(50) {
+            // The model read straight from its parts, in f64.
+            let mut want = p.bias.iter().map(|&b| f64::from(b)).collect::<Vec<_>>();
+            for u in 0..p.hidden {
+                let s = p.starts[u] as usize;
+                let mut pre = f64::from(p.offsets[u]);
+                for j in 0..p.fan_in {
+                    let i = p.orders[s + j] as usize;
+                    pre += f64::from(p.weights[u * p.fan_in + j]) * f64::from(x[i]);
+                }
+                for (o, w) in want.iter_mut().enumerate() {
+                    *w += pre.max(0.0) * f64::from(p.readout[u * 8 + o]);
+                }
+            }
+            for (i, &v) in x.iter().enumerate() {
+                for (o, w) in want.iter_mut().enumerate() {
+                    *w += f64::from(v) * f64::from(p.readout[(p.hidden + i) * 8 + o]);
+                }
+            }
+            let mut got = [0f32; 2];
+            p.predict_into(x, &mut got, &mut scratch).unwrap();
+            for (g, w) in got.iter().zip(&want) {
+                assert!(
+                    (f64::from(*g) - w).abs() < 1e-3 * (1.0 + w.abs()),
+                    "{g} vs {w}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn grouped_units_give_the_stored_model() {
+        // 16 inputs (8 of them noise): room for groups of eight sliding windows of 4.
+        let (rows8, t) = data(300);
+        let rows: Vec<f32> = rows8
+            .chunks_exact(8)
+            .enumerate()
+            .flat_map(|(r, x)| {
+                let mut v = x.to_vec();
+                v.extend((0..8).map(|j| ((r * 31 + j * 17) % 128) as f32));
+                v
+            })
+            .collect();
+        let cfg = RegressorConfig {
+            hidden: 40,
+            fan_in: 4,
+            ridge: 1e-3,
+        };
+        let p = Regressor::fit(&rows, 16, &t, 2, &cfg, 3).unwrap();
+        assert_eq!(
+            p.grouped.len(),
+            40 * 4,
+            "the fit lays the units out in groups"
+        );
+        let mut scratch = RegressorScratch::default();
+        for x in rows.chunks_exact(16).take(40) {
+            let mut got = [0f32; 2];
+            p.predict_into(x, &mut got, &mut scratch).unwrap();
+            // The same model without the grouped layout, unit by unit.
+            let mut plain = p.clone();
+            plain.grouped.clear();
+            let mut want = [0f32; 2];
+            plain.predict(x, &mut want).unwrap();
+            assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits));
+        }
+        // The portable loop and the AVX2 one agree bit for bit.
+        for x in rows.chunks_exact(16).take(40) {
+            let mut got = [0f32; 2];
+            p.predict_into(x, &mut got, &mut scratch).unwrap();
+            predict_body(&p, x, &mut scratch);
+            let portable: Vec<u32> = scratch.acc[..2].iter().map(|v| v.to_bits()).collect();
+            assert_eq!(got.map(f32::to_bits).to_vec(), portable);
+        }
+        let back = Regressor::from_bytes(&p.to_bytes()).unwrap();
+        assert_eq!(back, p, "the layout is derived again on load");
+    }
+
+    #[test]
+    fn bad_inputs_are_refused() {
+        let (rows, t) = data(50);
+        let cfg = RegressorConfig::default();
+        let small = RegressorConfig {
+            hidden: 8,
+            fan_in: 2,
+            ridge: 1e-3,
+        };
+        // More inputs per unit than there are inputs.
+        assert!(Regressor::fit(&rows, 8, &t, 2, &cfg, 1).is_err());
+        assert!(Regressor::fit(&rows[..7], 8, &t, 2, &small, 1).is_err());
+        assert!(Regressor::fit(&rows, 8, &t[..3], 2, &small, 1).is_err());
+        let mut nan = rows.clone();
+        nan[9] = f32::NAN;
+        let e = Regressor::fit(&nan, 8, &t, 2, &small, 1).unwrap_err();
+        assert!(e.to_string().contains("not finite"), "{e}");
+        let p = Regressor::fit(&rows, 8, &t, 2, &small, 1).unwrap();
+        let mut out = [0f32; 2];
+        assert!(p.predict(&rows[..7], &mut out).is_err());
+        assert!(p.predict(&nan[8..16], &mut out).is_err());
+        let bytes = p.to_bytes();
+        assert!(Regressor::from_bytes(&bytes[..bytes.len() - 4]).is_err());
+        let mut wrong = bytes.clone();
+        wrong[20..24].copy_from_slice(&99u32.to_le_bytes()); // an input beyond the 8
+        let e = Regressor::from_bytes(&wrong).unwrap_err();
+        assert!(e.to_string().contains("not an order"), "{e}");
+    }
+}
