@@ -71,6 +71,9 @@ pub struct TrainArgs {
     /// The regressor's ridge strength, relative to its units' mean variance.
     #[arg(long, default_value_t = hand_db::RegressorConfig::default().ridge)]
     pub regressor_ridge: f64,
+    /// Entries the regressor is fitted on (the first ones).
+    #[arg(long, default_value_t = hand_db::RegressorConfig::default().fit_rows)]
+    pub regressor_rows: usize,
     /// No position correction (the paper's fixed placement).
     #[arg(long)]
     pub no_localise: bool,
@@ -143,6 +146,7 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
         hidden: args.regressor_hidden,
         fan_in: args.regressor_fan_in,
         ridge: args.regressor_ridge,
+        fit_rows: args.regressor_rows,
     });
     if args.no_thumbnail {
         cfg.pipeline.thumbnail = None;

@@ -1,6 +1,6 @@
 //! Real photographs: does the estimate say which fingers are extended?
 //!
-//! `cargo run --release -p copycat-eval --example sign_digits -- [DB] [DIR] [THRESHOLD]`
+//! `cargo run --release -p copycat-eval --example sign_digits -- [DB] [DIR] [THRESHOLD] [DIRECT]`
 //!
 //! DIR holds photos of American Sign Language digits, the digit given by the photo's folder
 //! (`DIR/3/IMG_1121.JPG`, the layout of the full sample beside the project,
@@ -12,6 +12,8 @@
 //! photos where the estimate agrees, the share with all four right, and what always answering
 //! a finger's more common state would score (the floor to beat). The thumb is left out: in
 //! these handshapes it differs by where its tip touches, not by whether it is extended.
+//! DIRECT sets the tracker's `direct_weight` (the database regressor's share of the answer;
+//! default the tracker's).
 
 use std::path::{Path, PathBuf};
 
@@ -79,6 +81,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(PathBuf::from)
         .unwrap_or_else(|| root.join("fixtures/sign-digits"));
     let threshold: f32 = args.next().map_or(Ok(80.0), |t| t.parse())?;
+    let mut config = TrackerConfig::default();
+    if let Some(w) = args.next() {
+        config.direct_weight = w.parse()?;
+    }
     let db = Database::load(&db_path).map_err(|e| format!("{}: {e}", db_path.display()))?;
     let paths: Vec<(PathBuf, usize)> = photos(&dir)?
         .into_iter()
@@ -106,7 +112,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let view = GrayView::new(&frame.data, frame.width, frame.height)?;
         pipeline.features(view, &mut features)?;
-        let mut tracker = Tracker::new(TrackerConfig::default())?;
+        let mut tracker = Tracker::new(config.clone())?;
         let direct = pipeline.direct_estimate(&features)?;
         tracker.step_with(db.index(), &features, direct)?;
         let angles = tracker.payload();

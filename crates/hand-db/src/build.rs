@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use som_index::{FeatureRows, Index, IndexConfig, SampledBuildReport};
 
 use crate::projection::{FIT_ROWS, Projection};
-use crate::regressor::{REGRESSOR_FIT_ROWS, Regressor, RegressorConfig};
+use crate::regressor::{Regressor, RegressorConfig};
 use crate::sampling::{Sampling, entry_look, entry_pose, individual_shape};
 use crate::{Database, DbError, DbHeader, FORMAT_VERSION, PAYLOAD_DIM, ProjectionSpec};
 
@@ -53,7 +53,7 @@ pub struct BuildConfig {
     /// are. Default true: the paper's layers up to ≈ 30,000 entries, more beyond.
     pub scale_layers: bool,
     /// Fit a direct estimate of the angles from the index's features ([`Regressor`], on the
-    /// first [`REGRESSOR_FIT_ROWS`] entries) and store it in the file; the tracker averages
+    /// first [`RegressorConfig::fit_rows`] entries) and store it in the file; the tracker averages
     /// it with its nearest neighbours' blend. `None` for none. Default on.
     pub regressor: Option<RegressorConfig>,
 }
@@ -393,7 +393,7 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
             bar.set_message("regressor");
             // The first entries (an independent sample), by entry id: the index's order of
             // storage does not matter.
-            let m = n.min(REGRESSOR_FIT_ROWS);
+            let m = n.min(rc.fit_rows.max(2));
             let mut x = Vec::with_capacity(m * out_dim);
             let mut t = Vec::with_capacity(m * PAYLOAD_DIM);
             for e in 0..m as u32 {

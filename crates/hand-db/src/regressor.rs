@@ -30,12 +30,16 @@ pub const REGRESSOR_FIT_ROWS: usize = 16_384;
 /// How the regressor is shaped and fitted.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RegressorConfig {
-    /// Random rectified units (default 2,048).
+    /// Random rectified units (default 2,048; at most the fit rows, rounded down to a
+    /// multiple of 8).
     pub hidden: usize,
     /// Inputs each unit sums (default 16).
     pub fan_in: usize,
     /// Ridge strength relative to the mean variance of the units (default 0.01).
     pub ridge: f64,
+    /// Entries the database builder fits it on, the first ones (default
+    /// [`REGRESSOR_FIT_ROWS`]).
+    pub fit_rows: usize,
 }
 
 impl Default for RegressorConfig {
@@ -44,6 +48,7 @@ impl Default for RegressorConfig {
             hidden: 2048,
             fan_in: 16,
             ridge: 1e-2,
+            fit_rows: REGRESSOR_FIT_ROWS,
         }
     }
 }
@@ -138,7 +143,10 @@ impl Regressor {
         if let Some(i) = rows.iter().chain(targets).position(|v| !v.is_finite()) {
             return Err(bad(format!("value {i} of the fit data is not finite")));
         }
-        let (h, k) = (config.hidden, config.fan_in);
+        // No more units than fit rows (rounded down to whole groups of eight): more could not
+        // be told apart by the regression, and small databases fit in a moment.
+        let h = config.hidden.min((m / 8).max(1) * 8);
+        let k = config.fan_in;
         // Inputs centred and scaled to unit spread, so the random offsets are on their scale.
         let mean_in = rows.iter().map(|&v| f64::from(v)).sum::<f64>() / rows.len() as f64;
         let var = rows
@@ -812,6 +820,7 @@ mod tests {
             hidden: 128,
             fan_in: 4,
             ridge: 1e-4,
+            fit_rows: 0,
         };
         let p = Regressor::fit(&rows[..2000 * 8], 8, &t[..4000], 2, &cfg, 1).unwrap();
         // A linear model cannot follow |x − 64| (uncorrelated with x): it leaves ≈ 9.2 RMS on
@@ -831,6 +840,7 @@ mod tests {
             hidden: 64,
             fan_in: 3,
             ridge: 1e-3,
+            fit_rows: 0,
         };
         let a = Regressor::fit(&rows, 8, &t, 2, &cfg, 5).unwrap();
         let b = rayon::ThreadPoolBuilder::new()
@@ -853,6 +863,7 @@ mod tests {
             hidden: 37,
             fan_in: 5,
             ridge: 1e-3,
+            fit_rows: 0,
         };
         let p = Regressor::fit(&rows, 8, &t, 2, &cfg, 9).unwrap();
         let mut scratch = RegressorScratch::default();
@@ -903,6 +914,7 @@ mod tests {
             hidden: 40,
             fan_in: 4,
             ridge: 1e-3,
+            fit_rows: 0,
         };
         let p = Regressor::fit(&rows, 16, &t, 2, &cfg, 3).unwrap();
         assert_eq!(
@@ -941,6 +953,7 @@ mod tests {
             hidden: 8,
             fan_in: 2,
             ridge: 1e-3,
+            fit_rows: 0,
         };
         // More inputs per unit than there are inputs.
         assert!(Regressor::fit(&rows, 8, &t, 2, &cfg, 1).is_err());
