@@ -371,8 +371,9 @@ unsafe fn project_avx2(p: &Projection, x: &[f32], out: &mut [f32]) {
     project_blocks(p, x, out)
 }
 
+/// Whether the CPU has AVX2 (asked once).
 #[cfg(target_arch = "x86_64")]
-fn avx2() -> bool {
+pub(crate) fn avx2() -> bool {
     static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *AVX2.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
 }
@@ -598,7 +599,8 @@ fn orthonormalise(v: &mut [f64], d: usize, k: usize) {
     }
 }
 
-fn splitmix(x: u64) -> u64 {
+/// SplitMix64: the seeded streams of the fits.
+pub(crate) fn splitmix(x: u64) -> u64 {
     let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);

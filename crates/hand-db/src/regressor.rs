@@ -22,7 +22,9 @@
 use rayon::prelude::*;
 
 use crate::DbError;
-use crate::projection::{ridge, sparse_moments};
+#[cfg(target_arch = "x86_64")]
+use crate::projection::avx2;
+use crate::projection::{ridge, sparse_moments, splitmix};
 
 /// Most entries the regressor is fitted on (the first ones; the fit's cost grows with them).
 pub const REGRESSOR_FIT_ROWS: usize = 16_384;
@@ -83,13 +85,6 @@ pub struct Regressor {
 /// Readout row stride for `n` outputs: the next multiple of 8 (whole vector registers).
 fn padded(n: usize) -> usize {
     n.div_ceil(8) * 8
-}
-
-fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// Buffers of one query, reused between queries.
@@ -769,12 +764,6 @@ unsafe fn readout_avx2<const G: usize>(
 
 /// Outputs up to `8 ×` this keep their readout accumulators in registers.
 const READOUT_GROUPS: usize = 4;
-
-#[cfg(target_arch = "x86_64")]
-fn avx2() -> bool {
-    static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *AVX2.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
-}
 
 #[cfg(test)]
 mod tests {
