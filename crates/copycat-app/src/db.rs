@@ -108,6 +108,14 @@ fn print_info(path: &Path, db: &Database) {
         None => println!("  features/entry   {} ({parts})", h.feature_dim),
     }
     println!("  angles/entry     {}", h.payload_dim);
+    match db.regressor() {
+        Some(r) => println!(
+            "  angle regressor  {} units on the {} features (mixed into the tracker's answer)",
+            r.hidden(),
+            r.dim_in()
+        ),
+        None => println!("  angle regressor  none (the tracker answers from its neighbours)"),
+    }
     println!("  seed             {}", h.seed);
     println!("  key postures     {}", h.postures.len());
     println!(

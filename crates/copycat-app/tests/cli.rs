@@ -201,6 +201,11 @@ fn db_info_reports_the_fixture_database() {
         "{stdout}"
     );
     assert!(stdout.contains("angles/entry     22"), "{stdout}");
+    // The fixture's 200 entries give the regressor 200 units (no more than its fit rows).
+    assert!(
+        stdout.contains("angle regressor  200 units on the 128 features"),
+        "{stdout}"
+    );
     // The paper's three layers, the last being the bottom classes.
     let field = |name: &str| {
         stdout
