@@ -17,7 +17,8 @@
 //! whose windows slide by one (unit `j` starts `j` after its group's random start): term `t`
 //! of the eight units is then one contiguous vector load, and a query costs `blocks ×
 //! dim_in` copies, `hidden × fan_in / 8` vector multiply-adds and one `(hidden + dim_in) ×
-//! dim_out` readout, ≈ 5 µs for 2,048 units.
+//! dim_out` readout: 6.0 µs for 2,048 units (criterion `regressor` in copycat-eval's `frame`
+//! bench).
 
 use rayon::prelude::*;
 
@@ -26,7 +27,9 @@ use crate::DbError;
 use crate::projection::avx2;
 use crate::projection::{ridge, sparse_moments, splitmix};
 
-/// Most entries the regressor is fitted on (the first ones; the fit's cost grows with them).
+/// [`RegressorConfig::fit_rows`]'s default: the database builder fits the regressor on the
+/// first this many entries (the fit's cost grows with them; twice as many gave 0.01° on the
+/// default evaluation).
 pub const REGRESSOR_FIT_ROWS: usize = 16_384;
 
 /// How the regressor is shaped and fitted.
