@@ -772,6 +772,16 @@ const READOUT_GROUPS: usize = 4;
 mod tests {
     use super::*;
 
+    /// A test model's shape (the fit rows are the builder's business, not `fit`'s).
+    fn config(hidden: usize, fan_in: usize, ridge: f64) -> RegressorConfig {
+        RegressorConfig {
+            hidden,
+            fan_in,
+            ridge,
+            fit_rows: 0,
+        }
+    }
+
     /// Rows of 8 inputs in 0..=127 and two targets: a linear one and a bent one.
     fn data(m: usize) -> (Vec<f32>, Vec<f32>) {
         let mut s = 7u64;
@@ -808,12 +818,7 @@ mod tests {
     #[test]
     fn learns_linear_and_bent_targets_on_held_out_rows() {
         let (rows, t) = data(3000);
-        let cfg = RegressorConfig {
-            hidden: 128,
-            fan_in: 4,
-            ridge: 1e-4,
-            fit_rows: 0,
-        };
+        let cfg = config(128, 4, 1e-4);
         let p = Regressor::fit(&rows[..2000 * 8], 8, &t[..4000], 2, &cfg, 1).unwrap();
         // A linear model cannot follow |x − 64| (uncorrelated with x): it leaves ≈ 9.2 RMS on
         // that target, ≈ 6.5 over both. The units bend it.
@@ -828,12 +833,7 @@ mod tests {
     #[test]
     fn deterministic_and_round_trips() {
         let (rows, t) = data(600);
-        let cfg = RegressorConfig {
-            hidden: 64,
-            fan_in: 3,
-            ridge: 1e-3,
-            fit_rows: 0,
-        };
+        let cfg = config(64, 3, 1e-3);
         let a = Regressor::fit(&rows, 8, &t, 2, &cfg, 5).unwrap();
         let b = rayon::ThreadPoolBuilder::new()
             .num_threads(3)
@@ -851,12 +851,7 @@ mod tests {
     #[test]
     fn predict_is_the_stored_model() {
         let (rows, t) = data(400);
-        let cfg = RegressorConfig {
-            hidden: 37,
-            fan_in: 5,
-            ridge: 1e-3,
-            fit_rows: 0,
-        };
+        let cfg = config(37, 5, 1e-3);
         let p = Regressor::fit(&rows, 8, &t, 2, &cfg, 9).unwrap();
         let mut scratch = RegressorScratch::default();
         for x in rows.chunks_exact(8).take(50) {
@@ -902,12 +897,7 @@ mod tests {
                 v
             })
             .collect();
-        let cfg = RegressorConfig {
-            hidden: 40,
-            fan_in: 4,
-            ridge: 1e-3,
-            fit_rows: 0,
-        };
+        let cfg = config(40, 4, 1e-3);
         let p = Regressor::fit(&rows, 16, &t, 2, &cfg, 3).unwrap();
         assert_eq!(
             p.grouped.len(),
@@ -941,12 +931,7 @@ mod tests {
     fn bad_inputs_are_refused() {
         let (rows, t) = data(50);
         let cfg = RegressorConfig::default();
-        let small = RegressorConfig {
-            hidden: 8,
-            fan_in: 2,
-            ridge: 1e-3,
-            fit_rows: 0,
-        };
+        let small = config(8, 2, 1e-3);
         // More inputs per unit than there are inputs.
         assert!(Regressor::fit(&rows, 8, &t, 2, &cfg, 1).is_err());
         assert!(Regressor::fit(&rows[..7], 8, &t, 2, &small, 1).is_err());
