@@ -21,7 +21,8 @@ struct Cli {
 enum Command {
     /// Render every key posture (and a few individuals) to PNGs plus a contact sheet.
     Gallery(gallery::Args),
-    /// Regenerate fixtures/render-hashes.txt (blake3 of rendered key postures).
+    /// Regenerate every fixture: fixtures/render-hashes.txt (blake3 of rendered key postures)
+    /// and the small test database fixtures/db/small.ccdb.
     Fixtures(fixtures::Args),
     /// Build the hand database (key postures -> render -> features -> index -> one file).
     Train(train::TrainArgs),

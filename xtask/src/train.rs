@@ -81,7 +81,8 @@ pub struct TrainArgs {
     #[arg(long)]
     pub no_derotate: bool,
     /// Coordinates the features are reduced to before indexing (principal components,
-    /// one byte each); 0 indexes the 1,600 HLAC features as they are (the paper).
+    /// one byte each); 0 indexes the features as they are (2,112 values: the 1,600 HLAC
+    /// counts and the thumbnail's 512; the paper's 1,600 with `--no-thumbnail`).
     #[arg(long, default_value_t = hand_db::DEFAULT_REDUCE)]
     pub reduce: usize,
     /// Reduce by principal components only (no regressed joint angles among the
