@@ -127,6 +127,12 @@ pub fn parse_line(line: &str) -> Result<LogEntry, String> {
     } else {
         let data = data.split('_').next().unwrap_or(data); // `_<len8_dlc>` suffix
         let clean: String = data.chars().filter(|c| *c != '.').collect();
+        // Byte-position slicing below needs one byte per character.
+        if let Some(c) = clean.chars().find(|c| !c.is_ascii_hexdigit()) {
+            return Err(format!(
+                "bad character `{c}` in data `{data}` (hex digits only)"
+            ));
+        }
         if clean.len() % 2 != 0 {
             return Err(format!("odd number of hex digits in `{data}`"));
         }
@@ -407,6 +413,9 @@ mod tests {
             "(1.000000) can0 001##100",
             "(1.000000) can0 800#00",
             "(1.000000) can0 001#0011223344556677889",
+            "(1700000000.000000) can0 123#aé0",
+            "(1.000000) can0 001#0é",
+            "(1.000000) can0 001#+1",
         ] {
             assert!(parse_line(bad).is_err(), "{bad}");
         }
@@ -448,6 +457,13 @@ mod tests {
             w.finish().unwrap();
             let got: Vec<_> = read_log(&path).unwrap().into_iter().map(|e| (e.timestamp, e.frame)).collect();
             proptest::prop_assert_eq!(got, want);
+        }
+
+        /// Any text, valid or not: an entry or an error, never a panic.
+        #[test]
+        fn any_line_parses_or_errs(data in "\\PC{0,24}", id in "[0-9a-fA-Fé]{0,9}") {
+            let _ = parse_line(&format!("(1700000000.000000) can0 {id}#{data}"));
+            let _ = parse_line(&data);
         }
     }
 }

@@ -637,6 +637,11 @@ struct RawMimic {
 
 /// Default streaming rate: the paper's camera/estimation rate (150–160 fps).
 pub const DEFAULT_RATE_HZ: f32 = 150.0;
+/// Slowest accepted streaming rate: below it the watchdogs and rate limits, which act once
+/// per period, would react too late to be a safety net.
+pub const MIN_RATE_HZ: f32 = 1.0;
+/// Fastest accepted streaming rate: a 1 Mbit/s bus carries ≈ 8,000 8-byte frames a second.
+pub const MAX_RATE_HZ: f32 = 10_000.0;
 
 fn finite_pos(src: &Source, v: &Spanned<f32>, field: &str) -> Result<f32, ConfigError> {
     let x = *v.get_ref();
@@ -760,7 +765,17 @@ impl RobotHand {
 
         let (c, _cspan) = split(raw.control);
         let rate_hz = match &c.rate_hz {
-            Some(r) => finite_pos(src, r, "rate_hz")?,
+            Some(r) => {
+                let x = finite_pos(src, r, "rate_hz")?;
+                if !(MIN_RATE_HZ..=MAX_RATE_HZ).contains(&x) {
+                    return Err(src.err(
+                        r.span(),
+                        "rate_hz",
+                        format!("must be in [{MIN_RATE_HZ}, {MAX_RATE_HZ}] Hz, got {x}"),
+                    ));
+                }
+                x
+            }
             None => DEFAULT_RATE_HZ,
         };
         let max_step_ms = match &c.max_step_ms {
@@ -1220,6 +1235,14 @@ fn parse_joint(
         Some(r) => return Err(src.err(r.span(), "ratio", "must be finite and non-zero")),
     };
     let zero_deg = j.zero_deg.unwrap_or(0.0);
+    // NaN would pass every range check below and reach the motor as a NaN target.
+    if !zero_deg.is_finite() {
+        return Err(src.err(
+            whole.clone(),
+            "zero_deg",
+            format!("must be a finite number, got {zero_deg}"),
+        ));
+    }
     let (kp, kd) = match &motor {
         MotorConfig::Mit { ranges, model, .. } => {
             let kp_s = j.kp.as_ref().ok_or_else(|| need("kp"))?;

@@ -240,6 +240,19 @@ fn malformed_hands_name_file_line_and_field() {
             3,
             "policy",
         ),
+        // A rate whose period overflows a Duration, and one too fast for any bus.
+        (
+            "name = \"t\"",
+            "name = \"t\"\n[control]\nrate_hz = 1e-20",
+            3,
+            "rate_hz",
+        ),
+        (
+            "name = \"t\"",
+            "name = \"t\"\n[control]\nrate_hz = 1e6",
+            3,
+            "rate_hz",
+        ),
     ];
     for (from, to, line, field) in cases {
         assert!(GOOD.contains(from), "{from}");
@@ -252,6 +265,12 @@ fn malformed_hands_name_file_line_and_field() {
             (Some(*line), Some(*field)),
             "{to}: {msg}"
         );
+    }
+    // A NaN zero offset would pass every range check and reach the motor.
+    for zero in ["nan", "inf", "-inf"] {
+        let e = parse_err(&GOOD.replace("kd = 0.5", &format!("kd = 0.5\nzero_deg = {zero}")));
+        assert_eq!(e.field(), Some("zero_deg"), "{e}");
+        assert!(e.to_string().contains("finite"), "{e}");
     }
     // Missing field: reported on the joint table, naming the field.
     let e = parse_err(&GOOD.replace("kp = 20.0\n", ""));
