@@ -197,6 +197,22 @@ struct Worker {
     pipeline: FeaturePipeline,
 }
 
+/// `n` zeros, or an error naming `what` if the memory cannot be had (instead of an abort).
+fn zeroed<T: Copy + Default>(n: usize, what: &str) -> Result<Vec<T>, DbError> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n).map_err(|_| {
+        DbError::Config(format!(
+            "cannot allocate {n} values for {what}: not enough memory for this many entries"
+        ))
+    })?;
+    v.resize(n, T::default());
+    Ok(v)
+}
+
+/// Largest [`BuildConfig::chunk`]: a chunk's f32 features are held at once (≈ 8 KiB per
+/// entry), so larger chunks only cost memory.
+pub const MAX_CHUNK: usize = 1 << 20;
+
 /// Builds a database in memory.
 pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
     let start = Instant::now();
@@ -209,8 +225,11 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
             config.entries
         )));
     }
-    if config.chunk == 0 {
-        return Err(DbError::Config("chunk must be at least 1".into()));
+    if !(1..=MAX_CHUNK).contains(&config.chunk) {
+        return Err(DbError::Config(format!(
+            "chunk must lie in 1..={MAX_CHUNK} entries, not {}",
+            config.chunk
+        )));
     }
     if config.sample == 0 {
         return Err(DbError::Config(
@@ -252,9 +271,9 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
     // projected coordinates); only one chunk is ever held as f32, and no rendered image
     // outlives its entry.
     let mut rows = FeatureRows::with_capacity(out_dim, n)?;
-    let mut chunk_features = vec![0f32; config.chunk.min(n) * dim];
-    let mut payloads = vec![0f32; n * PAYLOAD_DIM];
-    let mut individuals = vec![0u32; n];
+    let mut chunk_features = zeroed(config.chunk.min(n) * dim, "a chunk's features")?;
+    let mut payloads = zeroed(n * PAYLOAD_DIM, "the entries' angles")?;
+    let mut individuals = zeroed(n, "the entries' individuals")?;
     let shapes: Vec<_> = (0..config.sampling.individuals as u32)
         .map(|i| individual_shape(config.seed, i))
         .collect();

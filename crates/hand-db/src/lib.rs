@@ -17,15 +17,18 @@ use serde::{Deserialize, Serialize};
 use som_index::{EntryId, Index};
 
 pub use build::{
-    BuildConfig, BuildReport, DEFAULT_BEAM, DEFAULT_BOTTOM_BEAM, DEFAULT_REDUCE, MAX_TOP_CLASSES,
-    StageTimes, build, default_index, default_pipeline, layer_fanouts_for, peak_rss_kib,
+    BuildConfig, BuildReport, DEFAULT_BEAM, DEFAULT_BOTTOM_BEAM, DEFAULT_REDUCE, MAX_CHUNK,
+    MAX_TOP_CLASSES, StageTimes, build, default_index, default_pipeline, layer_fanouts_for,
+    peak_rss_kib,
 };
 pub use format::{FORMAT_VERSION, MAGIC, OLDEST_READABLE_VERSION};
 pub use projection::{FIT_ROWS, MAX_COORDINATE, Projection};
 pub use regressor::{
     REGRESSOR_FIT_ROWS, Regressor, RegressorConfig, RegressorParts, RegressorScratch,
 };
-pub use sampling::{Sampling, entry_look, entry_pose, individual_shape, mix_seed};
+pub use sampling::{
+    MAX_INDIVIDUALS, MAX_JITTER_DEG, Sampling, entry_look, entry_pose, individual_shape, mix_seed,
+};
 pub use spec::{ContourSpec, LocaliseSpec, PipelineSpec};
 /// The default [`BuildConfig::sample`]: up to this many entries the index is self-organised
 /// all together; beyond, from a sample (`som_index::Index::build_sampled`).
@@ -174,6 +177,27 @@ impl Database {
                 header.payload_dim,
                 index.feature_dim(),
                 index.payload_dim()
+            )));
+        }
+        if header.payload_dim != PAYLOAD_DIM {
+            return Err(mismatch(format!(
+                "entries hold {} angles; a hand database holds {PAYLOAD_DIM}",
+                header.payload_dim
+            )));
+        }
+        if let Some(bad) = individuals
+            .iter()
+            .position(|&i| i as usize >= header.sampling.individuals)
+        {
+            return Err(mismatch(format!(
+                "entry {bad} belongs to individual {}, but the header draws {} individuals",
+                individuals[bad], header.sampling.individuals
+            )));
+        }
+        if let Some(h) = header.projection.filter(|h| h.regressed > h.to) {
+            return Err(mismatch(format!(
+                "the header records {} regressed angles among {} coordinates",
+                h.regressed, h.to
             )));
         }
         let computed = FeaturePipeline::new(header.pipeline.into())?.feature_len();

@@ -56,12 +56,26 @@ impl Default for Sampling {
     }
 }
 
+/// Most individuals a database may draw: each one's hand shape is made before the entries,
+/// and entry ids of individuals are 32-bit.
+pub const MAX_INDIVIDUALS: usize = 1 << 20;
+
+/// Largest per-joint jitter, degrees: wider than any joint's range, so a larger value only
+/// pins more entries to the limits (and a huge one would overflow the random draw).
+pub const MAX_JITTER_DEG: f32 = 360.0;
+
 impl Sampling {
     /// Checks the ranges against the number of key postures.
     pub fn validate(&self, postures: usize) -> Result<(), DbError> {
         let bad = |m: String| Err(DbError::Config(m));
         if self.individuals == 0 {
             return bad("individuals must be at least 1".into());
+        }
+        if self.individuals > MAX_INDIVIDUALS {
+            return bad(format!(
+                "individuals must be at most {MAX_INDIVIDUALS}, not {}",
+                self.individuals
+            ));
         }
         if !(2..=3).contains(&self.max_blend) {
             return bad(format!("max_blend must be 2 or 3, not {}", self.max_blend));
@@ -75,8 +89,11 @@ impl Sampling {
         if !(0.0..=1.0).contains(&self.triple_fraction) {
             return bad("triple_fraction must lie in [0, 1]".into());
         }
-        if !(self.jitter_deg.is_finite() && self.jitter_deg >= 0.0) {
-            return bad("jitter_deg must be finite and >= 0".into());
+        if !(0.0..=MAX_JITTER_DEG).contains(&self.jitter_deg) {
+            return bad(format!(
+                "jitter_deg must lie in [0, {MAX_JITTER_DEG}], not {}",
+                self.jitter_deg
+            ));
         }
         if !(0.0..=1.0).contains(&self.varied_look) {
             return bad("varied_look must lie in [0, 1]".into());

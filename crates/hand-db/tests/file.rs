@@ -174,6 +174,26 @@ fn invalid_build_options_are_errors() {
     c.sampling.max_blend = 2;
     c.sampling.individuals = 0;
     assert!(matches!(hand_db::build(&c), Err(DbError::Config(_))));
+    // Sizes that used to overflow, truncate or abort: each a clear error.
+    let config_err = |c: &BuildConfig, says: &str| match hand_db::build(c) {
+        Err(DbError::Config(m)) => assert!(m.contains(says), "{m}"),
+        other => panic!("{says}: {:?}", other.map(|_| ())),
+    };
+    c.sampling.individuals = (1 << 32) + 1;
+    config_err(&c, "individuals");
+    c.sampling.individuals = 4;
+    c.sampling.jitter_deg = 3e38;
+    config_err(&c, "jitter_deg");
+    c.sampling.jitter_deg = f32::NAN;
+    config_err(&c, "jitter_deg");
+    c.sampling.jitter_deg = 0.0;
+    c.chunk = usize::MAX / 16;
+    config_err(&c, "chunk");
+    c.chunk = 37;
+    c.entries = u32::MAX as usize;
+    c.reduce = 0;
+    let e = hand_db::build(&c).map(|_| ()).unwrap_err();
+    assert!(e.to_string().contains("cannot allocate"), "{e}");
 }
 
 #[test]
@@ -436,4 +456,62 @@ fn version_1_files_still_load_and_damaged_projections_are_named() {
         err.contains("corrupt") && err.contains("projection"),
         "{err}"
     );
+}
+
+/// `v3` with `from` replaced by `to` in its header and a fresh checksum.
+fn with_header(v3: &[u8], from: &str, to: &str) -> Vec<u8> {
+    let (index_at, _, _, _, body) = layout(v3);
+    let header = String::from_utf8(body[16..index_at].to_vec()).unwrap();
+    assert!(header.contains(from), "{from} in {header}");
+    let header = header.replace(from, to);
+    let mut out = body[..12].to_vec();
+    out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend_from_slice(&body[index_at..]);
+    let sum = blake3::hash(&out);
+    out.extend_from_slice(sum.as_bytes());
+    out
+}
+
+#[test]
+fn parts_that_disagree_with_a_hand_database_are_refused() {
+    let (db, _) = hand_db::build(&small_config(60, 5)).unwrap();
+    let bytes = db.to_bytes();
+    // The untouched image loads: the edits below are what is refused.
+    Database::from_bytes(&with_header(&bytes, "\"seed\":5", "\"seed\":5")).unwrap();
+    for (from, to, says) in [
+        // Entries of individuals 0..=3 in a header that draws 2.
+        ("\"individuals\":4", "\"individuals\":2", "individual"),
+        // More regressed angles than coordinates.
+        ("\"regressed\":22", "\"regressed\":200", "regressed"),
+    ] {
+        let e = Database::from_bytes(&with_header(&bytes, from, to)).unwrap_err();
+        assert!(matches!(e, DbError::Corrupt { .. }), "{e}");
+        assert!(e.to_string().contains(says), "{e}");
+    }
+    // An index whose entries hold 3 values, with a header that agrees: not a hand database.
+    let n = db.len();
+    let h = db.header().clone();
+    let features: Vec<f32> = (0..n as u32)
+        .flat_map(|e| db.index().feature(e).to_vec())
+        .collect();
+    let payloads: Vec<f32> = (0..n * 3).map(|i| (i % 90) as f32).collect();
+    let three = som_index::Index::build(
+        &features,
+        h.feature_dim,
+        &payloads,
+        3,
+        &hand_db::default_index(),
+    )
+    .unwrap();
+    let mut h3 = h;
+    h3.payload_dim = 3;
+    let e = Database::new(
+        h3,
+        three,
+        db.individuals().to_vec(),
+        db.projection().cloned(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("3 angles"), "{e}");
 }

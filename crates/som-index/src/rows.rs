@@ -37,10 +37,18 @@ impl FeatureRows {
                 "feature rows need a dimension of at least 1".into(),
             ));
         }
+        let mut bytes = Vec::new();
+        // A failed reservation is an error to report, not an abort.
+        let want = rows.saturating_mul(dim);
+        bytes.try_reserve_exact(want).map_err(|_| {
+            IndexError::Config(format!(
+                "cannot allocate {want} bytes for {rows} feature rows of {dim} values"
+            ))
+        })?;
         Ok(Self {
             dim,
             len: 0,
-            bytes: Vec::with_capacity(rows.saturating_mul(dim)),
+            bytes,
             floats: Vec::new(),
             is_floats: false,
         })
