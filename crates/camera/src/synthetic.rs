@@ -84,17 +84,16 @@ impl SyntheticConfig {
         if !(0.0..=1.0).contains(&self.jump_probability) {
             return bad("jump_probability must lie in [0, 1]");
         }
-        if !(self.joint_offset_deg.is_finite() && self.joint_offset_deg >= 0.0) {
-            return bad("joint_offset_deg must be finite and >= 0");
-        }
-        for (name, v) in [
-            ("max_shift_px", self.max_shift_px),
-            ("max_scale_change", self.max_scale_change),
-            ("max_rotation_deg", self.max_rotation_deg),
+        // Upper bounds beyond any meaningful value, so a draw in ±bound stays finite.
+        for (name, v, max) in [
+            ("joint_offset_deg", self.joint_offset_deg, 360.0),
+            ("max_shift_px", self.max_shift_px, 10_000.0),
+            ("max_scale_change", self.max_scale_change, 1.0),
+            ("max_rotation_deg", self.max_rotation_deg, 360.0),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
+            if !(0.0..=max).contains(&v) {
                 return Err(CameraError::Config(format!(
-                    "{name} must be finite and >= 0"
+                    "{name} must lie in [0, {max}], not {v}"
                 )));
             }
         }

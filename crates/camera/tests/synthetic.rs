@@ -109,6 +109,19 @@ fn invalid_configurations_are_refused() {
             joint_offset_deg: f32::NAN,
             ..SyntheticConfig::default()
         },
+        // Finite, but a draw in ± this overflows: these used to panic in the sampler.
+        SyntheticConfig {
+            joint_offset_deg: 3e38,
+            ..SyntheticConfig::default()
+        },
+        SyntheticConfig {
+            max_shift_px: 3e38,
+            ..SyntheticConfig::default()
+        },
+        SyntheticConfig {
+            max_rotation_deg: 3e38,
+            ..SyntheticConfig::default()
+        },
     ] {
         assert!(SyntheticSource::new(bad, p.clone()).is_err());
     }
