@@ -97,7 +97,7 @@ fn print_info(path: &Path, db: &Database) {
             "  features/entry   {} (the pipeline's {} = {parts}, reduced to {} principal components{} fitted on {} entries)",
             h.feature_dim,
             p.from,
-            p.to - p.regressed,
+            p.to.saturating_sub(p.regressed),
             if p.regressed > 0 {
                 format!(" + {} regressed angles", p.regressed)
             } else {
@@ -120,7 +120,10 @@ fn print_info(path: &Path, db: &Database) {
     println!("  key postures     {}", h.postures.len());
     println!(
         "  individuals      {}",
-        db.individuals().iter().max().map_or(0, |m| m + 1)
+        db.individuals()
+            .iter()
+            .max()
+            .map_or(0, |&m| u64::from(m) + 1)
     );
     println!("  bottom classes   {classes}");
     let layers: Vec<String> = index.layer_sizes().iter().map(|n| n.to_string()).collect();

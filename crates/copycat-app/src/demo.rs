@@ -74,7 +74,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let mut err_count = 0u64;
     let mut window_err = 0.0f64;
     let mut window_n = 0u64;
-    let mut latencies = Vec::with_capacity(args.frames);
+    // Reserved up to a bound: `--frames` may ask for a run longer than memory holds.
+    let mut latencies = Vec::with_capacity(args.frames.min(1 << 20));
     let mut robot_err_max = 0.0f32;
     let mut k = 0u32;
     let mut interrupted = false;

@@ -244,14 +244,18 @@ fn latency(mut us: Vec<f64>) -> Latency {
     }
 }
 
+/// Most held-out frames an evaluation takes: it keeps them all in memory (≈ 77 KB each at
+/// 320×240), so this is ≈ 8 GB.
+pub const MAX_FRAMES: usize = 100_000;
+
 /// Renders the held-out frames with their truth.
 pub fn held_out_frames(
     db: &Database,
     config: &SyntheticConfig,
 ) -> Result<(Vec<GreyFrame>, Vec<camera::Truth>), EvalError> {
     let mut source = SyntheticSource::new(config.clone(), postures_of(db)?)?;
-    let mut frames = Vec::with_capacity(config.frames);
-    let mut truths = Vec::with_capacity(config.frames);
+    let mut frames = Vec::with_capacity(config.frames.min(MAX_FRAMES));
+    let mut truths = Vec::with_capacity(config.frames.min(MAX_FRAMES));
     let mut frame = GreyFrame::default();
     while source.next_into(&mut frame)? {
         frames.push(frame.clone());
@@ -302,8 +306,11 @@ pub fn run(opts: &EvalOptions) -> Result<EvalReport, EvalError> {
 
 /// The evaluation on an already loaded database; returns the report and the per-frame series.
 pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series), EvalError> {
-    if opts.synthetic.frames == 0 {
-        return Err(EvalError::Options("frames must be at least 1".into()));
+    if !(1..=MAX_FRAMES).contains(&opts.synthetic.frames) {
+        return Err(EvalError::Options(format!(
+            "frames must lie in 1..={MAX_FRAMES} (every held-out frame is kept in memory), not {}",
+            opts.synthetic.frames
+        )));
     }
     let (frames, truths) = held_out_frames(db, &opts.synthetic)?;
     let index = db.index();

@@ -143,4 +143,8 @@ fn missing_database_and_bad_options_are_errors() {
     let mut opts = small_options();
     opts.synthetic.frames = 0;
     assert!(evaluate(&db, &opts).is_err());
+    // More frames than memory holds: refused up front, not a capacity-overflow panic.
+    opts.synthetic.frames = usize::MAX;
+    let err = evaluate(&db, &opts).map(|_| ()).unwrap_err();
+    assert!(err.to_string().contains("frames must lie in"), "{err}");
 }
