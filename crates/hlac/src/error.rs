@@ -105,4 +105,14 @@ pub enum HlacError {
         /// Frame height.
         height: usize,
     },
+    /// A frame (or reduced region) so large that a block's pixel sum would overflow.
+    #[error("frame {width}x{height} is too large: sides up to {max_side} pixels are reduced")]
+    FrameTooLarge {
+        /// Frame width.
+        width: usize,
+        /// Frame height.
+        height: usize,
+        /// The longest side accepted here.
+        max_side: usize,
+    },
 }

@@ -24,7 +24,7 @@ pub use extractor::Hlac;
 pub use kernel::Kernel;
 pub use localise::{LocaliseConfig, Localiser, Located};
 pub use masks::{MASKS, PATTERN_COUNT, order};
-pub use pipeline::{FeaturePipeline, PipelineConfig, frame_features};
+pub use pipeline::{FeaturePipeline, MAX_FRAME_SIDE, PipelineConfig, frame_features};
 pub use reduce::{
     ReduceScratch, SquareRegion, TurnedScratch, TurnedSquare, reduce_into, reduce_turned_into,
 };

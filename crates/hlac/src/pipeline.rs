@@ -87,6 +87,10 @@ impl PipelineConfig {
     }
 }
 
+/// Longest frame side the pipeline takes (camera frames are far smaller; the reduction's
+/// 32-bit block sums hold a 64×64 reduction of frames up to 262,656 pixels a side).
+pub const MAX_FRAME_SIDE: usize = 65_536;
+
 /// Grey frame → feature vector, with every buffer owned and reused: after the first frame
 /// (of a given size) no call allocates.
 ///
@@ -151,6 +155,13 @@ impl FeaturePipeline {
             return Err(HlacError::EmptyFrame {
                 width: frame.width(),
                 height: frame.height(),
+            });
+        }
+        if frame.width().max(frame.height()) > MAX_FRAME_SIDE {
+            return Err(HlacError::FrameTooLarge {
+                width: frame.width(),
+                height: frame.height(),
+                max_side: MAX_FRAME_SIDE,
             });
         }
         self.last_located = self.localiser.as_mut().and_then(|l| l.locate(frame));

@@ -77,6 +77,10 @@ fn blocks(side: usize, n: usize, out: &mut Vec<(usize, usize, f32)>) {
     }
 }
 
+/// Longest block side whose pixel sum (at most 255 per pixel) fits the reduction's 32-bit
+/// sums: 255 · 4104² < 2³².
+const MAX_BLOCK_SIDE: usize = 4104;
+
 /// Eq. (1): reduces `region` of `frame` to a `size`×`size` image of block means (rounded to
 /// the nearest integer, ties to even), written row-major into `out` (`size * size` bytes).
 ///
@@ -277,6 +281,15 @@ fn reduce_body(
             },
             value: "0".into(),
             reason: "must be at least 1",
+        });
+    }
+    // Block sums are 32-bit: a block of b×b pixels sums to at most 255·b².
+    let max_side = MAX_BLOCK_SIDE * size;
+    if region.side > max_side {
+        return Err(HlacError::FrameTooLarge {
+            width: frame.width(),
+            height: frame.height(),
+            max_side,
         });
     }
     let expected = size * size;

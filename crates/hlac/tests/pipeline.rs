@@ -137,6 +137,37 @@ fn reduction_works_for_any_size() {
 }
 
 #[test]
+fn frames_too_large_for_the_sums_are_errors_not_wrapped_features() {
+    // A block's 32-bit sum holds 4,104² pixels of 255: one block of a 4,104-pixel row is
+    // still reduced exactly, one of 4,105 pixels is refused.
+    let mut scratch = ReduceScratch::new();
+    let mut one = [0u8; 1];
+    for (w, ok) in [(4104, true), (4105, false)] {
+        let f = vec![255u8; w];
+        let view = GrayView::new(&f, w, 1).unwrap();
+        let r = reduce_into(view, SquareRegion::paper(w, 1), 1, &mut one, &mut scratch);
+        match r {
+            Ok(()) if ok => assert_eq!(one[0], 255),
+            Err(hlac::HlacError::FrameTooLarge { max_side, .. }) if !ok => {
+                assert_eq!(max_side, 4104)
+            }
+            other => panic!("{w}: {other:?}"),
+        }
+    }
+    // The pipeline refuses a frame with a side over MAX_FRAME_SIDE, whatever its config.
+    let w = hlac::MAX_FRAME_SIDE + 1;
+    let f = vec![200u8; w];
+    for cfg in [PipelineConfig::default(), PipelineConfig::localised()] {
+        let mut p = FeaturePipeline::new(cfg).unwrap();
+        let mut out = vec![0f32; p.feature_len()];
+        let e = p
+            .features(GrayView::new(&f, w, 1).unwrap(), &mut out)
+            .unwrap_err();
+        assert!(e.to_string().contains("too large"), "{e}");
+    }
+}
+
+#[test]
 fn contour_is_independent_of_lighting_and_polarity() {
     let (w, h) = (320, 240);
     let base = features(
