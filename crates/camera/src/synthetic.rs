@@ -88,7 +88,6 @@ impl SyntheticConfig {
         for (name, v, max) in [
             ("joint_offset_deg", self.joint_offset_deg, 360.0),
             ("max_shift_px", self.max_shift_px, 10_000.0),
-            ("max_scale_change", self.max_scale_change, 1.0),
             ("max_rotation_deg", self.max_rotation_deg, 360.0),
         ] {
             if !(0.0..=max).contains(&v) {
@@ -97,8 +96,11 @@ impl SyntheticConfig {
                 )));
             }
         }
-        if self.max_scale_change >= 0.5 {
-            return bad("max_scale_change must be below 0.5");
+        if !(0.0..0.5).contains(&self.max_scale_change) {
+            return Err(CameraError::Config(format!(
+                "max_scale_change must lie in [0, 0.5), not {}",
+                self.max_scale_change
+            )));
         }
         if !(2..=3).contains(&self.max_blend) {
             return bad("max_blend must be 2 or 3");
