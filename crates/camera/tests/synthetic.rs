@@ -122,6 +122,10 @@ fn invalid_configurations_are_refused() {
             max_rotation_deg: 3e38,
             ..SyntheticConfig::default()
         },
+        SyntheticConfig {
+            max_scale_change: 0.5,
+            ..SyntheticConfig::default()
+        },
     ] {
         assert!(SyntheticSource::new(bad, p.clone()).is_err());
     }
