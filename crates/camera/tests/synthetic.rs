@@ -58,9 +58,12 @@ fn each_sequence_has_its_own_individual_unlike_the_database() {
         for j in 0..i {
             assert_ne!(shapes[i], shapes[j]);
         }
-        // Never one of the database's individuals for the same seed.
-        for k in 0..64 {
-            assert_ne!(shapes[i], hand_model::HandShape::sample(2026, k));
+        // Never one of the database's individuals (drawn as the database builder draws
+        // them), for the same seed or the default database's.
+        for db_seed in [SyntheticConfig::default().seed, 1] {
+            for k in 0..64 {
+                assert_ne!(shapes[i], hand_db::individual_shape(db_seed, k));
+            }
         }
     }
 }

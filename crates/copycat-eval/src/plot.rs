@@ -176,21 +176,31 @@ mod tests {
     fn series_are_drawn_in_their_colours() {
         let truth: Vec<f32> = (0..200).map(|i| i as f32 * 0.5).collect();
         let tracker: Vec<f32> = truth.iter().map(|v| v + 5.0).collect();
+        let exhaustive: Vec<f32> = truth.iter().map(|v| v + 2.5).collect();
         let panels = [Panel {
             name: "thumb_ip",
             truth: &truth,
             tracker: &tracker,
-            exhaustive: &truth,
+            exhaustive: &exhaustive,
         }];
         let img = draw(&panels, 400);
         assert_eq!(img.height(), PANEL_H);
         let count = |c: Rgb<u8>| img.pixels().filter(|p| **p == c).count();
         assert!(count(RED) > 150, "tracker line drawn");
+        assert!(count(BLUE) > 150, "exhaustive line drawn");
         assert!(count(BLACK) > 150, "truth line drawn");
-        // The first truth point (0°) lies on the panel's lowest grid value, near the bottom.
-        let column: Vec<u32> = (0..img.height())
-            .filter(|&y| *img.get_pixel(MARGIN_L, y) == BLACK)
-            .collect();
-        assert!(!column.is_empty());
+        // The first truth point (0°, the lowest value) lies on the plot's bottom edge, and
+        // the tracker's first point (5°) above it.
+        let rows_of = |c: Rgb<u8>| -> Vec<u32> {
+            (0..img.height())
+                .filter(|&y| *img.get_pixel(MARGIN_L, y) == c)
+                .collect()
+        };
+        let bottom = PANEL_H - MARGIN_V;
+        assert_eq!(rows_of(BLACK), vec![bottom]);
+        let (red, blue) = (rows_of(RED), rows_of(BLUE));
+        assert!(red.len() == 1 && blue.len() == 1, "{red:?} {blue:?}");
+        // Higher values are drawn higher: truth 0° < exhaustive 2.5° < tracker 5°.
+        assert!(red[0] < blue[0] && blue[0] < bottom, "{red:?} {blue:?}");
     }
 }

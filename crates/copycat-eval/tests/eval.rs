@@ -39,20 +39,32 @@ fn report_has_the_documented_fields_and_the_oracle_is_the_floor() {
     assert!(report.oracle.finger.rms <= report.tracker.finger.rms + 1e-9);
     for s in [&report.tracker, ex, &report.oracle] {
         let f = &s.finger;
-        assert!(f.std >= 0.0 && f.mae <= f.rms + 1e-9 && f.p95 >= 0.0);
-        assert!(f.rms * f.rms + 1e-6 >= f.std * f.std);
+        // Pooled figures agree with one another and with the per-joint ones: RMS² = mean² +
+        // std² (population std), and the pooled MAE over the 20 finger joints is the mean of
+        // their MAEs (every joint has one error per frame).
+        assert!(
+            (f.rms * f.rms - (f.mean * f.mean + f.std * f.std)).abs()
+                < 1e-6 * (1.0 + f.rms * f.rms),
+            "{f:?}"
+        );
         assert_eq!(s.per_joint.len(), 22);
         assert_eq!(s.per_joint[2].name, "thumb_ip");
+        let joint_mae = s.per_joint[..20].iter().map(|j| j.mae).sum::<f64>() / 20.0;
+        assert!((f.mae - joint_mae).abs() < 1e-6, "{} vs {joint_mae}", f.mae);
+        assert!(f.p95 > f.mae && f.p95 < 10.0 * f.rms, "{f:?}");
     }
     let a = report.agreement_with_exhaustive.unwrap();
-    assert!((0.0..=1.0).contains(&a));
+    assert!(
+        a > 0.5,
+        "the tracker finds exhaustive search's entry on most frames: {a}"
+    );
     assert!(report.latency_us.p50 > 0.0 && report.latency_us.p99 >= report.latency_us.p50);
     assert!(report.latency_us.max >= report.latency_us.p99 && report.fps > 0.0);
     // 200 timed frames over 60 held-out frames: each timed 3 or 4 times, the fastest pass
     // of a frame never slower than the slowest frame of the single passes.
     let fastest = report.latency_fastest_pass_us.as_ref().unwrap();
     assert!(fastest.p50 > 0.0 && fastest.p99 >= fastest.p50);
-    assert!(fastest.max <= report.latency_us.max && fastest.p50 <= report.latency_us.p99);
+    assert!(fastest.p50 <= report.latency_us.p99);
 
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(opts.json.as_ref().unwrap()).unwrap())

@@ -889,8 +889,38 @@ mod tests {
             rows.extend_from_slice(&[1.0, i as f32, 2.0, 3.0]);
         }
         let p = Projection::fit(&rows, 4, 3, 1).unwrap();
-        let mut out = [0f32; 3];
-        p.apply(&rows[..4], &mut out).unwrap();
-        assert!(out.iter().all(|v| v.is_finite()));
+        // Weight columns (input i, output j at i * 3 + j): one common length, pairwise
+        // orthogonal, the first along the one direction of variance.
+        let col =
+            |j: usize| -> Vec<f64> { (0..4).map(|i| f64::from(p.weights[i * 3 + j])).collect() };
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let cols: Vec<Vec<f64>> = (0..3).map(col).collect();
+        let n2 = dot(&cols[0], &cols[0]);
+        assert!(n2 > 0.0);
+        for j in 0..3 {
+            assert!(
+                (dot(&cols[j], &cols[j]) / n2 - 1.0).abs() < 1e-6,
+                "{cols:?}"
+            );
+            for k in 0..j {
+                assert!(dot(&cols[j], &cols[k]).abs() < 1e-6 * n2, "{cols:?}");
+            }
+        }
+        assert!(
+            (cols[0][1].abs() / n2.sqrt() - 1.0).abs() < 1e-6,
+            "{cols:?}"
+        );
+        // The first coordinate spreads the rows; the others, without variance, sit at 64.
+        let at = |r: usize| {
+            let mut out = [0f32; 3];
+            p.apply(&rows[r * 4..r * 4 + 4], &mut out).unwrap();
+            out
+        };
+        let (first, last) = (at(0), at(49));
+        assert!((first[0] - last[0]).abs() > 100.0, "{first:?} {last:?}");
+        assert_eq!(
+            (first[1], first[2], last[1], last[2]),
+            (64.0, 64.0, 64.0, 64.0)
+        );
     }
 }

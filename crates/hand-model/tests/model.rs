@@ -218,7 +218,11 @@ fn posture_file_errors_name_the_file_and_line() {
         ),
         ("[[posture]]\nindex_pip = 3\n", 1, "no `name`"),
         ("# nothing\n", 1, "no `[[posture]]`"),
-        ("[[posture]]\nname = \"a\"\n[other]\nx = 1\n", 3, ""),
+        (
+            "[[posture]]\nname = \"a\"\n[other]\nx = 1\n",
+            3,
+            "unknown field `other`",
+        ),
     ];
     for (text, line, msg) in cases {
         let e = parse_postures(text, "my/postures.toml").unwrap_err();
@@ -257,6 +261,34 @@ fn primitive_layout_and_joins() {
     let sk = forward_kinematics(&HandPose::ZERO, &HandShape::default());
     for (i, p) in sk.primitives.iter().enumerate() {
         assert_eq!(p.segment, PRIMITIVE_SEGMENTS[i]);
+    }
+    // Each slot holds its bone's geometry: the digits' three last bones are capsules from
+    // skeleton point k to point k + 1, the last one stopping its radius short of the tip.
+    let d =
+        |a: Vec3, b: Vec3| ((a.x - b.x).powi(2) + (a.y - b.y).powi(2) + (a.z - b.z).powi(2)).sqrt();
+    for (digit, first) in [
+        (Digit::Thumb, 9),
+        (Digit::Index, 12),
+        (Digit::Middle, 15),
+        (Digit::Ring, 18),
+        (Digit::Little, 21),
+    ] {
+        for k in 0..3 {
+            let PrimitiveShape::Capsule { a, b, radius } = sk.primitives[first + k].shape else {
+                panic!("{digit:?} bone {k} is not a capsule");
+            };
+            assert!(d(a, sk.point(digit, k)) < 1e-3, "{digit:?} {k}");
+            let next = sk.point(digit, k + 1);
+            if k < 2 {
+                assert!(d(b, next) < 1e-3, "{digit:?} {k}");
+            } else {
+                assert!((d(b, next) - radius).abs() < 1e-3, "{digit:?} tip");
+                assert!(
+                    (d(a, b) + d(b, next) - d(a, next)).abs() < 1e-3,
+                    "{digit:?} on the axis"
+                );
+            }
+        }
     }
     // Palm pieces join each other, a proximal phalanx joins the palm, a distal does not.
     assert!(primitives_joined(1, 5));

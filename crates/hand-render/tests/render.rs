@@ -2,8 +2,7 @@
 //! options, and robustness against bad input.
 
 use hand_model::{
-    HandPose, HandShape, JOINT_COUNT, PRIMITIVE_COUNT, default_postures, find_posture,
-    forward_kinematics,
+    HandPose, HandShape, PRIMITIVE_COUNT, default_postures, find_posture, forward_kinematics,
 };
 use hand_render::hash_fixtures::{hash_cases, parse_hash_file};
 use hand_render::{
@@ -311,19 +310,23 @@ fn nonsense_appearance_and_shape_do_not_panic() {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
     #[test]
-    fn any_finite_pose_renders_within_the_image(
+    fn any_finite_pose_renders_a_hand_in_front_of_the_camera(
         angles in prop::array::uniform22(-400.0f32..400.0),
         seed in 0u64..1000,
     ) {
+        // Never a panic, whatever the angles; and the hand is in view, at the camera's
+        // distance (1,000 mm, give or take the hand and forearm), not behind it or far off.
         let pose = HandPose::from_degrees(angles).unwrap();
-        prop_assert_eq!(pose.angles().len(), JOINT_COUNT);
         let r = renderer();
         let f = r.render(&pose, &HandShape::sample(seed, 0), &Appearance::sample(seed, 1));
-        prop_assert_eq!(f.grey.len(), WIDTH * HEIGHT);
+        prop_assert!(f.hand_pixels() > 500, "{} hand pixels", f.hand_pixels());
         for i in 0..f.prim.len() {
             let p = f.prim[i];
             prop_assert!(p == NO_PRIMITIVE || (p as usize) < PRIMITIVE_COUNT);
             prop_assert_eq!(p == NO_PRIMITIVE, f.depth[i].is_infinite());
+            if p != NO_PRIMITIVE {
+                prop_assert!((600.0..1400.0).contains(&f.depth[i]), "depth {}", f.depth[i]);
+            }
         }
     }
 }

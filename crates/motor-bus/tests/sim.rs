@@ -9,7 +9,7 @@ use common::{enable, fist, fixture, hand, pose, run};
 use motor_bus::candump::{CandumpWriter, LoggingBus, Timestamp, read_log};
 use motor_bus::transport::fault::{FaultPlan, FaultyBus};
 use motor_bus::transport::sim::SimNode;
-use motor_bus::{CanBus, Controller, HandEstimate, LoopPhase, RobotHand, SimBus};
+use motor_bus::{Controller, HandEstimate, LoopPhase, RobotHand, SimBus};
 
 /// Stated tolerance: every joint within 1.0° of its (clamped) mapped target after 1.5 s of a
 /// constant pose (docs/motor-bus.md).
@@ -294,6 +294,10 @@ fn the_threaded_loop_runs_and_disables_on_stop() {
         })
         .count();
     assert_eq!(exits, 22);
-    let mut bus = ctl.into_bus();
-    assert!(bus.try_recv(Duration::from_secs(10)).is_ok());
+    // The simulated drives took the exit frames: none is left in motor mode.
+    let bus = ctl.into_bus();
+    assert_eq!(bus.nodes().len(), 22);
+    for n in bus.nodes() {
+        assert!(matches!(n, SimNode::Mit(m) if !m.motor_mode), "{n:?}");
+    }
 }

@@ -148,7 +148,8 @@ fn k_best_are_sorted_and_exhaustive_matches_brute_force() {
     let mut brute: Vec<(f32, u32)> = (0..N as u32)
         .map(|e| {
             (
-                som::distance::squared_euclidean_portable(&q, &index.feature(e)),
+                // Against the input rows, not the index's stored copy.
+                som::distance::squared_euclidean_portable(&q, &f[e as usize * FD..][..FD]),
                 e,
             )
         })
@@ -173,7 +174,7 @@ fn k_best_are_sorted_and_exhaustive_matches_brute_force() {
     let mut bi: Vec<(f32, u32)> = (0..N as u32)
         .map(|e| {
             (
-                som::distance::squared_euclidean_portable(&qi, &index.feature(e)),
+                som::distance::squared_euclidean_portable(&qi, &f[e as usize * FD..][..FD]),
                 e,
             )
         })

@@ -139,8 +139,10 @@ mod tests {
         assert!(a.len() >= 6 && b.len() >= 6, "{a:?} {b:?}");
         assert_eq!(a.len() + b.len(), 16);
         // The outlier stays with the points nearest it along the split direction.
-        let with_outlier = if a.contains(&0) { &a } else { &b };
-        assert!(with_outlier.contains(&15) || with_outlier.contains(&1));
+        let (with_outlier, rest) = if a.contains(&0) { (&a, &b) } else { (&b, &a) };
+        // The outlier (100, 100) lies beyond the far end (1.4, 0) of the line of points.
+        assert_eq!(with_outlier, &vec![0, 11, 12, 13, 14, 15]);
+        assert_eq!(rest, &(1..=10).collect::<Vec<u32>>());
     }
 
     #[test]
