@@ -2,11 +2,12 @@
 //! spend their time in.
 //!
 //! On x86-64 with AVX-512F (compilers from Rust 1.89) or AVX2 and FMA, probed once at run
-//! time, an explicit SIMD kernel with four independent accumulators is used; elsewhere a
-//! portable kernel with eight accumulators that the compiler vectorises. The portable kernel is the reference the fast one is tested against.
-//! Each is deterministic: its summation order depends only on the vector length (so results
-//! are identical whatever the thread count; they may differ in the last bits between CPUs
-//! that pick different kernels).
+//! time, an explicit SIMD kernel is used; elsewhere a portable one. All of them add in one
+//! order that depends only on the vector length (fused multiply-adds into 64 partial sums,
+//! then a fixed tree), so a distance, and so a trained map or a search answer, is
+//! bit-identical whatever the thread count and whichever kernel the CPU picks; the tests hold
+//! every kernel the CPU can run to the portable one, bit for bit. The byte-row kernels
+//! ([`squared_euclidean_bytes_bounded`]) sum exactly in integers.
 
 use std::sync::OnceLock;
 
@@ -70,26 +71,113 @@ pub fn squared_euclidean_u8_bounded(a: &[f32], b: &[u8], bound: f32) -> f32 {
 
 /// The portable reference of [`squared_euclidean_u8_bounded`].
 pub fn squared_euclidean_u8_portable(a: &[f32], b: &[u8], bound: f32) -> f32 {
+    bounded_portable(a, b, bound)
+}
+
+// One summation order for every kernel, so a database or a search answer is bit-identical on
+// every CPU, not only for every thread count. Per block of `BLOCK` elements: 64 partial sums
+// (the AVX-512 kernel's four 16-lane registers; eight registers in the AVX2 kernel), element
+// `i` into partial `i mod 64` by fused multiply-add while 64 remain, then 16 at a time into
+// partials 0–15; the registers added pairwise, `(r0 + r1) + (r2 + r3)`, then halved 16 → 8 →
+// 4 → 2 → 1; then the last < 16 elements one by one (unfused), and the block's sum added to
+// the running total before the early-abandon check.
+
+/// Partial sums per block (see above).
+const PARTIALS: usize = 64;
+/// Width of the tail step that still goes into partial sums.
+const STEP: usize = 16;
+
+/// Row element types: `f32` itself, or bytes converted exactly.
+trait RowElem: Copy {
+    fn widen(self) -> f32;
+    /// Eight elements at `p` as floats.
+    ///
+    /// # Safety
+    /// `p..p + 8` must be readable; only call from code compiled with AVX2.
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn load8(p: *const Self) -> std::arch::x86_64::__m256;
+    /// Sixteen elements at `p` as floats.
+    ///
+    /// # Safety
+    /// `p..p + 16` must be readable; only call from code compiled with AVX-512F.
+    #[cfg(all(target_arch = "x86_64", som_avx512))]
+    unsafe fn load16(p: *const Self) -> std::arch::x86_64::__m512;
+}
+
+impl RowElem for f32 {
+    #[inline(always)]
+    fn widen(self) -> f32 {
+        self
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn load8(p: *const f32) -> std::arch::x86_64::__m256 {
+        // SAFETY: the caller guarantees 8 readable floats and AVX2.
+        unsafe { std::arch::x86_64::_mm256_loadu_ps(p) }
+    }
+    #[cfg(all(target_arch = "x86_64", som_avx512))]
+    #[allow(clippy::incompatible_msrv)]
+    #[inline(always)]
+    unsafe fn load16(p: *const f32) -> std::arch::x86_64::__m512 {
+        // SAFETY: the caller guarantees 16 readable floats and AVX-512F.
+        unsafe { std::arch::x86_64::_mm512_loadu_ps(p) }
+    }
+}
+
+impl RowElem for u8 {
+    #[inline(always)]
+    fn widen(self) -> f32 {
+        f32::from(self)
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn load8(p: *const u8) -> std::arch::x86_64::__m256 {
+        use std::arch::x86_64::*;
+        // SAFETY: the caller guarantees 8 readable bytes and AVX2.
+        unsafe { _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(p as *const __m128i))) }
+    }
+    #[cfg(all(target_arch = "x86_64", som_avx512))]
+    #[allow(clippy::incompatible_msrv)]
+    #[inline(always)]
+    unsafe fn load16(p: *const u8) -> std::arch::x86_64::__m512 {
+        use std::arch::x86_64::*;
+        // SAFETY: the caller guarantees 16 readable bytes and AVX-512F.
+        unsafe { _mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(_mm_loadu_si128(p as *const __m128i))) }
+    }
+}
+
+/// The portable kernel: the summation order above, written out.
+fn bounded_portable<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
     let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
     let mut total = 0.0f32;
     let mut start = 0;
     while start < n {
         let end = (start + BLOCK).min(n);
         let (ca, cb) = (&a[start..end], &b[start..end]);
-        let mut acc = [0.0f32; 8];
-        let mut xa = ca.chunks_exact(8);
-        let mut xb = cb.chunks_exact(8);
-        for (pa, pb) in (&mut xa).zip(&mut xb) {
-            for l in 0..8 {
-                let d = pa[l] - pb[l] as f32;
-                acc[l] += d * d;
+        let mut acc = [0.0f32; PARTIALS];
+        let mut i = 0;
+        while i + PARTIALS <= ca.len() {
+            for (l, p) in acc.iter_mut().enumerate() {
+                let d = ca[i + l] - cb[i + l].widen();
+                *p = d.mul_add(d, *p);
             }
+            i += PARTIALS;
         }
-        let mut s =
-            ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-        for (x, y) in xa.remainder().iter().zip(xb.remainder()) {
-            let d = x - *y as f32;
+        while i + STEP <= ca.len() {
+            for (l, p) in acc[..STEP].iter_mut().enumerate() {
+                let d = ca[i + l] - cb[i + l].widen();
+                *p = d.mul_add(d, *p);
+            }
+            i += STEP;
+        }
+        let r: [f32; STEP] = std::array::from_fn(|j| {
+            (acc[j] + acc[STEP + j]) + (acc[2 * STEP + j] + acc[3 * STEP + j])
+        });
+        let h: [f32; 8] = std::array::from_fn(|j| r[j] + r[8 + j]);
+        let q: [f32; 4] = std::array::from_fn(|j| h[j] + h[4 + j]);
+        let mut s = (q[0] + q[2]) + (q[1] + q[3]);
+        for (x, y) in ca[i..].iter().zip(&cb[i..]) {
+            let d = x - y.widen();
             s += d * d;
         }
         total += s;
@@ -97,6 +185,132 @@ pub fn squared_euclidean_u8_portable(a: &[f32], b: &[u8], bound: f32) -> f32 {
             return total;
         }
         start = end;
+    }
+    total
+}
+
+/// 8 lanes → 1 in the order above (4 + 4, then lanes 0 + 2 and 1 + 3, then those two).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn reduce8(v: std::arch::x86_64::__m256) -> f32 {
+    use std::arch::x86_64::*;
+    // SAFETY: only inlined into functions compiled with AVX2.
+    unsafe {
+        let s4 = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+        let s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
+        _mm_cvtss_f32(_mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1)))
+    }
+}
+
+/// The AVX2 body: each 16-lane partial register of the order above is a pair of 8-lane
+/// registers (`l*` lanes 0–7, `h*` lanes 8–15). Inlined into the `target_feature` wrappers.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn bounded_avx2<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
+    use std::arch::x86_64::*;
+    let n = a.len().min(b.len());
+    let (pa, pb) = (a.as_ptr(), b.as_ptr());
+    let mut total = 0.0f32;
+    let mut start = 0;
+    // SAFETY: every vector load reads 8 elements at offsets `i..i + 8 <= end <= n`, inside
+    // both slices; the wrappers run only where AVX2 and FMA were detected.
+    unsafe {
+        let d8 = |i: usize| _mm256_sub_ps(_mm256_loadu_ps(pa.add(i)), T::load8(pb.add(i)));
+        while start < n {
+            let end = (start + BLOCK).min(n);
+            let z = _mm256_setzero_ps();
+            let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
+            let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
+            let mut i = start;
+            while i + PARTIALS <= end {
+                let (a0, b0) = (d8(i), d8(i + 8));
+                let (a1, b1) = (d8(i + 16), d8(i + 24));
+                let (a2, b2) = (d8(i + 32), d8(i + 40));
+                let (a3, b3) = (d8(i + 48), d8(i + 56));
+                l0 = _mm256_fmadd_ps(a0, a0, l0);
+                h0 = _mm256_fmadd_ps(b0, b0, h0);
+                l1 = _mm256_fmadd_ps(a1, a1, l1);
+                h1 = _mm256_fmadd_ps(b1, b1, h1);
+                l2 = _mm256_fmadd_ps(a2, a2, l2);
+                h2 = _mm256_fmadd_ps(b2, b2, h2);
+                l3 = _mm256_fmadd_ps(a3, a3, l3);
+                h3 = _mm256_fmadd_ps(b3, b3, h3);
+                i += PARTIALS;
+            }
+            while i + STEP <= end {
+                let (a0, b0) = (d8(i), d8(i + 8));
+                l0 = _mm256_fmadd_ps(a0, a0, l0);
+                h0 = _mm256_fmadd_ps(b0, b0, h0);
+                i += STEP;
+            }
+            let lo = _mm256_add_ps(_mm256_add_ps(l0, l1), _mm256_add_ps(l2, l3));
+            let hi = _mm256_add_ps(_mm256_add_ps(h0, h1), _mm256_add_ps(h2, h3));
+            let mut s = reduce8(_mm256_add_ps(lo, hi));
+            while i < end {
+                let d = *pa.add(i) - (*pb.add(i)).widen();
+                s += d * d;
+                i += 1;
+            }
+            total += s;
+            if total > bound {
+                return total;
+            }
+            start = end;
+        }
+    }
+    total
+}
+
+/// The AVX-512 body: the order above with one register per 16 partial sums.
+// Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
+#[allow(clippy::incompatible_msrv)]
+#[cfg(all(target_arch = "x86_64", som_avx512))]
+#[inline(always)]
+unsafe fn bounded_avx512<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
+    use std::arch::x86_64::*;
+    let n = a.len().min(b.len());
+    let (pa, pb) = (a.as_ptr(), b.as_ptr());
+    let mut total = 0.0f32;
+    let mut start = 0;
+    // SAFETY: every vector load reads 16 elements at offsets `i..i + 16 <= end <= n`, inside
+    // both slices; the wrappers run only where AVX-512F was detected.
+    unsafe {
+        let d16 = |i: usize| _mm512_sub_ps(_mm512_loadu_ps(pa.add(i)), T::load16(pb.add(i)));
+        while start < n {
+            let end = (start + BLOCK).min(n);
+            let z = _mm512_setzero_ps();
+            let (mut r0, mut r1, mut r2, mut r3) = (z, z, z, z);
+            let mut i = start;
+            while i + PARTIALS <= end {
+                let (d0, d1, d2, d3) = (d16(i), d16(i + 16), d16(i + 32), d16(i + 48));
+                r0 = _mm512_fmadd_ps(d0, d0, r0);
+                r1 = _mm512_fmadd_ps(d1, d1, r1);
+                r2 = _mm512_fmadd_ps(d2, d2, r2);
+                r3 = _mm512_fmadd_ps(d3, d3, r3);
+                i += PARTIALS;
+            }
+            while i + STEP <= end {
+                let d0 = d16(i);
+                r0 = _mm512_fmadd_ps(d0, d0, r0);
+                i += STEP;
+            }
+            let r = _mm512_add_ps(_mm512_add_ps(r0, r1), _mm512_add_ps(r2, r3));
+            // Lanes 0–7 + lanes 8–15 (spelt out rather than `_mm512_reduce_add_ps`, whose
+            // order is the library's to choose).
+            let lo = _mm512_castps512_ps256(r);
+            let hi = _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(r)));
+            let mut s = reduce8(_mm256_add_ps(lo, hi));
+            while i < end {
+                let d = *pa.add(i) - (*pb.add(i)).widen();
+                s += d * d;
+                i += 1;
+            }
+            total += s;
+            if total > bound {
+                return total;
+            }
+            start = end;
+        }
     }
     total
 }
@@ -110,61 +324,21 @@ fn avx2_u8_entry(a: &[f32], b: &[u8], bound: f32) -> f32 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn squared_euclidean_u8_avx2(a: &[f32], b: &[u8], bound: f32) -> f32 {
-    use std::arch::x86_64::*;
-    let n = a.len().min(b.len());
-    let (pa, pb) = (a.as_ptr(), b.as_ptr());
-    let mut total = 0.0f32;
-    let mut start = 0;
-    // SAFETY: every load reads 8 floats / 8 bytes at offsets `i..i + 8 <= n`.
-    unsafe {
-        let row = |i: usize| {
-            _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(
-                pb.add(i) as *const __m128i
-            )))
-        };
-        while start < n {
-            let end = (start + BLOCK).min(n);
-            let mut acc0 = _mm256_setzero_ps();
-            let mut acc1 = _mm256_setzero_ps();
-            let mut acc2 = _mm256_setzero_ps();
-            let mut acc3 = _mm256_setzero_ps();
-            let mut i = start;
-            while i + 32 <= end {
-                let d0 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i)), row(i));
-                let d1 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i + 8)), row(i + 8));
-                let d2 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i + 16)), row(i + 16));
-                let d3 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i + 24)), row(i + 24));
-                acc0 = _mm256_fmadd_ps(d0, d0, acc0);
-                acc1 = _mm256_fmadd_ps(d1, d1, acc1);
-                acc2 = _mm256_fmadd_ps(d2, d2, acc2);
-                acc3 = _mm256_fmadd_ps(d3, d3, acc3);
-                i += 32;
-            }
-            while i + 8 <= end {
-                let d0 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i)), row(i));
-                acc0 = _mm256_fmadd_ps(d0, d0, acc0);
-                i += 8;
-            }
-            let acc = _mm256_add_ps(_mm256_add_ps(acc0, acc1), _mm256_add_ps(acc2, acc3));
-            let lo = _mm256_castps256_ps128(acc);
-            let hi = _mm256_extractf128_ps(acc, 1);
-            let s4 = _mm_add_ps(lo, hi);
-            let s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
-            let s1 = _mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1));
-            let mut s = _mm_cvtss_f32(s1);
-            while i < end {
-                let d = *pa.add(i) - *pb.add(i) as f32;
-                s += d * d;
-                i += 1;
-            }
-            total += s;
-            if total > bound {
-                return total;
-            }
-            start = end;
-        }
-    }
-    total
+    // SAFETY: this function is compiled with the features the body needs.
+    unsafe { bounded_avx2(a, b, bound) }
+}
+
+#[cfg(target_arch = "x86_64")]
+fn avx2_entry(a: &[f32], b: &[f32], bound: f32) -> f32 {
+    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX2 and FMA.
+    unsafe { squared_euclidean_avx2(a, b, bound) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn squared_euclidean_avx2(a: &[f32], b: &[f32], bound: f32) -> f32 {
+    // SAFETY: this function is compiled with the features the body needs.
+    unsafe { bounded_avx2(a, b, bound) }
 }
 
 // Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
@@ -175,61 +349,27 @@ fn avx512_u8_entry(a: &[f32], b: &[u8], bound: f32) -> f32 {
     unsafe { squared_euclidean_u8_avx512(a, b, bound) }
 }
 
-// Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
 #[allow(clippy::incompatible_msrv)]
 #[cfg(all(target_arch = "x86_64", som_avx512))]
 #[target_feature(enable = "avx512f")]
 unsafe fn squared_euclidean_u8_avx512(a: &[f32], b: &[u8], bound: f32) -> f32 {
-    use std::arch::x86_64::*;
-    let n = a.len().min(b.len());
-    let (pa, pb) = (a.as_ptr(), b.as_ptr());
-    let mut total = 0.0f32;
-    let mut start = 0;
-    // SAFETY: every load reads 16 floats / 16 bytes at offsets `i..i + 16 <= n`.
-    unsafe {
-        let row = |i: usize| {
-            _mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(_mm_loadu_si128(
-                pb.add(i) as *const __m128i
-            )))
-        };
-        while start < n {
-            let end = (start + BLOCK).min(n);
-            let mut acc0 = _mm512_setzero_ps();
-            let mut acc1 = _mm512_setzero_ps();
-            let mut acc2 = _mm512_setzero_ps();
-            let mut acc3 = _mm512_setzero_ps();
-            let mut i = start;
-            while i + 64 <= end {
-                let d0 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i)), row(i));
-                let d1 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i + 16)), row(i + 16));
-                let d2 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i + 32)), row(i + 32));
-                let d3 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i + 48)), row(i + 48));
-                acc0 = _mm512_fmadd_ps(d0, d0, acc0);
-                acc1 = _mm512_fmadd_ps(d1, d1, acc1);
-                acc2 = _mm512_fmadd_ps(d2, d2, acc2);
-                acc3 = _mm512_fmadd_ps(d3, d3, acc3);
-                i += 64;
-            }
-            while i + 16 <= end {
-                let d0 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i)), row(i));
-                acc0 = _mm512_fmadd_ps(d0, d0, acc0);
-                i += 16;
-            }
-            let acc = _mm512_add_ps(_mm512_add_ps(acc0, acc1), _mm512_add_ps(acc2, acc3));
-            let mut s = _mm512_reduce_add_ps(acc);
-            while i < end {
-                let d = *pa.add(i) - *pb.add(i) as f32;
-                s += d * d;
-                i += 1;
-            }
-            total += s;
-            if total > bound {
-                return total;
-            }
-            start = end;
-        }
-    }
-    total
+    // SAFETY: this function is compiled with the features the body needs.
+    unsafe { bounded_avx512(a, b, bound) }
+}
+
+#[allow(clippy::incompatible_msrv)]
+#[cfg(all(target_arch = "x86_64", som_avx512))]
+fn avx512_entry(a: &[f32], b: &[f32], bound: f32) -> f32 {
+    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX-512F.
+    unsafe { squared_euclidean_avx512(a, b, bound) }
+}
+
+#[allow(clippy::incompatible_msrv)]
+#[cfg(all(target_arch = "x86_64", som_avx512))]
+#[target_feature(enable = "avx512f")]
+unsafe fn squared_euclidean_avx512(a: &[f32], b: &[f32], bound: f32) -> f32 {
+    // SAFETY: this function is compiled with the features the body needs.
+    unsafe { bounded_avx512(a, b, bound) }
 }
 
 type KernelBytes = fn(&[u8], &[u8], f32) -> f32;
@@ -502,174 +642,7 @@ pub fn squared_euclidean_portable(a: &[f32], b: &[f32]) -> f32 {
 }
 
 fn squared_euclidean_bounded_portable(a: &[f32], b: &[f32], bound: f32) -> f32 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut total = 0.0f32;
-    let mut start = 0;
-    while start < n {
-        let end = (start + BLOCK).min(n);
-        let (ca, cb) = (&a[start..end], &b[start..end]);
-        let mut acc = [0.0f32; 8];
-        let mut xa = ca.chunks_exact(8);
-        let mut xb = cb.chunks_exact(8);
-        for (pa, pb) in (&mut xa).zip(&mut xb) {
-            for l in 0..8 {
-                let d = pa[l] - pb[l];
-                acc[l] += d * d;
-            }
-        }
-        let mut s =
-            ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-        for (x, y) in xa.remainder().iter().zip(xb.remainder()) {
-            let d = x - y;
-            s += d * d;
-        }
-        total += s;
-        if total > bound {
-            return total;
-        }
-        start = end;
-    }
-    total
-}
-
-#[cfg(target_arch = "x86_64")]
-fn avx2_entry(a: &[f32], b: &[f32], bound: f32) -> f32 {
-    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX2 and FMA.
-    unsafe { squared_euclidean_avx2(a, b, bound) }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn squared_euclidean_avx2(a: &[f32], b: &[f32], bound: f32) -> f32 {
-    use std::arch::x86_64::*;
-    let n = a.len().min(b.len());
-    let (pa, pb) = (a.as_ptr(), b.as_ptr());
-    let mut total = 0.0f32;
-    let mut start = 0;
-    // SAFETY: every load reads 8 floats at offsets `i..i + 8 <= n`, inside both slices.
-    unsafe {
-        while start < n {
-            let end = (start + BLOCK).min(n);
-            let mut acc0 = _mm256_setzero_ps();
-            let mut acc1 = _mm256_setzero_ps();
-            let mut acc2 = _mm256_setzero_ps();
-            let mut acc3 = _mm256_setzero_ps();
-            let mut i = start;
-            while i + 32 <= end {
-                let d0 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i)), _mm256_loadu_ps(pb.add(i)));
-                let d1 = _mm256_sub_ps(
-                    _mm256_loadu_ps(pa.add(i + 8)),
-                    _mm256_loadu_ps(pb.add(i + 8)),
-                );
-                let d2 = _mm256_sub_ps(
-                    _mm256_loadu_ps(pa.add(i + 16)),
-                    _mm256_loadu_ps(pb.add(i + 16)),
-                );
-                let d3 = _mm256_sub_ps(
-                    _mm256_loadu_ps(pa.add(i + 24)),
-                    _mm256_loadu_ps(pb.add(i + 24)),
-                );
-                acc0 = _mm256_fmadd_ps(d0, d0, acc0);
-                acc1 = _mm256_fmadd_ps(d1, d1, acc1);
-                acc2 = _mm256_fmadd_ps(d2, d2, acc2);
-                acc3 = _mm256_fmadd_ps(d3, d3, acc3);
-                i += 32;
-            }
-            while i + 8 <= end {
-                let d0 = _mm256_sub_ps(_mm256_loadu_ps(pa.add(i)), _mm256_loadu_ps(pb.add(i)));
-                acc0 = _mm256_fmadd_ps(d0, d0, acc0);
-                i += 8;
-            }
-            let acc = _mm256_add_ps(_mm256_add_ps(acc0, acc1), _mm256_add_ps(acc2, acc3));
-            let lo = _mm256_castps256_ps128(acc);
-            let hi = _mm256_extractf128_ps(acc, 1);
-            let s4 = _mm_add_ps(lo, hi);
-            let s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
-            let s1 = _mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1));
-            let mut s = _mm_cvtss_f32(s1);
-            while i < end {
-                let d = *pa.add(i) - *pb.add(i);
-                s += d * d;
-                i += 1;
-            }
-            total += s;
-            if total > bound {
-                return total;
-            }
-            start = end;
-        }
-    }
-    total
-}
-
-// Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
-#[allow(clippy::incompatible_msrv)]
-#[cfg(all(target_arch = "x86_64", som_avx512))]
-fn avx512_entry(a: &[f32], b: &[f32], bound: f32) -> f32 {
-    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX-512F.
-    unsafe { squared_euclidean_avx512(a, b, bound) }
-}
-
-// Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
-#[allow(clippy::incompatible_msrv)]
-#[cfg(all(target_arch = "x86_64", som_avx512))]
-#[target_feature(enable = "avx512f")]
-unsafe fn squared_euclidean_avx512(a: &[f32], b: &[f32], bound: f32) -> f32 {
-    use std::arch::x86_64::*;
-    let n = a.len().min(b.len());
-    let (pa, pb) = (a.as_ptr(), b.as_ptr());
-    let mut total = 0.0f32;
-    let mut start = 0;
-    // SAFETY: every load reads 16 floats at offsets `i..i + 16 <= n`, inside both slices.
-    unsafe {
-        while start < n {
-            let end = (start + BLOCK).min(n);
-            let mut acc0 = _mm512_setzero_ps();
-            let mut acc1 = _mm512_setzero_ps();
-            let mut acc2 = _mm512_setzero_ps();
-            let mut acc3 = _mm512_setzero_ps();
-            let mut i = start;
-            while i + 64 <= end {
-                let d0 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i)), _mm512_loadu_ps(pb.add(i)));
-                let d1 = _mm512_sub_ps(
-                    _mm512_loadu_ps(pa.add(i + 16)),
-                    _mm512_loadu_ps(pb.add(i + 16)),
-                );
-                let d2 = _mm512_sub_ps(
-                    _mm512_loadu_ps(pa.add(i + 32)),
-                    _mm512_loadu_ps(pb.add(i + 32)),
-                );
-                let d3 = _mm512_sub_ps(
-                    _mm512_loadu_ps(pa.add(i + 48)),
-                    _mm512_loadu_ps(pb.add(i + 48)),
-                );
-                acc0 = _mm512_fmadd_ps(d0, d0, acc0);
-                acc1 = _mm512_fmadd_ps(d1, d1, acc1);
-                acc2 = _mm512_fmadd_ps(d2, d2, acc2);
-                acc3 = _mm512_fmadd_ps(d3, d3, acc3);
-                i += 64;
-            }
-            while i + 16 <= end {
-                let d0 = _mm512_sub_ps(_mm512_loadu_ps(pa.add(i)), _mm512_loadu_ps(pb.add(i)));
-                acc0 = _mm512_fmadd_ps(d0, d0, acc0);
-                i += 16;
-            }
-            let acc = _mm512_add_ps(_mm512_add_ps(acc0, acc1), _mm512_add_ps(acc2, acc3));
-            let mut s = _mm512_reduce_add_ps(acc);
-            while i < end {
-                let d = *pa.add(i) - *pb.add(i);
-                s += d * d;
-                i += 1;
-            }
-            total += s;
-            if total > bound {
-                return total;
-            }
-            start = end;
-        }
-    }
-    total
+    bounded_portable(a, b, bound)
 }
 
 #[cfg(test)]
@@ -739,25 +712,106 @@ mod tests {
         }
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn avx2_kernels_match_when_available() {
-        if !(std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma"))
+    /// Every float kernel this CPU can run, the reference first.
+    fn float_kernels() -> Vec<(&'static str, Kernel, KernelU8)> {
+        let mut v: Vec<(&'static str, Kernel, KernelU8)> = vec![(
+            "portable",
+            squared_euclidean_bounded_portable,
+            squared_euclidean_u8_portable,
+        )];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
-            return;
+            v.push(("avx2", avx2_entry, avx2_u8_entry));
         }
-        let a = data(1601, 8);
-        let b = data(1601, 9);
-        let want = naive(&a, &b);
-        let got = avx2_entry(&a, &b, f32::INFINITY);
-        assert!(((got as f64) - want).abs() <= 1e-5 * want);
-        let bu: Vec<u8> = (0..1601).map(|i| (i % 200) as u8).collect();
-        let bf: Vec<f32> = bu.iter().map(|&x| x as f32).collect();
-        assert_eq!(
-            avx2_u8_entry(&a, &bu, f32::INFINITY),
-            avx2_entry(&a, &bf, f32::INFINITY)
-        );
+        #[cfg(all(target_arch = "x86_64", som_avx512))]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            v.push(("avx512", avx512_entry, avx512_u8_entry));
+        }
+        v
+    }
+
+    /// The order of the module's header, written as plainly as possible (an independent
+    /// statement of it, not the portable kernel's code).
+    fn canonical(a: &[f32], b: &[f32]) -> f32 {
+        let mut total = 0.0f32;
+        for (ca, cb) in a.chunks(BLOCK).zip(b.chunks(BLOCK)) {
+            let full = ca.len() / 16 * 16;
+            let mut p = [0.0f32; 64];
+            for i in 0..full {
+                // Whole 64-element steps spread over all partials; the 16-element tail
+                // steps reuse partials 0–15.
+                let lane = if i < ca.len() / 64 * 64 {
+                    i % 64
+                } else {
+                    i % 16
+                };
+                let d = ca[i] - cb[i];
+                p[lane] = d.mul_add(d, p[lane]);
+            }
+            let mut v: Vec<f32> = (0..16)
+                .map(|j| (p[j] + p[16 + j]) + (p[32 + j] + p[48 + j]))
+                .collect();
+            while v.len() > 2 {
+                let h = v.len() / 2;
+                v = (0..h).map(|j| v[j] + v[h + j]).collect();
+            }
+            let mut s = v[0] + v[1];
+            for i in full..ca.len() {
+                let d = ca[i] - cb[i];
+                s += d * d;
+            }
+            total += s;
+        }
+        total
+    }
+
+    #[test]
+    fn every_float_kernel_follows_the_one_order() {
+        for n in [
+            0usize, 1, 15, 16, 17, 63, 64, 65, 80, 128, 255, 256, 257, 1600, 1601,
+        ] {
+            let a = data(n, 11);
+            let b = data(n, 12);
+            let bu: Vec<u8> = (0..n).map(|i| ((i * 53 + 3) % 256) as u8).collect();
+            let bf: Vec<f32> = bu.iter().map(|&x| f32::from(x)).collect();
+            for (name, k, ku) in float_kernels() {
+                let got = k(&a, &b, f32::INFINITY);
+                assert_eq!(got.to_bits(), canonical(&a, &b).to_bits(), "{name} n={n}");
+                assert_eq!(
+                    ku(&a, &bu, f32::INFINITY).to_bits(),
+                    canonical(&a, &bf).to_bits(),
+                    "{name} u8 n={n}"
+                );
+            }
+        }
+    }
+
+    proptest::proptest! {
+        // Any lengths (every tail), magnitudes from tiny to large: bit for bit the portable
+        // kernel's answer, so results cannot depend on the CPU; early abandon as documented.
+        #[test]
+        fn float_kernels_agree_bit_for_bit(
+            n in 0usize..1700,
+            seed in 0u32..1000,
+            scale in proptest::sample::select(vec![1e-3f32, 1.0, 37.0, 1e4]),
+        ) {
+            let a: Vec<f32> = data(n, seed).iter().map(|x| x * scale).collect();
+            let b: Vec<f32> = data(n, seed + 7919).iter().map(|x| x * scale).collect();
+            let bu: Vec<u8> = data(n, seed + 31).iter().map(|x| ((x + 2.0) * 63.0) as u8).collect();
+            let want = squared_euclidean_bounded_portable(&a, &b, f32::INFINITY);
+            let want_u8 = squared_euclidean_u8_portable(&a, &bu, f32::INFINITY);
+            for (name, k, ku) in float_kernels() {
+                proptest::prop_assert_eq!(k(&a, &b, f32::INFINITY).to_bits(), want.to_bits(), "{}", name);
+                proptest::prop_assert_eq!(ku(&a, &bu, f32::INFINITY).to_bits(), want_u8.to_bits(), "{}", name);
+                proptest::prop_assert_eq!(k(&a, &b, want).to_bits(), want.to_bits(), "{}", name);
+                if want > 0.0 {
+                    let bound = want * 0.3;
+                    let got = k(&a, &b, bound);
+                    proptest::prop_assert!(got > bound && got <= want * 1.0001, "{}", name);
+                }
+            }
+        }
     }
 
     #[test]
