@@ -146,7 +146,8 @@ impl RowElem for u8 {
     }
 }
 
-/// The portable kernel: the summation order above, written out.
+/// The portable kernel: the summation order above, written out. `mul_add` rounds once, as the
+/// SIMD kernels' FMA does; on a CPU without FMA it is a library call (slow, but exact).
 fn bounded_portable<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
     let n = a.len().min(b.len());
     let mut total = 0.0f32;
