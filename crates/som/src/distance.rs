@@ -22,7 +22,7 @@ fn kernel() -> Kernel {
         #[cfg(all(target_arch = "x86_64", som_avx512))]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
-                return avx512_entry;
+                return avx512_entry::<f32>;
             }
         }
         #[cfg(target_arch = "x86_64")]
@@ -30,7 +30,7 @@ fn kernel() -> Kernel {
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
-                return avx2_entry;
+                return avx2_entry::<f32>;
             }
         }
         squared_euclidean_bounded_portable
@@ -45,7 +45,7 @@ fn kernel_u8() -> KernelU8 {
         #[cfg(all(target_arch = "x86_64", som_avx512))]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
-                return avx512_u8_entry;
+                return avx512_entry::<u8>;
             }
         }
         #[cfg(target_arch = "x86_64")]
@@ -53,7 +53,7 @@ fn kernel_u8() -> KernelU8 {
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
-                return avx2_u8_entry;
+                return avx2_entry::<u8>;
             }
         }
         squared_euclidean_u8_portable
@@ -316,59 +316,33 @@ unsafe fn bounded_avx512<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
     total
 }
 
+/// An AVX2 kernel for either row type (a plain `fn`, so it can be a [`Kernel`]/[`KernelU8`]).
 #[cfg(target_arch = "x86_64")]
-fn avx2_u8_entry(a: &[f32], b: &[u8], bound: f32) -> f32 {
+fn avx2_entry<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
     // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX2 and FMA.
-    unsafe { squared_euclidean_u8_avx2(a, b, bound) }
+    unsafe { avx2_kernel(a, b, bound) }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn squared_euclidean_u8_avx2(a: &[f32], b: &[u8], bound: f32) -> f32 {
+unsafe fn avx2_kernel<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
     // SAFETY: this function is compiled with the features the body needs.
     unsafe { bounded_avx2(a, b, bound) }
 }
 
-#[cfg(target_arch = "x86_64")]
-fn avx2_entry(a: &[f32], b: &[f32], bound: f32) -> f32 {
-    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX2 and FMA.
-    unsafe { squared_euclidean_avx2(a, b, bound) }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn squared_euclidean_avx2(a: &[f32], b: &[f32], bound: f32) -> f32 {
-    // SAFETY: this function is compiled with the features the body needs.
-    unsafe { bounded_avx2(a, b, bound) }
-}
-
+/// An AVX-512 kernel for either row type.
 // Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
 #[allow(clippy::incompatible_msrv)]
 #[cfg(all(target_arch = "x86_64", som_avx512))]
-fn avx512_u8_entry(a: &[f32], b: &[u8], bound: f32) -> f32 {
+fn avx512_entry<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
     // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX-512F.
-    unsafe { squared_euclidean_u8_avx512(a, b, bound) }
+    unsafe { avx512_kernel(a, b, bound) }
 }
 
 #[allow(clippy::incompatible_msrv)]
 #[cfg(all(target_arch = "x86_64", som_avx512))]
 #[target_feature(enable = "avx512f")]
-unsafe fn squared_euclidean_u8_avx512(a: &[f32], b: &[u8], bound: f32) -> f32 {
-    // SAFETY: this function is compiled with the features the body needs.
-    unsafe { bounded_avx512(a, b, bound) }
-}
-
-#[allow(clippy::incompatible_msrv)]
-#[cfg(all(target_arch = "x86_64", som_avx512))]
-fn avx512_entry(a: &[f32], b: &[f32], bound: f32) -> f32 {
-    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX-512F.
-    unsafe { squared_euclidean_avx512(a, b, bound) }
-}
-
-#[allow(clippy::incompatible_msrv)]
-#[cfg(all(target_arch = "x86_64", som_avx512))]
-#[target_feature(enable = "avx512f")]
-unsafe fn squared_euclidean_avx512(a: &[f32], b: &[f32], bound: f32) -> f32 {
+unsafe fn avx512_kernel<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
     // SAFETY: this function is compiled with the features the body needs.
     unsafe { bounded_avx512(a, b, bound) }
 }
@@ -723,11 +697,11 @@ mod tests {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
-            v.push(("avx2", avx2_entry, avx2_u8_entry));
+            v.push(("avx2", avx2_entry::<f32>, avx2_entry::<u8>));
         }
         #[cfg(all(target_arch = "x86_64", som_avx512))]
         if std::arch::is_x86_feature_detected!("avx512f") {
-            v.push(("avx512", avx512_entry, avx512_u8_entry));
+            v.push(("avx512", avx512_entry::<f32>, avx512_entry::<u8>));
         }
         v
     }
