@@ -82,6 +82,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 }
 
 fn write_all(args: &Args, tiles: &[(String, Frame)]) -> anyhow::Result<()> {
+    // The gallery's own output folder (default under target/) is made on request.
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| anyhow::anyhow!("creating {}: {e}", args.out.display()))?;
     for (name, f) in tiles {
         let path = args.out.join(format!("{name}.png"));
         write_atomic(&path, &png(f.width, f.height, &f.grey)?)?;

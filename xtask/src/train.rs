@@ -63,16 +63,16 @@ pub struct TrainArgs {
     #[arg(long)]
     pub no_regressor: bool,
     /// The angle regressor's random units.
-    #[arg(long, default_value_t = hand_db::RegressorConfig::default().hidden)]
+    #[arg(long, default_value_t = estimator::RegressorConfig::default().hidden)]
     pub regressor_hidden: usize,
     /// Inputs each of the regressor's units sums.
-    #[arg(long, default_value_t = hand_db::RegressorConfig::default().fan_in)]
+    #[arg(long, default_value_t = estimator::RegressorConfig::default().fan_in)]
     pub regressor_fan_in: usize,
     /// The regressor's ridge strength, relative to its units' mean variance.
-    #[arg(long, default_value_t = hand_db::RegressorConfig::default().ridge)]
+    #[arg(long, default_value_t = estimator::RegressorConfig::default().ridge)]
     pub regressor_ridge: f64,
     /// Entries the regressor is fitted on (the first ones).
-    #[arg(long, default_value_t = hand_db::RegressorConfig::default().fit_rows)]
+    #[arg(long, default_value_t = estimator::RegressorConfig::default().fit_rows)]
     pub regressor_rows: usize,
     /// No position correction (the paper's fixed placement).
     #[arg(long)]
@@ -143,7 +143,7 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
             c.internal_edges = true;
         }
     }
-    cfg.regressor = (!args.no_regressor).then_some(hand_db::RegressorConfig {
+    cfg.regressor = (!args.no_regressor).then_some(estimator::RegressorConfig {
         hidden: args.regressor_hidden,
         fan_in: args.regressor_fan_in,
         ridge: args.regressor_ridge,

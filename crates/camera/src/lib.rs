@@ -2,14 +2,12 @@
 #![deny(missing_docs)]
 
 mod files;
-mod synthetic;
 #[cfg(feature = "v4l")]
 mod v4l_source;
 
 use std::path::PathBuf;
 
 pub use files::ImageFiles;
-pub use synthetic::{SyntheticConfig, SyntheticSource, Truth};
 #[cfg(feature = "v4l")]
 pub use v4l_source::V4lCamera;
 
@@ -42,16 +40,11 @@ impl GreyFrame {
     }
 }
 
-/// Anything that yields grey frames: a synthetic sequence, image files, a camera.
+/// Anything that yields grey frames: image files, a camera, a generated sequence.
 pub trait FrameSource {
     /// Reads the next frame into `frame` (resizing it if needed). `Ok(false)` at the end of
     /// the stream, in which case `frame` is left unchanged.
     fn next_into(&mut self, frame: &mut GreyFrame) -> Result<bool, CameraError>;
-
-    /// The truth behind the last frame read, for sources that know it (synthetic ones).
-    fn truth(&self) -> Option<&Truth> {
-        None
-    }
 
     /// The number of frames left, when known.
     fn remaining(&self) -> Option<usize> {
@@ -92,7 +85,7 @@ pub enum CameraError {
     /// The configuration of a source is invalid.
     #[error("invalid source configuration: {0}")]
     Config(String),
-    /// Rendering or pose generation failed.
+    /// A generated (rendered) frame could not be made.
     #[error("synthetic frame {index}: {message}")]
     Synthetic {
         /// The frame index.

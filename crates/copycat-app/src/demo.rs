@@ -6,13 +6,16 @@
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use camera::{FrameSource, GreyFrame, SyntheticConfig, SyntheticSource};
+use camera::{FrameSource, GreyFrame};
+use copycat_eval::{SyntheticConfig, SyntheticSource};
+use estimator::Summary;
+use hlac::GrayView;
 use motor_bus::candump::{CandumpWriter, LoggingBus, Timestamp};
 use motor_bus::{ControlError, Controller, RobotHand, SimBus};
 
 use crate::commands::DemoArgs;
 use crate::db::load_or_build;
-use crate::vision::Vision;
+use crate::link;
 
 /// Joints 0–19: fingers and palm (the paper's figure pools these; the wrist is reported apart).
 const FINGER_JOINTS: usize = 20;
@@ -41,7 +44,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         ..SyntheticConfig::default()
     };
     let mut source = SyntheticSource::new(config, postures)?;
-    let mut vision = Vision::new(&db)?;
+    let mut estimator = db.estimator(tracker::TrackerConfig::default())?;
 
     if let Some(dir) = args.log.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -50,7 +53,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         .with_context(|| format!("creating {}", args.log.display()))?;
     let bus = LoggingBus::new(SimBus::for_hand(&robot, 0.0), log);
     let mut controller = Controller::new(robot.clone(), bus);
-    controller.watch_shutdown(motor_bus::install_ctrlc()?);
+    controller.watch_shutdown(link::ctrl_c_flag()?);
     // The guard disables the motors if anything below fails or panics.
     let mut controller = controller.guard();
     let period = robot.period();
@@ -84,9 +87,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             .truth()
             .context("the synthetic source gives the truth")?
             .angles;
-        let r = vision.step(&db, &frame)?;
-        latencies.push((r.features_time + r.search_time).as_secs_f64() * 1e6);
-        for (est, tru) in r.hand.angles_deg.iter().zip(&truth).take(FINGER_JOINTS) {
+        let r = estimator.estimate(GrayView::new(&frame.data, frame.width, frame.height)?)?;
+        latencies.push(r.times.total_us());
+        let hand = link::to_robot(&r);
+        for (est, tru) in hand.angles_deg.iter().zip(&truth).take(FINGER_JOINTS) {
             let e = f64::from((est - tru).abs());
             abs_err_sum += e;
             window_err += e;
@@ -94,7 +98,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         err_count += FINGER_JOINTS as u64;
         window_n += FINGER_JOINTS as u64;
         let now = period * k;
-        let report = match controller.step(now, Some(&r.hand)) {
+        let report = match controller.step(now, Some(&hand)) {
             Ok(report) => report,
             Err(ControlError::Interrupted) => {
                 interrupted = true;
@@ -112,11 +116,11 @@ pub fn run(args: &DemoArgs) -> Result<()> {
                 "{:>6} {:>9.2} {:>10.1} {:>10.1} {:>9.2} {:>8.2}  {:?}/{:?}",
                 k,
                 window_err / window_n.max(1) as f64,
-                r.features_time.as_secs_f64() * 1e6,
-                r.search_time.as_secs_f64() * 1e6,
-                r.estimate.confidence,
+                r.times.features_us(),
+                r.times.search_us(),
+                r.search.confidence,
                 robot_err_max,
-                r.estimate.mode,
+                r.search.mode,
                 report.mode
             );
             window_err = 0.0;
@@ -129,14 +133,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let stats = controller.stats();
     controller.into_inner().into_bus().finish()?;
 
-    latencies.sort_by(f64::total_cmp);
-    let pct = |q: f64| {
-        latencies
-            .get(((latencies.len() as f64 - 1.0) * q).round() as usize)
-            .copied()
-            .unwrap_or(0.0)
-    };
-    let mean = latencies.iter().sum::<f64>() / latencies.len().max(1) as f64;
+    let latency = Summary::of(latencies);
     println!();
     if interrupted {
         println!("interrupted: motors disabled");
@@ -145,14 +142,14 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         "{} frames: finger-joint mean absolute error {:.2}°, re-acquisitions {}",
         k,
         abs_err_sum / err_count.max(1) as f64,
-        vision.reacquisitions()
+        estimator.tracker().reacquisitions()
     );
     println!(
         "per-frame latency (frame → angles, this build, one thread): p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs, {:.0} fps",
-        pct(0.5),
-        pct(0.99),
-        pct(1.0),
-        1e6 / mean.max(1e-9)
+        latency.p50,
+        latency.p99,
+        latency.max,
+        1e6 / latency.mean.max(1e-9)
     );
     println!(
         "CAN: {} frames sent, {} received, {} bus errors; motors disabled; log {}",

@@ -7,9 +7,10 @@ use std::io::Write;
 use anyhow::{Context, Result};
 use camera::{FrameSource, GreyFrame, ImageFiles};
 use hand_db::Database;
+use hlac::GrayView;
+use tracker::TrackerConfig;
 
 use crate::commands::EstimateArgs;
-use crate::vision::Vision;
 
 /// Runs the command.
 pub fn run(args: &EstimateArgs) -> Result<()> {
@@ -32,7 +33,7 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
     }
     writeln!(out)?;
     let mut frame = GreyFrame::default();
-    let mut vision = Vision::new(&db)?;
+    let mut estimator = db.estimator(TrackerConfig::default())?;
     for path in &paths {
         if !files.next_into(&mut frame)? {
             break;
@@ -43,16 +44,17 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
             }
         }
         // Every image is a first frame: no history carries over from the previous one.
-        vision.reset();
-        let r = vision
-            .step(&db, &frame)
+        estimator.reset();
+        let r = GrayView::new(&frame.data, frame.width, frame.height)
+            .map_err(estimator::EstimatorError::from)
+            .and_then(|view| estimator.estimate(view))
             .with_context(|| format!("estimating {}", path.display()))?;
         write!(
             out,
             "{},{:.1},{:.3}",
             path.display(),
-            r.estimate.distance,
-            r.estimate.confidence
+            r.search.distance,
+            r.search.confidence
         )?;
         for a in r.angles {
             write!(out, ",{a:.1}")?;

@@ -5,8 +5,8 @@ mod commands;
 mod db;
 mod demo;
 mod estimate;
+mod link;
 mod run;
-mod vision;
 
 use std::process::ExitCode;
 

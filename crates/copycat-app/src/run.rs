@@ -8,11 +8,12 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use camera::{FrameSource, GreyFrame};
 use hand_db::Database;
+use hlac::GrayView;
 use motor_bus::candump::{CandumpWriter, LoggingBus, Timestamp};
 use motor_bus::{CanBus, ControlError, Controller, RobotHand};
 
 use crate::commands::RunArgs;
-use crate::vision::Vision;
+use crate::link;
 
 /// Runs the live loop.
 pub fn run(args: &RunArgs) -> Result<()> {
@@ -48,9 +49,9 @@ fn drive<B: CanBus>(
     mut source: Box<dyn FrameSource>,
     bus: B,
 ) -> Result<B> {
-    let mut vision = Vision::new(db)?;
+    let mut estimator = db.estimator(tracker::TrackerConfig::default())?;
     let mut controller = Controller::new(robot, bus);
-    controller.watch_shutdown(motor_bus::install_ctrlc()?);
+    controller.watch_shutdown(link::ctrl_c_flag()?);
     let mut controller = controller.guard();
     let start = Instant::now();
     let mut frame = GreyFrame::default();
@@ -60,7 +61,10 @@ fn drive<B: CanBus>(
             break;
         }
         let estimate = match source.next_into(&mut frame) {
-            Ok(true) => Some(vision.step(db, &frame)?.hand),
+            Ok(true) => {
+                let view = GrayView::new(&frame.data, frame.width, frame.height)?;
+                Some(link::to_robot(&estimator.estimate(view)?))
+            }
             Ok(false) => break,
             // A failed grab is a lost hand for this cycle, not the end: the policy applies.
             Err(e) => {

@@ -76,6 +76,66 @@ fn demo_tracks_drives_the_simulated_hand_and_disables_it_at_the_end() {
 }
 
 #[test]
+fn ctrl_c_during_the_demo_disables_the_motors() {
+    use std::io::{BufRead, BufReader};
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("interrupted.log");
+    let db = fixture_db();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_copycat"))
+        .args([
+            "demo",
+            "--db",
+            db.to_str().unwrap(),
+            "--frames",
+            "1000000",
+            "--every",
+            "1",
+            "--log",
+            log.to_str().unwrap(),
+        ])
+        .current_dir(root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until frames are flowing (a few per-frame lines), then interrupt.
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let mut seen = 0;
+    for line in lines.by_ref() {
+        if line.unwrap().trim_start().starts_with(char::is_numeric) {
+            seen += 1;
+            if seen == 5 {
+                break;
+            }
+        }
+    }
+    assert_eq!(seen, 5, "the demo did not start");
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let rest: Vec<String> = lines.map(|l| l.unwrap()).collect();
+    let exit = child.wait().unwrap();
+    assert!(exit.success(), "{exit:?}: {rest:?}");
+    assert!(
+        rest.iter().any(|l| l == "interrupted: motors disabled"),
+        "{rest:?}"
+    );
+    // Every motor's last frame in the log is exit motor mode.
+    let entries = motor_bus::read_log(&log).unwrap();
+    let exit_frame = [0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFD];
+    for id in 1..=22u32 {
+        let last = entries.iter().rev().find(|e| e.frame.id() == id);
+        assert_eq!(
+            last.map(|e| e.frame.data()),
+            Some(&exit_frame[..]),
+            "motor {id}"
+        );
+    }
+}
+
+#[test]
 fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
     let db = fixture_db();
     let photos = root().join("fixtures/sign-digits");
@@ -99,8 +159,13 @@ fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
     use camera::FrameSource;
     let database = hand_db::Database::load(&db).unwrap();
     let mut files = camera::ImageFiles::open(&photos).unwrap();
-    let mut pipeline = database.feature_pipeline().unwrap();
-    let mut features = vec![0f32; pipeline.feature_len()];
+    let mut estimator = database
+        .estimator(tracker::TrackerConfig::default())
+        .unwrap();
+    assert!(
+        estimator.models().regressor.is_some(),
+        "the fixture database has a regressor"
+    );
     let mut frame = camera::GreyFrame::default();
     let mut blended_differs = 0;
     for row in rows {
@@ -116,22 +181,16 @@ fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
         assert!(values.iter().all(|v| v.is_finite()), "{row}");
         assert!(files.next_into(&mut frame).unwrap());
         let view = hlac::GrayView::new(&frame.data, frame.width, frame.height).unwrap();
-        pipeline.features(view, &mut features).unwrap();
-        let mut tracker = tracker::Tracker::new(tracker::TrackerConfig::default()).unwrap();
-        // With the database's regressor mixed in, as the app's vision step does.
-        let direct = pipeline.direct_estimate(&features).unwrap();
-        assert!(direct.is_some(), "the fixture database has a regressor");
-        let est = tracker
-            .step_with(database.index(), &features, direct)
-            .unwrap();
-        for (got, want) in values[2..].iter().zip(tracker.payload()) {
+        estimator.reset();
+        let est = estimator.estimate(view).unwrap();
+        for (got, want) in values[2..].iter().zip(&est.angles) {
             assert!((got - want).abs() <= 0.051, "{row}: {got} vs {want}");
         }
         blended_differs += usize::from(
             database
-                .angles(est.entry)
+                .angles(est.search.entry)
                 .iter()
-                .zip(tracker.payload())
+                .zip(&est.angles)
                 .any(|(a, b)| (a - b).abs() > 0.1),
         );
     }

@@ -1,15 +1,16 @@
-//! The per-frame path, frame → 22 angles: features (hlac's single function), the database's angle regressor and the tracker step,
-//! on held-out frames against the fixture database (or $COPYCAT_DB).
+//! The per-frame path, frame → 22 angles (`estimator::Estimator`: features, projection, the
+//! database's angle regressor, the tracker's step), and its parts, on held-out frames against
+//! the fixture database (or $COPYCAT_DB).
 #![allow(missing_docs)] // criterion_group! generates undocumented functions
 
 use std::path::PathBuf;
 
-use camera::SyntheticConfig;
+use copycat_eval::SyntheticConfig;
 use criterion::{Criterion, criterion_group, criterion_main};
 use hand_db::Database;
 use hlac::GrayView;
 use som_index::SearchScratch;
-use tracker::{Tracker, TrackerConfig};
+use tracker::TrackerConfig;
 
 fn db_path() -> PathBuf {
     std::env::var_os("COPYCAT_DB")
@@ -26,45 +27,43 @@ fn bench(c: &mut Criterion) {
         ..SyntheticConfig::default()
     };
     let (frames, _) = copycat_eval::held_out_frames(&db, &config).expect("frames");
-    let mut pipeline = db.feature_pipeline().expect("pipeline");
-    let mut features = vec![0f32; pipeline.feature_len()];
-    let mut tracker = Tracker::new(TrackerConfig::default()).expect("tracker");
-    let index = db.index();
-    let mut out = [0f32; 22];
+    let mut estimator = db.estimator(TrackerConfig::default()).expect("estimator");
+    let view = |i: usize| {
+        let f = &frames[i % frames.len()];
+        GrayView::new(&f.data, f.width, f.height).expect("view")
+    };
     let mut i = 0usize;
     c.bench_function("frame_to_angles", |b| {
         b.iter(|| {
-            let f = &frames[i % frames.len()];
             i += 1;
-            let view = GrayView::new(&f.data, f.width, f.height).expect("view");
-            pipeline.features(view, &mut features).expect("features");
-            let direct = pipeline.direct_estimate(&features).expect("regressor");
-            let est = tracker.step_with(index, &features, direct).expect("step");
-            std::hint::black_box(est.entry);
-            out.copy_from_slice(tracker.payload());
-            std::hint::black_box(&out);
+            let r = estimator.estimate(view(i)).expect("estimate");
+            std::hint::black_box(r.angles);
         })
     });
     c.bench_function("features_only", |b| {
         b.iter(|| {
-            let f = &frames[i % frames.len()];
             i += 1;
-            let view = GrayView::new(&f.data, f.width, f.height).expect("view");
-            pipeline.features(view, &mut features).expect("features");
-            std::hint::black_box(&features);
+            std::hint::black_box(estimator.query_features(view(i)).expect("features")[0]);
         })
     });
+    let query = estimator.query().to_vec();
+    let regressor = db.regressor().expect("the database has a regressor");
+    let mut direct = vec![0f32; regressor.dim_out()];
+    let mut regressor_scratch = estimator::RegressorScratch::default();
     c.bench_function("regressor", |b| {
         b.iter(|| {
-            let direct = pipeline.direct_estimate(&features).expect("regressor");
-            std::hint::black_box(direct.map(|d| d[0]));
+            regressor
+                .predict_into(&query, &mut direct, &mut regressor_scratch)
+                .expect("regressor");
+            std::hint::black_box(direct[0]);
         })
     });
+    let index = db.index();
     let mut scratch = SearchScratch::new();
     c.bench_function("exhaustive_search", |b| {
         b.iter(|| {
             let hits = index
-                .search_exhaustive(&features, 1, &mut scratch)
+                .search_exhaustive(&query, 1, &mut scratch)
                 .expect("search");
             std::hint::black_box(hits[0]);
         })

@@ -21,7 +21,7 @@ use camera::{FrameSource, GreyFrame, ImageFiles};
 use hand_db::Database;
 use hand_model::Joint;
 use hlac::GrayView;
-use tracker::{Tracker, TrackerConfig};
+use tracker::TrackerConfig;
 
 /// Extended fingers (index, middle, ring, little) of each digit's handshape.
 const EXTENDED: [[bool; 4]; 10] = [
@@ -100,8 +100,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (Joint::RingMcp, Joint::RingPip),
         (Joint::LittleMcp, Joint::LittlePip),
     ];
-    let mut pipeline = db.feature_pipeline()?;
-    let mut features = vec![0f32; pipeline.feature_len()];
+    let mut estimator = db.estimator(config)?;
     let mut files = ImageFiles::from_list(paths.iter().map(|(p, _)| p.clone()).collect())?;
     let mut frame = GreyFrame::default();
     let (mut right, mut all_right) = ([0usize; 4], 0usize);
@@ -110,12 +109,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if !files.next_into(&mut frame)? {
             return Err(format!("{} could not be read", path.display()).into());
         }
-        let view = GrayView::new(&frame.data, frame.width, frame.height)?;
-        pipeline.features(view, &mut features)?;
-        let mut tracker = Tracker::new(config.clone())?;
-        let direct = pipeline.direct_estimate(&features)?;
-        tracker.step_with(db.index(), &features, direct)?;
-        let angles = tracker.payload();
+        // Every photo is a first frame: no history carries over from the previous one.
+        estimator.reset();
+        let angles = estimator
+            .estimate(GrayView::new(&frame.data, frame.width, frame.height)?)?
+            .angles;
         let mut all = true;
         for (f, &(mcp, pip)) in joints.iter().enumerate() {
             let extended = angles[mcp.index()] + angles[pip.index()] < threshold;

@@ -18,27 +18,29 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use camera::SyntheticConfig;
+use copycat_eval::SyntheticConfig;
+use estimator::{Estimator, Summary, percentile};
 use hand_db::Database;
 use hlac::{
     ContourExtractor, GrayView, Hlac, Localiser, ReduceScratch, SquareRegion, Thumbnail,
     TurnedScratch, reduce_into, reduce_turned_into,
 };
 use som_index::SearchScratch;
-use tracker::{SearchMode, Tracker, TrackerConfig};
+use tracker::{SearchMode, TrackerConfig};
 
 fn stats(name: &str, v: &[f64]) {
     let mut s = v.to_vec();
     s.sort_by(f64::total_cmp);
-    let q = |p: f64| s[((p * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1];
+    let q = |p: f64| percentile(&s, p).unwrap_or(0.0);
+    let sum = Summary::of_sorted(&s);
     println!(
         "{name:<22} p50 {:>8.2}  p90 {:>8.2}  p99 {:>8.2}  p99.9 {:>8.2}  max {:>9.2}  mean {:>8.2}",
-        q(0.5),
+        sum.p50,
         q(0.9),
-        q(0.99),
+        sum.p99,
         q(0.999),
-        s[s.len() - 1],
-        s.iter().sum::<f64>() / s.len() as f64
+        sum.max,
+        sum.mean
     );
 }
 
@@ -61,7 +63,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .chunks_exact(4)
             .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
             .collect();
-        return search_cpu(index, &feats, passes);
+        return search_cpu(&db, &feats, passes);
     }
     println!(
         "{} entries, {} bottom classes, byte storage {}",
@@ -71,34 +73,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     let (frames, _) = copycat_eval::held_out_frames(&db, &SyntheticConfig::default())?;
     let n = frames.len();
-    let mut pipeline = db.feature_pipeline()?;
-    let cfg = *pipeline.hlac().config();
-    let dim = pipeline.feature_len();
+    let mut estimator = db.estimator(tracker_config())?;
+    let cfg = *estimator.hlac().config();
+    let dim = estimator.models().query_len();
     let mut features = vec![0f32; dim];
 
     // Pass 1: the evaluation's loop, per frame.
-    let mut tracker = Tracker::new(tracker_config())?;
     let warm = 500;
     let mut tot = vec![Vec::new(); n];
     let (mut all_t, mut all_f, mut all_s) = (Vec::new(), Vec::new(), Vec::new());
     let mut modes = [0usize; 4];
     let mut frame_work = vec![(0usize, 0usize, SearchMode::Initial); n];
-    let mut out = [0f32; hand_model::JOINT_COUNT];
     for i in 0..warm + passes * n {
-        let (est, f_us, s_us) = copycat_eval::timed_frame(
-            &mut pipeline,
-            &mut tracker,
-            index,
-            &frames[i % n],
-            &mut features,
-            &mut out,
-        )?;
+        let f = &frames[i % n];
+        let r = estimator.estimate(GrayView::new(&f.data, f.width, f.height)?)?;
+        let est = r.search;
+        let (f_us, s_us) = (r.times.features_us(), r.times.search_us());
         if i >= warm {
             all_t.push(f_us + s_us);
             all_f.push(f_us);
             all_s.push(s_us);
             tot[i % n].push((f_us, s_us));
-            let w = tracker.last_work();
+            let w = estimator.tracker().last_work();
             frame_work[i % n] = (w.entries, w.representatives, est.mode);
             modes[match est.mode {
                 SearchMode::Initial => 0,
@@ -178,9 +174,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let s = cfg.size;
     let (mut working, mut cimg) = (vec![0u8; s * s], vec![0u8; s * s]);
     let mut check = vec![0f32; dim];
-    let mut raw = vec![0f32; pipeline.hlac().feature_len()];
+    let mut raw = vec![0f32; estimator.hlac().feature_len()];
     let hlac_len = cfg.hlac.feature_len();
-    let projection = pipeline.projection().cloned();
+    let projection = estimator.models().projection.clone();
     let mut parts: [Vec<f64>; 6] = Default::default();
     let mut per_frame_parts = vec![[f64::INFINITY; 6]; n];
     for p in 0..passes {
@@ -228,7 +224,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 per_frame_parts[k][j] = per_frame_parts[k][j].min(t[j]);
             }
             if p == 0 {
-                pipeline.features(view, &mut check)?;
+                check.copy_from_slice(estimator.query_features(view)?);
                 assert_eq!(check, features, "stage split differs from the pipeline");
             }
         }
@@ -254,17 +250,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut all_feats = Vec::with_capacity(n * dim);
     for frame in &frames {
         let view = GrayView::new(&frame.data, frame.width, frame.height)?;
-        pipeline.features(view, &mut features)?;
-        all_feats.extend_from_slice(&features);
+        all_feats.extend_from_slice(estimator.query_features(view)?);
     }
     if let Some(c) = &cache {
         let bytes: Vec<u8> = all_feats.iter().flat_map(|v| v.to_le_bytes()).collect();
         std::fs::write(c, bytes)?;
     }
-    let mut tracker = Tracker::new(tracker_config())?;
+    estimator.reset();
     let mut prev = Vec::with_capacity(n);
     for q in all_feats.chunks_exact(dim) {
-        prev.push(tracker.step(index, q)?.class);
+        prev.push(estimator.estimate_query(q)?.search.class);
     }
     let (mut sl, mut sp) = (SearchScratch::new(), SearchScratch::new());
     let (mut tn, mut tc, mut th, mut tnh) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -338,19 +333,21 @@ fn cpu_ns() -> f64 {
         .unwrap_or(0.0)
 }
 
-/// Mean CPU time per frame of the tracker and of each search over the cached features.
+/// Mean CPU time per frame of the estimator's search half (regressor and tracker) and of
+/// each search over the cached features.
 fn search_cpu(
-    index: &som_index::Index,
+    db: &Database,
     feats: &[f32],
     passes: usize,
 ) -> Result<(), Box<dyn std::error::Error>> {
+    let index = db.index();
     let dim = index.feature_dim();
     let n = feats.len() / dim;
-    let mut tracker = Tracker::new(tracker_config())?;
+    let mut estimator: Estimator = db.estimator(tracker_config())?;
     let mut prev = Vec::with_capacity(n);
     let mut reacq = 0;
     for q in feats.chunks_exact(dim) {
-        let e = tracker.step(index, q)?;
+        let e = estimator.estimate_query(q)?.search;
         prev.push(e.class);
         reacq += usize::from(e.reacquired);
     }
@@ -358,7 +355,7 @@ fn search_cpu(
     let c0 = cpu_ns();
     for _ in 0..passes {
         for q in feats.chunks_exact(dim) {
-            std::hint::black_box(tracker.step(index, q)?);
+            std::hint::black_box(estimator.estimate_query(q)?);
         }
     }
     let c1 = cpu_ns();
@@ -384,7 +381,7 @@ fn search_cpu(
     }
     let c4 = cpu_ns();
     println!(
-        "{n} frames × {passes}: CPU µs/frame: tracker.step {:.2}, neighbourhood {:.2}, coarse {:.2}, tracked {:.2} (first pass re-acquisitions {reacq})",
+        "{n} frames × {passes}: CPU µs/frame: estimator (regressor + tracker) {:.2}, neighbourhood {:.2}, coarse {:.2}, tracked {:.2} (first pass re-acquisitions {reacq})",
         (c1 - c0) / frames / 1e3,
         (c2 - c1) / frames / 1e3,
         (c3 - c2) / frames / 1e3,

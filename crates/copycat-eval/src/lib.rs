@@ -3,19 +3,21 @@
 
 pub mod metrics;
 pub mod plot;
+pub mod synthetic;
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
-use camera::{FrameSource, GreyFrame, SyntheticConfig, SyntheticSource};
+use camera::{FrameSource, GreyFrame};
+use estimator::Summary;
 use hand_db::Database;
 use hand_model::{HandPose, JOINT_COUNT, KeyPosture};
 use hlac::GrayView;
 use serde::{Deserialize, Serialize};
 use som_index::{EntryId, SearchScratch};
-use tracker::{Blender, Tracker, TrackerConfig, payload_far};
+use tracker::{Blender, TrackerConfig, payload_far};
 
 pub use metrics::{ErrorAccumulator, EstimatorStats, FINGER_JOINTS, JointStats, Mae, Pooled};
+pub use synthetic::{SyntheticConfig, SyntheticSource, Truth};
 
 /// The joints of the paper's Fig. 9: thumb IP, middle–ring abduction, middle PIP.
 pub const PLOT_JOINTS: [usize; 3] = [2, 14, 8];
@@ -77,6 +79,9 @@ pub enum EvalError {
     /// The tracker failed.
     #[error("tracker: {0}")]
     Tracker(#[from] tracker::TrackerError),
+    /// The per-frame path failed.
+    #[error("{0}")]
+    Estimator(#[from] estimator::EstimatorError),
     /// The options are invalid.
     #[error("invalid evaluation options: {0}")]
     Options(String),
@@ -90,18 +95,9 @@ pub enum EvalError {
     },
 }
 
-/// Latency figures, microseconds.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Latency {
-    /// Median.
-    pub p50: f64,
-    /// 99th percentile.
-    pub p99: f64,
-    /// Worst frame.
-    pub max: f64,
-    /// Mean.
-    pub mean: f64,
-}
+/// Latency figures, microseconds: the one summary every report uses (nearest-rank
+/// percentiles, [`estimator::percentile`]).
+pub type Latency = Summary;
 
 /// Per-stage median times (microseconds) of the per-frame path.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -230,20 +226,6 @@ fn oracle(db: &Database, truth: &[f32]) -> EntryId {
     best.1
 }
 
-fn latency(mut us: Vec<f64>) -> Latency {
-    if us.is_empty() {
-        return Latency::default();
-    }
-    us.sort_by(f64::total_cmp);
-    let q = |p: f64| us[((p * us.len() as f64).ceil() as usize).clamp(1, us.len()) - 1];
-    Latency {
-        p50: q(0.5),
-        p99: q(0.99),
-        max: us[us.len() - 1],
-        mean: us.iter().sum::<f64>() / us.len() as f64,
-    }
-}
-
 /// Most held-out frames an evaluation takes: it keeps them all in memory (≈ 77 KB each at
 /// 320×240), so this is ≈ 8 GB.
 pub const MAX_FRAMES: usize = 100_000;
@@ -252,7 +234,7 @@ pub const MAX_FRAMES: usize = 100_000;
 pub fn held_out_frames(
     db: &Database,
     config: &SyntheticConfig,
-) -> Result<(Vec<GreyFrame>, Vec<camera::Truth>), EvalError> {
+) -> Result<(Vec<GreyFrame>, Vec<Truth>), EvalError> {
     let mut source = SyntheticSource::new(config.clone(), postures_of(db)?)?;
     let mut frames = Vec::with_capacity(config.frames.min(MAX_FRAMES));
     let mut truths = Vec::with_capacity(config.frames.min(MAX_FRAMES));
@@ -264,30 +246,6 @@ pub fn held_out_frames(
         }
     }
     Ok((frames, truths))
-}
-
-/// One frame timed as the latency figures define it: a grey frame in memory → features
-/// (hlac's single function) → tracker step → the 22 angles copied into `out`. Returns the
-/// estimate and the features and search times in µs (their sum is the frame's latency).
-pub fn timed_frame(
-    pipeline: &mut hand_db::FramePipeline,
-    tracker: &mut Tracker,
-    index: &som_index::Index,
-    frame: &GreyFrame,
-    features: &mut [f32],
-    out: &mut [f32; JOINT_COUNT],
-) -> Result<(tracker::Estimate, f64, f64), EvalError> {
-    let t0 = Instant::now();
-    let view = GrayView::new(&frame.data, frame.width, frame.height)?;
-    pipeline.features(view, features)?;
-    let t1 = Instant::now();
-    let direct = pipeline.direct_estimate(features)?;
-    let est = tracker.step_with(index, features, direct)?;
-    out.copy_from_slice(&tracker.payload()[..JOINT_COUNT]);
-    let t2 = Instant::now();
-    std::hint::black_box(&*out);
-    let us = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e6;
-    Ok((est, us(t0, t1), us(t1, t2)))
 }
 
 /// Runs the evaluation: accuracy of tracker, exhaustive search and oracle on the held-out
@@ -314,10 +272,7 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
     }
     let (frames, truths) = held_out_frames(db, &opts.synthetic)?;
     let index = db.index();
-    let mut pipeline = db.feature_pipeline()?;
-    let dim = pipeline.feature_len();
-    let mut features = vec![0f32; dim];
-    let mut tracker = Tracker::new(opts.tracker.clone())?;
+    let mut estimator = db.estimator(opts.tracker.clone())?;
     let mut scratch = SearchScratch::new();
 
     let mut acc_t = ErrorAccumulator::new();
@@ -336,17 +291,17 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
     let mut conf_sum = 0f64;
     let mut agree_flags = Vec::with_capacity(frames.len());
     for (frame, truth) in frames.iter().zip(&truths) {
-        let view = GrayView::new(&frame.data, frame.width, frame.height)?;
-        pipeline.features(view, &mut features)?;
-        let direct = pipeline.direct_estimate(&features)?;
-        let est = tracker.step_with(index, &features, direct)?;
-        let t_ang = copy_angles(tracker.payload());
+        let r = estimator.estimate(GrayView::new(&frame.data, frame.width, frame.height)?)?;
+        let est = r.search;
+        let t_ang = r.angles;
         acc_t.push(&t_ang, &truth.angles);
         reacq += est.reacquired as u64;
         losses += est.loss_detected as u64;
         conf_sum += est.confidence as f64;
         if opts.exhaustive {
-            let hits = index.search_exhaustive(&features, opts.tracker.blend, &mut scratch)?;
+            // The same query and direct estimate the tracker had, searched exactly.
+            let hits =
+                index.search_exhaustive(estimator.query(), opts.tracker.blend, &mut scratch)?;
             let e = hits
                 .first()
                 .map(|h| h.entry)
@@ -363,7 +318,7 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
                 )
             });
             previous_winner = Some(e);
-            blender.update_with(index, hits, restart, direct);
+            blender.update(index, hits, restart, estimator.direct());
             let b_ang = copy_angles(blender.output());
             acc_b.push(&b_ang, &truth.angles);
             diff_b_sq += finger_sq_diff(&t_ang, &b_ang);
@@ -393,33 +348,28 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
         ok as f64 / jumps.len() as f64
     });
 
-    // Latency: one thread, frames in memory, a fresh tracker, warm-up first.
-    let mut tracker = Tracker::new(opts.tracker.clone())?;
-    let mut out = [0f32; JOINT_COUNT];
+    // Latency: one thread, frames in memory, a fresh estimator, warm-up first.
+    let mut estimator = db.estimator(opts.tracker.clone())?;
     let total = opts.warmup_frames + opts.latency_frames;
     let mut lat = Vec::with_capacity(opts.latency_frames);
     let mut lat_f = Vec::with_capacity(opts.latency_frames);
     let mut lat_s = Vec::with_capacity(opts.latency_frames);
     let mut fastest = vec![f64::INFINITY; n];
     for i in 0..total {
-        let (_, f_us, s_us) = timed_frame(
-            &mut pipeline,
-            &mut tracker,
-            index,
-            &frames[i % n],
-            &mut features,
-            &mut out,
-        )?;
+        let frame = &frames[i % n];
+        let r = estimator.estimate(GrayView::new(&frame.data, frame.width, frame.height)?)?;
+        std::hint::black_box(&r.angles);
         if i >= opts.warmup_frames {
-            fastest[i % n] = fastest[i % n].min(f_us + s_us);
-            lat.push(f_us + s_us);
-            lat_f.push(f_us);
-            lat_s.push(s_us);
+            let t = r.times.total_us();
+            fastest[i % n] = fastest[i % n].min(t);
+            lat.push(t);
+            lat_f.push(r.times.features_us());
+            lat_s.push(r.times.search_us());
         }
     }
     let latency_fastest_pass_us = (opts.latency_frames >= 2 * n)
-        .then(|| latency(fastest.into_iter().filter(|t| t.is_finite()).collect()));
-    let latency_us = latency(lat);
+        .then(|| Summary::of(fastest.into_iter().filter(|t| t.is_finite())));
+    let latency_us = Summary::of(lat);
     let fps = if latency_us.mean > 0.0 {
         1e6 / latency_us.mean
     } else {
@@ -449,8 +399,8 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
         latency_frames: opts.latency_frames,
         latency_fastest_pass_us,
         stages_us: StageLatency {
-            features: latency(lat_f),
-            search: latency(lat_s),
+            features: Summary::of(lat_f),
+            search: Summary::of(lat_s),
         },
         fps,
         synthetic: opts.synthetic.clone(),
@@ -466,9 +416,7 @@ pub fn write_json(report: &EvalReport, path: &Path) -> Result<(), EvalError> {
         message,
     };
     let text = serde_json::to_string_pretty(report).map_err(|e| fail(e.to_string()))?;
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text + "\n").map_err(|e| fail(e.to_string()))?;
-    std::fs::rename(&tmp, path).map_err(|e| fail(e.to_string()))
+    copycat_base::write_atomic(path, (text + "\n").as_bytes()).map_err(|e| fail(e.to_string()))
 }
 
 /// One plot panel's joint and its truth, tracker and exhaustive series.
@@ -567,7 +515,7 @@ pub fn format_report(r: &EvalReport) -> String {
         r.latency_frames,
         l.p50,
         l.p99,
-        if l.p50 > 0.0 { l.p99 / l.p50 } else { 0.0 },
+        l.tail_ratio(),
         l.max,
         r.fps
     );
@@ -578,7 +526,7 @@ pub fn format_report(r: &EvalReport) -> String {
             r.latency_frames / r.frames.max(1),
             b.p50,
             b.p99,
-            if b.p50 > 0.0 { b.p99 / b.p50 } else { 0.0 },
+            b.tail_ratio(),
             b.max
         );
     }

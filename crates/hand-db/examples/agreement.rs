@@ -41,7 +41,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             "the database was built from other key postures than fixtures/postures.toml".into(),
         );
     }
-    let mut pipeline = db.feature_pipeline()?;
+    let mut estimator = db.estimator(tracker::TrackerConfig::default())?;
     let renderer = Renderer::new(RenderConfig::default());
     let mut frame = Frame {
         width: 0,
@@ -63,10 +63,11 @@ fn main() -> Result<(), Box<dyn Error>> {
         // The look a database entry of that seed and index would have.
         let look = hand_db::entry_look(seed, j as u64, &h.sampling);
         renderer.render_into(&pose, &shape, &look, &mut frame);
-        pipeline.features(
-            GrayView::new(&frame.grey, frame.width, frame.height)?,
-            &mut q,
-        )?;
+        q.copy_from_slice(estimator.query_features(GrayView::new(
+            &frame.grey,
+            frame.width,
+            frame.height,
+        )?)?);
         let t = Instant::now();
         let ex = index.search_exhaustive(&q, 1, &mut s)?[0];
         t_ex += t.elapsed().as_secs_f64();

@@ -11,10 +11,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use som_index::{FeatureRows, Index, IndexConfig, SampledBuildReport};
 
-use crate::projection::{FIT_ROWS, Projection};
-use crate::regressor::{Regressor, RegressorConfig};
 use crate::sampling::{Sampling, entry_look, entry_pose, individual_shape};
 use crate::{Database, DbError, DbHeader, FORMAT_VERSION, PAYLOAD_DIM, ProjectionSpec};
+use estimator::{FIT_ROWS, Projection, Regressor, RegressorConfig};
 
 /// What to build.
 #[derive(Clone, Debug)]
@@ -377,14 +376,14 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
                         Projection::fit(sample, dim, out_dim, config.seed)?
                     };
                     t_fit = t.elapsed();
-                    project_rows(&p, &fit_rows, &mut projected);
+                    p.project_rows(&fit_rows, &mut projected);
                     rows.push_rows(&projected)?;
                     fit_rows = Vec::new();
                     fit_angles = Vec::new();
                     projection = Some(p);
                 }
             } else if let Some(p) = &projection {
-                project_rows(p, feat_chunk, &mut projected);
+                p.project_rows(feat_chunk, &mut projected);
                 rows.push_rows(&projected)?;
             }
         }
@@ -476,16 +475,6 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
         peak_rss_kib: peak_rss_kib(),
     };
     Ok((db, report))
-}
-
-/// Projects whole rows of `dim_in` features into `out` (resized), in parallel; each row is
-/// computed on its own, so the result does not depend on the thread count.
-fn project_rows(p: &Projection, rows: &[f32], out: &mut Vec<f32>) {
-    let n = rows.len() / p.dim_in();
-    out.resize(n * p.dim_out(), 0.0);
-    out.par_chunks_mut(p.dim_out())
-        .zip(rows.par_chunks(p.dim_in()))
-        .for_each(|(o, r)| p.project_into(r, o));
 }
 
 #[cfg(test)]

@@ -159,34 +159,14 @@ pub(crate) fn decode<'a>(bytes: &'a [u8], origin: &str) -> Result<Sections<'a>, 
     })
 }
 
-/// Writes to `path` atomically: `fill` writes a temporary file in the same directory, which is
-/// flushed and synced, then renamed over the target.
+/// Writes to `path` atomically (copycat-base's one helper: a temporary file beside it,
+/// synced, then renamed over the target).
 pub(crate) fn write_atomic(
     path: &Path,
-    fill: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+    fill: impl FnOnce(&mut copycat_base::atomic::AtomicFile) -> std::io::Result<()>,
 ) -> Result<(), DbError> {
-    let io = |source: std::io::Error| DbError::Io {
+    copycat_base::write_atomic_with(path, fill).map_err(|source| DbError::Io {
         path: path.to_path_buf(),
         source,
-    };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "database".into());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = (|| {
-        let mut f = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp)?);
-        fill(&mut f)?;
-        let f = f.into_inner().map_err(|e| e.into_error())?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)
+    })
 }

@@ -3,8 +3,6 @@
 
 mod build;
 mod format;
-mod projection;
-mod regressor;
 mod sampling;
 mod spec;
 
@@ -12,7 +10,8 @@ use std::path::{Path, PathBuf};
 
 use std::sync::Arc;
 
-use hlac::{FeaturePipeline, GrayView, HlacError, PipelineConfig};
+use estimator::{Estimator, EstimatorError, ModelError, Models, Projection, Regressor};
+use hlac::{FeaturePipeline, HlacError, PipelineConfig};
 use serde::{Deserialize, Serialize};
 use som_index::{EntryId, Index};
 
@@ -22,10 +21,6 @@ pub use build::{
     peak_rss_kib,
 };
 pub use format::{FORMAT_VERSION, MAGIC, OLDEST_READABLE_VERSION};
-pub use projection::{FIT_ROWS, MAX_COORDINATE, Projection};
-pub use regressor::{
-    REGRESSOR_FIT_ROWS, Regressor, RegressorConfig, RegressorParts, RegressorScratch,
-};
 pub use sampling::{
     MAX_INDIVIDUALS, MAX_JITTER_DEG, Sampling, entry_look, entry_pose, individual_shape, mix_seed,
 };
@@ -54,6 +49,12 @@ pub enum DbError {
     /// The feature pipeline failed.
     #[error("features: {0}")]
     Features(#[from] HlacError),
+    /// Fitting a per-frame model (the projection or the angle regressor) failed.
+    #[error("{0}")]
+    Model(#[from] ModelError),
+    /// The database's parts do not make an estimator.
+    #[error("{0}")]
+    Estimator(#[from] EstimatorError),
     /// The index could not be built or decoded.
     #[error("index: {0}")]
     Index(#[from] som_index::IndexError),
@@ -142,10 +143,9 @@ pub struct ProjectionSpec {
 #[derive(Debug)]
 pub struct Database {
     header: DbHeader,
-    index: Index,
     individuals: Vec<u32>,
-    projection: Option<Arc<Projection>>,
-    regressor: Option<Arc<Regressor>>,
+    /// The index and the per-frame models, as the estimator takes them.
+    models: Models,
 }
 
 impl Database {
@@ -228,11 +228,14 @@ impl Database {
             }
         }
         Ok(Self {
+            models: Models {
+                index: Arc::new(index),
+                pipeline: header.pipeline.into(),
+                projection: projection.map(Arc::new),
+                regressor: None,
+            },
             header,
-            index,
             individuals,
-            projection: projection.map(Arc::new),
-            regressor: None,
         })
     }
 
@@ -253,14 +256,14 @@ impl Database {
                 ),
             });
         }
-        self.regressor = Some(Arc::new(regressor));
+        self.models.regressor = Some(Arc::new(regressor));
         Ok(self)
     }
 
     /// The learnt direct estimate of the angles from the index's features, if the file has
     /// one (files before format version 3 do not).
     pub fn regressor(&self) -> Option<&Regressor> {
-        self.regressor.as_deref()
+        self.models.regressor.as_deref()
     }
 
     /// The header.
@@ -270,17 +273,17 @@ impl Database {
 
     /// The search index (features, payloads = 22 angles, classes).
     pub fn index(&self) -> &Index {
-        &self.index
+        &self.models.index
     }
 
     /// Number of entries.
     pub fn len(&self) -> usize {
-        self.index.len()
+        self.models.index.len()
     }
 
     /// True for a database without entries.
     pub fn is_empty(&self) -> bool {
-        self.index.len() == 0
+        self.models.index.len() == 0
     }
 
     /// The individual id of every entry.
@@ -290,7 +293,7 @@ impl Database {
 
     /// The 22 joint angles of an entry.
     pub fn angles(&self, entry: EntryId) -> &[f32] {
-        self.index.payload(entry)
+        self.models.index.payload(entry)
     }
 
     /// The pipeline configuration the database was built with.
@@ -298,21 +301,21 @@ impl Database {
         self.header.pipeline.into()
     }
 
-    /// The frame-to-query function for this database: hlac's pipeline configured exactly as
-    /// the database's, then its projection (if any), so camera frames and database entries
-    /// cannot disagree on preprocessing.
-    pub fn feature_pipeline(&self) -> Result<FramePipeline, DbError> {
-        let mut p = FramePipeline::new(
-            FeaturePipeline::new(self.header.pipeline.into())?,
-            self.projection.clone(),
-        )?;
-        p.regressor = self.regressor.clone();
-        Ok(p)
+    /// The per-frame path for this database's frames: hlac's pipeline configured exactly as
+    /// the database's, its projection and regressor, and a tracker over its index, so camera
+    /// frames and database entries cannot disagree on preprocessing.
+    pub fn estimator(&self, tracker: tracker::TrackerConfig) -> Result<Estimator, DbError> {
+        Ok(Estimator::new(self.models.clone(), tracker)?)
+    }
+
+    /// The index and the per-frame models, as [`Estimator::new`] takes them.
+    pub fn models(&self) -> &Models {
+        &self.models
     }
 
     /// The learnt reduction from the pipeline's features to the index's, if any.
     pub fn projection(&self) -> Option<&Projection> {
-        self.projection.as_deref()
+        self.models.projection.as_deref()
     }
 
     /// Writes the database to `path` atomically (temporary file, then rename).
@@ -321,7 +324,7 @@ impl Database {
             origin: path.display().to_string(),
             what: format!("cannot encode header: {e}"),
         })?;
-        let index = self.index.to_bytes();
+        let index = self.models.index.to_bytes();
         let projection = self.projection_bytes();
         let regressor = self.regressor_bytes();
         format::write_atomic(path, |w| {
@@ -340,7 +343,7 @@ impl Database {
     pub fn to_bytes(&self) -> Vec<u8> {
         // Encoding the header cannot fail: it holds only plain data.
         let header = serde_json::to_vec(&self.header).unwrap_or_default();
-        let index = self.index.to_bytes();
+        let index = self.models.index.to_bytes();
         let mut out = Vec::new();
         // Writing into a Vec cannot fail.
         let projection = self.projection_bytes();
@@ -357,14 +360,16 @@ impl Database {
     }
 
     fn regressor_bytes(&self) -> Vec<u8> {
-        self.regressor
+        self.models
+            .regressor
             .as_ref()
             .map(|r| r.to_bytes())
             .unwrap_or_default()
     }
 
     fn projection_bytes(&self) -> Vec<u8> {
-        self.projection
+        self.models
+            .projection
             .as_ref()
             .map(|p| p.to_bytes())
             .unwrap_or_default()
@@ -424,103 +429,5 @@ impl Database {
             DbError::Corrupt { what, .. } => corrupt(what),
             other => other,
         })
-    }
-}
-
-/// Frame → query features for one database: hlac's pipeline, then the database's projection.
-/// Holds its buffers, so a frame allocates nothing.
-#[derive(Debug)]
-pub struct FramePipeline {
-    pipeline: FeaturePipeline,
-    projection: Option<Arc<Projection>>,
-    regressor: Option<Arc<Regressor>>,
-    raw: Vec<f32>,
-    direct: Vec<f32>,
-    direct_scratch: RegressorScratch,
-}
-
-impl FramePipeline {
-    /// Wraps `pipeline`, checking that `projection` (if any) takes its features.
-    pub fn new(
-        pipeline: FeaturePipeline,
-        projection: Option<Arc<Projection>>,
-    ) -> Result<Self, DbError> {
-        let n = pipeline.feature_len();
-        if let Some(p) = &projection
-            && p.dim_in() != n
-        {
-            return Err(DbError::Config(format!(
-                "the projection takes {} features, the pipeline makes {n}",
-                p.dim_in()
-            )));
-        }
-        let raw = if projection.is_some() {
-            vec![0.0; n]
-        } else {
-            Vec::new()
-        };
-        Ok(Self {
-            pipeline,
-            projection,
-            regressor: None,
-            raw,
-            direct: Vec::new(),
-            direct_scratch: RegressorScratch::default(),
-        })
-    }
-
-    /// Query features of a grey frame of any size into `out` (`feature_len()` values): the
-    /// values the index holds for its entries.
-    pub fn features(&mut self, frame: GrayView<'_>, out: &mut [f32]) -> Result<(), HlacError> {
-        match &self.projection {
-            None => self.pipeline.features(frame, out),
-            Some(p) => {
-                if out.len() != p.dim_out() {
-                    return Err(HlacError::OutputLength {
-                        expected: p.dim_out(),
-                        got: out.len(),
-                    });
-                }
-                self.pipeline.features(frame, &mut self.raw)?;
-                // Lengths are checked above and the pipeline never yields NaN.
-                p.project_into(&self.raw, out);
-                Ok(())
-            }
-        }
-    }
-
-    /// Number of query features (the index's dimension).
-    pub fn feature_len(&self) -> usize {
-        self.projection
-            .as_ref()
-            .map_or(self.pipeline.feature_len(), |p| p.dim_out())
-    }
-
-    /// The projection applied after hlac, if any.
-    pub fn projection(&self) -> Option<&Projection> {
-        self.projection.as_deref()
-    }
-
-    /// The database's learnt direct estimate of the angles from these query features, if it
-    /// has one ([`Regressor::predict`]).
-    pub fn regressor(&self) -> Option<&Regressor> {
-        self.regressor.as_deref()
-    }
-
-    /// The regressor's estimate of the angles from `features` (this pipeline's output for
-    /// one frame), or `None` when the database has no regressor. The buffer is reused: no
-    /// allocation after the first frame.
-    pub fn direct_estimate(&mut self, features: &[f32]) -> Result<Option<&[f32]>, DbError> {
-        let Some(r) = &self.regressor else {
-            return Ok(None);
-        };
-        self.direct.resize(r.dim_out(), 0.0);
-        r.predict_into(features, &mut self.direct, &mut self.direct_scratch)?;
-        Ok(Some(&self.direct))
-    }
-
-    /// hlac's pipeline (its configuration, working and contour images).
-    pub fn hlac(&self) -> &FeaturePipeline {
-        &self.pipeline
     }
 }

@@ -109,8 +109,8 @@ fn save_load_round_trip_and_contents() {
         shape.limits().check(&pose).unwrap();
     }
     // The stored pipeline gives the stored feature length.
-    let pipe = back.feature_pipeline().unwrap();
-    assert_eq!(pipe.feature_len(), back.header().feature_dim);
+    let est = back.estimator(tracker::TrackerConfig::default()).unwrap();
+    assert_eq!(est.models().query_len(), back.header().feature_dim);
     // No temporary file is left behind.
     let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
     assert_eq!(names.len(), 1);
@@ -259,14 +259,10 @@ fn query_of_entry(db: &Database, seed: u64, e: u64) -> Vec<f32> {
         &hand_db::individual_shape(seed, ind),
         &hand_db::entry_look(seed, e, &h.sampling),
     );
-    let mut pipe = db.feature_pipeline().unwrap();
-    let mut q = vec![0f32; pipe.feature_len()];
-    pipe.features(
-        hlac::GrayView::new(&frame.grey, frame.width, frame.height).unwrap(),
-        &mut q,
-    )
-    .unwrap();
-    q
+    let mut est = db.estimator(tracker::TrackerConfig::default()).unwrap();
+    est.query_features(hlac::GrayView::new(&frame.grey, frame.width, frame.height).unwrap())
+        .unwrap()
+        .to_vec()
 }
 
 #[test]
@@ -292,7 +288,7 @@ fn reduced_features_are_what_the_index_holds_and_survive_the_file() {
         assert_eq!(&q[..], &db.index().feature(e as u32)[..], "entry {e}");
         assert!(
             q.iter()
-                .all(|v| v.fract() == 0.0 && (0.0..=hand_db::MAX_COORDINATE).contains(v))
+                .all(|v| v.fract() == 0.0 && (0.0..=estimator::MAX_COORDINATE).contains(v))
         );
     }
     // The projection is stored and read back bit for bit.
@@ -300,9 +296,11 @@ fn reduced_features_are_what_the_index_holds_and_survive_the_file() {
     assert_eq!(back.projection(), db.projection());
     assert_eq!(back.to_bytes(), db.to_bytes());
     assert_eq!(
-        back.feature_pipeline()
+        back.estimator(tracker::TrackerConfig::default())
             .unwrap()
-            .projection()
+            .models()
+            .projection
+            .as_ref()
             .map(|p| p.dim_out()),
         Some(128)
     );
@@ -384,9 +382,10 @@ fn the_regressor_is_stored_and_older_files_load_without_it() {
     assert_eq!(back.regressor(), db.regressor());
     assert_eq!(back.to_bytes(), bytes);
     // The frame path gives the regressor's answer on the query features.
-    let mut pipe = back.feature_pipeline().unwrap();
+    let mut est = back.estimator(tracker::TrackerConfig::default()).unwrap();
     let q = query_of_entry(&back, 4, 7);
-    let direct = pipe.direct_estimate(&q).unwrap().unwrap().to_vec();
+    est.estimate_query(&q).unwrap();
+    let direct = est.direct().unwrap().to_vec();
     let mut want = vec![0f32; 22];
     r.predict(&q, &mut want).unwrap();
     assert_eq!(direct, want);
@@ -397,10 +396,9 @@ fn the_regressor_is_stored_and_older_files_load_without_it() {
     assert_eq!(old.header().format_version, 2);
     assert!(old.regressor().is_none());
     assert!(
-        old.feature_pipeline()
+        old.estimator(tracker::TrackerConfig::default())
             .unwrap()
-            .direct_estimate(&q)
-            .unwrap()
+            .direct()
             .is_none()
     );
     assert_eq!(old.index().to_bytes(), db.index().to_bytes());

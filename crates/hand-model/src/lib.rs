@@ -30,9 +30,8 @@ pub use shape::{
 /// independent RNG stream per (purpose, item), so parallel work stays deterministic. Shared by
 /// the database builder and the held-out camera sequences, which use different tags.
 pub fn mix_seed(seed: u64, tag: u64, index: u64) -> u64 {
-    let mut z =
-        seed ^ tag.rotate_left(17) ^ index.wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(31);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
+    use copycat_base::seed::{GOLDEN_GAMMA, splitmix64_finalise};
+    splitmix64_finalise(
+        seed ^ tag.rotate_left(17) ^ index.wrapping_mul(GOLDEN_GAMMA).rotate_left(31),
+    )
 }

@@ -2,10 +2,10 @@
 #![deny(missing_docs)]
 
 mod appearance;
-pub mod camera;
 pub mod hash_fixtures;
+pub mod pinhole;
 mod render;
 
 pub use appearance::Appearance;
-pub use camera::Camera;
+pub use pinhole::Pinhole;
 pub use render::{Frame, HEIGHT, NO_PRIMITIVE, RenderConfig, RenderJob, Renderer, WIDTH};

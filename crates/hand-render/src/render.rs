@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::appearance::Appearance;
-use crate::camera::Camera;
+use crate::pinhole::Pinhole;
 
 /// Default image width, pixels.
 pub const WIDTH: usize = 320;
@@ -156,10 +156,10 @@ impl Renderer {
         &self.config
     }
 
-    /// The camera used for a frame with this look.
-    pub fn camera(&self, look: &Appearance) -> Camera {
+    /// The pinhole camera model used for a frame with this look.
+    pub fn pinhole(&self, look: &Appearance) -> Pinhole {
         let c = &self.config;
-        Camera::new(
+        Pinhole::new(
             Vec3::new(c.target[0], c.target[1], c.target[2]),
             c.distance_mm,
             c.fov_y_deg,
@@ -196,7 +196,7 @@ impl Renderer {
     pub fn render_skeleton_into(&self, sk: &Skeleton, look: &Appearance, out: &mut Frame) {
         let (w, h) = (self.config.width, self.config.height);
         out.reset(w, h);
-        let cam = self.camera(look);
+        let cam = self.pinhole(look);
         let (ax, ay) = cam.ray_basis();
         let light = Vec3::new(look.light_dir[0], look.light_dir[1], look.light_dir[2]).normalized();
         let lit = look.skin * look.light_intensity;
@@ -353,7 +353,7 @@ fn slab(k: f32, c: f32, lo: f32, hi: f32) -> Option<(f32, f32)> {
 /// the stadium bounding its image; `None` when degenerate or entirely outside the image.
 fn prepare(
     shape: &PrimitiveShape,
-    cam: &Camera,
+    cam: &Pinhole,
     w: usize,
     h: usize,
 ) -> Option<(Prepared, [usize; 4], Option<Stadium>)> {

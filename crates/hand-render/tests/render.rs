@@ -118,7 +118,7 @@ fn hand_is_brighter_than_the_background_and_the_forearm_leaves_the_bottom() {
         );
         // Every fingertip projects inside the image.
         let sk = forward_kinematics(&p.pose, &HandShape::default());
-        let cam = r.camera(&Appearance::database());
+        let cam = r.pinhole(&Appearance::database());
         for pt in sk.points {
             let [x, y] = cam.project(pt).unwrap();
             assert!(

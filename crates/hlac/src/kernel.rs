@@ -53,12 +53,9 @@ impl Kernel {
 }
 
 #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-#[allow(clippy::incompatible_msrv)]
 fn avx512_supported() -> bool {
-    std::arch::is_x86_feature_detected!("avx512f")
-        && std::arch::is_x86_feature_detected!("avx512bw")
-        && std::arch::is_x86_feature_detected!("avx512bitalg")
-        && std::arch::is_x86_feature_detected!("avx512vbmi")
+    let f = copycat_base::CpuFeatures::get();
+    f.avx512f && f.avx512bw && f.avx512bitalg && f.avx512vbmi
 }
 
 #[cfg(not(all(target_arch = "x86_64", hlac_avx512)))]
@@ -66,10 +63,9 @@ fn avx512_supported() -> bool {
     false
 }
 
-/// AVX2, probed once: the preprocessing loops are compiled for it as well as for the
+/// AVX2 (the workspace's one probe): the preprocessing loops are compiled for it as well as for the
 /// baseline, and the faster copy runs where the CPU has it.
 #[cfg(target_arch = "x86_64")]
 pub(crate) fn avx2_supported() -> bool {
-    static AVX2: OnceLock<bool> = OnceLock::new();
-    *AVX2.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
+    copycat_base::CpuFeatures::get().avx2
 }

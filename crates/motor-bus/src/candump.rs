@@ -10,11 +10,10 @@ use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use crate::frame::{CAN_EFF_MAX, CanFrame, FrameKind};
-use crate::transport::{BusError, CanBus};
+use copycat_base::atomic::AtomicFile;
 
-/// Error-frame flag in a Linux CAN id (`CAN_ERR_FLAG`).
-pub const CAN_ERR_FLAG: u32 = 0x2000_0000;
+use crate::frame::{CAN_EFF_MAX, CAN_ERR_FLAG, CanFrame, FrameKind};
+use crate::transport::{BusError, CanBus};
 
 /// A log timestamp: seconds and microseconds since the Unix epoch (exact, no float).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
@@ -201,49 +200,59 @@ pub fn read_log_from(r: impl BufRead, path: &Path) -> Result<Vec<LogEntry>, LogE
     Ok(out)
 }
 
-/// Writes a candump log. With [`CandumpWriter::create`] the file is written under a
-/// `.partial` name and renamed into place by [`CandumpWriter::finish`] (or on drop), so a
+/// Writes a candump log. With [`CandumpWriter::create`] the file is written atomically
+/// (copycat-base's [`AtomicFile`]: a temporary file beside it, synced and renamed into place
+/// by [`CandumpWriter::finish`], or on drop, so a session cut short keeps its log), and a
 /// reader never sees a half-written log under the final name.
 pub struct CandumpWriter {
-    out: BufWriter<Box<dyn Write + Send>>,
+    out: Option<Sink>,
     interface: String,
     base: Timestamp,
     line: String,
-    rename: Option<(PathBuf, PathBuf)>,
+}
+
+/// Where the lines go.
+enum Sink {
+    File(AtomicFile),
+    Other(BufWriter<Box<dyn Write + Send>>),
+}
+
+impl Sink {
+    fn writer(&mut self) -> &mut dyn Write {
+        match self {
+            Sink::File(f) => f,
+            Sink::Other(w) => w,
+        }
+    }
 }
 
 impl CandumpWriter {
-    /// A log file at `path`, frames stamped `base + now`.
+    /// A log file at `path`, frames stamped `base + now`. The directory must exist.
     pub fn create(
         path: impl AsRef<Path>,
         interface: &str,
         base: Timestamp,
     ) -> Result<Self, LogError> {
-        let path = path.as_ref().to_path_buf();
-        let mut tmp = path.clone().into_os_string();
-        tmp.push(".partial");
-        let tmp = PathBuf::from(tmp);
-        let f = File::create(&tmp).map_err(|source| LogError::Io {
-            path: tmp.clone(),
+        let path = path.as_ref();
+        let f = AtomicFile::create(path).map_err(|source| LogError::Io {
+            path: path.to_path_buf(),
             source,
         })?;
         Ok(Self {
-            out: BufWriter::new(Box::new(f)),
+            out: Some(Sink::File(f)),
             interface: interface.into(),
             base,
             line: String::new(),
-            rename: Some((tmp, path)),
         })
     }
 
     /// A log written to any writer.
     pub fn new(w: impl Write + Send + 'static, interface: &str, base: Timestamp) -> Self {
         Self {
-            out: BufWriter::new(Box::new(w)),
+            out: Some(Sink::Other(BufWriter::new(Box::new(w)))),
             interface: interface.into(),
             base,
             line: String::new(),
-            rename: None,
         }
     }
 
@@ -257,7 +266,10 @@ impl CandumpWriter {
             frame,
         );
         self.line.push('\n');
-        self.out.write_all(self.line.as_bytes())
+        match self.out.as_mut() {
+            Some(sink) => sink.writer().write_all(self.line.as_bytes()),
+            None => Err(std::io::Error::other("the log was already closed")),
+        }
     }
 
     /// Flushes and moves the file into place.
@@ -266,15 +278,17 @@ impl CandumpWriter {
     }
 
     fn close(&mut self) -> Result<(), LogError> {
-        let flushed = self.out.flush();
-        if let Some((tmp, path)) = self.rename.take() {
-            flushed.map_err(|source| LogError::Io {
-                path: tmp.clone(),
+        match self.out.take() {
+            Some(Sink::File(f)) => {
+                let path = f.target().to_path_buf();
+                f.commit().map_err(|source| LogError::Io { path, source })
+            }
+            Some(Sink::Other(mut w)) => w.flush().map_err(|source| LogError::Io {
+                path: PathBuf::from("(log writer)"),
                 source,
-            })?;
-            std::fs::rename(&tmp, &path).map_err(|source| LogError::Io { path, source })?;
+            }),
+            None => Ok(()),
         }
-        Ok(())
     }
 }
 

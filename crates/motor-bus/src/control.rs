@@ -5,12 +5,13 @@
 //! the first steps run the enable handshake (and start the targets from the measured
 //! positions), later steps retarget and send one command per motor (plus SYNC for CANopen),
 //! and [`Controller::shutdown`] sends the disable frames. A [`ControllerGuard`] disables on
-//! drop (so a panic unwinding through it disables too), and [`install_ctrlc`] turns Ctrl-C
-//! into a shutdown at the next cycle.
+//! drop (so a panic unwinding through it disables too), and [`Controller::watch_shutdown`]
+//! turns a flag set by the application (e.g. from the Ctrl-C handler it installs) into a
+//! shutdown at the next cycle. The library installs no signal handler itself.
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -51,9 +52,9 @@ pub enum ControlError {
         /// Motors not yet enabled.
         waiting: String,
     },
-    /// Ctrl-C (or another holder of the shutdown flag) asked to stop; the motors have been
-    /// sent their disable frames.
-    #[error("shutdown requested (Ctrl-C); motors disabled")]
+    /// The flag given to [`Controller::watch_shutdown`] was set (by the application's Ctrl-C
+    /// handler, say); the motors have been sent their disable frames.
+    #[error("shutdown requested; motors disabled")]
     Interrupted,
     /// Some disable frames could not be sent even after retries.
     #[error("{unsent} disable frame(s) could not be sent: {last}")]
@@ -66,9 +67,6 @@ pub enum ControlError {
     /// `step` was called after shutdown.
     #[error("the controller is disabled")]
     Disabled,
-    /// The Ctrl-C handler could not be installed.
-    #[error("cannot install the Ctrl-C handler: {0}")]
-    Signal(String),
 }
 
 /// Bus-health counters (what was reported and retried).
@@ -210,7 +208,8 @@ impl<B: CanBus> Controller<B> {
     }
 
     /// Checks `flag` every step; when it is set, the controller shuts down and `step` returns
-    /// [`ControlError::Interrupted`]. Pass [`install_ctrlc`]'s flag for Ctrl-C.
+    /// [`ControlError::Interrupted`]. The application decides who sets it, e.g. a Ctrl-C
+    /// handler it installs, or another thread.
     pub fn watch_shutdown(&mut self, flag: Arc<AtomicBool>) {
         self.shutdown_flag = Some(flag);
     }
@@ -791,24 +790,4 @@ impl<B: CanBus> Drop for LoopHandle<B> {
             let _ = self.join();
         }
     }
-}
-
-static CTRLC: OnceLock<Result<Arc<AtomicBool>, String>> = OnceLock::new();
-
-/// Installs (once per process) a Ctrl-C / SIGTERM handler that sets the returned flag. Give
-/// the flag to [`Controller::watch_shutdown`]: the next step then disables the motors and
-/// returns [`ControlError::Interrupted`].
-pub fn install_ctrlc() -> Result<Arc<AtomicBool>, ControlError> {
-    CTRLC
-        .get_or_init(|| {
-            let flag = Arc::new(AtomicBool::new(false));
-            let f = flag.clone();
-            ctrlc::set_handler(move || {
-                f.store(true, Ordering::SeqCst);
-            })
-            .map(|()| flag)
-            .map_err(|e| e.to_string())
-        })
-        .clone()
-        .map_err(ControlError::Signal)
 }

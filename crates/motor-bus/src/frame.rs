@@ -6,6 +6,9 @@ use std::fmt;
 pub const CAN_SFF_MAX: u32 = 0x7FF;
 /// Largest extended (29-bit) identifier.
 pub const CAN_EFF_MAX: u32 = 0x1FFF_FFFF;
+/// Error-frame flag in a Linux CAN id (`CAN_ERR_FLAG`): set on the identifier of an error
+/// frame, above its [`error_class`] bits.
+pub const CAN_ERR_FLAG: u32 = 0x2000_0000;
 /// Error-class bits of an error frame (Linux `can/error.h`), as carried in the identifier.
 pub mod error_class {
     /// TX timeout (by netdevice driver).
@@ -199,7 +202,7 @@ impl fmt::Debug for CanFrame {
 impl fmt::Display for CanFrame {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self.kind {
-            FrameKind::Error => write!(f, "{:08X}#", self.id | crate::candump::CAN_ERR_FLAG)?,
+            FrameKind::Error => write!(f, "{:08X}#", self.id | CAN_ERR_FLAG)?,
             _ if self.extended => write!(f, "{:08X}#", self.id)?,
             _ => write!(f, "{:03X}#", self.id)?,
         }

@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::config::ConfigError;
+use crate::error::ConfigError;
 
 /// `<limit>` of a URDF joint (radians, rad/s, N·m).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -5,9 +5,9 @@ mod common;
 use std::path::Path;
 
 use common::{fixture, hand};
-use motor_bus::config::{ConfigError, LostPolicy, MotorConfig, MotorModels, RobotHand};
+use motor_bus::config::{LostPolicy, MotorConfig, MotorModels, RobotHand};
 use motor_bus::urdf::Urdf;
-use motor_bus::{HUMAN_JOINT_NAMES, human_joint_index};
+use motor_bus::{ConfigError, HUMAN_JOINT_NAMES, human_joint_index};
 
 #[test]
 fn joint_names_match_the_hand_model_doc() {

@@ -68,12 +68,11 @@ pub struct SampledBuildReport {
 /// Mixes a seed with two stream numbers (splitmix64 finaliser): independent seeds for each
 /// layer and group.
 fn mix(seed: u64, a: u64, b: u64) -> u64 {
-    let mut z = seed
-        ^ a.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ b.wrapping_add(1).wrapping_mul(0xD1B5_4A32_D192_ED03);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    use copycat_base::seed::{GOLDEN_GAMMA, splitmix64_finalise};
+    splitmix64_finalise(
+        seed ^ a.wrapping_add(1).wrapping_mul(GOLDEN_GAMMA)
+            ^ b.wrapping_add(1).wrapping_mul(0xD1B5_4A32_D192_ED03),
+    )
 }
 
 /// Stream of the sample choice (layers use 0..=8).

@@ -18,7 +18,6 @@
 //! header's, and every structural invariant of the index. Any failure is an error that says
 //! which check failed; nothing is trusted before it is checked.
 
-use std::io::Write;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -184,23 +183,7 @@ impl Index {
             path: path.to_path_buf(),
             source,
         };
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => std::path::PathBuf::from("."),
-        };
-        let mut tmp = tempfile::Builder::new()
-            .prefix(".som-index-")
-            .suffix(".tmp")
-            .tempfile_in(&dir)
-            .map_err(io)?;
-        tmp.write_all(&self.to_bytes()).map_err(io)?;
-        tmp.as_file().sync_all().map_err(io)?;
-        tmp.persist(path).map_err(|e| io(e.error))?;
-        // Make the rename durable; opening a directory is not possible on every platform.
-        if let Ok(d) = std::fs::File::open(&dir) {
-            let _ = d.sync_all();
-        }
-        Ok(())
+        copycat_base::write_atomic(path, &self.to_bytes()).map_err(io)
     }
 
     /// Loads an index saved by [`save`](Self::save).

@@ -21,15 +21,13 @@ fn kernel() -> Kernel {
     *KERNEL.get_or_init(|| {
         #[cfg(all(target_arch = "x86_64", som_avx512))]
         {
-            if std::arch::is_x86_feature_detected!("avx512f") {
+            if copycat_base::CpuFeatures::get().avx512f {
                 return avx512_entry::<f32>;
             }
         }
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
+            if copycat_base::CpuFeatures::get().avx2_fma() {
                 return avx2_entry::<f32>;
             }
         }
@@ -44,15 +42,13 @@ fn kernel_u8() -> KernelU8 {
     *KERNEL.get_or_init(|| {
         #[cfg(all(target_arch = "x86_64", som_avx512))]
         {
-            if std::arch::is_x86_feature_detected!("avx512f") {
+            if copycat_base::CpuFeatures::get().avx512f {
                 return avx512_entry::<u8>;
             }
         }
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
+            if copycat_base::CpuFeatures::get().avx2_fma() {
                 return avx2_entry::<u8>;
             }
         }
@@ -319,7 +315,7 @@ unsafe fn bounded_avx512<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
 /// An AVX2 kernel for either row type (a plain `fn`, so it can be a [`Kernel`]/[`KernelU8`]).
 #[cfg(target_arch = "x86_64")]
 fn avx2_entry<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
-    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX2 and FMA.
+    // SAFETY: only selected after `CpuFeatures` confirmed AVX2 and FMA.
     unsafe { avx2_kernel(a, b, bound) }
 }
 
@@ -335,7 +331,7 @@ unsafe fn avx2_kernel<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
 #[allow(clippy::incompatible_msrv)]
 #[cfg(all(target_arch = "x86_64", som_avx512))]
 fn avx512_entry<T: RowElem>(a: &[f32], b: &[T], bound: f32) -> f32 {
-    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX-512F.
+    // SAFETY: only selected after `CpuFeatures` confirmed AVX-512F.
     unsafe { avx512_kernel(a, b, bound) }
 }
 
@@ -358,8 +354,8 @@ fn kernel_bytes() -> KernelBytes {
     *KERNEL.get_or_init(|| {
         #[cfg(all(target_arch = "x86_64", som_avx512))]
         {
-            if std::arch::is_x86_feature_detected!("avx512bw") {
-                if std::arch::is_x86_feature_detected!("avx512vnni") {
+            if copycat_base::CpuFeatures::get().avx512bw {
+                if copycat_base::CpuFeatures::get().avx512vnni {
                     return avx512_vnni_bytes_entry;
                 }
                 return avx512_bytes_entry;
@@ -367,7 +363,7 @@ fn kernel_bytes() -> KernelBytes {
         }
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if copycat_base::CpuFeatures::get().avx2 {
                 return avx2_bytes_entry;
             }
         }
@@ -421,7 +417,7 @@ fn bytes_block_exact(a: &[u8], b: &[u8]) -> u64 {
 
 #[cfg(target_arch = "x86_64")]
 fn avx2_bytes_entry(a: &[u8], b: &[u8], bound: f32) -> f32 {
-    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX2.
+    // SAFETY: only selected after `CpuFeatures` confirmed AVX2.
     unsafe { squared_euclidean_bytes_avx2(a, b, bound) }
 }
 
@@ -473,7 +469,7 @@ unsafe fn squared_euclidean_bytes_avx2(a: &[u8], b: &[u8], bound: f32) -> f32 {
 #[allow(clippy::incompatible_msrv)]
 #[cfg(all(target_arch = "x86_64", som_avx512))]
 fn avx512_bytes_entry(a: &[u8], b: &[u8], bound: f32) -> f32 {
-    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX-512BW.
+    // SAFETY: only selected after `CpuFeatures` confirmed AVX-512BW.
     unsafe { squared_euclidean_bytes_avx512(a, b, bound) }
 }
 
@@ -481,7 +477,7 @@ fn avx512_bytes_entry(a: &[u8], b: &[u8], bound: f32) -> f32 {
 #[allow(clippy::incompatible_msrv)]
 #[cfg(all(target_arch = "x86_64", som_avx512))]
 fn avx512_vnni_bytes_entry(a: &[u8], b: &[u8], bound: f32) -> f32 {
-    // SAFETY: only selected after `is_x86_feature_detected!` confirmed AVX-512BW and VNNI.
+    // SAFETY: only selected after `CpuFeatures` confirmed AVX-512BW and VNNI.
     unsafe { squared_euclidean_bytes_avx512_vnni(a, b, bound) }
 }
 
@@ -695,12 +691,11 @@ mod tests {
             squared_euclidean_u8_portable,
         )];
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
+        if copycat_base::CpuFeatures::get().avx2_fma() {
             v.push(("avx2", avx2_entry::<f32>, avx2_entry::<u8>));
         }
         #[cfg(all(target_arch = "x86_64", som_avx512))]
-        if std::arch::is_x86_feature_detected!("avx512f") {
+        if copycat_base::CpuFeatures::get().avx512f {
             v.push(("avx512", avx512_entry::<f32>, avx512_entry::<u8>));
         }
         v
@@ -810,7 +805,7 @@ mod tests {
                 "n={n}"
             );
             #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if copycat_base::CpuFeatures::get().avx2 {
                 assert_eq!(
                     avx2_bytes_entry(&a, &b, f32::INFINITY),
                     exact as f32,
@@ -829,13 +824,13 @@ mod tests {
         let mut v: Vec<(&'static str, KernelBytes)> =
             vec![("portable", squared_euclidean_bytes_portable)];
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if copycat_base::CpuFeatures::get().avx2 {
             v.push(("avx2", avx2_bytes_entry));
         }
         #[cfg(all(target_arch = "x86_64", som_avx512))]
-        if std::arch::is_x86_feature_detected!("avx512bw") {
+        if copycat_base::CpuFeatures::get().avx512bw {
             v.push(("avx512", avx512_bytes_entry));
-            if std::arch::is_x86_feature_detected!("avx512vnni") {
+            if copycat_base::CpuFeatures::get().avx512vnni {
                 v.push(("avx512vnni", avx512_vnni_bytes_entry));
             }
         }

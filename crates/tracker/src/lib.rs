@@ -27,32 +27,28 @@ pub struct TrackerConfig {
     /// fraction of the neighbourhood's best (hysteresis against flicker).
     pub switch_ratio: f32,
     /// The output payload is the distance-weighted mean (weights 1/distance) of the best this
-    /// many candidates; 1 gives the nearest entry's payload unchanged. Default 8 (on the
-    /// default evaluation 4 gave 7.14° RMS, 8 gave 6.99°, 16 gave 7.09°).
+    /// many candidates; 1 gives the nearest entry's payload unchanged. Default 8 (the best of
+    /// 4, 8 and 16 when measured; docs/accuracy.md).
     pub blend: usize,
     /// Most probe classes outside the neighbourhood read per frame (see
     /// [`Index::search_tracked_within`]); 0 (the default) = no bound. A bound caps the frames
     /// whose probe lands far from the tracked classes (re-acquisitions), which read the most
-    /// entries, mostly from cold memory, at a small cost in accuracy: on the default
-    /// evaluation (15,000 entries) a budget of 12 of the probe's at most 18 classes took the
-    /// search's p99 from 73 to 67 µs and the tracker's RMS from 7.14° to 7.16° (agreement
-    /// with exhaustive search 77.5 % → 77.0 %); 16 still gave 7.15°.
+    /// entries, mostly from cold memory, at a small cost in accuracy (measured in
+    /// docs/accuracy.md).
     #[serde(default = "default_probe_budget")]
     pub probe_budget: usize,
     /// Weight of the newest frame's blended payload in the output (exponential smoothing
     /// over frames); 1 answers each frame on its own. The first frame and re-acquisitions
-    /// restart it, so a jump is followed at once. On the default evaluation 0.5 took the
-    /// tracker's RMS error from 6.99° to 6.67° (the errors are excursions to other entries
-    /// lasting a frame or two, which smoothing halves) at a lag of about one frame on
-    /// smooth motion.
+    /// restart it, so a jump is followed at once. The errors it removes are excursions to
+    /// other entries lasting a frame or two, which smoothing halves, at a lag of about one
+    /// frame on smooth motion (docs/accuracy.md).
     #[serde(default = "default_smoothing")]
     pub smoothing: f32,
     /// Weight of a direct estimate of the payload, when the caller passes one to
-    /// [`Tracker::step_with`] (the database's learnt regressor), in each frame's answer
-    /// before the smoothing: `(1 − w) · neighbours' blend + w · direct`. The two make
-    /// errors of different kinds (the neighbours jump between look-alike entries, the
-    /// regressor interpolates), so their mean beats either: on the default evaluation 0.5
-    /// took the tracker from 5.35° to 4.9° RMS (docs/accuracy.md). 0 ignores it.
+    /// [`Tracker::step`] (the database's learnt regressor), in each frame's answer before
+    /// the smoothing: `(1 − w) · neighbours' blend + w · direct`. The two make errors of
+    /// different kinds (the neighbours jump between look-alike entries, the regressor
+    /// interpolates), so their mean beats either (docs/accuracy.md). 0 ignores it.
     #[serde(default = "default_direct_weight")]
     pub direct_weight: f32,
 }
@@ -146,6 +142,7 @@ pub struct Estimate {
 
 /// Follows a target through an [`Index`] frame by frame. Owns every buffer it needs: no
 /// allocation per frame after the first.
+#[derive(Debug)]
 pub struct Tracker {
     config: TrackerConfig,
     local: SearchScratch,
@@ -251,16 +248,12 @@ impl Tracker {
         self.typical
     }
 
-    /// Finds the entry for one frame's features.
-    pub fn step(&mut self, index: &Index, features: &[f32]) -> Result<Estimate, TrackerError> {
-        self.step_with(index, features, None)
-    }
-
-    /// [`Self::step`] with a direct estimate of this frame's payload (`index.payload_dim()`
-    /// values, e.g. the database's learnt regressor on the same features), mixed into the
-    /// output with [`TrackerConfig::direct_weight`]. The search, the winner and the
-    /// re-acquisitions do not depend on it.
-    pub fn step_with(
+    /// Finds the entry for one frame's features (`index.feature_dim()` values). `direct`, if
+    /// given, is a direct estimate of this frame's payload (`index.payload_dim()` values, e.g.
+    /// the database's learnt regressor on the same features), mixed into the output with
+    /// [`TrackerConfig::direct_weight`]; the search, the winner and the re-acquisitions do
+    /// not depend on it.
+    pub fn step(
         &mut self,
         index: &Index,
         features: &[f32],
@@ -371,7 +364,7 @@ impl Tracker {
             None => 1.0,
         };
         let reacquired = mode == SearchMode::Reacquired;
-        self.blender.update_with(
+        self.blender.update(
             index,
             &self.kept,
             mode == SearchMode::Initial || reacquired,
@@ -451,7 +444,7 @@ impl Blender {
         })
     }
 
-    /// Sets the weight in [0, 1] of the direct estimates passed to [`Self::update_with`]
+    /// Sets the weight in [0, 1] of the direct estimates passed to [`Self::update`]
     /// ([`TrackerConfig::direct_weight`]; 0 until set).
     pub fn with_direct_weight(mut self, weight: f32) -> Result<Self, TrackerError> {
         if !(0.0..=1.0).contains(&weight) {
@@ -464,22 +457,11 @@ impl Blender {
     }
 
     /// Takes one frame's hits (sorted, best first; distances ≥ 0). `restart` drops the
-    /// history (a first frame, a re-acquisition), so a jump is followed at once. No hits
+    /// history (a first frame, a re-acquisition), so a jump is followed at once. `direct`, a
+    /// direct estimate of the frame's payload, is mixed into the blend with the direct weight
+    /// before the smoothing (ignored unless it has `index.payload_dim()` values). No hits
     /// leave the output unchanged.
-    pub fn update(&mut self, index: &Index, hits: &[Hit], restart: bool) {
-        self.update_with(index, hits, restart, None);
-    }
-
-    /// [`Self::update`] with a direct estimate of the frame's payload, mixed into the blend
-    /// with the direct weight before the smoothing (ignored unless it has
-    /// `index.payload_dim()` values).
-    pub fn update_with(
-        &mut self,
-        index: &Index,
-        hits: &[Hit],
-        restart: bool,
-        direct: Option<&[f32]>,
-    ) {
+    pub fn update(&mut self, index: &Index, hits: &[Hit], restart: bool, direct: Option<&[f32]>) {
         let Some(first) = hits.first() else {
             return;
         };

@@ -42,15 +42,15 @@ fn steps_after_warm_up_do_not_allocate() {
         .collect();
     // Warm-up: both searches run at least once and the scratch buffers reach their size.
     for f in frames.iter().take(20) {
-        tracker.step(&index, f).unwrap();
+        tracker.step(&index, f, None).unwrap();
     }
     tracker.reset();
     for f in frames.iter().take(20) {
-        tracker.step(&index, f).unwrap();
+        tracker.step(&index, f, None).unwrap();
     }
     let before = ALLOCS.load(Ordering::SeqCst);
     for f in &frames {
-        std::hint::black_box(tracker.step(&index, f).unwrap());
+        std::hint::black_box(tracker.step(&index, f, None).unwrap());
     }
     let after = ALLOCS.load(Ordering::SeqCst);
     assert_eq!(after - before, 0, "allocations during tracking");

@@ -18,7 +18,7 @@ fn follows_a_smooth_path_like_exhaustive_search_and_reacquires_after_a_jump() {
     let mut f = [0f32; DIM];
     for (t, &(u, v)) in path(frames, jump).iter().enumerate() {
         embed(u, v, &mut f);
-        let est = tracker.step(&index, &f).unwrap();
+        let est = tracker.step(&index, &f, None).unwrap();
         if t == 0 {
             assert_eq!(est.mode, SearchMode::Initial);
         }
@@ -57,7 +57,7 @@ fn neighbourhood_only_tracker_detects_loss_and_reacquires() {
     let mut early = 0;
     for (t, &(u, v)) in path(100, jump).iter().enumerate() {
         embed(u, v, &mut f);
-        let est = tracker.step(&index, &f).unwrap();
+        let est = tracker.step(&index, &f, None).unwrap();
         if t < jump && t > 0 {
             // Smooth motion: the neighbourhood nearly always suffices.
             early += (est.mode != SearchMode::Neighbourhood) as usize;
@@ -76,11 +76,11 @@ fn neighbourhood_only_tracker_detects_loss_and_reacquires() {
 fn bad_queries_and_configs_are_errors() {
     let index = toy_index();
     let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
-    let err = tracker.step(&index, &[0.0; 3]).unwrap_err();
+    let err = tracker.step(&index, &[0.0; 3], None).unwrap_err();
     assert!(matches!(err, TrackerError::Index(_)), "{err}");
     let mut nan = [0f32; DIM];
     nan[4] = f32::NAN;
-    assert!(tracker.step(&index, &nan).is_err());
+    assert!(tracker.step(&index, &nan, None).is_err());
     for bad in [
         TrackerConfig {
             candidates: 0,
@@ -109,13 +109,16 @@ fn reset_starts_coarse_to_fine_again() {
     let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
     let mut f = [0f32; DIM];
     embed(0.5, 0.5, &mut f);
-    tracker.step(&index, &f).unwrap();
+    tracker.step(&index, &f, None).unwrap();
     assert_eq!(
-        tracker.step(&index, &f).unwrap().mode,
+        tracker.step(&index, &f, None).unwrap().mode,
         SearchMode::Neighbourhood
     );
     tracker.reset();
-    assert_eq!(tracker.step(&index, &f).unwrap().mode, SearchMode::Initial);
+    assert_eq!(
+        tracker.step(&index, &f, None).unwrap().mode,
+        SearchMode::Initial
+    );
 }
 
 #[test]
@@ -129,7 +132,7 @@ fn blended_payload_is_a_weighted_mean_of_the_best_candidates() {
     })
     .unwrap();
     assert!(one.payload().is_empty());
-    let est = one.step(&index, &f).unwrap();
+    let est = one.step(&index, &f, None).unwrap();
     assert_eq!(one.payload(), index.payload(est.entry));
 
     let mut blended = Tracker::new(TrackerConfig {
@@ -137,7 +140,7 @@ fn blended_payload_is_a_weighted_mean_of_the_best_candidates() {
         ..TrackerConfig::default()
     })
     .unwrap();
-    let est = blended.step(&index, &f).unwrap();
+    let est = blended.step(&index, &f, None).unwrap();
     let mut scratch = SearchScratch::new();
     let best4 = index.search_coarse(&f, 4, &mut scratch).unwrap().to_vec();
     assert_eq!(best4[0].entry, est.entry);
@@ -185,7 +188,7 @@ fn per_frame_work_is_bounded_and_shared_classes_are_read_once() {
     let mut previous = None;
     for &(u, v) in path(150, 90).iter() {
         embed(u, v, &mut f);
-        let est = tracker.step(&index, &f).unwrap();
+        let est = tracker.step(&index, &f, None).unwrap();
         let w = tracker.last_work();
         assert!(w.classes >= 1 && w.classes <= max_classes, "{w:?}");
         assert!(w.entries <= w.classes * max_class, "{w:?}");
@@ -219,8 +222,8 @@ fn a_probe_budget_bounds_the_classes_read_and_still_tracks() {
     let frames = path(150, 90);
     for &(u, v) in frames.iter() {
         embed(u, v, &mut f);
-        let b = bounded.step(&index, &f).unwrap();
-        let e = free.step(&index, &f).unwrap();
+        let b = bounded.step(&index, &f, None).unwrap();
+        let e = free.step(&index, &f, None).unwrap();
         let (wb, wf) = (bounded.last_work(), free.last_work());
         if bounded.frames() > 1 {
             assert!(wb.classes <= 1 + nc + budget, "{wb:?}");
@@ -257,8 +260,8 @@ fn smoothing_halves_each_step_and_restarts_on_a_jump() {
     steps.push((0.85, 0.10));
     for (t, &(u, v)) in steps.iter().enumerate() {
         embed(u, v, &mut f);
-        let ea = a.step(&index, &f).unwrap();
-        let eb = b.step(&index, &f).unwrap();
+        let ea = a.step(&index, &f, None).unwrap();
+        let eb = b.step(&index, &f, None).unwrap();
         assert_eq!(ea.entry, eb.entry, "smoothing does not change the search");
         let raw = a.payload().to_vec();
         let out = b.payload().to_vec();
@@ -301,21 +304,26 @@ fn blender_weights_by_inverse_distance_smooths_and_restarts() {
     assert_ne!(p, q);
     let mut b = Blender::new(2, 0.25).unwrap();
     assert!(b.output().is_empty());
-    b.update(&index, &[], false);
+    b.update(&index, &[], false, None);
     assert!(b.output().is_empty(), "no hits leave the output as it was");
     // Distances 1 and 3: weights 1 and 1/3, so the blend is (3·p + q) / 4.
-    b.update(&index, &[hit(3, 1.0), hit(700, 3.0), hit(5, 0.5)], true);
+    b.update(
+        &index,
+        &[hit(3, 1.0), hit(700, 3.0), hit(5, 0.5)],
+        true,
+        None,
+    );
     let first: Vec<f32> = p.iter().zip(&q).map(|(a, c)| (3.0 * a + c) / 4.0).collect();
     for (o, w) in b.output().iter().zip(&first) {
         assert!((o - w).abs() < 1e-4, "{o} vs {w}");
     }
     // The next frame moves a quarter of the way to its own blend (q alone, distance 0).
-    b.update(&index, &[hit(700, 0.0)], false);
+    b.update(&index, &[hit(700, 0.0)], false, None);
     for ((o, f), t) in b.output().iter().zip(&first).zip(&q) {
         let want = f + 0.25 * (t - f);
         assert!((o - want).abs() < 1e-4, "{o} vs {want}");
     }
-    b.update(&index, &[hit(3, 2.0)], true);
+    b.update(&index, &[hit(3, 2.0)], true, None);
     assert_eq!(b.output(), &p[..], "a restart answers the frame alone");
     b.reset();
     assert!(b.output().is_empty());
@@ -346,8 +354,8 @@ fn a_direct_estimate_is_mixed_in_with_its_weight_and_checked() {
         );
         for &(u, v) in path(20, 10).iter() {
             embed(u, v, &mut f);
-            let a = with.step_with(&index, &f, Some(&direct)).unwrap();
-            let b = without.step(&index, &f).unwrap();
+            let a = with.step(&index, &f, Some(&direct)).unwrap();
+            let b = without.step(&index, &f, None).unwrap();
             // The search does not depend on the estimate; only the output does.
             assert_eq!((a.entry, a.mode), (b.entry, b.mode));
             for ((o, n), d) in with.payload().iter().zip(without.payload()).zip(&direct) {
@@ -358,9 +366,7 @@ fn a_direct_estimate_is_mixed_in_with_its_weight_and_checked() {
     }
     let mut t = Tracker::new(TrackerConfig::default()).unwrap();
     embed(0.5, 0.5, &mut f);
-    let e = t
-        .step_with(&index, &f, Some(&direct[..dim - 1]))
-        .unwrap_err();
+    let e = t.step(&index, &f, Some(&direct[..dim - 1])).unwrap_err();
     assert!(e.to_string().contains("direct estimate"), "{e}");
     for bad in [-0.1, 1.5, f32::NAN] {
         let cfg = TrackerConfig {

@@ -15,6 +15,10 @@ use std::time::Duration;
 use crate::frame::CanFrame;
 use crate::protocol::{EnableStatus, MotorCommand, MotorFeedback, MotorProtocol, ProtocolError};
 
+pub use crate::protocol::sdo_abort::{
+    ABORT_DEVICE_STATE, ABORT_NO_OBJECT, ABORT_VALUE_RANGE, abort_text,
+};
+
 /// NMT command specifiers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
@@ -227,32 +231,6 @@ pub fn sdo_abort(node: u8, index: u16, sub: u8, code: u32, from_server: bool) ->
         base + node as u16,
         [0x80, i[0], i[1], sub, c[0], c[1], c[2], c[3]],
     )
-}
-
-/// Abort code: object does not exist.
-pub const ABORT_NO_OBJECT: u32 = 0x0602_0000;
-/// Abort code: value range exceeded.
-pub const ABORT_VALUE_RANGE: u32 = 0x0609_0030;
-/// Abort code: data cannot be transferred in the present device state.
-pub const ABORT_DEVICE_STATE: u32 = 0x0800_0022;
-
-/// Text for common abort codes.
-pub fn abort_text(code: u32) -> &'static str {
-    match code {
-        0x0503_0000 => "toggle bit not alternated",
-        0x0504_0000 => "SDO protocol timed out",
-        0x0504_0001 => "command specifier not valid",
-        0x0601_0000 => "unsupported access",
-        0x0601_0002 => "attempt to write a read-only object",
-        ABORT_NO_OBJECT => "object does not exist",
-        0x0604_0041 => "object cannot be mapped to the PDO",
-        0x0607_0010 => "data type does not match",
-        0x0609_0011 => "subindex does not exist",
-        ABORT_VALUE_RANGE => "value range exceeded",
-        0x0800_0000 => "general error",
-        ABORT_DEVICE_STATE => "not possible in the present device state",
-        _ => "unknown abort code",
-    }
 }
 
 /// A request a drive receives on 0x600+node (decoded by the simulator).

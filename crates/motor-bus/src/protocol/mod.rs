@@ -12,6 +12,7 @@ use crate::frame::CanFrame;
 
 pub mod canopen;
 pub mod mit;
+mod sdo_abort;
 
 /// A command for one motor, in motor units (after the joint → motor conversion).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -83,7 +84,7 @@ pub enum ProtocolError {
         reason: String,
     },
     /// A CANopen SDO transfer was aborted by the drive.
-    #[error("node {node}: SDO {index:#06X}:{sub} aborted with code {code:#010X} ({})", canopen::abort_text(*code))]
+    #[error("node {node}: SDO {index:#06X}:{sub} aborted with code {code:#010X} ({})", sdo_abort::abort_text(*code))]
     SdoAbort {
         /// Node id.
         node: u8,

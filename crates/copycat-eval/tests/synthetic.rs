@@ -1,6 +1,7 @@
 //! The held-out synthetic source: determinism, limits, smoothness, jumps, unseen individuals.
 
-use camera::{FrameSource, GreyFrame, SyntheticConfig, SyntheticSource};
+use camera::{FrameSource, GreyFrame};
+use copycat_eval::{SyntheticConfig, SyntheticSource};
 
 fn source(config: SyntheticConfig) -> SyntheticSource {
     SyntheticSource::new(config, hand_model::default_postures().unwrap()).unwrap()

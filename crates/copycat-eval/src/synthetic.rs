@@ -7,7 +7,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::{CameraError, FrameSource, GreyFrame};
+use camera::{CameraError, FrameSource, GreyFrame};
 
 /// Domain tags mixed into every seed, so held-out individuals and appearances can never be the
 /// ones a database built from the same user seed uses (the database uses other tags).
@@ -173,6 +173,11 @@ impl SyntheticSource {
         &self.config
     }
 
+    /// The truth behind the last frame read.
+    pub fn truth(&self) -> Option<&Truth> {
+        self.truth.as_ref()
+    }
+
     /// The pose and truth of frame `index` without rendering (same values `next_into` gives).
     pub fn truth_at(&mut self, index: usize) -> Result<Truth, CameraError> {
         let seq = index / self.config.sequence_len;
@@ -335,10 +340,6 @@ impl FrameSource for SyntheticSource {
         self.truth = Some(truth);
         self.produced += 1;
         Ok(true)
-    }
-
-    fn truth(&self) -> Option<&Truth> {
-        self.truth.as_ref()
     }
 
     fn remaining(&self) -> Option<usize> {

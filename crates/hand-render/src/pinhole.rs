@@ -6,7 +6,7 @@ use hand_model::{Vec3, geom::sin_cos_deg};
 
 /// A pinhole camera looking along −Z at the hand (palm side).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Camera {
+pub struct Pinhole {
     /// Centre of projection, world mm.
     pub eye: Vec3,
     /// Unit viewing direction.
@@ -24,7 +24,7 @@ pub struct Camera {
     pub k_inv: [f32; 4],
 }
 
-impl Camera {
+impl Pinhole {
     /// A camera at `distance` mm in front of `target` (+Z side), vertical field of view
     /// `fov_y_deg` over `height` pixels, then the image-plane similarity.
     #[allow(clippy::too_many_arguments)]
@@ -38,7 +38,7 @@ impl Camera {
         scale: f32,
         rotation_deg: f32,
         mirror: bool,
-    ) -> Camera {
+    ) -> Pinhole {
         let (s_half, c_half) = sin_cos_deg(0.5 * fov_y_deg);
         let f = 0.5 * height as f32 * c_half / s_half;
         let (s, c) = sin_cos_deg(rotation_deg);
@@ -54,7 +54,7 @@ impl Camera {
             -k[2] * inv_det,
             k[0] * inv_det,
         ];
-        Camera {
+        Pinhole {
             eye: target + Vec3::Z * distance,
             forward: -Vec3::Z,
             right: Vec3::X,
@@ -111,7 +111,7 @@ mod tests {
 
     #[test]
     fn projection_and_rays_agree() {
-        let cam = Camera::new(
+        let cam = Pinhole::new(
             Vec3::new(0.0, 85.0, 0.0),
             1000.0,
             15.0,
@@ -131,7 +131,7 @@ mod tests {
         let along = d.normalized() * q.dot(d.normalized());
         assert!(along.distance(q) < 1e-2, "{:?} {:?}", along, q);
         // 15° vertical field of view: the frame is 2·tan(7.5°)·1000 ≈ 263 mm tall.
-        let plain = Camera::new(
+        let plain = Pinhole::new(
             Vec3::ZERO,
             1000.0,
             15.0,

@@ -22,10 +22,12 @@
 
 use rayon::prelude::*;
 
-use crate::DbError;
+use copycat_base::splitmix64 as splitmix;
+
+use crate::ModelError;
 #[cfg(target_arch = "x86_64")]
 use crate::projection::avx2;
-use crate::projection::{ridge, sparse_moments, splitmix};
+use crate::projection::{ridge, sparse_moments};
 
 /// [`RegressorConfig::fit_rows`]'s default: the database builder fits the regressor on the
 /// first this many entries (the fit's cost grows with them; twice as many gave 0.01° on the
@@ -110,8 +112,8 @@ impl Regressor {
         dim_out: usize,
         config: &RegressorConfig,
         seed: u64,
-    ) -> Result<Self, DbError> {
-        let bad = |m: String| DbError::Config(format!("angle regressor: {m}"));
+    ) -> Result<Self, ModelError> {
+        let bad = |m: String| ModelError::Invalid(format!("angle regressor: {m}"));
         if dim_in == 0 || dim_out == 0 || rows.len() % dim_in != 0 {
             return Err(bad(format!(
                 "{} values are not whole rows of {dim_in} inputs",
@@ -267,7 +269,7 @@ impl Regressor {
     }
 
     /// A regressor from its parts, checked.
-    pub fn from_parts(parts: RegressorParts) -> Result<Self, DbError> {
+    pub fn from_parts(parts: RegressorParts) -> Result<Self, ModelError> {
         let RegressorParts {
             dim_in,
             dim_out,
@@ -279,7 +281,7 @@ impl Regressor {
             readout,
             bias,
         } = parts;
-        let bad = |m: String| DbError::Config(format!("angle regressor: {m}"));
+        let bad = |m: String| ModelError::Invalid(format!("angle regressor: {m}"));
         let hidden = starts.len();
         let stride = padded(dim_out);
         let blocks = orders.len().checked_div(dim_in).unwrap_or(0);
@@ -390,7 +392,7 @@ impl Regressor {
 
     /// The angles estimated from the query coordinates `x` into `out` (allocates its
     /// buffers; [`Self::predict_into`] reuses them).
-    pub fn predict(&self, x: &[f32], out: &mut [f32]) -> Result<(), DbError> {
+    pub fn predict(&self, x: &[f32], out: &mut [f32]) -> Result<(), ModelError> {
         self.predict_into(x, out, &mut RegressorScratch::default())
     }
 
@@ -400,9 +402,9 @@ impl Regressor {
         x: &[f32],
         out: &mut [f32],
         scratch: &mut RegressorScratch,
-    ) -> Result<(), DbError> {
+    ) -> Result<(), ModelError> {
         if x.len() != self.dim_in || out.len() != self.dim_out {
-            return Err(DbError::Config(format!(
+            return Err(ModelError::Invalid(format!(
                 "angle regressor {} → {}: got {} inputs and room for {}",
                 self.dim_in,
                 self.dim_out,
@@ -411,7 +413,7 @@ impl Regressor {
             )));
         }
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-            return Err(DbError::Config(format!(
+            return Err(ModelError::Invalid(format!(
                 "angle regressor: input {i} is not finite"
             )));
         }
@@ -461,8 +463,8 @@ impl Regressor {
     }
 
     /// Decodes [`Regressor::to_bytes`], checking lengths and values.
-    pub fn from_bytes(bytes: &[u8]) -> Result<Self, DbError> {
-        let bad = |m: String| DbError::Config(format!("angle regressor section: {m}"));
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, ModelError> {
+        let bad = |m: String| ModelError::Invalid(format!("angle regressor section: {m}"));
         if bytes.len() < 20 || bytes.len() % 4 != 0 {
             return Err(bad(format!("{} bytes is not a regressor", bytes.len())));
         }

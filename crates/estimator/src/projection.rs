@@ -16,9 +16,10 @@
 //! applied, so Euclidean distances between projected features approximate the original
 //! ones (times the scale) up to the discarded variance and the rounding.
 
+use copycat_base::splitmix64 as splitmix;
 use rayon::prelude::*;
 
-use crate::DbError;
+use crate::ModelError;
 
 /// Most rows the principal components are fitted on (the first entries of the database,
 /// which are an independent sample: every entry's pose and look come from its own seed).
@@ -56,7 +57,7 @@ impl Projection {
     /// iteration from a basis seeded by `seed`, and one scale for all coordinates.
     /// Deterministic: the same rows and seed give the same bits on any machine and thread
     /// count (every sum runs in a fixed order, in `f64`).
-    pub fn fit(rows: &[f32], dim_in: usize, dim_out: usize, seed: u64) -> Result<Self, DbError> {
+    pub fn fit(rows: &[f32], dim_in: usize, dim_out: usize, seed: u64) -> Result<Self, ModelError> {
         Self::fit_with(rows, dim_in, dim_out, None, seed)
     }
 
@@ -74,7 +75,7 @@ impl Projection {
         dim_in: usize,
         dim_out: usize,
         seed: u64,
-    ) -> Result<Self, DbError> {
+    ) -> Result<Self, ModelError> {
         Self::fit_with(rows, dim_in, dim_out, Some(targets), seed)
     }
 
@@ -84,8 +85,8 @@ impl Projection {
         dim_out: usize,
         targets: Option<(&[f32], usize)>,
         seed: u64,
-    ) -> Result<Self, DbError> {
-        let bad = |m: String| DbError::Config(format!("feature projection: {m}"));
+    ) -> Result<Self, ModelError> {
+        let bad = |m: String| ModelError::Invalid(format!("feature projection: {m}"));
         if dim_in == 0 || dim_out == 0 || dim_out > dim_in {
             return Err(bad(format!(
                 "cannot reduce {dim_in} features to {dim_out} (need 1 ≤ out ≤ in)"
@@ -196,8 +197,8 @@ impl Projection {
         dim_out: usize,
         weights: Vec<f32>,
         bias: Vec<f32>,
-    ) -> Result<Self, DbError> {
-        let bad = |m: String| DbError::Config(format!("feature projection: {m}"));
+    ) -> Result<Self, ModelError> {
+        let bad = |m: String| ModelError::Invalid(format!("feature projection: {m}"));
         if dim_in == 0 || dim_out == 0 {
             return Err(bad(format!("dimensions {dim_in} → {dim_out}")));
         }
@@ -233,9 +234,9 @@ impl Projection {
     /// Projects `x` (`dim_in` values) into `out` (`dim_out` whole numbers in
     /// `0..=`[`MAX_COORDINATE`]).
     /// Zero features cost nothing (HLAC rows are mostly zeros). A NaN feature is refused.
-    pub fn apply(&self, x: &[f32], out: &mut [f32]) -> Result<(), DbError> {
+    pub fn apply(&self, x: &[f32], out: &mut [f32]) -> Result<(), ModelError> {
         if x.len() != self.dim_in || out.len() != self.dim_out {
-            return Err(DbError::Config(format!(
+            return Err(ModelError::Invalid(format!(
                 "feature projection {} → {}: got {} features and room for {}",
                 self.dim_in,
                 self.dim_out,
@@ -244,7 +245,7 @@ impl Projection {
             )));
         }
         if let Some(i) = x.iter().position(|v| v.is_nan()) {
-            return Err(DbError::Config(format!(
+            return Err(ModelError::Invalid(format!(
                 "feature projection: feature {i} is NaN"
             )));
         }
@@ -264,6 +265,17 @@ impl Projection {
         project_blocks(self, x, out);
     }
 
+    /// Projects whole rows of `dim_in` features (a database's, say) into `out` (resized),
+    /// in parallel; each row is computed on its own, so the result does not depend on the
+    /// thread count. The rows must be free of NaN (hlac's features are).
+    pub fn project_rows(&self, rows: &[f32], out: &mut Vec<f32>) {
+        let n = rows.len() / self.dim_in;
+        out.resize(n * self.dim_out, 0.0);
+        out.par_chunks_mut(self.dim_out)
+            .zip(rows.par_chunks(self.dim_in))
+            .for_each(|(o, r)| self.project_into(r, o));
+    }
+
     /// Little-endian image: `dim_in`, `dim_out` (u32), weights, offsets (f32).
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut out = Vec::with_capacity(8 + 4 * (self.weights.len() + self.bias.len()));
@@ -276,8 +288,8 @@ impl Projection {
     }
 
     /// Decodes [`Projection::to_bytes`], checking lengths and values.
-    pub fn from_bytes(bytes: &[u8]) -> Result<Self, DbError> {
-        let bad = |m: String| DbError::Config(format!("feature projection section: {m}"));
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, ModelError> {
+        let bad = |m: String| ModelError::Invalid(format!("feature projection section: {m}"));
         if bytes.len() < 8 {
             return Err(bad(format!(
                 "{} bytes, shorter than its 8-byte head",
@@ -371,11 +383,10 @@ unsafe fn project_avx2(p: &Projection, x: &[f32], out: &mut [f32]) {
     project_blocks(p, x, out)
 }
 
-/// Whether the CPU has AVX2 (asked once).
+/// Whether the CPU has AVX2 (the workspace's one probe).
 #[cfg(target_arch = "x86_64")]
 pub(crate) fn avx2() -> bool {
-    static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *AVX2.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
+    copycat_base::CpuFeatures::get().avx2
 }
 
 /// Ridge strength, relative to the mean variance of the features.
@@ -397,7 +408,7 @@ pub(crate) fn ridge(
     n: usize,
     m: usize,
     relative: f64,
-) -> Result<Vec<f64>, DbError> {
+) -> Result<Vec<f64>, ModelError> {
     let d = mean.len();
     let mut tmean = vec![0f64; n];
     for row in targets.chunks_exact(n) {
@@ -430,7 +441,7 @@ pub(crate) fn ridge(
                 - dot(&l[i * d..i * d + j], &l[j * d..j * d + j]);
             if i == j {
                 if s <= 0.0 {
-                    return Err(DbError::Config(format!(
+                    return Err(ModelError::Invalid(format!(
                         "feature projection: the regression's system is not positive definite \
                          at feature {i}"
                     )));
@@ -597,14 +608,6 @@ fn orthonormalise(v: &mut [f64], d: usize, k: usize) {
         }
         v[c * d..(c + 1) * d].iter_mut().for_each(|x| *x /= norm);
     }
-}
-
-/// SplitMix64: the seeded streams of the fits.
-pub(crate) fn splitmix(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 #[cfg(test)]

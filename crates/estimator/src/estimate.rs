@@ -1,0 +1,325 @@
+//! The per-frame sequence, written once: frame → hlac's features → the learnt projection →
+//! the angle regressor → the tracker's step → the 22 angles, with what each stage cost.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use hand_model::JOINT_COUNT;
+use hlac::{FeaturePipeline, GrayView, PipelineConfig};
+use som_index::Index;
+use tracker::{Estimate, SearchMode, Tracker, TrackerConfig};
+
+use crate::{EstimatorError, Projection, Regressor, RegressorScratch};
+
+/// What the per-frame path needs from a database: its index (features of every entry, their
+/// 22 angles, the classes), the pipeline configuration its images went through, and the
+/// models fitted when it was built. Cheap to clone (shared parts).
+#[derive(Clone, Debug)]
+pub struct Models {
+    /// The layered index searched for every frame; its payloads are the 22 angles.
+    pub index: Arc<Index>,
+    /// hlac's frame-to-features configuration, exactly as the database's images used it.
+    pub pipeline: PipelineConfig,
+    /// The learnt map from the pipeline's features to the index's coordinates, if any.
+    pub projection: Option<Arc<Projection>>,
+    /// The learnt direct estimate of the angles from the index's coordinates, if any.
+    pub regressor: Option<Arc<Regressor>>,
+}
+
+impl Models {
+    /// Checks that the parts fit together: the pipeline is valid, the projection (if any)
+    /// takes its features, the index holds the resulting coordinates and 22 angles, and the
+    /// regressor (if any) maps those coordinates to those angles.
+    pub fn check(&self) -> Result<(), EstimatorError> {
+        let bad = |m: String| Err(EstimatorError::Config(m));
+        self.pipeline.validate()?;
+        let computed = self.pipeline.feature_len();
+        let query = match &self.projection {
+            Some(p) if p.dim_in() != computed => {
+                return bad(format!(
+                    "the projection takes {} features, the pipeline makes {computed}",
+                    p.dim_in()
+                ));
+            }
+            Some(p) => p.dim_out(),
+            None => computed,
+        };
+        if self.index.feature_dim() != query {
+            return bad(format!(
+                "the index holds {} features per entry, the pipeline and projection make {query}",
+                self.index.feature_dim()
+            ));
+        }
+        if self.index.payload_dim() != JOINT_COUNT {
+            return bad(format!(
+                "the index holds {} values per entry, not the {JOINT_COUNT} joint angles",
+                self.index.payload_dim()
+            ));
+        }
+        if let Some(r) = &self.regressor
+            && (r.dim_in() != query || r.dim_out() != JOINT_COUNT)
+        {
+            return bad(format!(
+                "the regressor maps {} → {} values; the index holds {query} features and \
+                 {JOINT_COUNT} angles",
+                r.dim_in(),
+                r.dim_out()
+            ));
+        }
+        Ok(())
+    }
+
+    /// Values per query: the index's coordinates.
+    pub fn query_len(&self) -> usize {
+        self.index.feature_dim()
+    }
+}
+
+/// Where the tracker stands after a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum TrackingState {
+    /// The first frame after a start or reset: found by a coarse-to-fine search of the whole
+    /// database.
+    Acquired,
+    /// Followed from the previous frame (the neighbour classes of its answer, refined by the
+    /// probe).
+    Tracking,
+    /// A coarse-to-fine search replaced a lost or clearly worse track.
+    Reacquired,
+    /// Nothing was seen: the frame's features are all zero (no object against the
+    /// background). The angles are not a hand's; the robot applies its lost-hand policy.
+    NoHand,
+}
+
+/// What each stage of one frame cost (wall time).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StageTimes {
+    /// hlac's frame → features (localise, reduce, contour, HLAC, thumbnail).
+    pub features: Duration,
+    /// The learnt projection to the index's coordinates.
+    pub projection: Duration,
+    /// The angle regressor.
+    pub regressor: Duration,
+    /// The tracker's search and blend, and copying out the angles.
+    pub search: Duration,
+}
+
+impl StageTimes {
+    /// Frame → angles.
+    pub fn total(&self) -> Duration {
+        self.features + self.projection + self.regressor + self.search
+    }
+
+    /// Frame → query coordinates (features and projection), µs.
+    pub fn features_us(&self) -> f64 {
+        (self.features + self.projection).as_secs_f64() * 1e6
+    }
+
+    /// Query → angles (regressor and search), µs.
+    pub fn search_us(&self) -> f64 {
+        (self.regressor + self.search).as_secs_f64() * 1e6
+    }
+
+    /// Frame → angles, µs.
+    pub fn total_us(&self) -> f64 {
+        self.total().as_secs_f64() * 1e6
+    }
+}
+
+/// The estimate for one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameEstimate {
+    /// The 22 joint angles (degrees, CyberGlove order, `hand_model::JOINT_NAMES`): the
+    /// tracker's blend of its best candidates and the regressor's estimate, smoothed over
+    /// frames (the figure the evaluation measures).
+    pub angles: [f32; JOINT_COUNT],
+    /// The search's answer: the winning entry and class, the match distance, the ambiguity
+    /// `confidence` (1 − distance / distance of the best clearly different candidate), how
+    /// it was found.
+    pub search: Estimate,
+    /// How well the frame matched compared with the frames before it: 1 while the match
+    /// distance is at or below the running typical distance, falling as typical / distance
+    /// beyond it (0.5 at twice the typical distance, the tracker's default loss ratio).
+    /// Unlike the ambiguity `confidence` (low for a fist, whose entries look alike), a low
+    /// value means the frame is unlike the database.
+    pub match_quality: f32,
+    /// Where the tracker stands.
+    pub state: TrackingState,
+    /// What each stage cost.
+    pub times: StageTimes,
+}
+
+/// Frames in, hand estimates out. Owns its buffers (nothing allocates per frame after the
+/// first) and the tracker's history: feed it the frames of one camera in order, and
+/// [`reset`](Self::reset) it between unrelated images.
+#[derive(Debug)]
+pub struct Estimator {
+    models: Models,
+    hlac: FeaturePipeline,
+    tracker: Tracker,
+    /// hlac's features when a projection follows (empty otherwise: hlac writes the query).
+    raw: Vec<f32>,
+    query: Vec<f32>,
+    direct: Vec<f32>,
+    scratch: RegressorScratch,
+}
+
+impl Estimator {
+    /// An estimator for frames matched against `models`, tracking with `config`.
+    pub fn new(models: Models, config: TrackerConfig) -> Result<Self, EstimatorError> {
+        models.check()?;
+        let hlac = FeaturePipeline::new(models.pipeline)?;
+        let raw = if models.projection.is_some() {
+            vec![0.0; hlac.feature_len()]
+        } else {
+            Vec::new()
+        };
+        let query = vec![0.0; models.query_len()];
+        let direct = if models.regressor.is_some() {
+            vec![0.0; JOINT_COUNT]
+        } else {
+            Vec::new()
+        };
+        Ok(Self {
+            tracker: Tracker::new(config)?,
+            hlac,
+            raw,
+            query,
+            direct,
+            scratch: RegressorScratch::default(),
+            models,
+        })
+    }
+
+    /// Forgets the history: the next frame is searched coarse-to-fine, as a first frame.
+    pub fn reset(&mut self) {
+        self.tracker.reset();
+    }
+
+    /// Estimates the hand in one frame (any size; grey).
+    pub fn estimate(&mut self, frame: GrayView<'_>) -> Result<FrameEstimate, EstimatorError> {
+        let t0 = Instant::now();
+        let out = if self.models.projection.is_some() {
+            &mut self.raw
+        } else {
+            &mut self.query
+        };
+        self.hlac.features(frame, out)?;
+        let t1 = Instant::now();
+        let seen = out.iter().any(|&v| v != 0.0);
+        if let Some(p) = &self.models.projection {
+            // Lengths were checked when the estimator was made; hlac never yields NaN.
+            p.project_into(&self.raw, &mut self.query);
+        }
+        let t2 = Instant::now();
+        self.search(seen, t1 - t0, t2 - t1)
+    }
+
+    /// Estimates the hand from a frame's query coordinates (what [`Self::query`] holds after
+    /// [`Self::estimate`]; `Models::query_len` values), skipping the features: for replaying
+    /// cached features and for timing the search alone.
+    pub fn estimate_query(&mut self, query: &[f32]) -> Result<FrameEstimate, EstimatorError> {
+        if query.len() != self.query.len() {
+            return Err(EstimatorError::Config(format!(
+                "a query has {} values, not {}",
+                query.len(),
+                self.query.len()
+            )));
+        }
+        self.query.copy_from_slice(query);
+        let seen = query.iter().any(|&v| v != 0.0);
+        self.search(seen, Duration::ZERO, Duration::ZERO)
+    }
+
+    /// Regressor, tracker step, angles: the second half of every frame.
+    fn search(
+        &mut self,
+        seen: bool,
+        features: Duration,
+        projection: Duration,
+    ) -> Result<FrameEstimate, EstimatorError> {
+        let t2 = Instant::now();
+        let direct = match &self.models.regressor {
+            Some(r) => {
+                r.predict_into(&self.query, &mut self.direct, &mut self.scratch)?;
+                Some(&self.direct[..])
+            }
+            None => None,
+        };
+        let t3 = Instant::now();
+        let search = self.tracker.step(&self.models.index, &self.query, direct)?;
+        let mut angles = [0f32; JOINT_COUNT];
+        angles.copy_from_slice(&self.tracker.payload()[..JOINT_COUNT]);
+        let t4 = Instant::now();
+        let match_quality = match self.tracker.typical_distance() {
+            Some(typical) if search.distance > typical && search.distance > 0.0 => {
+                (typical / search.distance).clamp(0.0, 1.0)
+            }
+            _ => 1.0,
+        };
+        let state = if !seen {
+            TrackingState::NoHand
+        } else {
+            match search.mode {
+                SearchMode::Initial => TrackingState::Acquired,
+                SearchMode::Reacquired => TrackingState::Reacquired,
+                SearchMode::Neighbourhood | SearchMode::Refined => TrackingState::Tracking,
+            }
+        };
+        Ok(FrameEstimate {
+            angles,
+            search,
+            match_quality,
+            state,
+            times: StageTimes {
+                features,
+                projection,
+                regressor: t3 - t2,
+                search: t4 - t3,
+            },
+        })
+    }
+
+    /// The last frame's query coordinates (the values the index holds for its entries).
+    pub fn query(&self) -> &[f32] {
+        &self.query
+    }
+
+    /// Computes a frame's query coordinates without searching (the tracker is untouched).
+    pub fn query_features(&mut self, frame: GrayView<'_>) -> Result<&[f32], EstimatorError> {
+        match &self.models.projection {
+            None => self.hlac.features(frame, &mut self.query)?,
+            Some(p) => {
+                self.hlac.features(frame, &mut self.raw)?;
+                p.project_into(&self.raw, &mut self.query);
+            }
+        }
+        Ok(&self.query)
+    }
+
+    /// The regressor's estimate of the last frame's angles, when the models have a regressor.
+    pub fn direct(&self) -> Option<&[f32]> {
+        self.models.regressor.as_ref().map(|_| &self.direct[..])
+    }
+
+    /// The models.
+    pub fn models(&self) -> &Models {
+        &self.models
+    }
+
+    /// The index searched.
+    pub fn index(&self) -> &Index {
+        &self.models.index
+    }
+
+    /// hlac's pipeline: its configuration and the last frame's working and contour images
+    /// and located object.
+    pub fn hlac(&self) -> &FeaturePipeline {
+        &self.hlac
+    }
+
+    /// The tracker (its running typical distance, re-acquisitions, last search's work).
+    pub fn tracker(&self) -> &Tracker {
+        &self.tracker
+    }
+}

@@ -1,0 +1,16 @@
+#![doc = include_str!("../README.md")]
+#![deny(missing_docs)]
+
+mod error;
+mod estimate;
+pub mod projection;
+pub mod regressor;
+pub mod summary;
+
+pub use error::{EstimatorError, ModelError};
+pub use estimate::{Estimator, FrameEstimate, Models, StageTimes, TrackingState};
+pub use projection::{FIT_ROWS, MAX_COORDINATE, Projection};
+pub use regressor::{
+    REGRESSOR_FIT_ROWS, Regressor, RegressorConfig, RegressorParts, RegressorScratch,
+};
+pub use summary::{Summary, percentile};
