@@ -77,6 +77,10 @@ pub struct TrainArgs {
     /// No position correction (the paper's fixed placement).
     #[arg(long)]
     pub no_localise: bool,
+    /// Place frames by the object mask and the palm (hlac's segment stage) instead of the
+    /// localiser.
+    #[arg(long)]
+    pub segment: bool,
     /// Position correction without undoing the in-plane rotation.
     #[arg(long)]
     pub no_derotate: bool,
@@ -159,6 +163,10 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
     }
     if args.no_localise {
         cfg.pipeline.localise = None;
+    }
+    if args.segment {
+        cfg.pipeline.localise = None;
+        cfg.pipeline.segment = Some(hlac::SegmentConfig::default());
     }
     cfg.progress = !args.quiet;
     Ok(cfg)

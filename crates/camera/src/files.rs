@@ -1,13 +1,14 @@
-//! Frames from image files (PNG, JPEG, PGM/PPM), converted to grey.
+//! Frames from image files (PNG, JPEG, PGM/PPM): colour images as colour frames, grey ones
+//! as grey frames.
 
 use std::path::{Path, PathBuf};
 
-use crate::{CameraError, FrameSource, GreyFrame};
+use crate::{CameraError, Frame, FrameSource, PixelFormat};
 
 const EXTENSIONS: [&str; 6] = ["png", "jpg", "jpeg", "pgm", "ppm", "pnm"];
 
-/// A source reading image files in order; colour images are converted to grey (ITU-R 601 luma,
-/// as the `image` crate does).
+/// A source reading image files in order: colour images give RGB frames, grey images
+/// (and grey-with-alpha) grey frames; an alpha channel is dropped.
 #[derive(Clone, Debug)]
 pub struct ImageFiles {
     paths: Vec<PathBuf>,
@@ -69,8 +70,8 @@ fn is_image(path: &Path) -> bool {
         .unwrap_or(false)
 }
 
-/// Reads one image file as grey.
-pub fn read_grey(path: &Path, frame: &mut GreyFrame) -> Result<(), CameraError> {
+/// Reads one image file into `frame`: RGB when the image has colour, grey otherwise.
+pub fn read_image(path: &Path, frame: &mut Frame) -> Result<(), CameraError> {
     let err = |message: String| CameraError::Image {
         path: path.to_path_buf(),
         message,
@@ -80,19 +81,26 @@ pub fn read_grey(path: &Path, frame: &mut GreyFrame) -> Result<(), CameraError> 
         .with_guessed_format()
         .map_err(|e| err(e.to_string()))?;
     let img = reader.decode().map_err(|e| err(e.to_string()))?;
-    let grey = img.into_luma8();
-    let (w, h) = grey.dimensions();
-    frame.resize(w as usize, h as usize);
-    frame.data.copy_from_slice(grey.as_raw());
+    if img.color().has_color() {
+        let rgb = img.into_rgb8();
+        let (w, h) = rgb.dimensions();
+        frame.resize(w as usize, h as usize, PixelFormat::Rgb);
+        frame.data.copy_from_slice(rgb.as_raw());
+    } else {
+        let grey = img.into_luma8();
+        let (w, h) = grey.dimensions();
+        frame.resize(w as usize, h as usize, PixelFormat::Grey);
+        frame.data.copy_from_slice(grey.as_raw());
+    }
     Ok(())
 }
 
 impl FrameSource for ImageFiles {
-    fn next_into(&mut self, frame: &mut GreyFrame) -> Result<bool, CameraError> {
+    fn next_into(&mut self, frame: &mut Frame) -> Result<bool, CameraError> {
         let Some(path) = self.paths.get(self.next) else {
             return Ok(false);
         };
-        read_grey(path, frame)?;
+        read_image(path, frame)?;
         self.next += 1;
         Ok(true)
     }

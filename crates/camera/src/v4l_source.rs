@@ -8,17 +8,28 @@ use v4l::io::mmap::Stream;
 use v4l::io::traits::CaptureStream;
 use v4l::video::Capture;
 
-use crate::{CameraError, FrameSource, GreyFrame};
+use crate::{CameraError, Frame, FrameSource, PixelFormat, yuyv_to_rgb};
 
-/// A V4L2 capture device delivering grey frames (it asks for GREY, falls back to YUYV and
-/// keeps the luma channel).
+/// What the device sends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Wire {
+    /// YUV 4:2:2, converted to RGB.
+    Yuyv,
+    /// Motion JPEG, decoded to RGB.
+    Mjpeg,
+    /// Grey, as it is.
+    Grey,
+}
+
+/// A V4L2 capture device delivering colour frames where it can: it asks for YUYV, then
+/// MJPEG (both become RGB frames), then GREY (grey frames).
 pub struct V4lCamera {
     device: String,
     stream: Stream<'static>,
     width: usize,
     height: usize,
     stride: usize,
-    yuyv: bool,
+    wire: Wire,
 }
 
 impl V4lCamera {
@@ -39,26 +50,34 @@ impl V4lCamera {
             .map_err(|e| fail(format!("query format: {e}")))?;
         format.width = width;
         format.height = height;
-        format.fourcc = FourCC::new(b"GREY");
-        let mut got = dev
-            .set_format(&format)
-            .map_err(|e| fail(format!("set format: {e}")))?;
-        if got.fourcc != FourCC::new(b"GREY") {
-            format.fourcc = FourCC::new(b"YUYV");
+        let mut wire = None;
+        let mut got = format;
+        for (code, w) in [
+            (b"YUYV", Wire::Yuyv),
+            (b"MJPG", Wire::Mjpeg),
+            (b"GREY", Wire::Grey),
+        ] {
+            format.fourcc = FourCC::new(code);
             got = dev
                 .set_format(&format)
                 .map_err(|e| fail(format!("set format: {e}")))?;
+            if got.fourcc == FourCC::new(code) {
+                wire = Some(w);
+                break;
+            }
         }
-        let yuyv = got.fourcc == FourCC::new(b"YUYV");
-        if !yuyv && got.fourcc != FourCC::new(b"GREY") {
+        let Some(wire) = wire else {
             return Err(fail(format!(
-                "the device offers neither GREY nor YUYV (got {})",
+                "the device offers none of YUYV, MJPG, GREY (got {})",
                 got.fourcc
             )));
-        }
+        };
         let stream = Stream::with_buffers(&dev, Type::VideoCapture, 4)
             .map_err(|e| fail(format!("start streaming: {e}")))?;
-        let bpp = if yuyv { 2 } else { 1 };
+        let bpp = match wire {
+            Wire::Yuyv => 2,
+            Wire::Mjpeg | Wire::Grey => 1,
+        };
         let stride = (got.stride as usize).max(got.width as usize * bpp);
         Ok(Self {
             device: name,
@@ -66,37 +85,51 @@ impl V4lCamera {
             width: got.width as usize,
             height: got.height as usize,
             stride,
-            yuyv,
+            wire,
         })
     }
 }
 
 impl FrameSource for V4lCamera {
-    fn next_into(&mut self, frame: &mut GreyFrame) -> Result<bool, CameraError> {
-        let (buf, _meta) = self.stream.next().map_err(|e| CameraError::Device {
+    fn next_into(&mut self, frame: &mut Frame) -> Result<bool, CameraError> {
+        let (buf, meta) = self.stream.next().map_err(|e| CameraError::Device {
             device: self.device.clone(),
             message: format!("capture: {e}"),
         })?;
-        if buf.len() < self.stride * self.height {
-            return Err(CameraError::Device {
-                device: self.device.clone(),
-                message: format!(
-                    "short buffer: {} bytes for {}x{}",
-                    buf.len(),
-                    self.width,
-                    self.height
-                ),
-            });
+        let fail = |message: String| CameraError::Device {
+            device: self.device.clone(),
+            message,
+        };
+        if self.wire == Wire::Mjpeg {
+            let used = (meta.bytesused as usize).min(buf.len());
+            let img = image::load_from_memory_with_format(&buf[..used], image::ImageFormat::Jpeg)
+                .map_err(|e| fail(format!("MJPEG frame: {e}")))?
+                .into_rgb8();
+            let (w, h) = img.dimensions();
+            frame.resize(w as usize, h as usize, PixelFormat::Rgb);
+            frame.data.copy_from_slice(img.as_raw());
+            return Ok(true);
         }
-        frame.resize(self.width, self.height);
-        for (y, row) in frame.data.chunks_exact_mut(self.width).enumerate() {
-            let src = &buf[y * self.stride..];
-            if self.yuyv {
-                for (x, px) in row.iter_mut().enumerate() {
-                    *px = src[2 * x];
+        if buf.len() < self.stride * self.height {
+            return Err(fail(format!(
+                "short buffer: {} bytes for {}x{}",
+                buf.len(),
+                self.width,
+                self.height
+            )));
+        }
+        match self.wire {
+            Wire::Yuyv => {
+                frame.resize(self.width, self.height, PixelFormat::Rgb);
+                for (y, row) in frame.data.chunks_exact_mut(3 * self.width).enumerate() {
+                    yuyv_to_rgb(&buf[y * self.stride..], self.width, row);
                 }
-            } else {
-                row.copy_from_slice(&src[..self.width]);
+            }
+            _ => {
+                frame.resize(self.width, self.height, PixelFormat::Grey);
+                for (y, row) in frame.data.chunks_exact_mut(self.width).enumerate() {
+                    row.copy_from_slice(&buf[y * self.stride..][..self.width]);
+                }
             }
         }
         Ok(true)

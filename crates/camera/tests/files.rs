@@ -1,12 +1,12 @@
 //! Image-file source: formats, colour to grey, ordering, errors.
 
-use camera::{CameraError, FrameSource, GreyFrame, ImageFiles};
+use camera::{CameraError, Frame, FrameSource, ImageFiles, PixelFormat};
 use image::{GrayImage, Luma, Rgb, RgbImage};
 
 #[test]
-fn directory_is_read_in_name_order_and_colour_becomes_grey() {
+fn directory_is_read_in_name_order_colour_as_colour_grey_as_grey() {
     let dir = tempfile::tempdir().unwrap();
-    // b.png: colour, pure red 255 -> luma 0.2126*255 ≈ 54 (image's Rec. 709 weights).
+    // b.png: colour, pure red.
     RgbImage::from_pixel(4, 3, Rgb([255, 0, 0]))
         .save(dir.path().join("b.png"))
         .unwrap();
@@ -22,17 +22,16 @@ fn directory_is_read_in_name_order_and_colour_becomes_grey() {
 
     let mut src = ImageFiles::from_dir(dir.path()).unwrap();
     assert_eq!(src.remaining(), Some(3));
-    let mut f = GreyFrame::default();
+    let mut f = Frame::default();
     assert!(src.next_into(&mut f).unwrap());
-    assert_eq!((f.width, f.height), (5, 2));
+    assert_eq!((f.width, f.height, f.format), (5, 2, PixelFormat::Grey));
     assert_eq!(f.data, vec![0, 10, 20, 30, 40, 100, 110, 120, 130, 140]);
     assert!(src.next_into(&mut f).unwrap());
-    assert_eq!((f.width, f.height), (4, 3));
-    let red = f.data[0];
-    assert!(f.data.iter().all(|&v| v == red));
-    assert!((50..=80).contains(&red), "red luma {red}");
+    assert_eq!((f.width, f.height, f.format), (4, 3, PixelFormat::Rgb));
+    assert_eq!(f.data, [255u8, 0, 0].repeat(12));
+    assert!(matches!(f.view().unwrap(), hlac::FrameView::Rgb(_)));
     assert!(src.next_into(&mut f).unwrap());
-    assert_eq!((f.width, f.height), (8, 8));
+    assert_eq!((f.width, f.height, f.format), (8, 8, PixelFormat::Grey));
     assert!(f.data.iter().all(|&v| (125..=131).contains(&v)));
     assert!(!src.next_into(&mut f).unwrap());
     assert_eq!(src.remaining(), Some(0));
@@ -47,7 +46,7 @@ fn empty_directory_and_bad_file_are_clear_errors() {
     let bad = dir.path().join("broken.png");
     std::fs::write(&bad, b"not a png at all").unwrap();
     let mut src = ImageFiles::open(&bad).unwrap();
-    let err = src.next_into(&mut GreyFrame::default()).unwrap_err();
+    let err = src.next_into(&mut Frame::default()).unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains("broken.png"), "{msg}");
 
@@ -55,4 +54,16 @@ fn empty_directory_and_bad_file_are_clear_errors() {
     let err = ImageFiles::from_dir(&missing).unwrap_err();
     assert!(err.to_string().contains("nope"), "{err}");
     assert!(ImageFiles::from_list(vec![]).is_err());
+}
+
+#[test]
+fn mirroring_swaps_whole_pixels() {
+    let mut f = Frame::new(3, 1, PixelFormat::Rgb);
+    f.data.copy_from_slice(&[1, 2, 3, 4, 5, 6, 7, 8, 9]);
+    f.mirror();
+    assert_eq!(f.data, [7, 8, 9, 4, 5, 6, 1, 2, 3]);
+    let mut g = Frame::new(4, 2, PixelFormat::Grey);
+    g.data.copy_from_slice(&[1, 2, 3, 4, 5, 6, 7, 8]);
+    g.mirror();
+    assert_eq!(g.data, [4, 3, 2, 1, 8, 7, 6, 5]);
 }

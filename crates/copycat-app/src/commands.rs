@@ -35,6 +35,8 @@ pub enum Command {
     Eval(EvalArgs),
     /// Estimate the 22 angles of hand photographs (PNG, JPEG, PGM), one CSV row per image.
     Estimate(EstimateArgs),
+    /// Score photographs of sign-language digits (folders 0..9) by their four-finger pattern.
+    SignDigits(SignDigitsArgs),
     /// Live: a V4L2 camera drives a robot hand on a SocketCAN bus.
     Run(RunArgs),
     /// Build or inspect a database file.
@@ -105,9 +107,28 @@ pub struct EstimateArgs {
     /// Mirror the images first (a left hand against a right-hand database).
     #[arg(long)]
     pub mirror: bool,
+    /// Write one diagnostic PNG strip per image into this directory (it must exist): the
+    /// input, the hand mask, the working image and contour, the matched entry re-rendered.
+    #[arg(long)]
+    pub overlay: Option<PathBuf>,
     /// Image files or directories of images.
     #[arg(required = true)]
     pub images: Vec<PathBuf>,
+}
+
+/// Options of `copycat sign-digits`.
+#[derive(Args, Debug)]
+pub struct SignDigitsArgs {
+    #[command(flatten)]
+    pub db: DbArg,
+    /// Write the estimates as CSV here (the columns of `copycat estimate`).
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Write one diagnostic PNG strip per photo into this directory (it must exist).
+    #[arg(long)]
+    pub overlay: Option<PathBuf>,
+    /// The photos: folders 0..9 (the digit) of images, or images named `digitN-...`.
+    pub dir: PathBuf,
 }
 
 /// Options of `copycat run`.

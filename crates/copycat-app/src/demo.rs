@@ -6,10 +6,9 @@
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use camera::{FrameSource, GreyFrame};
+use camera::{Frame, FrameSource};
 use copycat_eval::{SyntheticConfig, SyntheticSource};
 use estimator::Summary;
-use hlac::GrayView;
 use motor_bus::candump::{CandumpWriter, LoggingBus, Timestamp};
 use motor_bus::{ControlError, Controller, RobotHand, SimBus};
 
@@ -72,7 +71,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         "frame", "err(°)", "feat(µs)", "search(µs)", "conf", "robot(°)"
     );
 
-    let mut frame = GreyFrame::default();
+    let mut frame = Frame::default();
     let mut abs_err_sum = 0.0f64;
     let mut err_count = 0u64;
     let mut window_err = 0.0f64;
@@ -87,7 +86,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             .truth()
             .context("the synthetic source gives the truth")?
             .angles;
-        let r = estimator.estimate(GrayView::new(&frame.data, frame.width, frame.height)?)?;
+        let r = estimator.estimate(frame.view()?)?;
         latencies.push(r.times.total_us());
         let hand = link::to_robot(&r);
         for (est, tru) in hand.angles_deg.iter().zip(&truth).take(FINGER_JOINTS) {

@@ -1,53 +1,90 @@
 //! `copycat estimate IMAGE...`: each image searched on its own (coarse-to-fine, as a first
 //! frame), one CSV row per image with the 22 angles under their CyberGlove names (the
 //! tracker's blend of its best candidates; no smoothing, as no image follows another).
+//! `copycat sign-digits DIR` does the same for photos of sign-language digits and scores
+//! their four-finger pattern.
 
 use std::io::Write;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use camera::{FrameSource, GreyFrame, ImageFiles};
+use camera::{Frame, FrameSource, ImageFiles};
+use copycat_eval::overlay::Overlay;
+use copycat_eval::sign_digits::{self, Score};
+use estimator::{Estimator, FrameEstimate};
 use hand_db::Database;
-use hlac::GrayView;
 use tracker::TrackerConfig;
 
-use crate::commands::EstimateArgs;
+use crate::commands::{EstimateArgs, SignDigitsArgs};
 
-/// Runs the command.
-pub fn run(args: &EstimateArgs) -> Result<()> {
-    let db = Database::load(&args.db.db).with_context(|| {
+fn load(path: &Path) -> Result<Database> {
+    Database::load(path).with_context(|| {
         format!(
             "loading {} (build one with `copycat db build` or run `copycat demo`)",
-            args.db.db.display()
+            path.display()
         )
-    })?;
-    let mut paths = Vec::new();
-    for p in &args.images {
-        paths.extend(ImageFiles::open(p)?.paths().iter().cloned());
-    }
-    let mut files = ImageFiles::from_list(paths.clone())?;
-    let stdout = std::io::stdout();
-    let mut out = stdout.lock();
-    write!(out, "image,distance,confidence")?;
-    for name in hand_model::JOINT_NAMES {
-        write!(out, ",{name}")?;
-    }
-    writeln!(out)?;
-    let mut frame = GreyFrame::default();
-    let mut estimator = db.estimator(TrackerConfig::default())?;
-    for path in &paths {
-        if !files.next_into(&mut frame)? {
-            break;
-        }
-        if args.mirror {
-            for row in frame.data.chunks_mut(frame.width.max(1)) {
-                row.reverse();
+    })
+}
+
+/// Estimates images one by one, each as a first frame, writing a CSV row and (optionally)
+/// an overlay strip for each; `each` sees every estimate.
+struct Batch {
+    db: Database,
+    estimator: Estimator,
+    overlay: Option<(Overlay, PathBuf)>,
+    frame: Frame,
+}
+
+impl Batch {
+    fn new(db: Database, overlay: Option<&Path>) -> Result<Self> {
+        let estimator = db.estimator(TrackerConfig::default())?;
+        let overlay = match overlay {
+            Some(dir) => {
+                if !dir.is_dir() {
+                    anyhow::bail!("overlay directory {} does not exist", dir.display());
+                }
+                Some((Overlay::new(&db)?, dir.to_path_buf()))
             }
+            None => None,
+        };
+        Ok(Self {
+            db,
+            estimator,
+            overlay,
+            frame: Frame::default(),
+        })
+    }
+
+    fn header(out: &mut impl Write) -> Result<()> {
+        write!(out, "image,distance,confidence")?;
+        for name in hand_model::JOINT_NAMES {
+            write!(out, ",{name}")?;
+        }
+        writeln!(out)?;
+        Ok(())
+    }
+
+    fn one(
+        &mut self,
+        path: &Path,
+        mirror: bool,
+        title: &str,
+        out: &mut impl Write,
+    ) -> Result<FrameEstimate> {
+        let mut files = ImageFiles::from_list(vec![path.to_path_buf()])?;
+        if !files.next_into(&mut self.frame)? {
+            anyhow::bail!("{} holds no image", path.display());
+        }
+        if mirror {
+            self.frame.mirror();
         }
         // Every image is a first frame: no history carries over from the previous one.
-        estimator.reset();
-        let r = GrayView::new(&frame.data, frame.width, frame.height)
+        self.estimator.reset();
+        let r = self
+            .frame
+            .view()
             .map_err(estimator::EstimatorError::from)
-            .and_then(|view| estimator.estimate(view))
+            .and_then(|view| self.estimator.estimate(view))
             .with_context(|| format!("estimating {}", path.display()))?;
         write!(
             out,
@@ -60,6 +97,82 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
             write!(out, ",{a:.1}")?;
         }
         writeln!(out)?;
+        if let Some((overlay, dir)) = self.overlay.as_mut() {
+            let strip = overlay.strip(&self.db, &self.frame, &self.estimator, &r, title)?;
+            let name = strip_name(path);
+            let target = dir.join(&name);
+            let mut png = Vec::new();
+            strip.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)?;
+            copycat_base::write_atomic(&target, &png)
+                .with_context(|| format!("writing {}", target.display()))?;
+        }
+        Ok(r)
     }
+}
+
+/// `parent-stem.png`: photos of different folders may share a file name.
+fn strip_name(path: &Path) -> String {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "image".into());
+    match path.parent().and_then(|p| p.file_name()) {
+        Some(parent) => format!("{}-{stem}.png", parent.to_string_lossy()),
+        None => format!("{stem}.png"),
+    }
+}
+
+/// Runs `copycat estimate`.
+pub fn run(args: &EstimateArgs) -> Result<()> {
+    let db = load(&args.db.db)?;
+    let mut paths = Vec::new();
+    for p in &args.images {
+        paths.extend(ImageFiles::open(p)?.paths().iter().cloned());
+    }
+    let mut batch = Batch::new(db, args.overlay.as_deref())?;
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    Batch::header(&mut out)?;
+    for path in &paths {
+        let title = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        batch.one(path, args.mirror, &title, &mut out)?;
+    }
+    Ok(())
+}
+
+/// Runs `copycat sign-digits`: the per-digit table and the four-finger score.
+pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
+    let db = load(&args.db.db)?;
+    let photos = sign_digits::photos(&args.dir)
+        .with_context(|| format!("listing {}", args.dir.display()))?;
+    if photos.is_empty() {
+        anyhow::bail!(
+            "no digit photos under {} (folders 0..9, or files named digitN-...)",
+            args.dir.display()
+        );
+    }
+    let mut batch = Batch::new(db, args.overlay.as_deref())?;
+    let mut csv = Vec::new();
+    Batch::header(&mut csv)?;
+    let mut score = Score::default();
+    for (path, digit) in &photos {
+        let title = format!(
+            "DIGIT {digit} WANT {} {}",
+            sign_digits::pattern_string(sign_digits::EXPECTED[*digit]),
+            path.file_name()
+                .map(|n| n.to_string_lossy())
+                .unwrap_or_default()
+        );
+        let r = batch.one(path, false, &title, &mut csv)?;
+        score.add(*digit, Some(sign_digits::pattern(&r.angles)));
+    }
+    if let Some(path) = &args.csv {
+        copycat_base::write_atomic(path, &csv)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    print!("{}", score.report());
     Ok(())
 }

@@ -39,6 +39,7 @@ fn run() -> Result<()> {
         Command::Demo(args) => demo::run(&args),
         Command::Eval(args) => commands::eval(&args),
         Command::Estimate(args) => estimate::run(&args),
+        Command::SignDigits(args) => estimate::sign_digits(&args),
         Command::Run(args) => run::run(&args),
         Command::Db(cmd) => db::run(&cmd),
     }

@@ -6,9 +6,8 @@
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use camera::{FrameSource, GreyFrame};
+use camera::{Frame, FrameSource};
 use hand_db::Database;
-use hlac::GrayView;
 use motor_bus::candump::{CandumpWriter, LoggingBus, Timestamp};
 use motor_bus::{CanBus, ControlError, Controller, RobotHand};
 
@@ -54,7 +53,7 @@ fn drive<B: CanBus>(
     controller.watch_shutdown(link::ctrl_c_flag()?);
     let mut controller = controller.guard();
     let start = Instant::now();
-    let mut frame = GreyFrame::default();
+    let mut frame = Frame::default();
     let mut n = 0u64;
     loop {
         if args.frames.is_some_and(|max| n >= max) {
@@ -62,7 +61,7 @@ fn drive<B: CanBus>(
         }
         let estimate = match source.next_into(&mut frame) {
             Ok(true) => {
-                let view = GrayView::new(&frame.data, frame.width, frame.height)?;
+                let view = frame.view()?;
                 Some(link::to_robot(&estimator.estimate(view)?))
             }
             Ok(false) => break,

@@ -138,7 +138,7 @@ fn ctrl_c_during_the_demo_disables_the_motors() {
 #[test]
 fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
     let db = fixture_db();
-    let photos = root().join("fixtures/sign-digits");
+    let photos = root().join("fixtures/sign-digits-sample/3");
     let out = copycat(&[
         "estimate",
         "--db",
@@ -152,7 +152,7 @@ fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
     assert_eq!(header.len(), 3 + 22);
     assert_eq!(&header[3..], &hand_model::JOINT_NAMES[..]);
     let rows: Vec<&str> = lines.collect();
-    assert_eq!(rows.len(), 10, "{stdout}");
+    assert_eq!(rows.len(), 24, "{stdout}");
     // Each row is the tracker's answer for the photo alone (a fresh tracker, its blend of the
     // best candidates mixed with the database's regressor), recomputed here in-process, not
     // the winning entry's own angles.
@@ -166,7 +166,7 @@ fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
         estimator.models().regressor.is_some(),
         "the fixture database has a regressor"
     );
-    let mut frame = camera::GreyFrame::default();
+    let mut frame = camera::Frame::default();
     let mut blended_differs = 0;
     for row in rows {
         let cols: Vec<&str> = row.split(',').collect();
@@ -180,7 +180,7 @@ fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
             .collect();
         assert!(values.iter().all(|v| v.is_finite()), "{row}");
         assert!(files.next_into(&mut frame).unwrap());
-        let view = hlac::GrayView::new(&frame.data, frame.width, frame.height).unwrap();
+        let view = frame.view().unwrap();
         estimator.reset();
         let est = estimator.estimate(view).unwrap();
         for (got, want) in values[2..].iter().zip(&est.angles) {
@@ -206,7 +206,7 @@ fn a_missing_database_is_a_clear_error() {
         "estimate",
         "--db",
         "/nonexistent/copycat.db",
-        "fixtures/sign-digits",
+        "fixtures/sign-digits-sample/3",
     ]);
     let (_, stderr) = text(&out);
     assert!(!out.status.success());

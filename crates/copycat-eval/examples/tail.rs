@@ -86,7 +86,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut frame_work = vec![(0usize, 0usize, SearchMode::Initial); n];
     for i in 0..warm + passes * n {
         let f = &frames[i % n];
-        let r = estimator.estimate(GrayView::new(&f.data, f.width, f.height)?)?;
+        let r = estimator.estimate(f.view()?)?;
         let est = r.search;
         let (f_us, s_us) = (r.times.features_us(), r.times.search_us());
         if i >= warm {
@@ -249,7 +249,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // Pass 3: the search stage split: neighbourhood vs coarse probe, on the tracker's path.
     let mut all_feats = Vec::with_capacity(n * dim);
     for frame in &frames {
-        let view = GrayView::new(&frame.data, frame.width, frame.height)?;
+        let view = frame.view()?;
         all_feats.extend_from_slice(estimator.query_features(view)?);
     }
     if let Some(c) = &cache {

@@ -1,17 +1,20 @@
 #![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
+pub mod draw;
+pub mod mask_check;
 pub mod metrics;
+pub mod overlay;
 pub mod plot;
+pub mod sign_digits;
 pub mod synthetic;
 
 use std::path::{Path, PathBuf};
 
-use camera::{FrameSource, GreyFrame};
+use camera::{Frame, FrameSource};
 use estimator::Summary;
 use hand_db::Database;
 use hand_model::{HandPose, JOINT_COUNT, KeyPosture};
-use hlac::GrayView;
 use serde::{Deserialize, Serialize};
 use som_index::{EntryId, SearchScratch};
 use tracker::{Blender, TrackerConfig, payload_far};
@@ -234,11 +237,11 @@ pub const MAX_FRAMES: usize = 100_000;
 pub fn held_out_frames(
     db: &Database,
     config: &SyntheticConfig,
-) -> Result<(Vec<GreyFrame>, Vec<Truth>), EvalError> {
+) -> Result<(Vec<Frame>, Vec<Truth>), EvalError> {
     let mut source = SyntheticSource::new(config.clone(), postures_of(db)?)?;
     let mut frames = Vec::with_capacity(config.frames.min(MAX_FRAMES));
     let mut truths = Vec::with_capacity(config.frames.min(MAX_FRAMES));
-    let mut frame = GreyFrame::default();
+    let mut frame = Frame::default();
     while source.next_into(&mut frame)? {
         frames.push(frame.clone());
         if let Some(t) = source.truth() {
@@ -291,7 +294,7 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
     let mut conf_sum = 0f64;
     let mut agree_flags = Vec::with_capacity(frames.len());
     for (frame, truth) in frames.iter().zip(&truths) {
-        let r = estimator.estimate(GrayView::new(&frame.data, frame.width, frame.height)?)?;
+        let r = estimator.estimate(frame.view()?)?;
         let est = r.search;
         let t_ang = r.angles;
         acc_t.push(&t_ang, &truth.angles);
@@ -357,7 +360,7 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
     let mut fastest = vec![f64::INFINITY; n];
     for i in 0..total {
         let frame = &frames[i % n];
-        let r = estimator.estimate(GrayView::new(&frame.data, frame.width, frame.height)?)?;
+        let r = estimator.estimate(frame.view()?)?;
         std::hint::black_box(&r.angles);
         if i >= opts.warmup_frames {
             let t = r.times.total_us();

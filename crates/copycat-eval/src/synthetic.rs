@@ -7,7 +7,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use camera::{CameraError, FrameSource, GreyFrame};
+use camera::{CameraError, FrameSource, PixelFormat};
 
 /// Domain tags mixed into every seed, so held-out individuals and appearances can never be the
 /// ones a database built from the same user seed uses (the database uses other tags).
@@ -323,7 +323,7 @@ fn generate_sequence(
 }
 
 impl FrameSource for SyntheticSource {
-    fn next_into(&mut self, frame: &mut GreyFrame) -> Result<bool, CameraError> {
+    fn next_into(&mut self, frame: &mut camera::Frame) -> Result<bool, CameraError> {
         if self.produced >= self.config.frames {
             return Ok(false);
         }
@@ -335,7 +335,7 @@ impl FrameSource for SyntheticSource {
         })?;
         self.renderer
             .render_into(&pose, &truth.shape, &truth.appearance, &mut self.render);
-        frame.resize(self.render.width, self.render.height);
+        frame.resize(self.render.width, self.render.height, PixelFormat::Grey);
         frame.data.copy_from_slice(&self.render.grey);
         self.truth = Some(truth);
         self.produced += 1;

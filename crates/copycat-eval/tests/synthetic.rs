@@ -1,6 +1,6 @@
 //! The held-out synthetic source: determinism, limits, smoothness, jumps, unseen individuals.
 
-use camera::{FrameSource, GreyFrame};
+use camera::{Frame, FrameSource};
 use copycat_eval::{SyntheticConfig, SyntheticSource};
 
 fn source(config: SyntheticConfig) -> SyntheticSource {
@@ -75,7 +75,7 @@ fn frames_are_rendered_with_their_truth() {
         frames: 2,
         ..SyntheticConfig::default()
     });
-    let mut f = GreyFrame::default();
+    let mut f = Frame::default();
     assert!(s.truth().is_none());
     assert!(s.next_into(&mut f).unwrap());
     assert_eq!((f.width, f.height), (320, 240));

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use hand_model::JOINT_COUNT;
-use hlac::{FeaturePipeline, GrayView, PipelineConfig};
+use hlac::{FeaturePipeline, FrameView, PipelineConfig};
 use som_index::Index;
 use tracker::{Estimate, SearchMode, Tracker, TrackerConfig};
 
@@ -196,8 +196,12 @@ impl Estimator {
         self.tracker.reset();
     }
 
-    /// Estimates the hand in one frame (any size; grey).
-    pub fn estimate(&mut self, frame: GrayView<'_>) -> Result<FrameEstimate, EstimatorError> {
+    /// Estimates the hand in one frame (any size; grey or colour).
+    pub fn estimate<'f>(
+        &mut self,
+        frame: impl Into<FrameView<'f>>,
+    ) -> Result<FrameEstimate, EstimatorError> {
+        let frame = frame.into();
         let t0 = Instant::now();
         let out = if self.models.projection.is_some() {
             &mut self.raw
@@ -286,7 +290,11 @@ impl Estimator {
     }
 
     /// Computes a frame's query coordinates without searching (the tracker is untouched).
-    pub fn query_features(&mut self, frame: GrayView<'_>) -> Result<&[f32], EstimatorError> {
+    pub fn query_features<'f>(
+        &mut self,
+        frame: impl Into<FrameView<'f>>,
+    ) -> Result<&[f32], EstimatorError> {
+        let frame = frame.into();
         match &self.models.projection {
             None => self.hlac.features(frame, &mut self.query)?,
             Some(p) => {

@@ -2,7 +2,10 @@
 //! this mirror gives it a stable, readable (JSON) form; every field is stored, and adding a
 //! field to hlac's configuration breaks this file's build on purpose (the format must follow).
 
-use hlac::{ContourConfig, HlacConfig, LocaliseConfig, PipelineConfig, ThumbnailConfig};
+use hlac::{
+    ContourConfig, HlacConfig, LocaliseConfig, MaskConfig, PalmConfig, PipelineConfig,
+    SegmentConfig, ThumbnailConfig,
+};
 use serde::{Deserialize, Serialize};
 
 /// [`PipelineConfig`] in storable form.
@@ -26,6 +29,116 @@ pub struct PipelineSpec {
     /// had none).
     #[serde(default)]
     pub thumbnail: Option<ThumbnailSpec>,
+    /// Placement by the object mask and the palm (databases written before it existed
+    /// had none; left out of the header when off, so their headers read as before).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segment: Option<SegmentSpec>,
+}
+
+/// [`SegmentConfig`] in storable form: hlac's mask and palm configurations, field by field.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SegmentSpec {
+    /// Survey image's longer side.
+    pub survey_side: usize,
+    /// Border band, fraction of the shorter survey side.
+    pub border: f32,
+    /// Share of border pixels the background model uses.
+    pub trim: f32,
+    /// Chromaticity spread floor.
+    pub chroma_sigma: f32,
+    /// Log-brightness spread floor.
+    pub brightness_sigma: f32,
+    /// Smallest distance threshold.
+    pub min_score: f32,
+    /// Largest distance threshold.
+    pub max_score: f32,
+    /// Exclude colours no skin has.
+    pub skin_gate: bool,
+    /// Largest hole filled, fraction of the object.
+    pub max_hole: f32,
+    /// Smallest object, fraction of the survey.
+    pub min_object: f32,
+    /// Wrist cut behind the palm centre, palm radii.
+    pub cut: f32,
+    /// Annulus where the limb meets the palm, palm radii.
+    pub annulus: (f32, f32),
+    /// Working square's side, palm radii.
+    pub side: f32,
+    /// Working square's offset ahead of the palm centre, palm radii.
+    pub offset: f32,
+    /// Shortest border run taken as a limb, palm radii.
+    pub min_limb: f32,
+}
+
+impl From<SegmentConfig> for SegmentSpec {
+    fn from(c: SegmentConfig) -> Self {
+        let SegmentConfig {
+            mask:
+                MaskConfig {
+                    survey_side,
+                    border,
+                    trim,
+                    chroma_sigma,
+                    brightness_sigma,
+                    min_score,
+                    max_score,
+                    skin_gate,
+                    max_hole,
+                    min_object,
+                },
+            palm:
+                PalmConfig {
+                    cut,
+                    annulus,
+                    side,
+                    offset,
+                    min_limb,
+                },
+        } = c;
+        Self {
+            survey_side,
+            border,
+            trim,
+            chroma_sigma,
+            brightness_sigma,
+            min_score,
+            max_score,
+            skin_gate,
+            max_hole,
+            min_object,
+            cut,
+            annulus,
+            side,
+            offset,
+            min_limb,
+        }
+    }
+}
+
+impl From<SegmentSpec> for SegmentConfig {
+    fn from(s: SegmentSpec) -> Self {
+        SegmentConfig {
+            mask: MaskConfig {
+                survey_side: s.survey_side,
+                border: s.border,
+                trim: s.trim,
+                chroma_sigma: s.chroma_sigma,
+                brightness_sigma: s.brightness_sigma,
+                min_score: s.min_score,
+                max_score: s.max_score,
+                skin_gate: s.skin_gate,
+                max_hole: s.max_hole,
+                min_object: s.min_object,
+            },
+            palm: PalmConfig {
+                cut: s.cut,
+                annulus: s.annulus,
+                side: s.side,
+                offset: s.offset,
+                min_limb: s.min_limb,
+            },
+        }
+    }
 }
 
 /// [`ThumbnailConfig`] in storable form.
@@ -87,6 +200,7 @@ impl From<PipelineConfig> for PipelineSpec {
             contour,
             localise,
             thumbnail,
+            segment,
         } = c;
         Self {
             size,
@@ -130,6 +244,7 @@ impl From<PipelineConfig> for PipelineSpec {
             ),
             thumbnail: thumbnail
                 .map(|ThumbnailConfig { side, scale }| ThumbnailSpec { side, scale }),
+            segment: segment.map(SegmentSpec::from),
         }
     }
 }
@@ -162,6 +277,7 @@ impl From<PipelineSpec> for PipelineConfig {
                 side: t.side,
                 scale: t.scale,
             }),
+            segment: s.segment.map(SegmentConfig::from),
         }
     }
 }

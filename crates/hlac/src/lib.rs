@@ -10,7 +10,9 @@ mod extractor;
 mod grey;
 mod kernel;
 pub mod localise;
+pub mod mask;
 mod masks;
+pub mod palm;
 mod pipeline;
 pub mod reduce;
 pub mod reference;
@@ -23,10 +25,14 @@ pub use error::HlacError;
 pub use extractor::Hlac;
 pub use kernel::Kernel;
 pub use localise::{LocaliseConfig, Localiser, Located};
+pub use mask::{MaskConfig, MaskStats, Masker};
 pub use masks::{MASKS, PATTERN_COUNT, order};
-pub use pipeline::{FeaturePipeline, MAX_FRAME_SIDE, PipelineConfig, frame_features};
+pub use palm::{LimbCue, Palm, PalmConfig, PalmFinder};
+pub use pipeline::{
+    FeaturePipeline, MAX_FRAME_SIDE, PipelineConfig, Placement, SegmentConfig, frame_features,
+};
 pub use reduce::{
     ReduceScratch, SquareRegion, TurnedScratch, TurnedSquare, reduce_into, reduce_turned_into,
 };
 pub use thumbnail::{Thumbnail, ThumbnailConfig};
-pub use view::GrayView;
+pub use view::{FrameView, GrayView, RgbView, luma};

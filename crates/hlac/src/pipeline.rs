@@ -4,9 +4,25 @@ use crate::config::HlacConfig;
 use crate::contour::{ContourConfig, ContourExtractor};
 use crate::extractor::Hlac;
 use crate::localise::{LocaliseConfig, Localiser, Located};
-use crate::reduce::{ReduceScratch, SquareRegion, TurnedScratch, reduce_into, reduce_turned_into};
+use crate::mask::{MaskConfig, Masker};
+use crate::palm::{Palm, PalmConfig, PalmFinder};
+use crate::reduce::{
+    ReduceScratch, SquareRegion, TurnedScratch, TurnedSquare, reduce_into, reduce_turned_into,
+};
 use crate::thumbnail::{Thumbnail, ThumbnailConfig};
+use crate::view::{FrameView, luma};
 use crate::{GrayView, HlacError};
+
+/// Placement by the object mask and the palm: the colour (or brightness) mask against the
+/// frame's own background, then the palm normalisation (wrist cut, palm-sized and
+/// palm-oriented square); the working image is the cut mask's coverage.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct SegmentConfig {
+    /// The mask stage.
+    pub mask: MaskConfig,
+    /// The palm normalisation.
+    pub palm: PalmConfig,
+}
 
 /// Configuration of the whole path from a grey frame to features.
 ///
@@ -28,6 +44,9 @@ pub struct PipelineConfig {
     /// coarse grid, see [`ThumbnailConfig`]); needs the contour stage. `None` (the default)
     /// gives the HLAC features alone.
     pub thumbnail: Option<ThumbnailConfig>,
+    /// Placement by the object mask and the palm instead of `localise` (which must then be
+    /// `None`); needs the contour stage.
+    pub segment: Option<SegmentConfig>,
 }
 
 impl Default for PipelineConfig {
@@ -38,6 +57,7 @@ impl Default for PipelineConfig {
             contour: Some(ContourConfig::default()),
             localise: None,
             thumbnail: None,
+            segment: None,
         }
     }
 }
@@ -47,6 +67,15 @@ impl PipelineConfig {
     pub fn localised() -> Self {
         Self {
             localise: Some(LocaliseConfig::default()),
+            ..Self::default()
+        }
+    }
+
+    /// The paper's pipeline placed by the object mask and the palm (default
+    /// [`SegmentConfig`]).
+    pub fn segmented() -> Self {
+        Self {
+            segment: Some(SegmentConfig::default()),
             ..Self::default()
         }
     }
@@ -72,6 +101,24 @@ impl PipelineConfig {
         }
         if let Some(l) = &self.localise {
             l.validate()?;
+        }
+        if let Some(seg) = &self.segment {
+            seg.mask.validate()?;
+            seg.palm.validate()?;
+            if self.localise.is_some() {
+                return Err(HlacError::InvalidConfig {
+                    field: "PipelineConfig.localise",
+                    value: "Some".into(),
+                    reason: "placement is by the segment stage: turn localise off",
+                });
+            }
+            if self.contour.is_none() {
+                return Err(HlacError::InvalidConfig {
+                    field: "PipelineConfig.segment",
+                    value: "Some".into(),
+                    reason: "the segment stage's working image is a mask: turn the contour on",
+                });
+            }
         }
         if let Some(t) = &self.thumbnail {
             t.validate(self.size)?;
@@ -111,6 +158,33 @@ pub struct FeaturePipeline {
     contour_img: Vec<u8>,
     last_region: Option<SquareRegion>,
     last_located: Option<Located>,
+    segment: Option<Segmenter>,
+    /// A colour frame's luma, for the grey stages.
+    grey: Vec<u8>,
+}
+
+/// The segment stage's parts and buffers.
+#[derive(Debug)]
+struct Segmenter {
+    masker: Masker,
+    palm: PalmFinder,
+    /// The cut mask as 0/255 grey levels, survey-sized.
+    cut: Vec<u8>,
+    last: Option<Placement>,
+}
+
+/// Where the segment stage put the working square in the last frame, in frame pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Placement {
+    /// The palm (centre, radius, axis, wrist), scaled to frame pixels.
+    pub palm: Palm,
+    /// The working square, in frame pixels.
+    pub square: TurnedSquare,
+    /// Frame pixels per survey pixel.
+    pub block: usize,
+    /// Where the cut ran: this many palm radii behind the centre along the axis (when a
+    /// limb was found).
+    pub cut: f32,
 }
 
 impl FeaturePipeline {
@@ -130,6 +204,16 @@ impl FeaturePipeline {
             contour_img: vec![0; n],
             last_region: None,
             last_located: None,
+            segment: match config.segment {
+                Some(s) => Some(Segmenter {
+                    masker: Masker::new(s.mask)?,
+                    palm: PalmFinder::new(s.palm)?,
+                    cut: Vec::new(),
+                    last: None,
+                }),
+                None => None,
+            },
+            grey: Vec::new(),
         })
     }
 
@@ -150,7 +234,8 @@ impl FeaturePipeline {
 
     /// Runs the preprocessing only (placement, reduction, contour), leaving the images for
     /// [`Self::working_image`] and [`Self::contour_image`].
-    pub fn prepare(&mut self, frame: GrayView<'_>) -> Result<(), HlacError> {
+    pub fn prepare<'f>(&mut self, frame: impl Into<FrameView<'f>>) -> Result<(), HlacError> {
+        let frame = frame.into();
         if frame.is_empty() {
             return Err(HlacError::EmptyFrame {
                 width: frame.width(),
@@ -164,27 +249,30 @@ impl FeaturePipeline {
                 max_side: MAX_FRAME_SIDE,
             });
         }
-        self.last_located = self.localiser.as_mut().and_then(|l| l.locate(frame));
-        let region = self
-            .last_located
-            .map(|l| l.region)
-            .unwrap_or_else(|| SquareRegion::paper(frame.width(), frame.height()));
-        self.last_region = Some(region);
-        match self.last_located.and_then(|l| l.turned) {
-            Some(turned) => reduce_turned_into(
-                frame,
-                turned,
-                self.config.size,
-                &mut self.working,
-                &mut self.turned,
-            )?,
-            None => reduce_into(
-                frame,
-                region,
-                self.config.size,
+        if self.segment.is_some() {
+            self.place_by_segment(frame)?;
+        } else {
+            let grey = match frame {
+                FrameView::Grey(v) => v,
+                FrameView::Rgb(v) => {
+                    self.grey.clear();
+                    for y in 0..v.height() {
+                        self.grey
+                            .extend(v.row(y).chunks_exact(3).map(|p| luma(p[0], p[1], p[2])));
+                    }
+                    GrayView::packed(&self.grey, v.width(), v.height())
+                }
+            };
+            Self::place_by_localiser(
+                &self.config,
+                grey,
+                &mut self.localiser,
+                &mut self.last_located,
+                &mut self.last_region,
                 &mut self.working,
                 &mut self.reduce,
-            )?,
+                &mut self.turned,
+            )?;
         }
         if let Some(c) = self.contour.as_mut() {
             let s = self.config.size;
@@ -193,10 +281,99 @@ impl FeaturePipeline {
         Ok(())
     }
 
+    /// Localisation (or the paper's fixed placement) and the reduction of a grey frame.
+    #[allow(clippy::too_many_arguments)]
+    fn place_by_localiser(
+        config: &PipelineConfig,
+        frame: GrayView<'_>,
+        localiser: &mut Option<Localiser>,
+        last_located: &mut Option<Located>,
+        last_region: &mut Option<SquareRegion>,
+        working: &mut [u8],
+        reduce: &mut ReduceScratch,
+        turned: &mut TurnedScratch,
+    ) -> Result<(), HlacError> {
+        *last_located = localiser.as_mut().and_then(|l| l.locate(frame));
+        let region = last_located
+            .map(|l| l.region)
+            .unwrap_or_else(|| SquareRegion::paper(frame.width(), frame.height()));
+        *last_region = Some(region);
+        match last_located.and_then(|l| l.turned) {
+            Some(t) => reduce_turned_into(frame, t, config.size, working, turned),
+            None => reduce_into(frame, region, config.size, working, reduce),
+        }
+    }
+
+    /// The object mask, the palm, the cut, and the cut mask's coverage in the palm's square.
+    fn place_by_segment(&mut self, frame: FrameView<'_>) -> Result<(), HlacError> {
+        let Some(seg) = self.segment.as_mut() else {
+            return Ok(());
+        };
+        let Some(config) = self.config.segment else {
+            return Ok(());
+        };
+        seg.last = None;
+        self.last_located = None;
+        let area = seg.masker.segment(frame)?;
+        let (sw, sh) = seg.masker.survey_size();
+        let palm = if area > 0 {
+            seg.palm.find_and_cut(seg.masker.mask_mut(), sw, sh)
+        } else {
+            None
+        };
+        let Some(palm) = palm else {
+            // Nothing in view: an empty working image, so empty features.
+            self.working.fill(0);
+            self.last_region = None;
+            return Ok(());
+        };
+        seg.cut.clear();
+        seg.cut.extend(
+            seg.masker
+                .mask()
+                .data()
+                .iter()
+                .map(|&m| 0u8.wrapping_sub(m)),
+        );
+        let square = palm.square(&config.palm);
+        reduce_turned_into(
+            GrayView::packed(&seg.cut, sw, sh),
+            square,
+            self.config.size,
+            &mut self.working,
+            &mut self.turned,
+        )?;
+        let b = seg.masker.stats().block as f32;
+        let scale = |(x, y): (f32, f32)| (x * b, y * b);
+        let placement = Placement {
+            palm: Palm {
+                centre: scale(palm.centre),
+                radius: palm.radius * b,
+                wrist: palm.wrist.map(scale),
+                ..palm
+            },
+            square: TurnedSquare {
+                cx: square.cx * b,
+                cy: square.cy * b,
+                side: square.side * b,
+                angle: square.angle,
+            },
+            block: seg.masker.stats().block,
+            cut: config.palm.cut,
+        };
+        self.last_region = Some(placement.square.bounding_region());
+        seg.last = Some(placement);
+        Ok(())
+    }
+
     /// THE function: features of a grey frame of any size into `out`
     /// (`feature_len()` values, cell-major, 25 per cell). The database builder and the live
     /// camera path both call this, so they cannot disagree on preprocessing.
-    pub fn features(&mut self, frame: GrayView<'_>, out: &mut [f32]) -> Result<(), HlacError> {
+    pub fn features<'f>(
+        &mut self,
+        frame: impl Into<FrameView<'f>>,
+        out: &mut [f32],
+    ) -> Result<(), HlacError> {
         if out.len() != self.feature_len() {
             return Err(HlacError::OutputLength {
                 expected: self.feature_len(),
@@ -223,7 +400,11 @@ impl FeaturePipeline {
 
     /// Features as compact `u8` counts (contour on only: grey features are not counts).
     /// Refused when a cell holds more than 255 pixels, so no count is ever clipped.
-    pub fn features_u8(&mut self, frame: GrayView<'_>, out: &mut [u8]) -> Result<(), HlacError> {
+    pub fn features_u8<'f>(
+        &mut self,
+        frame: impl Into<FrameView<'f>>,
+        out: &mut [u8],
+    ) -> Result<(), HlacError> {
         self.require_contour()?;
         self.prepare(frame)?;
         let s = self.config.size;
@@ -233,7 +414,11 @@ impl FeaturePipeline {
 
     /// Features as compact `u16` counts (contour on only). Refused when a cell holds more
     /// than 65,535 pixels.
-    pub fn features_u16(&mut self, frame: GrayView<'_>, out: &mut [u16]) -> Result<(), HlacError> {
+    pub fn features_u16<'f>(
+        &mut self,
+        frame: impl Into<FrameView<'f>>,
+        out: &mut [u16],
+    ) -> Result<(), HlacError> {
         self.require_contour()?;
         self.prepare(frame)?;
         let s = self.config.size;
@@ -282,11 +467,31 @@ impl FeaturePipeline {
     pub fn last_located(&self) -> Option<Located> {
         self.last_located
     }
+
+    /// Where the segment stage placed the last frame's square (`None` if the stage is off
+    /// or nothing was found).
+    pub fn last_placement(&self) -> Option<Placement> {
+        self.segment.as_ref().and_then(|s| s.last)
+    }
+
+    /// The segment stage's survey mask of the last frame, after the cut (1 object, 0
+    /// background; survey pixels are [`Placement::block`] frame pixels wide).
+    pub fn last_mask(&self) -> Option<GrayView<'_>> {
+        self.segment.as_ref().map(|s| s.masker.mask())
+    }
+
+    /// The segment stage's mask statistics of the last frame.
+    pub fn last_mask_stats(&self) -> Option<crate::mask::MaskStats> {
+        self.segment.as_ref().map(|s| s.masker.stats())
+    }
 }
 
 /// Convenience: builds a pipeline, runs it on one frame and returns the features. For many
 /// frames, keep a [`FeaturePipeline`] instead (it reuses its buffers).
-pub fn frame_features(frame: GrayView<'_>, config: &PipelineConfig) -> Result<Vec<f32>, HlacError> {
+pub fn frame_features<'f>(
+    frame: impl Into<FrameView<'f>>,
+    config: &PipelineConfig,
+) -> Result<Vec<f32>, HlacError> {
     let mut p = FeaturePipeline::new(*config)?;
     let mut out = vec![0.0; p.feature_len()];
     p.features(frame, &mut out)?;

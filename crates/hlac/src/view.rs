@@ -110,3 +110,150 @@ impl<'a> GrayView<'a> {
         }
     }
 }
+
+/// A borrowed 8-bit RGB image: interleaved `R, G, B` bytes, row-major, `stride` *pixels*
+/// from one row to the next (`3 · stride` bytes).
+///
+/// Construction checks the geometry once, so every accessor afterwards is in bounds.
+#[derive(Clone, Copy, Debug)]
+pub struct RgbView<'a> {
+    data: &'a [u8],
+    width: usize,
+    height: usize,
+    stride: usize,
+}
+
+impl<'a> RgbView<'a> {
+    /// A view of a tightly packed image (`3 · width` bytes a row).
+    pub fn new(data: &'a [u8], width: usize, height: usize) -> Result<Self, HlacError> {
+        Self::with_stride(data, width, height, width)
+    }
+
+    /// A view whose rows start `stride` pixels apart (`stride >= width`).
+    pub fn with_stride(
+        data: &'a [u8],
+        width: usize,
+        height: usize,
+        stride: usize,
+    ) -> Result<Self, HlacError> {
+        if stride < width {
+            return Err(HlacError::StrideTooSmall { width, stride });
+        }
+        let needed = if width == 0 || height == 0 {
+            0
+        } else {
+            stride
+                .checked_mul(height - 1)
+                .and_then(|n| n.checked_add(width))
+                .and_then(|n| n.checked_mul(3))
+                .ok_or(HlacError::GeometryOverflow { width, height })?
+        };
+        if data.len() < needed {
+            return Err(HlacError::BufferTooShort {
+                width,
+                height,
+                stride,
+                needed,
+                got: data.len(),
+            });
+        }
+        Ok(Self {
+            data,
+            width,
+            height,
+            stride,
+        })
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Pixels from one row to the next.
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+
+    /// True when the image has no pixels.
+    pub fn is_empty(&self) -> bool {
+        self.width == 0 || self.height == 0
+    }
+
+    /// Row `y`: `3 · width` bytes. Panics if `y >= height`, like slice indexing.
+    pub fn row(&self, y: usize) -> &'a [u8] {
+        assert!(y < self.height, "row {y} out of {} rows", self.height);
+        let start = 3 * y * self.stride;
+        &self.data[start..start + 3 * self.width]
+    }
+
+    /// The pixel at column `x`, row `y`, or `None` outside the image.
+    pub fn get(&self, x: usize, y: usize) -> Option<[u8; 3]> {
+        (x < self.width && y < self.height).then(|| {
+            let i = 3 * (y * self.stride + x);
+            [self.data[i], self.data[i + 1], self.data[i + 2]]
+        })
+    }
+}
+
+/// A frame as the pipeline takes it: grey or colour. Colour frames let the hand mask use
+/// colour; grey ones are segmented by brightness alone.
+#[derive(Clone, Copy, Debug)]
+pub enum FrameView<'a> {
+    /// One byte a pixel.
+    Grey(GrayView<'a>),
+    /// Three bytes a pixel, R G B.
+    Rgb(RgbView<'a>),
+}
+
+impl<'a> FrameView<'a> {
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        match self {
+            FrameView::Grey(v) => v.width(),
+            FrameView::Rgb(v) => v.width(),
+        }
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        match self {
+            FrameView::Grey(v) => v.height(),
+            FrameView::Rgb(v) => v.height(),
+        }
+    }
+
+    /// True when the frame has no pixels.
+    pub fn is_empty(&self) -> bool {
+        self.width() == 0 || self.height() == 0
+    }
+
+    /// Whether the frame has colour.
+    pub fn is_colour(&self) -> bool {
+        matches!(self, FrameView::Rgb(_))
+    }
+}
+
+impl<'a> From<GrayView<'a>> for FrameView<'a> {
+    fn from(v: GrayView<'a>) -> Self {
+        FrameView::Grey(v)
+    }
+}
+
+impl<'a> From<RgbView<'a>> for FrameView<'a> {
+    fn from(v: RgbView<'a>) -> Self {
+        FrameView::Rgb(v)
+    }
+}
+
+/// ITU-R BT.601 luma of an RGB pixel in integers (exact for neutral greys: `luma(v, v, v) =
+/// v`), the grey level a colour frame has for the grey stages.
+#[inline]
+pub fn luma(r: u8, g: u8, b: u8) -> u8 {
+    ((77 * r as u32 + 150 * g as u32 + 29 * b as u32 + 128) >> 8) as u8
+}

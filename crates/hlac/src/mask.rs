@@ -1,0 +1,745 @@
+//! The object mask: which pixels of a frame belong to the object in front of a plain
+//! background, from colour where the frame has colour. Generic: it knows nothing of hands
+//! beyond an optional gate for colours no skin has.
+//!
+//! 1. **Survey.** The frame is reduced by block means (eq. 1) until its longer side is at
+//!    most [`MaskConfig::survey_side`]; every later step works on that image.
+//! 2. **Colour features.** Per survey pixel: two chromaticity coordinates and the log of
+//!    the brightness, `a = (R − G) / (s + k)`, `b = (R + G − 2B) / 2(s + k)`,
+//!    `l = ln(s + k)` with `s = R + G + B` and `k` = [`DARK_OFFSET`] (which keeps the
+//!    chromaticity of dark pixels from exploding in noise). A grey frame has `l` alone.
+//! 3. **Background model.** The frame's border band is taken as background: a plain
+//!    background fills the border except where the object (a forearm) leaves the frame. So
+//!    the model is robust: the border pixels closest to their median (the [`MaskConfig::trim`]
+//!    share) give the mean and covariance of the background's features, and the covariance
+//!    gets floors ([`MaskConfig::chroma_sigma`], [`MaskConfig::brightness_sigma`]) so that a
+//!    perfectly flat border does not make every speck of noise an object, and so that the
+//!    brightness of the background may vary (vignetting, a soft shadow) more than its
+//!    colour does: shadows and uneven light change brightness, not chromaticity.
+//! 4. **Score and threshold.** Every pixel's Mahalanobis distance to the background model;
+//!    with [`MaskConfig::skin_gate`], pixels whose colour is clearly saturated and of a hue
+//!    no skin has (blue, green, purple: a sleeve, say) score 0, whatever their distance;
+//!    Otsu's threshold on the scores, kept within [`MaskConfig::min_score`] ..
+//!    [`MaskConfig::max_score`].
+//! 5. **Clean-up.** The largest 8-connected object component is kept; holes in it smaller
+//!    than [`MaskConfig::max_hole`] of its area are filled (noise), larger ones stay (the
+//!    ring of an "O" handshape). An object smaller than [`MaskConfig::min_object`] of the
+//!    survey is no object: the mask is empty.
+
+use crate::HlacError;
+use crate::components::Components;
+use crate::view::{FrameView, GrayView, RgbView};
+
+/// Added to the brightness sum before dividing: dark pixels' chromaticity is mostly noise.
+pub const DARK_OFFSET: f32 = 30.0;
+
+/// Largest survey side accepted in a configuration.
+pub const MAX_SURVEY_SIDE: usize = 1024;
+
+/// Parameters of the mask stage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaskConfig {
+    /// Longer side of the survey image, pixels (default 160; a frame already that small is
+    /// used as it is).
+    pub survey_side: usize,
+    /// Width of the border band taken as background, as a fraction of the survey's shorter
+    /// side (default 0.03; at least 2 pixels).
+    pub border: f32,
+    /// Share of the border pixels, those closest to the border's median colour, that the
+    /// background model is estimated from (default 0.6): the rest may be the object leaving
+    /// the frame.
+    pub trim: f32,
+    /// Floor of the background's spread in each chromaticity coordinate (default 0.02).
+    pub chroma_sigma: f32,
+    /// Floor of the background's spread in log-brightness (default 0.25: a shadow or a
+    /// vignetted corner a quarter darker stays background).
+    pub brightness_sigma: f32,
+    /// Smallest threshold on the distance to the background model (default 3).
+    pub min_score: f32,
+    /// Largest threshold on the distance to the background model (default 6): a strong
+    /// object (a saturated sleeve) does not push Otsu's threshold past a paler one (pale
+    /// skin on white paper scores about 6 to 8).
+    pub max_score: f32,
+    /// Exclude pixels of a colour no skin has (default on; colour frames only).
+    pub skin_gate: bool,
+    /// Holes smaller than this fraction of the object's area are filled (default 0.01).
+    pub max_hole: f32,
+    /// An object smaller than this fraction of the survey's area is no object (default
+    /// 0.005).
+    pub min_object: f32,
+}
+
+impl Default for MaskConfig {
+    fn default() -> Self {
+        Self {
+            survey_side: 160,
+            border: 0.03,
+            trim: 0.6,
+            chroma_sigma: 0.02,
+            brightness_sigma: 0.25,
+            min_score: 3.0,
+            max_score: 6.0,
+            skin_gate: true,
+            max_hole: 0.01,
+            min_object: 0.005,
+        }
+    }
+}
+
+impl MaskConfig {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), HlacError> {
+        let bad = |field: &'static str, value: String, reason: &'static str| {
+            Err(HlacError::InvalidConfig {
+                field,
+                value,
+                reason,
+            })
+        };
+        if !(8..=MAX_SURVEY_SIDE).contains(&self.survey_side) {
+            return bad(
+                "MaskConfig.survey_side",
+                self.survey_side.to_string(),
+                "must be in 8..=1024",
+            );
+        }
+        if !(self.border > 0.0 && self.border <= 0.25) {
+            return bad(
+                "MaskConfig.border",
+                self.border.to_string(),
+                "must be in (0, 0.25]",
+            );
+        }
+        if !(self.trim >= 0.1 && self.trim <= 1.0) {
+            return bad(
+                "MaskConfig.trim",
+                self.trim.to_string(),
+                "must be in [0.1, 1]",
+            );
+        }
+        for (field, v) in [
+            ("MaskConfig.chroma_sigma", self.chroma_sigma),
+            ("MaskConfig.brightness_sigma", self.brightness_sigma),
+        ] {
+            if !(v > 0.0 && v <= 10.0) {
+                return bad(field, v.to_string(), "must be in (0, 10]");
+            }
+        }
+        if !(self.min_score > 0.0 && self.min_score <= self.max_score && self.max_score <= 1000.0) {
+            return bad(
+                "MaskConfig.min_score",
+                format!("{}..{}", self.min_score, self.max_score),
+                "needs 0 < min_score <= max_score <= 1000",
+            );
+        }
+        for (field, v) in [
+            ("MaskConfig.max_hole", self.max_hole),
+            ("MaskConfig.min_object", self.min_object),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(field, v.to_string(), "must be in [0, 1]");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The background model the last frame was segmented with, and what came of it.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct MaskStats {
+    /// Survey pixels per frame pixel along each axis (the block side).
+    pub block: usize,
+    /// The distance threshold used.
+    pub threshold: f32,
+    /// Object pixels in the survey mask.
+    pub area: usize,
+    /// Whether the frame had colour.
+    pub colour: bool,
+}
+
+/// Turns frames into object masks; owns its buffers (no allocation per frame after the
+/// first frame of a size).
+#[derive(Debug, Clone)]
+pub struct Masker {
+    config: MaskConfig,
+    /// Survey size.
+    width: usize,
+    height: usize,
+    block: usize,
+    /// Per survey pixel: the features (a, b, l interleaved; l alone for grey frames).
+    feat: Vec<f32>,
+    /// Per survey pixel: its grey level (block mean luma).
+    grey: Vec<u8>,
+    /// Per survey pixel: 1 object, 0 background.
+    mask: Vec<u8>,
+    score: Vec<f32>,
+    border: Vec<usize>,
+    tmp: Vec<f32>,
+    comps: Components,
+    stats: MaskStats,
+}
+
+impl Masker {
+    /// A validated mask stage.
+    pub fn new(config: MaskConfig) -> Result<Self, HlacError> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            width: 0,
+            height: 0,
+            block: 1,
+            feat: Vec::new(),
+            grey: Vec::new(),
+            mask: Vec::new(),
+            score: Vec::new(),
+            border: Vec::new(),
+            tmp: Vec::new(),
+            comps: Components::default(),
+            stats: MaskStats::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &MaskConfig {
+        &self.config
+    }
+
+    /// Segments `frame`; the mask, its grey survey image and the statistics are then
+    /// readable. Returns the object's area in survey pixels (0: no object).
+    pub fn segment(&mut self, frame: FrameView<'_>) -> Result<usize, HlacError> {
+        if frame.is_empty() {
+            return Err(HlacError::EmptyFrame {
+                width: frame.width(),
+                height: frame.height(),
+            });
+        }
+        let longer = frame.width().max(frame.height());
+        self.block = longer.div_ceil(self.config.survey_side).max(1);
+        // A frame smaller than one block in a direction still gives one survey pixel.
+        self.width = (frame.width() / self.block).max(1);
+        self.height = (frame.height() / self.block).max(1);
+        let n = self.width * self.height;
+        self.mask.clear();
+        self.mask.resize(n, 0);
+        self.score.clear();
+        self.score.resize(n, 0.0);
+        let channels = match frame {
+            FrameView::Grey(v) => {
+                self.survey_grey(v);
+                1
+            }
+            FrameView::Rgb(v) => {
+                self.survey_rgb(v);
+                3
+            }
+        };
+        self.stats = MaskStats {
+            block: self.block,
+            colour: channels == 3,
+            ..MaskStats::default()
+        };
+        let Some(model) = self.background(channels) else {
+            return Ok(0);
+        };
+        self.score_pixels(&model, channels);
+        if self.config.skin_gate && channels == 3 {
+            // Colours no skin has are no candidates, so they do not raise the threshold.
+            for (s, f) in self.score.iter_mut().zip(self.feat.chunks_exact(3)) {
+                if not_skin(f) {
+                    *s = 0.0;
+                }
+            }
+        }
+        let threshold = self.threshold();
+        self.stats.threshold = threshold;
+        for (m, &s) in self.mask.iter_mut().zip(&self.score) {
+            *m = u8::from(s > threshold);
+        }
+        let (w, h) = (self.width, self.height);
+        let area = self.comps.keep_largest(&mut self.mask, w, h);
+        let area = if area > 0 {
+            area + self
+                .comps
+                .fill_holes(&mut self.mask, w, h, self.config.max_hole * area as f32)
+        } else {
+            0
+        };
+        let area = if (area as f32) < self.config.min_object * n as f32 {
+            self.mask.fill(0);
+            0
+        } else {
+            area
+        };
+        self.stats.area = area;
+        Ok(area)
+    }
+
+    /// Block means of a grey frame: survey grey levels and the feature `l`.
+    fn survey_grey(&mut self, v: GrayView<'_>) {
+        let (w, h, b) = (self.width, self.height, self.block);
+        self.grey.clear();
+        self.grey.resize(w * h, 0);
+        self.feat.clear();
+        self.feat.resize(w * h, 0.0);
+        let mut sums = vec![0u32; w];
+        let norm = 1.0 / (b * b) as f32;
+        for sy in 0..h {
+            sums.fill(0);
+            for y in sy * b..(sy * b + b).min(v.height()) {
+                let row = v.row(y);
+                for (sx, s) in sums.iter_mut().enumerate() {
+                    let start = sx * b;
+                    *s += row[start..(start + b).min(row.len())]
+                        .iter()
+                        .map(|&p| p as u32)
+                        .sum::<u32>();
+                }
+            }
+            let (grey, feat) = (&mut self.grey[sy * w..][..w], &mut self.feat[sy * w..][..w]);
+            for ((g, f), &s) in grey.iter_mut().zip(feat.iter_mut()).zip(&sums) {
+                let m = s as f32 * norm;
+                *g = (m + 0.5) as u8;
+                *f = libm::logf(3.0 * m + DARK_OFFSET);
+            }
+        }
+    }
+
+    /// Block means of a colour frame: survey grey levels (luma) and the features a, b, l.
+    fn survey_rgb(&mut self, v: RgbView<'_>) {
+        let (w, h, b) = (self.width, self.height, self.block);
+        self.grey.clear();
+        self.grey.resize(w * h, 0);
+        self.feat.clear();
+        self.feat.resize(3 * w * h, 0.0);
+        let mut sums = vec![[0u32; 3]; w];
+        let norm = 1.0 / (b * b) as f32;
+        for sy in 0..h {
+            sums.iter_mut().for_each(|s| *s = [0; 3]);
+            for y in sy * b..(sy * b + b).min(v.height()) {
+                let row = v.row(y);
+                for (sx, s) in sums.iter_mut().enumerate() {
+                    let start = 3 * sx * b;
+                    for px in row[start..(start + 3 * b).min(row.len())].chunks_exact(3) {
+                        s[0] += px[0] as u32;
+                        s[1] += px[1] as u32;
+                        s[2] += px[2] as u32;
+                    }
+                }
+            }
+            let grey = &mut self.grey[sy * w..][..w];
+            let feat = &mut self.feat[3 * sy * w..][..3 * w];
+            for ((g, f), sum) in grey.iter_mut().zip(feat.chunks_exact_mut(3)).zip(&sums) {
+                let [r, gr, bl] = sum.map(|c| c as f32 * norm);
+                *g = ((77.0 * r + 150.0 * gr + 29.0 * bl) / 256.0 + 0.5) as u8;
+                let s = r + gr + bl + DARK_OFFSET;
+                f[0] = (r - gr) / s;
+                f[1] = 0.5 * (r + gr - 2.0 * bl) / s;
+                f[2] = libm::logf(s);
+            }
+        }
+    }
+
+    /// The robust background model from the border band: mean and inverse covariance.
+    fn background(&mut self, channels: usize) -> Option<Model> {
+        let (w, h) = (self.width, self.height);
+        let band = ((self.config.border * w.min(h) as f32).round() as usize)
+            .max(2)
+            .min(w.min(h).div_ceil(2));
+        self.border.clear();
+        for y in 0..h {
+            if y < band || y + band >= h {
+                self.border.extend((0..w).map(|x| y * w + x));
+            } else {
+                self.border.extend((0..band).map(|x| y * w + x));
+                self.border.extend((w - band..w).map(|x| y * w + x));
+            }
+        }
+        let n = self.border.len();
+        if n < 4 {
+            return None;
+        }
+        // Median per feature, then the trim share of border pixels nearest to it (L1 in
+        // units of the floors).
+        let floors = floors(&self.config, channels);
+        let mut median = [0f32; 3];
+        for (c, m) in median.iter_mut().enumerate().take(channels) {
+            self.tmp.clear();
+            self.tmp
+                .extend(self.border.iter().map(|&i| self.feat[channels * i + c]));
+            let mid = self.tmp.len() / 2;
+            *m = *self.tmp.select_nth_unstable_by(mid, f32::total_cmp).1;
+        }
+        self.tmp.clear();
+        for &i in &self.border {
+            let f = &self.feat[channels * i..channels * i + channels];
+            let d: f32 = (0..channels)
+                .map(|c| (f[c] - median[c]).abs() / floors[c])
+                .sum();
+            self.tmp.push(d);
+        }
+        let keep = ((self.config.trim * n as f32).ceil() as usize).clamp(2, n);
+        let mut sorted = self.tmp.clone();
+        let cut = *sorted.select_nth_unstable_by(keep - 1, f32::total_cmp).1;
+        let mut mean = [0f64; 3];
+        let mut count = 0usize;
+        for (k, &i) in self.border.iter().enumerate() {
+            if self.tmp[k] <= cut {
+                let f = &self.feat[channels * i..channels * i + channels];
+                for (m, &v) in mean.iter_mut().zip(f) {
+                    *m += f64::from(v);
+                }
+                count += 1;
+            }
+        }
+        mean.iter_mut().for_each(|m| *m /= count as f64);
+        let mut cov = [[0f64; 3]; 3];
+        for (k, &i) in self.border.iter().enumerate() {
+            if self.tmp[k] <= cut {
+                for a in 0..channels {
+                    let da = self.feat[channels * i + a] as f64 - mean[a];
+                    for b in 0..channels {
+                        let db = self.feat[channels * i + b] as f64 - mean[b];
+                        cov[a][b] += da * db;
+                    }
+                }
+            }
+        }
+        for (a, row) in cov.iter_mut().enumerate() {
+            for v in row.iter_mut() {
+                *v /= count as f64;
+            }
+            row[a] += (floors[a] as f64).powi(2);
+        }
+        let inv = invert(&cov, channels)?;
+        Some(Model {
+            mean: mean.map(|m| m as f32),
+            inv: inv.map(|r| r.map(|v| v as f32)),
+        })
+    }
+
+    fn score_pixels(&mut self, m: &Model, channels: usize) {
+        match channels {
+            1 => {
+                let (mu, k) = (m.mean[0], m.inv[0][0]);
+                for (s, &f) in self.score.iter_mut().zip(&self.feat) {
+                    let d = f - mu;
+                    *s = (d * d * k).sqrt();
+                }
+            }
+            _ => {
+                let q = m.inv;
+                for (s, f) in self.score.iter_mut().zip(self.feat.chunks_exact(3)) {
+                    let d = [f[0] - m.mean[0], f[1] - m.mean[1], f[2] - m.mean[2]];
+                    let d2 = q[0][0] * d[0] * d[0]
+                        + q[1][1] * d[1] * d[1]
+                        + q[2][2] * d[2] * d[2]
+                        + 2.0
+                            * (q[0][1] * d[0] * d[1]
+                                + q[0][2] * d[0] * d[2]
+                                + q[1][2] * d[1] * d[2]);
+                    *s = d2.max(0.0).sqrt();
+                }
+            }
+        }
+    }
+
+    /// Otsu's threshold on the distances (256 bins over 0..4·max_score), clamped.
+    fn threshold(&self) -> f32 {
+        let top = 4.0 * self.config.max_score;
+        let mut hist = [0u32; 256];
+        for &s in &self.score {
+            hist[((s / top * 255.0) as usize).min(255)] += 1;
+        }
+        let t = crate::contour::otsu(&hist)
+            .map(|(t, _, _)| (t as f32 + 1.0) / 255.0 * top)
+            .unwrap_or(self.config.min_score);
+        t.clamp(self.config.min_score, self.config.max_score)
+    }
+
+    /// The survey mask of the last frame (1 object, 0 background), `survey_size()` pixels.
+    pub fn mask(&self) -> GrayView<'_> {
+        GrayView::packed(&self.mask, self.width, self.height)
+    }
+
+    /// The survey grey image of the last frame (block-mean luma).
+    pub fn survey(&self) -> GrayView<'_> {
+        GrayView::packed(&self.grey, self.width, self.height)
+    }
+
+    /// Width and height of the survey image.
+    pub fn survey_size(&self) -> (usize, usize) {
+        (self.width, self.height)
+    }
+
+    /// What the last frame's segmentation found.
+    pub fn stats(&self) -> MaskStats {
+        self.stats
+    }
+
+    /// The survey mask, mutable (for stages that cut it).
+    pub(crate) fn mask_mut(&mut self) -> &mut [u8] {
+        &mut self.mask
+    }
+}
+
+/// The background model: mean and inverse covariance of the features.
+struct Model {
+    mean: [f32; 3],
+    inv: [[f32; 3]; 3],
+}
+
+fn floors(c: &MaskConfig, channels: usize) -> [f32; 3] {
+    if channels == 1 {
+        [c.brightness_sigma, 1.0, 1.0]
+    } else {
+        [c.chroma_sigma, c.chroma_sigma, c.brightness_sigma]
+    }
+}
+
+/// Inverse of the leading `n`×`n` block (n = 1 or 3) of a covariance with positive floors on
+/// its diagonal (so it is positive definite); `None` if it is not.
+fn invert(m: &[[f64; 3]; 3], n: usize) -> Option<[[f64; 3]; 3]> {
+    let mut out = [[0f64; 3]; 3];
+    if n == 1 {
+        if m[0][0] <= 0.0 {
+            return None;
+        }
+        out[0][0] = 1.0 / m[0][0];
+        return Some(out);
+    }
+    let c00 = m[1][1] * m[2][2] - m[1][2] * m[2][1];
+    let c01 = m[1][2] * m[2][0] - m[1][0] * m[2][2];
+    let c02 = m[1][0] * m[2][1] - m[1][1] * m[2][0];
+    let det = m[0][0] * c00 + m[0][1] * c01 + m[0][2] * c02;
+    if !(det > 0.0 && det.is_finite()) {
+        return None;
+    }
+    let inv = 1.0 / det;
+    out[0][0] = c00 * inv;
+    out[1][0] = c01 * inv;
+    out[2][0] = c02 * inv;
+    out[0][1] = (m[0][2] * m[2][1] - m[0][1] * m[2][2]) * inv;
+    out[1][1] = (m[0][0] * m[2][2] - m[0][2] * m[2][0]) * inv;
+    out[2][1] = (m[0][1] * m[2][0] - m[0][0] * m[2][1]) * inv;
+    out[0][2] = (m[0][1] * m[1][2] - m[0][2] * m[1][1]) * inv;
+    out[1][2] = (m[0][2] * m[1][0] - m[0][0] * m[1][2]) * inv;
+    out[2][2] = (m[0][0] * m[1][1] - m[0][1] * m[1][0]) * inv;
+    Some(out)
+}
+
+/// Saturated colours of a hue outside the skin sector. Skin of every tone has a hue between
+/// red and yellow (its chromaticity lies on a narrow locus, whatever the melanin): here the
+/// sector from [`SKIN_HUE_MIN_DEG`] to [`SKIN_HUE_MAX_DEG`] in the `(a, b)` plane (0° = red
+/// over green, 90° = yellow over blue), generous on both sides; colours less saturated than
+/// [`SKIN_GATE_CHROMA`] (greys, pale skin under bluish light) are never excluded.
+#[inline]
+fn not_skin(ab: &[f32]) -> bool {
+    let (a, b) = (ab[0], ab[1]);
+    if a * a + b * b <= SKIN_GATE_CHROMA * SKIN_GATE_CHROMA {
+        return false;
+    }
+    // Inside the sector iff on the inner side of both edge lines (the sector is < 180°).
+    let (s0, c0) = SKIN_EDGE_MIN;
+    let (s1, c1) = SKIN_EDGE_MAX;
+    let after_min = c0 * b - s0 * a >= 0.0;
+    let before_max = s1 * a - c1 * b >= 0.0;
+    !(after_min && before_max)
+}
+
+/// The skin sector's first edge, degrees (toward magenta of red).
+pub const SKIN_HUE_MIN_DEG: f32 = -25.0;
+/// The skin sector's last edge, degrees (toward green of yellow).
+pub const SKIN_HUE_MAX_DEG: f32 = 115.0;
+/// Chromaticity below which the skin gate never excludes a pixel.
+pub const SKIN_GATE_CHROMA: f32 = 0.06;
+// sin and cos of the sector's edges.
+const SKIN_EDGE_MIN: (f32, f32) = (-0.422_618_26, 0.906_307_8);
+const SKIN_EDGE_MAX: (f32, f32) = (0.906_307_8, -0.422_618_26);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_skin_sector_edges_match_their_angles() {
+        for (deg, (s, c)) in [
+            (SKIN_HUE_MIN_DEG, SKIN_EDGE_MIN),
+            (SKIN_HUE_MAX_DEG, SKIN_EDGE_MAX),
+        ] {
+            let r = deg.to_radians();
+            assert!(
+                (r.sin() - s).abs() < 1e-6 && (r.cos() - c).abs() < 1e-6,
+                "{deg}"
+            );
+        }
+        let at = |deg: f32, chroma: f32| {
+            let r = deg.to_radians();
+            not_skin(&[chroma * r.cos(), chroma * r.sin()])
+        };
+        // Skin hues (red to yellow) pass at any saturation; blue, green, purple do not.
+        for deg in [-20.0, 0.0, 30.0, 55.0, 90.0, 110.0] {
+            assert!(!at(deg, 0.3), "{deg}");
+        }
+        for deg in [-60.0, 150.0, 180.0, -120.0] {
+            assert!(at(deg, 0.3), "{deg}");
+            assert!(!at(deg, 0.05), "greyish {deg}");
+        }
+    }
+
+    fn rgb_frame(w: usize, h: usize, mut f: impl FnMut(usize, usize) -> [u8; 3]) -> Vec<u8> {
+        let mut out = Vec::with_capacity(3 * w * h);
+        for y in 0..h {
+            for x in 0..w {
+                out.extend(f(x, y));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn an_object_on_a_plain_background_is_found_and_emptiness_is_empty() {
+        let (w, h) = (120, 90);
+        let inside = |x: usize, y: usize| (40..80).contains(&x) && (20..90).contains(&y);
+        // Skin-coloured block on grey paper, entering from the bottom.
+        let data = rgb_frame(w, h, |x, y| {
+            if inside(x, y) {
+                [200, 150, 120]
+            } else {
+                [200, 200, 204]
+            }
+        });
+        let mut m = Masker::new(MaskConfig::default()).unwrap();
+        let area = m
+            .segment(FrameView::Rgb(RgbView::new(&data, w, h).unwrap()))
+            .unwrap();
+        assert_eq!(area, 40 * 70);
+        assert!(m.stats().colour);
+        let mask = m.mask();
+        for y in 0..h {
+            for x in 0..w {
+                assert_eq!(mask.row(y)[x] != 0, inside(x, y), "({x}, {y})");
+            }
+        }
+        // The same block in grey on a dark background.
+        let grey: Vec<u8> = (0..w * h)
+            .map(|i| if inside(i % w, i / w) { 180 } else { 30 })
+            .collect();
+        assert_eq!(
+            m.segment(FrameView::Grey(GrayView::new(&grey, w, h).unwrap()))
+                .unwrap(),
+            40 * 70
+        );
+        // Uniform frames and sensor noise alone hold no object.
+        for v in [0u8, 128, 255] {
+            let flat = vec![v; 3 * w * h];
+            assert_eq!(
+                m.segment(FrameView::Rgb(RgbView::new(&flat, w, h).unwrap()))
+                    .unwrap(),
+                0
+            );
+        }
+        let mut state = 1u64;
+        let noise = rgb_frame(w, h, |_, _| {
+            state = copycat_base::splitmix64(state);
+            let n = (state % 9) as u8;
+            [120 + n, 121 + n, 119 + n]
+        });
+        assert_eq!(
+            m.segment(FrameView::Rgb(RgbView::new(&noise, w, h).unwrap()))
+                .unwrap(),
+            0
+        );
+        assert!(
+            m.segment(FrameView::Rgb(RgbView::new(&[], 0, 0).unwrap()))
+                .is_err()
+        );
+    }
+
+    #[test]
+    fn a_blue_sleeve_is_not_skin_and_without_the_gate_it_does_not_hide_the_hand() {
+        let (w, h) = (100, 100);
+        let data = rgb_frame(w, h, |x, y| match (x, y) {
+            (30..70, 10..60) => [205, 160, 130], // hand
+            (30..70, 60..100) => [40, 60, 170],  // blue sleeve
+            _ => [225, 225, 228],
+        });
+        let mut m = Masker::new(MaskConfig::default()).unwrap();
+        let area = m
+            .segment(FrameView::Rgb(RgbView::new(&data, w, h).unwrap()))
+            .unwrap();
+        assert_eq!(area, 40 * 50);
+        let off = Masker::new(MaskConfig {
+            skin_gate: false,
+            ..MaskConfig::default()
+        });
+        let mut off = off.unwrap();
+        assert_eq!(
+            off.segment(FrameView::Rgb(RgbView::new(&data, w, h).unwrap()))
+                .unwrap(),
+            40 * 90
+        );
+    }
+
+    #[test]
+    fn large_frames_are_surveyed_by_blocks() {
+        let (w, h) = (640, 480);
+        let data: Vec<u8> = (0..w * h)
+            .map(|i| {
+                if (200..440).contains(&(i % w)) && i / w >= 100 {
+                    200
+                } else {
+                    20
+                }
+            })
+            .collect();
+        let mut m = Masker::new(MaskConfig::default()).unwrap();
+        let area = m
+            .segment(FrameView::Grey(GrayView::new(&data, w, h).unwrap()))
+            .unwrap();
+        assert_eq!(m.stats().block, 4);
+        assert_eq!(m.survey_size(), (160, 120));
+        assert_eq!(area, 60 * 95);
+    }
+
+    #[test]
+    fn bad_configurations_are_refused() {
+        for c in [
+            MaskConfig {
+                survey_side: 2,
+                ..MaskConfig::default()
+            },
+            MaskConfig {
+                trim: 0.0,
+                ..MaskConfig::default()
+            },
+            MaskConfig {
+                min_score: 9.0,
+                max_score: 8.0,
+                ..MaskConfig::default()
+            },
+            MaskConfig {
+                brightness_sigma: f32::NAN,
+                ..MaskConfig::default()
+            },
+            MaskConfig {
+                max_hole: 2.0,
+                ..MaskConfig::default()
+            },
+        ] {
+            assert!(Masker::new(c).is_err(), "{c:?}");
+        }
+    }
+
+    #[test]
+    fn the_inverse_inverts() {
+        let m = [[2.0, 0.3, 0.1], [0.3, 1.5, -0.2], [0.1, -0.2, 0.9]];
+        let inv = invert(&m, 3).unwrap();
+        for (i, row) in m.iter().enumerate() {
+            for j in 0..3 {
+                let v: f64 = row.iter().zip(&inv).map(|(a, b)| a * b[j]).sum();
+                assert!((v - f64::from(u8::from(i == j))).abs() < 1e-12);
+            }
+        }
+        assert!(invert(&[[0.0; 3]; 3], 3).is_none());
+    }
+}

@@ -1,0 +1,659 @@
+//! Normalisation by the object's body rather than its bounding box: for a hand, the palm
+//! sets the position, the scale and the orientation, and the forearm is cut off at the
+//! wrist, so how much forearm (or sleeve) shows changes nothing. The rule works on an
+//! object mask and is the same for every image, rendered or photographed.
+//!
+//! 1. **Body.** The Euclidean distance transform of the mask (the frame's outside counts as
+//!    background) gives the largest inscribed disc: its centre `c` is the palm's centre and
+//!    its radius `r` the scale (the centre is the mean of the near-maximal pixels around the
+//!    maximum, so a flat ridge gives its middle).
+//! 2. **Limb.** Where the mask leaves the frame through its border, the longest run of
+//!    border pixels is the limb (a forearm); otherwise the limb is the thickest angular
+//!    cluster of mask pixels around the body, favouring clusters below it (a hand seen by a
+//!    camera rarely points down). The wrist point `w` is the centroid of the limb's pixels
+//!    in the annulus [`PalmConfig::annulus`] around `c`, within 45° of the limb's
+//!    direction: where the limb meets the body, so its far course (a forearm entering the
+//!    frame at an angle) does not turn the axis.
+//! 3. **Axis and cut.** The axis `u` points from `w` through `c` (wrist to fingers); mask
+//!    pixels more than [`PalmConfig::cut`] · r behind `c` along `u` are removed (the
+//!    forearm). Without a limb the axis is the image's up and nothing is cut.
+//! 4. **Region.** The square of side [`PalmConfig::side`] · r centred
+//!    [`PalmConfig::offset`] · r ahead of `c` along `u`, turned so that `u` points up.
+
+use crate::HlacError;
+use crate::reduce::TurnedSquare;
+
+/// Parameters of the palm normalisation, in units of the palm radius `r`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PalmConfig {
+    /// Mask pixels farther than this behind the palm centre along the axis are cut (the
+    /// forearm), default 1.3.
+    pub cut: f32,
+    /// Inner and outer radius of the annulus where the limb meets the body, default
+    /// (1.3, 1.9).
+    pub annulus: (f32, f32),
+    /// Side of the working square, default 7. On the renders of every key posture for 17
+    /// individuals the hand reaches 3.6 r ahead of the palm centre (fingertips) and 3.1 r
+    /// to the side (an abducted thumb), and the cut leaves 1.3 r behind it (copycat-eval's
+    /// `palm_geometry` example): the square spans −2.1 … 4.9 r along the axis and ±3.5 r
+    /// across, room for longer fingers than the model's.
+    pub side: f32,
+    /// Offset of the square's centre ahead of the palm centre along the axis, default 1.4.
+    pub offset: f32,
+    /// Smallest border run taken as a limb, default 0.6 (a fingertip touching the border is
+    /// narrower).
+    pub min_limb: f32,
+}
+
+impl Default for PalmConfig {
+    fn default() -> Self {
+        Self {
+            cut: 1.3,
+            annulus: (1.3, 1.9),
+            side: 7.0,
+            offset: 1.4,
+            min_limb: 0.6,
+        }
+    }
+}
+
+impl PalmConfig {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), HlacError> {
+        let bad = |field: &'static str, value: String, reason: &'static str| {
+            Err(HlacError::InvalidConfig {
+                field,
+                value,
+                reason,
+            })
+        };
+        if !(self.cut > 0.0 && self.cut <= 20.0) {
+            return bad("PalmConfig.cut", self.cut.to_string(), "must be in (0, 20]");
+        }
+        let (a, b) = self.annulus;
+        if !(a > 0.0 && a < b && b <= 20.0) {
+            return bad(
+                "PalmConfig.annulus",
+                format!("({a}, {b})"),
+                "needs 0 < inner < outer <= 20",
+            );
+        }
+        if !(self.side > 0.5 && self.side <= 50.0) {
+            return bad(
+                "PalmConfig.side",
+                self.side.to_string(),
+                "must be in (0.5, 50]",
+            );
+        }
+        if self.offset.is_nan() || self.offset.abs() > 20.0 {
+            return bad(
+                "PalmConfig.offset",
+                self.offset.to_string(),
+                "must be in [-20, 20]",
+            );
+        }
+        if !(self.min_limb >= 0.0 && self.min_limb <= 20.0) {
+            return bad(
+                "PalmConfig.min_limb",
+                self.min_limb.to_string(),
+                "must be in [0, 20]",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Weights of border runs by side: bottom, left or right, top (see `PalmFinder::border_limb`).
+pub const SIDE_WEIGHTS: [f32; 3] = [1.0, 0.5, 0.25];
+
+/// Where a limb leaves the frame.
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    /// The middle of its border run.
+    at: (f32, f32),
+    /// The inward normal of that side.
+    inward: (f32, f32),
+}
+
+/// How the limb (the wrist side) was found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LimbCue {
+    /// The mask leaves the frame through its border there.
+    Border,
+    /// The thickest cluster of mask pixels around the palm (nothing reaches the border).
+    Cluster,
+    /// No limb: the axis is the image's up, nothing is cut.
+    None,
+}
+
+/// The palm found in a mask, in the mask's pixel coordinates (x right, y down).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Palm {
+    /// Centre of the largest inscribed disc.
+    pub centre: (f32, f32),
+    /// Its radius.
+    pub radius: f32,
+    /// Unit axis from the wrist through the centre (toward the fingers).
+    pub axis: (f32, f32),
+    /// The wrist point (where the limb meets the body), if a limb was found.
+    pub wrist: Option<(f32, f32)>,
+    /// How the limb was found.
+    pub cue: LimbCue,
+}
+
+impl Palm {
+    /// The working square (in the mask's coordinates) the configuration places on this
+    /// palm: centred ahead of the palm along the axis, turned so the axis points up.
+    pub fn square(&self, c: &PalmConfig) -> TurnedSquare {
+        let (ux, uy) = self.axis;
+        let r = self.radius;
+        TurnedSquare {
+            cx: self.centre.0 + c.offset * r * ux,
+            cy: self.centre.1 + c.offset * r * uy,
+            side: c.side * r,
+            // The square's up (0, −1) maps to (sin a, −cos a): that must be the axis.
+            angle: libm::atan2f(ux, -uy),
+        }
+    }
+}
+
+/// Finds the palm in masks and cuts the forearm; owns its buffers.
+#[derive(Debug, Clone, Default)]
+pub struct PalmFinder {
+    config: PalmConfig,
+    /// Squared distances to the background.
+    dist: Vec<f32>,
+    column: Vec<f32>,
+    hull_at: Vec<usize>,
+    hull_from: Vec<f32>,
+}
+
+impl PalmFinder {
+    /// A validated palm stage.
+    pub fn new(config: PalmConfig) -> Result<Self, HlacError> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            ..Self::default()
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PalmConfig {
+        &self.config
+    }
+
+    /// Finds the palm in the packed `mask` (`width` × `height`, non-zero = object) and cuts
+    /// the forearm from it in place. `None` when the mask is empty.
+    pub fn find_and_cut(&mut self, mask: &mut [u8], width: usize, height: usize) -> Option<Palm> {
+        let palm = self.find(mask, width, height)?;
+        if palm.cue != LimbCue::None {
+            let (cx, cy) = palm.centre;
+            let (ux, uy) = palm.axis;
+            let limit = -self.config.cut * palm.radius;
+            for y in 0..height {
+                let py = y as f32 + 0.5 - cy;
+                let row = &mut mask[y * width..(y + 1) * width];
+                for (x, v) in row.iter_mut().enumerate() {
+                    let px = x as f32 + 0.5 - cx;
+                    if px * ux + py * uy < limit {
+                        *v = 0;
+                    }
+                }
+            }
+        }
+        Some(palm)
+    }
+
+    /// Finds the palm without changing the mask.
+    pub fn find(&mut self, mask: &[u8], width: usize, height: usize) -> Option<Palm> {
+        if width == 0 || height == 0 || mask.len() < width * height {
+            return None;
+        }
+        self.distance_transform(mask, width, height);
+        let (mut best, mut at) = (0f32, 0usize);
+        for (i, &d) in self.dist.iter().enumerate() {
+            if d > best {
+                best = d;
+                at = i;
+            }
+        }
+        if best <= 0.0 {
+            return None;
+        }
+        let radius = best.sqrt();
+        // The centre: mean of the pixels within one pixel of the maximum, near it.
+        let (ax, ay) = ((at % width) as f32, (at / width) as f32);
+        let floor = (radius - 1.0).max(0.0).powi(2);
+        let reach = radius * radius;
+        let (mut sx, mut sy, mut n) = (0f32, 0f32, 0f32);
+        let r = radius.ceil() as usize;
+        let (x0, x1) = (
+            (at % width).saturating_sub(r),
+            (at % width + r + 1).min(width),
+        );
+        let (y0, y1) = (
+            (at / width).saturating_sub(r),
+            (at / width + r + 1).min(height),
+        );
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let (dx, dy) = (x as f32 - ax, y as f32 - ay);
+                if self.dist[y * width + x] >= floor && dx * dx + dy * dy <= reach {
+                    sx += x as f32;
+                    sy += y as f32;
+                    n += 1.0;
+                }
+            }
+        }
+        let centre = (sx / n + 0.5, sy / n + 0.5);
+        let (cue, toward, inward) = match self.border_limb(mask, width, height, radius) {
+            Some(e) => (LimbCue::Border, e.at, Some(e.inward)),
+            None => match self.cluster_limb(mask, width, height, centre, radius) {
+                Some(d) => (LimbCue::Cluster, d, None),
+                None => {
+                    return Some(Palm {
+                        centre,
+                        radius,
+                        axis: (0.0, -1.0),
+                        wrist: None,
+                        cue: LimbCue::None,
+                    });
+                }
+            },
+        };
+        let unit = |(dx, dy): (f32, f32)| {
+            let len = (dx * dx + dy * dy).sqrt();
+            (len > 1e-3).then(|| (dx / len, dy / len))
+        };
+        let (wrist, axis) = match self.wrist_point(mask, width, height, centre, radius, toward) {
+            Some(w) => (w, unit((centre.0 - w.0, centre.1 - w.1))),
+            // The limb leaves right at the edge, inside the annulus: its course is not in
+            // view, so the axis is the edge's inward normal.
+            None => (
+                toward,
+                inward.or_else(|| unit((centre.0 - toward.0, centre.1 - toward.1))),
+            ),
+        };
+        Some(Palm {
+            centre,
+            radius,
+            axis: axis.unwrap_or((0.0, -1.0)),
+            wrist: Some(wrist),
+            cue,
+        })
+    }
+
+    /// Exact squared Euclidean distance of every object pixel to the nearest background
+    /// pixel (Felzenszwalb and Huttenlocher's lower envelope of parabolas, per column then
+    /// per row); outside the mask counts as background.
+    fn distance_transform(&mut self, mask: &[u8], w: usize, h: usize) {
+        self.dist.clear();
+        self.dist.resize(w * h, 0.0);
+        // Columns: distance to the nearest background pixel above or below. The frame's
+        // outside continues its edge pixels: an object pixel on the edge has no background
+        // beyond it (a palm or a forearm cut by the frame is not made thinner by the cut).
+        const BEYOND: f32 = 1e6;
+        for x in 0..w {
+            let mut last = if mask[x] == 0 { -1f32 } else { -BEYOND };
+            for y in 0..h {
+                if mask[y * w + x] == 0 {
+                    last = y as f32;
+                    self.dist[y * w + x] = 0.0;
+                } else {
+                    self.dist[y * w + x] = y as f32 - last;
+                }
+            }
+            let mut next = if mask[(h - 1) * w + x] == 0 {
+                h as f32
+            } else {
+                BEYOND
+            };
+            for y in (0..h).rev() {
+                if mask[y * w + x] == 0 {
+                    next = y as f32;
+                } else {
+                    let d = self.dist[y * w + x].min(next - y as f32).min(BEYOND);
+                    self.dist[y * w + x] = d * d;
+                }
+            }
+        }
+        // Rows: d(x) = min over q of (x − q)² + g(q), with g the column distances, and the
+        // frame's outside (q = −1 and q = w) continuing the edge columns.
+        self.column.resize(w + 2, 0.0);
+        self.hull_at.resize(w + 2, 0);
+        self.hull_from.resize(w + 3, 0.0);
+        for y in 0..h {
+            let row = &mut self.dist[y * w..(y + 1) * w];
+            // g over q = −1 ..= w, stored at q + 1.
+            self.column[0] = row[0];
+            self.column[w + 1] = row[w - 1];
+            self.column[1..=w].copy_from_slice(row);
+            let g = &self.column;
+            let (v, z) = (&mut self.hull_at, &mut self.hull_from);
+            // Where the parabola of q overtakes that of p.
+            let meet = |q: usize, p: usize| {
+                let (qf, pf) = (q as f32, p as f32);
+                ((g[q] + qf * qf) - (g[p] + pf * pf)) / (2.0 * (qf - pf))
+            };
+            let mut k = 0usize;
+            v[0] = 0;
+            z[0] = f32::NEG_INFINITY;
+            z[1] = f32::INFINITY;
+            for q in 1..w + 2 {
+                let mut s = meet(q, v[k]);
+                while s <= z[k] {
+                    k -= 1;
+                    s = meet(q, v[k]);
+                }
+                k += 1;
+                v[k] = q;
+                z[k] = s;
+                z[k + 1] = f32::INFINITY;
+            }
+            let mut k = 0usize;
+            for (x, d) in row.iter_mut().enumerate() {
+                let q = (x + 1) as f32;
+                while z[k + 1] < q {
+                    k += 1;
+                }
+                if *d != 0.0 {
+                    let p = v[k] as f32;
+                    *d = (q - p) * (q - p) + g[v[k]];
+                }
+            }
+        }
+    }
+
+    /// Where the limb leaves the frame: the middle of the best run of mask pixels along one
+    /// side of the border, and that side's inward normal. A run's score is its length times
+    /// its side's weight ([`SIDE_WEIGHTS`]: a hand seen by a camera mostly enters from below,
+    /// seldom from the side, rarely from above); runs shorter than `min_limb · r` (a
+    /// fingertip touching the edge) do not count, nor does a side covered end to end.
+    fn border_limb(&self, mask: &[u8], w: usize, h: usize, r: f32) -> Option<Entry> {
+        let mut best: Option<(f32, Entry)> = None;
+        // Sides: bottom, left, right, top; each as its pixels in order and inward normal.
+        type Side = (Vec<(usize, usize)>, (f32, f32), f32);
+        let sides: [Side; 4] = [
+            (
+                (0..w).map(|x| (x, h - 1)).collect(),
+                (0.0, -1.0),
+                SIDE_WEIGHTS[0],
+            ),
+            (
+                (0..h).map(|y| (0, y)).collect(),
+                (1.0, 0.0),
+                SIDE_WEIGHTS[1],
+            ),
+            (
+                (0..h).map(|y| (w - 1, y)).collect(),
+                (-1.0, 0.0),
+                SIDE_WEIGHTS[1],
+            ),
+            (
+                (0..w).map(|x| (x, 0)).collect(),
+                (0.0, 1.0),
+                SIDE_WEIGHTS[2],
+            ),
+        ];
+        for (pixels, inward, weight) in sides {
+            let on = |&(x, y): &(usize, usize)| mask[y * w + x] != 0;
+            if pixels.iter().all(on) {
+                continue;
+            }
+            let mut k = 0;
+            while k < pixels.len() {
+                if !on(&pixels[k]) {
+                    k += 1;
+                    continue;
+                }
+                let start = k;
+                while k < pixels.len() && on(&pixels[k]) {
+                    k += 1;
+                }
+                let len = k - start;
+                if (len as f32) < self.config.min_limb * r {
+                    continue;
+                }
+                let score = len as f32 * weight;
+                if best.is_none_or(|(s, _)| score > s) {
+                    let (a, b) = (pixels[start], pixels[k - 1]);
+                    let mid = (
+                        (a.0 + b.0) as f32 / 2.0 + 0.5,
+                        (a.1 + b.1) as f32 / 2.0 + 0.5,
+                    );
+                    best = Some((score, Entry { at: mid, inward }));
+                }
+            }
+        }
+        best.map(|(_, e)| e)
+    }
+
+    /// The direction of the thickest angular cluster of mask pixels in the annulus around
+    /// the palm, weighted toward the image's bottom; a point on it, or `None` when the
+    /// annulus is empty.
+    fn cluster_limb(
+        &self,
+        mask: &[u8],
+        w: usize,
+        h: usize,
+        c: (f32, f32),
+        r: f32,
+    ) -> Option<(f32, f32)> {
+        const BINS: usize = 36;
+        let mut hist = [0f32; BINS];
+        self.annulus_pixels(mask, w, h, c, r, |dx, dy| {
+            let a = libm::atan2f(dy, dx);
+            let b = (((a / std::f32::consts::TAU) + 1.0) * BINS as f32) as usize % BINS;
+            hist[b] += 1.0;
+        });
+        if hist.iter().all(|&v| v == 0.0) {
+            return None;
+        }
+        // Clusters: runs of occupied bins (circular).
+        let start = (0..BINS).find(|&b| hist[b] == 0.0);
+        let Some(start) = start else {
+            // The annulus is full all round: no limb stands out.
+            return None;
+        };
+        let mut best: Option<(f32, f32)> = None; // (score, angle)
+        let mut k = 0;
+        while k < BINS {
+            let b = (start + k) % BINS;
+            if hist[b] == 0.0 {
+                k += 1;
+                continue;
+            }
+            let (mut count, mut sx, mut sy) = (0f32, 0f32, 0f32);
+            while k < BINS && hist[(start + k) % BINS] > 0.0 {
+                let bb = (start + k) % BINS;
+                let a = (bb as f32 + 0.5) / BINS as f32 * std::f32::consts::TAU;
+                count += hist[bb];
+                sx += hist[bb] * libm::cosf(a);
+                sy += hist[bb] * libm::sinf(a);
+                k += 1;
+            }
+            let angle = libm::atan2f(sy, sx);
+            // Image y points down: sin(angle) = 1 is straight below the palm.
+            let score = count * (1.0 + libm::sinf(angle)).max(0.05);
+            if best.is_none_or(|(s, _)| score > s) {
+                best = Some((score, angle));
+            }
+        }
+        let (_, angle) = best?;
+        let d = self.config.annulus.1 * r;
+        Some((c.0 + d * libm::cosf(angle), c.1 + d * libm::sinf(angle)))
+    }
+
+    /// The centroid of the mask pixels in the annulus within 45° of the direction toward
+    /// `toward`.
+    fn wrist_point(
+        &self,
+        mask: &[u8],
+        w: usize,
+        h: usize,
+        c: (f32, f32),
+        r: f32,
+        toward: (f32, f32),
+    ) -> Option<(f32, f32)> {
+        let (tx, ty) = (toward.0 - c.0, toward.1 - c.1);
+        let tl = (tx * tx + ty * ty).sqrt();
+        if tl < 1e-3 {
+            return None;
+        }
+        let (tx, ty) = (tx / tl, ty / tl);
+        let (mut sx, mut sy, mut n) = (0f32, 0f32, 0f32);
+        self.annulus_pixels(mask, w, h, c, r, |dx, dy| {
+            let d = (dx * dx + dy * dy).sqrt();
+            if dx * tx + dy * ty >= std::f32::consts::FRAC_1_SQRT_2 * d {
+                sx += dx;
+                sy += dy;
+                n += 1.0;
+            }
+        });
+        // A few pixels (a corner of the annulus clipping the frame) say nothing of the
+        // limb's course: at least a limb's width across the annulus's depth.
+        let depth = (self.config.annulus.1 - self.config.annulus.0) * r;
+        let needed = (self.config.min_limb * r * depth).max(1.0);
+        (n >= needed).then(|| (c.0 + sx / n, c.1 + sy / n))
+    }
+
+    /// Calls `f(dx, dy)` for every mask pixel whose centre lies in the annulus around `c`.
+    fn annulus_pixels(
+        &self,
+        mask: &[u8],
+        w: usize,
+        h: usize,
+        c: (f32, f32),
+        r: f32,
+        mut f: impl FnMut(f32, f32),
+    ) {
+        let (inner, outer) = (self.config.annulus.0 * r, self.config.annulus.1 * r);
+        let (i2, o2) = (inner * inner, outer * outer);
+        let x0 = ((c.0 - outer).floor().max(0.0)) as usize;
+        let x1 = ((c.0 + outer).ceil().max(0.0) as usize).min(w);
+        let y0 = ((c.1 - outer).floor().max(0.0)) as usize;
+        let y1 = ((c.1 + outer).ceil().max(0.0) as usize).min(h);
+        for y in y0..y1 {
+            let dy = y as f32 + 0.5 - c.1;
+            for x in x0..x1 {
+                if mask[y * w + x] == 0 {
+                    continue;
+                }
+                let dx = x as f32 + 0.5 - c.0;
+                let d2 = dx * dx + dy * dy;
+                if d2 >= i2 && d2 <= o2 {
+                    f(dx, dy);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Brute-force squared distance to the nearest background pixel. The outside repeats
+    /// the edge pixels, so its background is never nearer than the edge's own.
+    fn brute(mask: &[u8], w: usize, h: usize, x: usize, y: usize) -> f32 {
+        let mut best = f32::INFINITY;
+        for yy in 0..h as i64 {
+            for xx in 0..w as i64 {
+                if mask[yy as usize * w + xx as usize] != 0 {
+                    continue;
+                }
+                let (dx, dy) = (xx - x as i64, yy - y as i64);
+                best = best.min((dx * dx + dy * dy) as f32);
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn the_distance_transform_is_exact() {
+        let (w, h) = (23, 17);
+        let mut state = 12345u64;
+        let mut mask = vec![0u8; w * h];
+        for v in mask.iter_mut() {
+            state = copycat_base::splitmix64(state);
+            *v = u8::from(state % 10 < 8);
+        }
+        let mut f = PalmFinder::new(PalmConfig::default()).unwrap();
+        f.distance_transform(&mask, w, h);
+        for y in 0..h {
+            for x in 0..w {
+                let want = if mask[y * w + x] == 0 {
+                    0.0
+                } else {
+                    brute(&mask, w, h, x, y)
+                };
+                assert_eq!(f.dist[y * w + x], want, "({x}, {y})");
+            }
+        }
+    }
+
+    /// A disc of radius `r` at `(cx, cy)` and a band `bw` wide from it to the bottom edge.
+    fn hand(w: usize, h: usize, cx: f32, cy: f32, r: f32, bw: f32) -> Vec<u8> {
+        let mut m = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let (dx, dy) = (x as f32 + 0.5 - cx, y as f32 + 0.5 - cy);
+                let disc = dx * dx + dy * dy <= r * r;
+                let arm = dx.abs() <= bw / 2.0 && dy >= 0.0;
+                m[y * w + x] = u8::from(disc || arm);
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn a_disc_with_an_arm_gives_its_centre_radius_and_an_upward_axis() {
+        let (w, h) = (120, 100);
+        let mut m = hand(w, h, 60.0, 40.0, 15.0, 16.0);
+        let mut f = PalmFinder::new(PalmConfig::default()).unwrap();
+        let p = f.find_and_cut(&mut m, w, h).unwrap();
+        assert_eq!(p.cue, LimbCue::Border);
+        assert!(
+            (p.centre.0 - 60.0).abs() < 1.0 && (p.centre.1 - 40.0).abs() < 1.0,
+            "{p:?}"
+        );
+        assert!((p.radius - 15.0).abs() < 1.0, "{p:?}");
+        assert!(p.axis.0.abs() < 0.02 && p.axis.1 < -0.999, "{p:?}");
+        // The arm is cut 1.3 r below the centre.
+        let cut_row = (40.0 + 1.3 * p.radius).ceil() as usize + 1;
+        assert!((cut_row..h).all(|y| m[y * w + 60] == 0));
+        assert_eq!(m[(40 + 15) * w + 60], 1);
+        let sq = p.square(f.config());
+        assert!(sq.angle.abs() < 0.02 && (sq.side - 7.0 * p.radius).abs() < 1e-3);
+    }
+
+    #[test]
+    fn a_tilted_arm_turns_the_axis_and_no_arm_means_up() {
+        let (w, h) = (100, 100);
+        // An arm leaving toward the bottom right at 45°.
+        let mut m = vec![0u8; w * h];
+        let (cx, cy, r) = (40.0f32, 40.0f32, 12.0f32);
+        for y in 0..h {
+            for x in 0..w {
+                let (dx, dy) = (x as f32 + 0.5 - cx, y as f32 + 0.5 - cy);
+                let along = (dx + dy) / 2f32.sqrt();
+                let across = (dx - dy) / 2f32.sqrt();
+                let arm = along >= 0.0 && across.abs() <= 7.0;
+                m[y * w + x] = u8::from(dx * dx + dy * dy <= r * r || arm);
+            }
+        }
+        let mut f = PalmFinder::new(PalmConfig::default()).unwrap();
+        let p = f.find(&m, w, h).unwrap();
+        let s = std::f32::consts::FRAC_1_SQRT_2;
+        assert!(
+            (p.axis.0 + s).abs() < 0.05 && (p.axis.1 + s).abs() < 0.05,
+            "{p:?}"
+        );
+        // A lone disc: no limb, the axis is up.
+        let lone = hand(w, h, 50.0, 50.0, 10.0, 0.0);
+        let p = f.find(&lone, w, h).unwrap();
+        assert_eq!((p.cue, p.axis), (LimbCue::None, (0.0, -1.0)));
+        assert!(f.find(&vec![0u8; w * h], w, h).is_none());
+    }
+}
