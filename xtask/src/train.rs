@@ -81,6 +81,9 @@ pub struct TrainArgs {
     /// localiser.
     #[arg(long)]
     pub segment: bool,
+    /// With --segment: the mask stage's survey side (hlac::MaskConfig::survey_side).
+    #[arg(long)]
+    pub survey_side: Option<usize>,
     /// Position correction without undoing the in-plane rotation.
     #[arg(long)]
     pub no_derotate: bool,
@@ -166,7 +169,11 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
     }
     if args.segment {
         cfg.pipeline.localise = None;
-        cfg.pipeline.segment = Some(hlac::SegmentConfig::default());
+        let mut seg = hlac::SegmentConfig::default();
+        if let Some(side) = args.survey_side {
+            seg.mask.survey_side = side;
+        }
+        cfg.pipeline.segment = Some(seg);
     }
     cfg.progress = !args.quiet;
     Ok(cfg)

@@ -53,7 +53,10 @@ pub fn pattern_string(p: [bool; 4]) -> String {
 /// The digit a photo shows, from its folder (`3/IMG_1121.JPG`, the sample's layout) or its
 /// name (`digit3-IMG_1121.JPG`).
 pub fn digit_of(path: &Path) -> Option<usize> {
-    let folder = path.parent().and_then(|p| p.file_name()).and_then(|f| f.to_str());
+    let folder = path
+        .parent()
+        .and_then(|p| p.file_name())
+        .and_then(|f| f.to_str());
     if let Some(d) = folder.filter(|f| f.len() == 1).and_then(|f| f.parse().ok()) {
         return Some(d);
     }

@@ -114,6 +114,10 @@ impl Components {
     fn label(&mut self, mask: &[u8], width: usize, height: usize, invert: bool) {
         self.runs.clear();
         self.parent.clear();
+        // Masks are 0/1: a run of the wanted value `want` is skipped eight bytes at a time
+        // where the row is uniform.
+        let want = u8::from(!invert);
+        let (all_on, all_off) = ([want; 8], [1 - want; 8]);
         let on = |v: u8| (v != 0) != invert;
         let mut prev = 0..0;
         for y in 0..height {
@@ -121,11 +125,18 @@ impl Components {
             let first = self.runs.len();
             let mut x = 0;
             while x < width {
+                if x + 8 <= width && row[x..x + 8] == all_off {
+                    x += 8;
+                    continue;
+                }
                 if !on(row[x]) {
                     x += 1;
                     continue;
                 }
                 let start = x;
+                while x + 8 <= width && row[x..x + 8] == all_on {
+                    x += 8;
+                }
                 while x < width && on(row[x]) {
                     x += 1;
                 }

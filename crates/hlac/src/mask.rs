@@ -2,8 +2,11 @@
 //! background, from colour where the frame has colour. Generic: it knows nothing of hands
 //! beyond an optional gate for colours no skin has.
 //!
-//! 1. **Survey.** The frame is reduced by block means (eq. 1) until its longer side is at
-//!    most [`MaskConfig::survey_side`]; every later step works on that image.
+//! 1. **Survey.** The frame is reduced by block means (eq. 1, over a 2×2 grid of samples
+//!    of each block) until its longer side is at most [`MaskConfig::survey_side`]: a coarse
+//!    image that the background model, the threshold and the coarse mask (which the palm is
+//!    found in) come from. The fine mask of the working square is then classified from the
+//!    frame itself with the same model ([`Masker::sample_square`]).
 //! 2. **Colour features.** Per survey pixel: two chromaticity coordinates and the log of
 //!    the brightness, `a = (R − G) / (s + k)`, `b = (R + G − 2B) / 2(s + k)`,
 //!    `l = ln(s + k)` with `s = R + G + B` and `k` = [`DARK_OFFSET`] (which keeps the
@@ -39,8 +42,9 @@ pub const MAX_SURVEY_SIDE: usize = 1024;
 /// Parameters of the mask stage.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MaskConfig {
-    /// Longer side of the survey image, pixels (default 160; a frame already that small is
-    /// used as it is).
+    /// Longer side of the survey image, pixels (default 64; a frame already that small is
+    /// used as it is). The survey only has to show the palm and the background: the fine
+    /// mask is classified at the working image's resolution.
     pub survey_side: usize,
     /// Width of the border band taken as background, as a fraction of the survey's shorter
     /// side (default 0.03; at least 2 pixels).
@@ -72,7 +76,7 @@ pub struct MaskConfig {
 impl Default for MaskConfig {
     fn default() -> Self {
         Self {
-            survey_side: 160,
+            survey_side: 64,
             border: 0.03,
             trim: 0.6,
             chroma_sigma: 0.02,
@@ -175,9 +179,18 @@ pub struct Masker {
     score: Vec<f32>,
     border: Vec<usize>,
     tmp: Vec<f32>,
+    sorted: Vec<f32>,
+
     comps: Components,
     stats: MaskStats,
+    /// The last frame's background model, for the fine mask.
+    model: Option<Model>,
+    /// ln(s + DARK_OFFSET) for the brightness sum s in quarter steps, s = i / 4.
+    log_lut: Vec<f32>,
 }
+
+/// Entries of the brightness logarithm table: sums 0 ..= 765 in quarter steps.
+const LOG_STEPS: usize = 4 * 765 + 1;
 
 impl Masker {
     /// A validated mask stage.
@@ -194,9 +207,53 @@ impl Masker {
             score: Vec::new(),
             border: Vec::new(),
             tmp: Vec::new(),
+            sorted: Vec::new(),
             comps: Components::default(),
             stats: MaskStats::default(),
+            model: None,
+            log_lut: (0..LOG_STEPS)
+                .map(|i| libm::logf(i as f32 / 4.0 + DARK_OFFSET))
+                .collect(),
         })
+    }
+
+    /// ln(s + DARK_OFFSET) of a brightness sum `s` in 0 ..= 765 (quarter steps).
+    #[inline]
+    fn log_brightness(&self, s: f32) -> f32 {
+        // An i32 conversion is a single instruction; the clamp keeps any input in the table.
+        let i = ((s * 4.0 + 0.5) as i32).clamp(0, LOG_STEPS as i32 - 1);
+        self.log_lut[i as usize]
+    }
+
+    /// ln(s + DARK_OFFSET) of a brightness sum given in quarters (`4 · s`, a whole number).
+    #[inline]
+    fn log_quarters(&self, quarters: u32) -> f32 {
+        self.log_lut[(quarters as usize).min(LOG_STEPS - 1)]
+    }
+
+    /// The features of the sums of four samples (channel sums `r`, `g`, `b`): the mean's
+    /// brightness in quarters is exactly the sum of the sums.
+    #[inline]
+    fn colour_features4(&self, r: u32, g: u32, b: u32) -> [f32; 3] {
+        let (rf, gf, bf) = (r as f32, g as f32, b as f32);
+        let k = 1.0 / (rf + gf + bf + 4.0 * DARK_OFFSET);
+        [
+            (rf - gf) * k,
+            0.5 * (rf + gf - 2.0 * bf) * k,
+            self.log_quarters(r + g + b),
+        ]
+    }
+
+    /// The features (a, b, l) of mean channel values r, g, b.
+    #[inline]
+    fn colour_features(&self, r: f32, g: f32, b: f32) -> [f32; 3] {
+        let s = r + g + b;
+        let k = 1.0 / (s + DARK_OFFSET);
+        [
+            (r - g) * k,
+            0.5 * (r + g - 2.0 * b) * k,
+            self.log_brightness(s),
+        ]
     }
 
     /// The configuration.
@@ -238,6 +295,7 @@ impl Masker {
             colour: channels == 3,
             ..MaskStats::default()
         };
+        self.model = None;
         let Some(model) = self.background(channels) else {
             return Ok(0);
         };
@@ -255,6 +313,7 @@ impl Masker {
         for (m, &s) in self.mask.iter_mut().zip(&self.score) {
             *m = u8::from(s > threshold);
         }
+        self.model = Some(model);
         let (w, h) = (self.width, self.height);
         let area = self.comps.keep_largest(&mut self.mask, w, h);
         let area = if area > 0 {
@@ -274,67 +333,70 @@ impl Masker {
         Ok(area)
     }
 
-    /// Block means of a grey frame: survey grey levels and the feature `l`.
+    /// The offsets within a block of the samples a survey pixel averages: a 2×2 grid at
+    /// its quarter points (the pixel itself for one-pixel blocks). The survey only has to
+    /// show the palm and the background, so four samples a block are enough.
+    fn taps(&self) -> ([usize; 2], usize) {
+        let b = self.block;
+        if b == 1 {
+            ([0, 0], 1)
+        } else {
+            ([b / 4, (3 * b) / 4], 2)
+        }
+    }
+
+    /// Block means of a grey frame (over the taps): survey grey levels and the feature `l`.
     fn survey_grey(&mut self, v: GrayView<'_>) {
         let (w, h, b) = (self.width, self.height, self.block);
         self.grey.clear();
         self.grey.resize(w * h, 0);
         self.feat.clear();
         self.feat.resize(w * h, 0.0);
-        let mut sums = vec![0u32; w];
-        let norm = 1.0 / (b * b) as f32;
+        let (offs, n) = self.taps();
+        let norm = 1.0 / (n * n) as f32;
         for sy in 0..h {
-            sums.fill(0);
-            for y in sy * b..(sy * b + b).min(v.height()) {
-                let row = v.row(y);
-                for (sx, s) in sums.iter_mut().enumerate() {
-                    let start = sx * b;
-                    *s += row[start..(start + b).min(row.len())]
-                        .iter()
-                        .map(|&p| p as u32)
-                        .sum::<u32>();
+            let rows = [v.row(sy * b + offs[0]), v.row(sy * b + offs[1])];
+            for x in 0..w {
+                let mut s = 0u32;
+                for row in &rows[..n] {
+                    for &o in &offs[..n] {
+                        s += u32::from(row[x * b + o]);
+                    }
                 }
-            }
-            let (grey, feat) = (&mut self.grey[sy * w..][..w], &mut self.feat[sy * w..][..w]);
-            for ((g, f), &s) in grey.iter_mut().zip(feat.iter_mut()).zip(&sums) {
                 let m = s as f32 * norm;
-                *g = (m + 0.5) as u8;
-                *f = libm::logf(3.0 * m + DARK_OFFSET);
+                self.grey[sy * w + x] = (m + 0.5) as u8;
+                self.feat[sy * w + x] = self.log_brightness(3.0 * m);
             }
         }
     }
 
-    /// Block means of a colour frame: survey grey levels (luma) and the features a, b, l.
+    /// Block means of a colour frame (over the taps): survey grey levels (luma) and the
+    /// features a, b, l.
     fn survey_rgb(&mut self, v: RgbView<'_>) {
         let (w, h, b) = (self.width, self.height, self.block);
         self.grey.clear();
         self.grey.resize(w * h, 0);
         self.feat.clear();
         self.feat.resize(3 * w * h, 0.0);
-        let mut sums = vec![[0u32; 3]; w];
-        let norm = 1.0 / (b * b) as f32;
+        let (offs, n) = self.taps();
+        let norm = 1.0 / (n * n) as f32;
         for sy in 0..h {
-            sums.iter_mut().for_each(|s| *s = [0; 3]);
-            for y in sy * b..(sy * b + b).min(v.height()) {
-                let row = v.row(y);
-                for (sx, s) in sums.iter_mut().enumerate() {
-                    let start = 3 * sx * b;
-                    for px in row[start..(start + 3 * b).min(row.len())].chunks_exact(3) {
-                        s[0] += px[0] as u32;
-                        s[1] += px[1] as u32;
-                        s[2] += px[2] as u32;
+            let rows = [v.row(sy * b + offs[0]), v.row(sy * b + offs[1])];
+            for x in 0..w {
+                let mut sum = [0u32; 3];
+                for row in &rows[..n] {
+                    for &o in &offs[..n] {
+                        let p = &row[3 * (x * b + o)..3 * (x * b + o) + 3];
+                        sum[0] += u32::from(p[0]);
+                        sum[1] += u32::from(p[1]);
+                        sum[2] += u32::from(p[2]);
                     }
                 }
-            }
-            let grey = &mut self.grey[sy * w..][..w];
-            let feat = &mut self.feat[3 * sy * w..][..3 * w];
-            for ((g, f), sum) in grey.iter_mut().zip(feat.chunks_exact_mut(3)).zip(&sums) {
-                let [r, gr, bl] = sum.map(|c| c as f32 * norm);
-                *g = ((77.0 * r + 150.0 * gr + 29.0 * bl) / 256.0 + 0.5) as u8;
-                let s = r + gr + bl + DARK_OFFSET;
-                f[0] = (r - gr) / s;
-                f[1] = 0.5 * (r + gr - 2.0 * bl) / s;
-                f[2] = libm::logf(s);
+                let [r, g, bl] = sum.map(|c| c as f32 * norm);
+                let i = sy * w + x;
+                self.grey[i] = ((77.0 * r + 150.0 * g + 29.0 * bl) / 256.0 + 0.5) as u8;
+                let f = self.colour_features(r, g, bl);
+                self.feat[3 * i..3 * i + 3].copy_from_slice(&f);
             }
         }
     }
@@ -378,8 +440,12 @@ impl Masker {
             self.tmp.push(d);
         }
         let keep = ((self.config.trim * n as f32).ceil() as usize).clamp(2, n);
-        let mut sorted = self.tmp.clone();
-        let cut = *sorted.select_nth_unstable_by(keep - 1, f32::total_cmp).1;
+        self.sorted.clear();
+        self.sorted.extend_from_slice(&self.tmp);
+        let cut = *self
+            .sorted
+            .select_nth_unstable_by(keep - 1, f32::total_cmp)
+            .1;
         let mut mean = [0f64; 3];
         let mut count = 0usize;
         for (k, &i) in self.border.iter().enumerate() {
@@ -420,35 +486,147 @@ impl Masker {
     fn score_pixels(&mut self, m: &Model, channels: usize) {
         match channels {
             1 => {
-                let (mu, k) = (m.mean[0], m.inv[0][0]);
                 for (s, &f) in self.score.iter_mut().zip(&self.feat) {
-                    let d = f - mu;
-                    *s = (d * d * k).sqrt();
+                    *s = m.distance1(f);
                 }
             }
             _ => {
-                let q = m.inv;
                 for (s, f) in self.score.iter_mut().zip(self.feat.chunks_exact(3)) {
-                    let d = [f[0] - m.mean[0], f[1] - m.mean[1], f[2] - m.mean[2]];
-                    let d2 = q[0][0] * d[0] * d[0]
-                        + q[1][1] * d[1] * d[1]
-                        + q[2][2] * d[2] * d[2]
-                        + 2.0
-                            * (q[0][1] * d[0] * d[1]
-                                + q[0][2] * d[0] * d[2]
-                                + q[1][2] * d[1] * d[2]);
-                    *s = d2.max(0.0).sqrt();
+                    *s = m.distance3([f[0], f[1], f[2]]);
                 }
             }
         }
     }
 
+    /// The fine mask: every pixel of the `size`×`size` square `square` (frame coordinates)
+    /// classified with the last frame's background model and threshold, from the mean of
+    /// four samples of the frame spread over the pixel's footprint (one when the footprint
+    /// is at most 1.5 frame pixels; nearest pixel each, the frame's edge repeated outside); rows from `cut_row` down (the forearm) are
+    /// background; the largest component is kept and small holes filled. Writes 255 for
+    /// object and 0 for background into `out`; returns the object's area in pixels.
+    pub fn sample_square(
+        &mut self,
+        frame: FrameView<'_>,
+        square: crate::reduce::TurnedSquare,
+        size: usize,
+        cut_row: Option<f32>,
+        out: &mut [u8],
+    ) -> Result<usize, HlacError> {
+        if out.len() != size * size {
+            return Err(HlacError::OutputLength {
+                expected: size * size,
+                got: out.len(),
+            });
+        }
+        out.fill(0);
+        let Some(m) = self.model else {
+            return Ok(0);
+        };
+        let (w, h) = (frame.width(), frame.height());
+        if w == 0 || h == 0 {
+            return Ok(0);
+        }
+        let (sin, cos) = (libm::sinf(square.angle), libm::cosf(square.angle));
+        let step = square.side / size as f32;
+        let half = square.side / 2.0;
+        let gate = self.config.skin_gate;
+        // Compared squared: no square root per pixel.
+        let t2 = self.stats.threshold * self.stats.threshold;
+        let last_row = cut_row.map_or(size, |c| (c.max(0.0).ceil() as usize).min(size));
+        // The frame position is affine in the square's (column, row): one step right moves
+        // (cos, sin)·step, one step down (−sin, cos)·step. The four taps sit ±¼ of a step
+        // around each pixel's centre. Positions are fixed-point (16 fractional bits), so a
+        // tap is an add, a shift and an integer clamp (the frame's edge repeated outside).
+        const ONE: f32 = 65536.0;
+        let fixed = |v: f32| (v * ONE) as i64;
+        let (ex, ey) = (fixed(cos * step), fixed(sin * step));
+        let (fx, fy) = (fixed(-sin * step), fixed(cos * step));
+        let four = [(-1i64, -1i64), (1, -1), (-1, 1), (1, 1)]
+            .map(|(du, dv)| ((du * ex + dv * fx) / 4, (du * ey + dv * fy) / 4));
+        // A pixel covering little more than one frame pixel reads one sample, weighted as
+        // four; a larger footprint is averaged over four.
+        let (taps, weight): (&[(i64, i64)], u32) = if step <= 1.5 {
+            (&[(0, 0)], 4)
+        } else {
+            (&four, 1)
+        };
+        let (maxx, maxy) = (w as i64 - 1, h as i64 - 1);
+        let at = |x: i64, y: i64| {
+            (
+                (y >> 16).clamp(0, maxy) as usize,
+                (x >> 16).clamp(0, maxx) as usize,
+            )
+        };
+        let start = |i: usize| {
+            let (u0, v0) = (0.5 * step - half, (i as f32 + 0.5) * step - half);
+            (
+                fixed(square.cx + cos * u0 - sin * v0),
+                fixed(square.cy + sin * u0 + cos * v0),
+            )
+        };
+        match frame {
+            FrameView::Grey(f) => {
+                let (data, stride) = (f.data(), f.stride());
+                for i in 0..last_row {
+                    let (mut x, mut y) = start(i);
+                    for o in &mut out[i * size..(i + 1) * size] {
+                        let mut sum = 0u32;
+                        for &(dx, dy) in taps {
+                            let (py, px) = at(x + dx, y + dy);
+                            sum += u32::from(data[py * stride + px]);
+                        }
+                        sum *= weight;
+                        // Brightness sum 3 · mean grey = 3 · sum / 4, in quarters 3 · sum.
+                        let d = m.distance1_sq(self.log_quarters(3 * sum));
+                        *o = u8::from(d > t2);
+                        x += ex;
+                        y += ey;
+                    }
+                }
+            }
+            FrameView::Rgb(f) => {
+                let (data, stride) = (f.data(), f.stride());
+                for i in 0..last_row {
+                    let (mut x, mut y) = start(i);
+                    for o in &mut out[i * size..(i + 1) * size] {
+                        let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
+                        for &(dx, dy) in taps {
+                            let (py, px) = at(x + dx, y + dy);
+                            let k = 3 * (py * stride + px);
+                            r += u32::from(data[k]);
+                            g += u32::from(data[k + 1]);
+                            b += u32::from(data[k + 2]);
+                        }
+                        let (r, g, b) = (r * weight, g * weight, b * weight);
+                        let f = self.colour_features4(r, g, b);
+                        *o = u8::from(!(gate && not_skin(&f)) && m.distance3_sq(f) > t2);
+                        x += ex;
+                        y += ey;
+                    }
+                }
+            }
+        }
+        let area = self.comps.keep_largest(out, size, size);
+        let area = if area > 0 {
+            area + self
+                .comps
+                .fill_holes(out, size, size, self.config.max_hole * area as f32)
+        } else {
+            0
+        };
+        for v in out.iter_mut() {
+            *v = 0u8.wrapping_sub(*v);
+        }
+        Ok(area)
+    }
+
     /// Otsu's threshold on the distances (256 bins over 0..4·max_score), clamped.
     fn threshold(&self) -> f32 {
         let top = 4.0 * self.config.max_score;
+        let k = 255.0 / top;
         let mut hist = [0u32; 256];
         for &s in &self.score {
-            hist[((s / top * 255.0) as usize).min(255)] += 1;
+            hist[((s * k) as i32).clamp(0, 255) as usize] += 1;
         }
         let t = crate::contour::otsu(&hist)
             .map(|(t, _, _)| (t as f32 + 1.0) / 255.0 * top)
@@ -483,9 +661,47 @@ impl Masker {
 }
 
 /// The background model: mean and inverse covariance of the features.
+#[derive(Clone, Copy, Debug)]
 struct Model {
     mean: [f32; 3],
     inv: [[f32; 3]; 3],
+}
+
+impl Model {
+    /// Squared Mahalanobis distance of a grey pixel's feature `l`.
+    #[inline]
+    fn distance1_sq(&self, l: f32) -> f32 {
+        let d = l - self.mean[0];
+        d * d * self.inv[0][0]
+    }
+
+    /// Squared Mahalanobis distance of a colour pixel's features.
+    #[inline]
+    fn distance3_sq(&self, f: [f32; 3]) -> f32 {
+        let q = &self.inv;
+        let d = [
+            f[0] - self.mean[0],
+            f[1] - self.mean[1],
+            f[2] - self.mean[2],
+        ];
+        let d2 = q[0][0] * d[0] * d[0]
+            + q[1][1] * d[1] * d[1]
+            + q[2][2] * d[2] * d[2]
+            + 2.0 * (q[0][1] * d[0] * d[1] + q[0][2] * d[0] * d[2] + q[1][2] * d[1] * d[2]);
+        d2.max(0.0)
+    }
+
+    /// Mahalanobis distance of a grey pixel's feature `l`.
+    #[inline]
+    fn distance1(&self, l: f32) -> f32 {
+        self.distance1_sq(l).sqrt()
+    }
+
+    /// Mahalanobis distance of a colour pixel's features.
+    #[inline]
+    fn distance3(&self, f: [f32; 3]) -> f32 {
+        self.distance3_sq(f).sqrt()
+    }
 }
 
 fn floors(c: &MaskConfig, channels: usize) -> [f32; 3] {
@@ -608,7 +824,11 @@ mod tests {
                 [200, 200, 204]
             }
         });
-        let mut m = Masker::new(MaskConfig::default()).unwrap();
+        let mut m = Masker::new(MaskConfig {
+            survey_side: 160,
+            ..MaskConfig::default()
+        })
+        .unwrap();
         let area = m
             .segment(FrameView::Rgb(RgbView::new(&data, w, h).unwrap()))
             .unwrap();
@@ -663,13 +883,18 @@ mod tests {
             (30..70, 60..100) => [40, 60, 170],  // blue sleeve
             _ => [225, 225, 228],
         });
-        let mut m = Masker::new(MaskConfig::default()).unwrap();
+        let mut m = Masker::new(MaskConfig {
+            survey_side: 160,
+            ..MaskConfig::default()
+        })
+        .unwrap();
         let area = m
             .segment(FrameView::Rgb(RgbView::new(&data, w, h).unwrap()))
             .unwrap();
         assert_eq!(area, 40 * 50);
         let off = Masker::new(MaskConfig {
             skin_gate: false,
+            survey_side: 160,
             ..MaskConfig::default()
         });
         let mut off = off.unwrap();
@@ -696,9 +921,9 @@ mod tests {
         let area = m
             .segment(FrameView::Grey(GrayView::new(&data, w, h).unwrap()))
             .unwrap();
-        assert_eq!(m.stats().block, 4);
-        assert_eq!(m.survey_size(), (160, 120));
-        assert_eq!(area, 60 * 95);
+        assert_eq!(m.stats().block, 10);
+        assert_eq!(m.survey_size(), (64, 48));
+        assert_eq!(area, 24 * 38);
     }
 
     #[test]

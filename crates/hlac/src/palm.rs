@@ -103,6 +103,10 @@ impl PalmConfig {
     }
 }
 
+/// Pixels by which a distance may fall short of the largest and still count toward the
+/// palm's centre.
+const NEAR_MAX: f32 = 0.5;
+
 /// Weights of border runs by side: bottom, left or right, top (see `PalmFinder::border_limb`).
 pub const SIDE_WEIGHTS: [f32; 3] = [1.0, 0.5, 0.25];
 
@@ -161,11 +165,12 @@ impl Palm {
 #[derive(Debug, Clone, Default)]
 pub struct PalmFinder {
     config: PalmConfig,
-    /// Squared distances to the background.
-    dist: Vec<f32>,
-    column: Vec<f32>,
-    hull_at: Vec<usize>,
-    hull_from: Vec<f32>,
+    /// Chamfer 3-4 distances to the background (3 per pixel step).
+    chamfer: Vec<u16>,
+    /// Boundary points around the disc.
+    edge: Vec<(f32, f32)>,
+    /// Pixels near the chamfer maximum with their exact squared distance.
+    candidates: Vec<(i64, i64, f32)>,
 }
 
 impl PalmFinder {
@@ -210,43 +215,7 @@ impl PalmFinder {
         if width == 0 || height == 0 || mask.len() < width * height {
             return None;
         }
-        self.distance_transform(mask, width, height);
-        let (mut best, mut at) = (0f32, 0usize);
-        for (i, &d) in self.dist.iter().enumerate() {
-            if d > best {
-                best = d;
-                at = i;
-            }
-        }
-        if best <= 0.0 {
-            return None;
-        }
-        let radius = best.sqrt();
-        // The centre: mean of the pixels within one pixel of the maximum, near it.
-        let (ax, ay) = ((at % width) as f32, (at / width) as f32);
-        let floor = (radius - 1.0).max(0.0).powi(2);
-        let reach = radius * radius;
-        let (mut sx, mut sy, mut n) = (0f32, 0f32, 0f32);
-        let r = radius.ceil() as usize;
-        let (x0, x1) = (
-            (at % width).saturating_sub(r),
-            (at % width + r + 1).min(width),
-        );
-        let (y0, y1) = (
-            (at / width).saturating_sub(r),
-            (at / width + r + 1).min(height),
-        );
-        for y in y0..y1 {
-            for x in x0..x1 {
-                let (dx, dy) = (x as f32 - ax, y as f32 - ay);
-                if self.dist[y * width + x] >= floor && dx * dx + dy * dy <= reach {
-                    sx += x as f32;
-                    sy += y as f32;
-                    n += 1.0;
-                }
-            }
-        }
-        let centre = (sx / n + 0.5, sy / n + 0.5);
+        let (centre, radius) = self.inscribed_disc(mask, width, height)?;
         let (cue, toward, inward) = match self.border_limb(mask, width, height, radius) {
             Some(e) => (LimbCue::Border, e.at, Some(e.inward)),
             None => match self.cluster_limb(mask, width, height, centre, radius) {
@@ -284,85 +253,143 @@ impl PalmFinder {
         })
     }
 
-    /// Exact squared Euclidean distance of every object pixel to the nearest background
-    /// pixel (Felzenszwalb and Huttenlocher's lower envelope of parabolas, per column then
-    /// per row); outside the mask counts as background.
-    fn distance_transform(&mut self, mask: &[u8], w: usize, h: usize) {
-        self.dist.clear();
-        self.dist.resize(w * h, 0.0);
-        // Columns: distance to the nearest background pixel above or below. The frame's
-        // outside continues its edge pixels: an object pixel on the edge has no background
-        // beyond it (a palm or a forearm cut by the frame is not made thinner by the cut).
-        const BEYOND: f32 = 1e6;
-        for x in 0..w {
-            let mut last = if mask[x] == 0 { -1f32 } else { -BEYOND };
-            for y in 0..h {
-                if mask[y * w + x] == 0 {
-                    last = y as f32;
-                    self.dist[y * w + x] = 0.0;
-                } else {
-                    self.dist[y * w + x] = y as f32 - last;
-                }
-            }
-            let mut next = if mask[(h - 1) * w + x] == 0 {
-                h as f32
-            } else {
-                BEYOND
-            };
-            for y in (0..h).rev() {
-                if mask[y * w + x] == 0 {
-                    next = y as f32;
-                } else {
-                    let d = self.dist[y * w + x].min(next - y as f32).min(BEYOND);
-                    self.dist[y * w + x] = d * d;
-                }
-            }
-        }
-        // Rows: d(x) = min over q of (x − q)² + g(q), with g the column distances, and the
-        // frame's outside (q = −1 and q = w) continuing the edge columns.
-        self.column.resize(w + 2, 0.0);
-        self.hull_at.resize(w + 2, 0);
-        self.hull_from.resize(w + 3, 0.0);
+    /// The largest disc inside the mask: its centre (the mean of the pixels whose exact
+    /// distance to the background is within one pixel of the largest, near the largest) and
+    /// its radius (that largest distance). Distances are to in-frame background pixels: the
+    /// frame's outside continues its edge pixels, so an object the frame cuts (a palm at the
+    /// border) is not made thinner by the cut. `None` without object or background.
+    ///
+    /// A chamfer 3-4 distance transform (two raster passes, within 8 % of the Euclidean
+    /// distance) finds where the disc lies; exact distances are then taken only there, to
+    /// the background pixels next to the object around it.
+    fn inscribed_disc(&mut self, mask: &[u8], w: usize, h: usize) -> Option<((f32, f32), f32)> {
+        const FAR: u16 = u16::MAX / 2;
+        let d = &mut self.chamfer;
+        d.clear();
+        d.extend(mask[..w * h].iter().map(|&m| if m == 0 { 0 } else { FAR }));
+        // Forward: left, upper left, up, upper right.
         for y in 0..h {
-            let row = &mut self.dist[y * w..(y + 1) * w];
-            // g over q = −1 ..= w, stored at q + 1.
-            self.column[0] = row[0];
-            self.column[w + 1] = row[w - 1];
-            self.column[1..=w].copy_from_slice(row);
-            let g = &self.column;
-            let (v, z) = (&mut self.hull_at, &mut self.hull_from);
-            // Where the parabola of q overtakes that of p.
-            let meet = |q: usize, p: usize| {
-                let (qf, pf) = (q as f32, p as f32);
-                ((g[q] + qf * qf) - (g[p] + pf * pf)) / (2.0 * (qf - pf))
-            };
-            let mut k = 0usize;
-            v[0] = 0;
-            z[0] = f32::NEG_INFINITY;
-            z[1] = f32::INFINITY;
-            for q in 1..w + 2 {
-                let mut s = meet(q, v[k]);
-                while s <= z[k] {
-                    k -= 1;
-                    s = meet(q, v[k]);
+            for x in 0..w {
+                let i = y * w + x;
+                let mut v = d[i];
+                if v == 0 {
+                    continue;
                 }
-                k += 1;
-                v[k] = q;
-                z[k] = s;
-                z[k + 1] = f32::INFINITY;
+                if x > 0 {
+                    v = v.min(d[i - 1] + 3);
+                }
+                if y > 0 {
+                    v = v.min(d[i - w] + 3);
+                    if x > 0 {
+                        v = v.min(d[i - w - 1] + 4);
+                    }
+                    if x + 1 < w {
+                        v = v.min(d[i - w + 1] + 4);
+                    }
+                }
+                d[i] = v;
             }
-            let mut k = 0usize;
-            for (x, d) in row.iter_mut().enumerate() {
-                let q = (x + 1) as f32;
-                while z[k + 1] < q {
-                    k += 1;
+        }
+        // Backward: right, lower right, down, lower left.
+        let (mut best, mut at) = (0u16, 0usize);
+        for y in (0..h).rev() {
+            for x in (0..w).rev() {
+                let i = y * w + x;
+                let mut v = d[i];
+                if v == 0 {
+                    continue;
                 }
-                if *d != 0.0 {
-                    let p = v[k] as f32;
-                    *d = (q - p) * (q - p) + g[v[k]];
+                if x + 1 < w {
+                    v = v.min(d[i + 1] + 3);
+                }
+                if y + 1 < h {
+                    v = v.min(d[i + w] + 3);
+                    if x + 1 < w {
+                        v = v.min(d[i + w + 1] + 4);
+                    }
+                    if x > 0 {
+                        v = v.min(d[i + w - 1] + 4);
+                    }
+                }
+                d[i] = v;
+                // Ties go to the first pixel in raster order (the last visited backward).
+                if v >= best {
+                    best = v;
+                    at = i;
                 }
             }
         }
+        if best == 0 || best >= FAR {
+            return None;
+        }
+        // Exact distances near the chamfer's maximum.
+        let approx = best as f32 / 3.0;
+        let (ax, ay) = ((at % w) as i64, (at / w) as i64);
+        let near = (0.5 * approx).ceil() as i64 + 2;
+        let reach = near + (1.2 * approx).ceil() as i64 + 3;
+        let (bx0, bx1) = ((ax - reach).max(0), (ax + reach + 1).min(w as i64));
+        let (by0, by1) = ((ay - reach).max(0), (ay + reach + 1).min(h as i64));
+        self.edge.clear();
+        let object = |xx: i64, yy: i64| {
+            xx >= 0
+                && yy >= 0
+                && (xx as usize) < w
+                && (yy as usize) < h
+                && mask[yy as usize * w + xx as usize] != 0
+        };
+        for y in by0..by1 {
+            for x in bx0..bx1 {
+                let i = y as usize * w + x as usize;
+                if mask[i] != 0 {
+                    continue;
+                }
+                // A background pixel next to the object.
+                for (nx, ny) in [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)] {
+                    if !object(nx, ny) {
+                        continue;
+                    }
+                    self.edge.push((x as f32, y as f32));
+                    break;
+                }
+            }
+        }
+        if self.edge.is_empty() {
+            return None;
+        }
+        let floor = (0.85 * best as f32) as u16;
+        self.candidates.clear();
+        for y in (ay - near).max(0)..(ay + near + 1).min(h as i64) {
+            for x in (ax - near).max(0)..(ax + near + 1).min(w as i64) {
+                if d[y as usize * w + x as usize] < floor {
+                    continue;
+                }
+                let (xf, yf) = (x as f32, y as f32);
+                let d2 = self
+                    .edge
+                    .iter()
+                    .map(|&(ex, ey)| (ex - xf) * (ex - xf) + (ey - yf) * (ey - yf))
+                    .fold(f32::INFINITY, f32::min);
+                self.candidates.push((x, y, d2));
+            }
+        }
+        let &(bx, by, b2) = self
+            .candidates
+            .iter()
+            .max_by(|a, b| a.2.total_cmp(&b.2).then(b.1.cmp(&a.1)).then(b.0.cmp(&a.0)))?;
+        let radius = b2.sqrt();
+        // The centre: the mean of the candidates within a fraction of a pixel of the
+        // largest distance (a flat ridge gives its middle).
+        let lo = (radius - NEAR_MAX).max(0.0).powi(2);
+        let (mut sx, mut sy, mut n) = (0f32, 0f32, 0f32);
+        for &(x, y, d2) in &self.candidates {
+            let (dx, dy) = ((x - bx) as f32, (y - by) as f32);
+            if d2 >= lo && dx * dx + dy * dy <= b2 {
+                sx += x as f32;
+                sy += y as f32;
+                n += 1.0;
+            }
+        }
+        Some(((sx / n + 0.5, sy / n + 0.5), radius))
     }
 
     /// Where the limb leaves the frame: the middle of the best run of mask pixels along one
@@ -571,24 +598,42 @@ mod tests {
     }
 
     #[test]
-    fn the_distance_transform_is_exact() {
+    fn the_inscribed_disc_is_the_largest_exact_distance() {
         let (w, h) = (23, 17);
-        let mut state = 12345u64;
-        let mut mask = vec![0u8; w * h];
-        for v in mask.iter_mut() {
-            state = copycat_base::splitmix64(state);
-            *v = u8::from(state % 10 < 8);
-        }
         let mut f = PalmFinder::new(PalmConfig::default()).unwrap();
-        f.distance_transform(&mask, w, h);
-        for y in 0..h {
-            for x in 0..w {
-                let want = if mask[y * w + x] == 0 {
-                    0.0
-                } else {
-                    brute(&mask, w, h, x, y)
-                };
-                assert_eq!(f.dist[y * w + x], want, "({x}, {y})");
+        for seed in 0..40u64 {
+            // Blobs: a random disc and noise, so the largest distance varies.
+            let mut state = seed;
+            let mut rnd = || {
+                state = copycat_base::splitmix64(state);
+                state
+            };
+            let (cx, cy, r) = (
+                (rnd() % w as u64) as f32,
+                (rnd() % h as u64) as f32,
+                2.0 + (rnd() % 9) as f32,
+            );
+            let mask: Vec<u8> = (0..w * h)
+                .map(|i| {
+                    let (dx, dy) = ((i % w) as f32 - cx, (i / w) as f32 - cy);
+                    u8::from(dx * dx + dy * dy <= r * r || rnd() % 10 == 0)
+                })
+                .collect();
+            let mut want = 0f32;
+            for y in 0..h {
+                for x in 0..w {
+                    if mask[y * w + x] != 0 {
+                        want = want.max(brute(&mask, w, h, x, y));
+                    }
+                }
+            }
+            match f.inscribed_disc(&mask, w, h) {
+                Some((_, radius)) => assert!(
+                    (radius - want.sqrt()).abs() < 1e-5,
+                    "seed {seed}: {radius} vs {}",
+                    want.sqrt()
+                ),
+                None => assert!(want == 0.0 || want == f32::INFINITY, "seed {seed}"),
             }
         }
     }

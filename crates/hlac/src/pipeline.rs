@@ -15,7 +15,7 @@ use crate::{GrayView, HlacError};
 
 /// Placement by the object mask and the palm: the colour (or brightness) mask against the
 /// frame's own background, then the palm normalisation (wrist cut, palm-sized and
-/// palm-oriented square); the working image is the cut mask's coverage.
+/// palm-oriented square); the working image is the fine mask of that square (0 or 255).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct SegmentConfig {
     /// The mask stage.
@@ -168,8 +168,6 @@ pub struct FeaturePipeline {
 struct Segmenter {
     masker: Masker,
     palm: PalmFinder,
-    /// The cut mask as 0/255 grey levels, survey-sized.
-    cut: Vec<u8>,
     last: Option<Placement>,
 }
 
@@ -208,7 +206,6 @@ impl FeaturePipeline {
                 Some(s) => Some(Segmenter {
                     masker: Masker::new(s.mask)?,
                     palm: PalmFinder::new(s.palm)?,
-                    cut: Vec::new(),
                     last: None,
                 }),
                 None => None,
@@ -327,23 +324,24 @@ impl FeaturePipeline {
             self.last_region = None;
             return Ok(());
         };
-        seg.cut.clear();
-        seg.cut.extend(
-            seg.masker
-                .mask()
-                .data()
-                .iter()
-                .map(|&m| 0u8.wrapping_sub(m)),
-        );
-        let square = palm.square(&config.palm);
-        reduce_turned_into(
-            GrayView::packed(&seg.cut, sw, sh),
-            square,
-            self.config.size,
-            &mut self.working,
-            &mut self.turned,
-        )?;
         let b = seg.masker.stats().block as f32;
+        let sq = palm.square(&config.palm);
+        // The square in frame pixels: a survey pixel is `b` frame pixels wide.
+        let square = TurnedSquare {
+            cx: sq.cx * b,
+            cy: sq.cy * b,
+            side: sq.side * b,
+            angle: sq.angle,
+        };
+        // The cut, in the square's rows: the axis points up, the palm centre lies `offset`
+        // radii below the square's centre and the cut `cut` radii below that.
+        let size = self.config.size;
+        let cut_row = (palm.cue != crate::palm::LimbCue::None).then(|| {
+            let p = &config.palm;
+            size as f32 * (0.5 + (p.offset + p.cut) / p.side)
+        });
+        seg.masker
+            .sample_square(frame, square, size, cut_row, &mut self.working)?;
         let scale = |(x, y): (f32, f32)| (x * b, y * b);
         let placement = Placement {
             palm: Palm {
@@ -352,12 +350,7 @@ impl FeaturePipeline {
                 wrist: palm.wrist.map(scale),
                 ..palm
             },
-            square: TurnedSquare {
-                cx: square.cx * b,
-                cy: square.cy * b,
-                side: square.side * b,
-                angle: square.angle,
-            },
+            square,
             block: seg.masker.stats().block,
             cut: config.palm.cut,
         };

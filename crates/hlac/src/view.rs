@@ -185,6 +185,11 @@ impl<'a> RgbView<'a> {
         self.width == 0 || self.height == 0
     }
 
+    /// The underlying bytes: pixel (x, y) starts at `3 · (y · stride + x)`.
+    pub(crate) fn data(&self) -> &'a [u8] {
+        self.data
+    }
+
     /// Row `y`: `3 · width` bytes. Panics if `y >= height`, like slice indexing.
     pub fn row(&self, y: usize) -> &'a [u8] {
         assert!(y < self.height, "row {y} out of {} rows", self.height);
