@@ -111,19 +111,24 @@ pub fn mask_of(
 }
 
 /// The IoU between a colour photo's own mask and the mask of its hand composited onto
-/// `backdrop` in `skin`'s tone. The photo must be small enough to be its own survey (no
-/// block reduction), so the masks align pixel for pixel.
+/// `backdrop` in `skin`'s tone. The masks are taken at the photo's full resolution (the
+/// survey made as large as the photo), so they align pixel for pixel and test the colour
+/// classification itself.
 pub fn composite_iou(
     photo: &Frame,
     backdrop: Backdrop,
     skin: Skin,
     config: MaskConfig,
 ) -> Result<f64, EvalError> {
-    if photo.format != PixelFormat::Rgb || photo.width.max(photo.height) > config.survey_side {
+    if photo.format != PixelFormat::Rgb {
         return Err(EvalError::Options(
-            "the composite check takes colour photos no larger than the survey".into(),
+            "the composite check takes colour photos".into(),
         ));
     }
+    let config = MaskConfig {
+        survey_side: config.survey_side.max(photo.width.max(photo.height)),
+        ..config
+    };
     let (w, h) = (photo.width, photo.height);
     let mut masker = Masker::new(config)?;
     let (own, _, _) = mask_of(
@@ -148,9 +153,13 @@ pub fn composite_iou(
 }
 
 /// The IoU between the mask of a render and its true mask (the pixels showing the hand or
-/// the forearm), both at the survey's resolution (a survey pixel is true when most of its
-/// block shows the hand).
+/// the forearm), both at the render's full resolution (the survey made as large as the
+/// render).
 pub fn render_iou(render: &hand_render::Frame, config: MaskConfig) -> Result<f64, EvalError> {
+    let config = MaskConfig {
+        survey_side: config.survey_side.max(render.width.max(render.height)),
+        ..config
+    };
     let mut masker = Masker::new(config)?;
     let view = FrameView::Grey(hlac::GrayView::new(
         &render.grey,
