@@ -127,6 +127,10 @@ pub struct SignDigitsArgs {
     /// Write one diagnostic PNG strip per photo into this directory (it must exist).
     #[arg(long)]
     pub overlay: Option<PathBuf>,
+    /// Write a contact sheet (PNG) of 20 strips: two photos of each digit, one from each
+    /// half of its folder (its 4th and its 16th photo in name order).
+    #[arg(long)]
+    pub sheet: Option<PathBuf>,
     /// The photos: folders 0..9 (the digit) of images, or images named `digitN-...`.
     pub dir: PathBuf,
 }

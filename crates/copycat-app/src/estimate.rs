@@ -31,27 +31,33 @@ fn load(path: &Path) -> Result<Database> {
 struct Batch {
     db: Database,
     estimator: Estimator,
-    overlay: Option<(Overlay, PathBuf)>,
+    overlay: Option<(Overlay, Option<PathBuf>)>,
     frame: Frame,
+    /// The last image's strip, when strips are drawn.
+    strip: Option<image::RgbImage>,
 }
 
 impl Batch {
-    fn new(db: Database, overlay: Option<&Path>) -> Result<Self> {
+    /// `overlay`: the directory strips are written to; `strips`: draw them (also without
+    /// a directory, for a contact sheet).
+    fn new(db: Database, overlay: Option<&Path>, strips: bool) -> Result<Self> {
         let estimator = db.estimator(TrackerConfig::default())?;
-        let overlay = match overlay {
-            Some(dir) => {
-                if !dir.is_dir() {
-                    anyhow::bail!("overlay directory {} does not exist", dir.display());
-                }
-                Some((Overlay::new(&db)?, dir.to_path_buf()))
+        if let Some(dir) = overlay {
+            if !dir.is_dir() {
+                anyhow::bail!("overlay directory {} does not exist", dir.display());
             }
-            None => None,
+        }
+        let overlay = if overlay.is_some() || strips {
+            Some((Overlay::new(&db)?, overlay.map(Path::to_path_buf)))
+        } else {
+            None
         };
         Ok(Self {
             db,
             estimator,
             overlay,
             frame: Frame::default(),
+            strip: None,
         })
     }
 
@@ -97,17 +103,24 @@ impl Batch {
             write!(out, ",{a:.1}")?;
         }
         writeln!(out)?;
+        self.strip = None;
         if let Some((overlay, dir)) = self.overlay.as_mut() {
             let strip = overlay.strip(&self.db, &self.frame, &self.estimator, &r, title)?;
-            let name = strip_name(path);
-            let target = dir.join(&name);
-            let mut png = Vec::new();
-            strip.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)?;
-            copycat_base::write_atomic(&target, &png)
-                .with_context(|| format!("writing {}", target.display()))?;
+            if let Some(dir) = dir {
+                let target = dir.join(strip_name(path));
+                write_png(&target, &strip)?;
+            }
+            self.strip = Some(strip);
         }
         Ok(r)
     }
+}
+
+/// Writes a PNG atomically.
+fn write_png(path: &Path, img: &image::RgbImage) -> Result<()> {
+    let mut png = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)?;
+    copycat_base::write_atomic(path, &png).with_context(|| format!("writing {}", path.display()))
 }
 
 /// `parent-stem.png`: photos of different folders may share a file name.
@@ -129,7 +142,7 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
     for p in &args.images {
         paths.extend(ImageFiles::open(p)?.paths().iter().cloned());
     }
-    let mut batch = Batch::new(db, args.overlay.as_deref())?;
+    let mut batch = Batch::new(db, args.overlay.as_deref(), false)?;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     Batch::header(&mut out)?;
@@ -154,10 +167,12 @@ pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
             args.dir.display()
         );
     }
-    let mut batch = Batch::new(db, args.overlay.as_deref())?;
+    let mut batch = Batch::new(db, args.overlay.as_deref(), args.sheet.is_some())?;
     let mut csv = Vec::new();
     Batch::header(&mut csv)?;
     let mut score = Score::default();
+    let mut sheet = Vec::new();
+    let mut seen = [0usize; 10];
     for (path, digit) in &photos {
         let title = format!(
             "DIGIT {digit} WANT {} {}",
@@ -168,6 +183,24 @@ pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
         );
         let r = batch.one(path, false, &title, &mut csv)?;
         score.add(*digit, Some(sign_digits::pattern(&r.angles)));
+        // The sheet: each digit's 4th and 16th photo (one per half of a 24-photo folder).
+        if matches!(seen[*digit], 3 | 15) {
+            if let Some(strip) = batch.strip.take() {
+                sheet.push(strip);
+            }
+        }
+        seen[*digit] += 1;
+    }
+    if let Some(path) = &args.sheet {
+        let w = sheet.first().map_or(1, |s| s.width());
+        let h: u32 = sheet.iter().map(|s| s.height()).sum();
+        let mut img = image::RgbImage::new(w, h.max(1));
+        let mut y = 0;
+        for s in &sheet {
+            copycat_eval::draw::paste(&mut img, s, 0, i64::from(y));
+            y += s.height();
+        }
+        write_png(path, &img)?;
     }
     if let Some(path) = &args.csv {
         copycat_base::write_atomic(path, &csv)

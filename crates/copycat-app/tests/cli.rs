@@ -282,3 +282,77 @@ fn db_info_reports_the_fixture_database() {
     assert_eq!(counts.len(), 3, "{layers}");
     assert_eq!(counts[2].trim(), field("bottom classes"), "{stdout}");
 }
+
+#[test]
+fn sign_digits_prints_the_score_its_csv_gives_by_the_samples_rule() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("estimates.csv");
+    let sheet = dir.path().join("sheet.png");
+    let db = fixture_db();
+    let out = copycat(&[
+        "sign-digits",
+        "--db",
+        db.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+        "--sheet",
+        sheet.to_str().unwrap(),
+        "fixtures/sign-digits-sample",
+    ]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    // The rule of the sample's README, applied here to the CSV on its own.
+    let expected = [
+        "0000", "1000", "1100", "1100", "1111", "1111", "1110", "1101", "1011", "0111",
+    ];
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (mut right, mut total) = (0, 0);
+    let mut per_digit = [0usize; 10];
+    for line in lines {
+        let cols: Vec<&str> = line.split(',').collect();
+        let path = Path::new(cols[0]);
+        let digit: usize = path
+            .parent()
+            .and_then(|p| p.file_name())
+            .and_then(|f| f.to_str())
+            .and_then(|f| f.parse().ok())
+            .unwrap();
+        let v = |n: &str| cols[col(n)].parse::<f32>().unwrap();
+        let pattern: String = ["index", "middle", "ring", "little"]
+            .iter()
+            .map(|f| {
+                let ext = v(&format!("{f}_mcp")) < 60.0
+                    && v(&format!("{f}_pip")) + v(&format!("{f}_dip")) < 60.0;
+                if ext { '1' } else { '0' }
+            })
+            .collect();
+        total += 1;
+        if pattern == expected[digit] {
+            right += 1;
+            per_digit[digit] += 1;
+        }
+    }
+    assert_eq!(total, 240);
+    assert!(
+        stdout.contains(&format!("four-finger pattern right: {right}/240")),
+        "{stdout}"
+    );
+    for (d, n) in per_digit.iter().enumerate() {
+        assert!(
+            stdout.lines().any(|l| l.split_whitespace().take(2).eq([
+                d.to_string(),
+                format!("{n}/24")
+            ]
+            .iter()
+            .map(String::as_str))),
+            "digit {d}: {n}/24 not in {stdout}"
+        );
+    }
+    // The contact sheet holds 20 strips.
+    let img = image::open(&sheet).unwrap();
+    assert_eq!(img.height() % 20, 0);
+    assert!(img.height() >= 20 * 128);
+}
