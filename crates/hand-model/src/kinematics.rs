@@ -156,6 +156,19 @@ pub enum PrimitiveShape {
         /// Radius, mm.
         radius: f32,
     },
+    /// A round cone: the convex hull of the sphere of radius `ra` about `a` and the sphere
+    /// of radius `rb` about `b` (two spheres joined by their tangent cone). A capsule is the
+    /// case `ra == rb`; a tapering phalanx has `ra > rb`.
+    RoundCone {
+        /// Centre of the first sphere.
+        a: Vec3,
+        /// Centre of the second sphere.
+        b: Vec3,
+        /// Radius at `a`, mm.
+        ra: f32,
+        /// Radius at `b`, mm.
+        rb: f32,
+    },
     /// An ellipsoid with semi-axes `radii` along the columns of `axes`.
     Ellipsoid {
         /// Centre.
@@ -165,6 +178,80 @@ pub enum PrimitiveShape {
         /// Semi-axis lengths along each column, mm.
         radii: Vec3,
     },
+}
+
+impl PrimitiveShape {
+    /// Signed distance (mm) from `p` to the surface: negative inside. Exact for capsules and
+    /// round cones; for ellipsoids a first-order estimate (exact on the surface and in its
+    /// sign), enough for tests and for placing points on the skin.
+    pub fn signed_distance(&self, p: Vec3) -> f32 {
+        match *self {
+            PrimitiveShape::Capsule { a, b, radius } => PrimitiveShape::RoundCone {
+                a,
+                b,
+                ra: radius,
+                rb: radius,
+            }
+            .signed_distance(p),
+            PrimitiveShape::RoundCone { a, b, ra, rb } => round_cone_distance(p, a, b, ra, rb),
+            PrimitiveShape::Ellipsoid {
+                centre,
+                axes,
+                radii,
+            } => {
+                let q = axes.tmul_vec(p - centre);
+                let k0 = Vec3::new(q.x / radii.x, q.y / radii.y, q.z / radii.z).length();
+                let k1 = Vec3::new(
+                    q.x / (radii.x * radii.x),
+                    q.y / (radii.y * radii.y),
+                    q.z / (radii.z * radii.z),
+                )
+                .length();
+                if k1 > 0.0 {
+                    k0 * (k0 - 1.0) / k1
+                } else {
+                    -radii.x.min(radii.y).min(radii.z)
+                }
+            }
+        }
+    }
+}
+
+/// Exact signed distance to a round cone (spheres `ra` at `a`, `rb` at `b`): the distance
+/// to the nearer of the two spheres where the nearest surface point is on a cap, else to the
+/// tangent cone. Degenerate cones (one sphere inside the other) are the bigger sphere.
+fn round_cone_distance(p: Vec3, a: Vec3, b: Vec3, ra: f32, rb: f32) -> f32 {
+    let ba = b - a;
+    let l = ba.length();
+    let rr = ra - rb;
+    if l <= rr.abs() {
+        return if ra >= rb {
+            p.distance(a) - ra
+        } else {
+            p.distance(b) - rb
+        };
+    }
+    let u = ba * (1.0 / l);
+    let pa = p - a;
+    // Coordinates in the plane through the axis and p: along the axis (y) and radial (x).
+    let y = pa.dot(u);
+    let x = (pa - u * y).length();
+    // The cone's generator makes the angle asin(rr / l) with the axis: the tangent points on
+    // sphere a lie at axial offset ra·rr/l, on sphere b at l + rb·rr/l.
+    let s = rr / l;
+    let c = (1.0 - s * s).sqrt();
+    // Project onto the generator's normal (c, s) in (x, y): distance to the cone's surface.
+    // Position along the generator (direction (−s, c) in (x, y)): 0 at sphere a's tangent
+    // point, l·c at sphere b's; beyond either end the nearest surface point is on that sphere.
+    let along = -x * s + y * c;
+    let len_gen = l * c;
+    if along < 0.0 {
+        p.distance(a) - ra
+    } else if along > len_gen {
+        p.distance(b) - rb
+    } else {
+        x * c + y * s - ra
+    }
 }
 
 /// One drawable primitive and the segment it belongs to.

@@ -138,6 +138,23 @@ enum Prepared {
         r2: f32,
         inv_r: f32,
     },
+    /// Spheres `ra` at `pa` and `rb` at `pb` joined by their tangent cone; `u` the unit axis,
+    /// `s = (ra − rb)/|pb − pa|` the sine of the cone's half angle, `c2 = 1 − s²`, `band` the
+    /// axial extent of the conical band (`|pb − pa|·c2`).
+    RoundCone {
+        mid: Vec3,
+        pa: Vec3,
+        pb: Vec3,
+        u: Vec3,
+        s: f32,
+        c2: f32,
+        band: f32,
+        ra: f32,
+        ra2: f32,
+        rb2: f32,
+        inv_ra: f32,
+        inv_rb: f32,
+    },
     Ellipsoid {
         mid: Vec3,
         /// Rows: axes scaled by 1/radius (world → unit-sphere coordinates).
@@ -265,7 +282,9 @@ impl Renderer {
 
 fn prep_mid(p: &Prepared) -> Vec3 {
     match p {
-        Prepared::Capsule { mid, .. } | Prepared::Ellipsoid { mid, .. } => *mid,
+        Prepared::Capsule { mid, .. }
+        | Prepared::RoundCone { mid, .. }
+        | Prepared::Ellipsoid { mid, .. } => *mid,
     }
 }
 
@@ -397,6 +416,70 @@ fn prepare(
                 }),
             )
         }
+        PrimitiveShape::RoundCone { a, b, ra, rb } => {
+            if !(positive(ra) && positive(rb)) {
+                return None;
+            }
+            let ba = b - a;
+            let l = ba.length();
+            let rmax = ra.max(rb);
+            // (Written so that a NaN length also takes this branch.)
+            let proper = l > (ra - rb).abs() + 1e-4 * rmax;
+            if !proper {
+                // One sphere holds the other (or the axis is NaN): the bigger sphere, traced
+                // as a capsule of zero length.
+                let c = if ra >= rb { a } else { b };
+                return prepare(
+                    &PrimitiveShape::Capsule {
+                        a: c,
+                        b: c,
+                        radius: rmax,
+                    },
+                    cam,
+                    w,
+                    h,
+                );
+            }
+            let za = cam.depth(a);
+            let zb = cam.depth(b);
+            let zmin = za.min(zb) - rmax;
+            let pa = cam.project(a)?;
+            let pb = cam.project(b)?;
+            if !positive(zmin) {
+                return None;
+            }
+            // The round cone is the convex hull of its two spheres, so its image lies inside
+            // the convex hull of theirs: the stadium of the larger radius bounds it.
+            let rp = 1.05 * fpx * rmax / zmin + 1.0;
+            let lo = [pa[0].min(pb[0]) - rp, pa[1].min(pb[1]) - rp];
+            let hi = [pa[0].max(pb[0]) + rp, pa[1].max(pb[1]) + rp];
+            let mid = a.lerp(b, 0.5);
+            let sn = (ra - rb) / l;
+            let c2 = 1.0 - sn * sn;
+            (
+                Prepared::RoundCone {
+                    mid,
+                    pa: a - mid,
+                    pb: b - mid,
+                    u: ba * (1.0 / l),
+                    s: sn,
+                    c2,
+                    band: l * c2,
+                    ra,
+                    ra2: ra * ra,
+                    rb2: rb * rb,
+                    inv_ra: 1.0 / ra,
+                    inv_rb: 1.0 / rb,
+                },
+                lo,
+                hi,
+                Some(Stadium {
+                    a: pa,
+                    b: pb,
+                    r: rp,
+                }),
+            )
+        }
         PrimitiveShape::Ellipsoid {
             centre,
             axes,
@@ -512,6 +595,78 @@ fn intersect(p: &Prepared, o: Vec3, d: Vec3, dd: f32) -> Option<(f32, Vec3)> {
                 },
             }
         }
+        Prepared::RoundCone {
+            pa,
+            pb,
+            u,
+            s,
+            c2,
+            band,
+            ra,
+            ra2,
+            rb2,
+            inv_ra,
+            inv_rb,
+            ..
+        } => {
+            // Inigo Quilez's round-cone intersection with a unit axis and a non-unit ray. The
+            // conical band is the quadric c2·|q|² − (u·q)² + 2·s·ra·(u·q) − ra² = 0 (q = point
+            // − pa) between the tangent circles, where y = u·q − ra·s lies in (0, band).
+            let oa = o - pa;
+            let m1 = u.dot(oa);
+            let m2 = u.dot(d);
+            let m3 = d.dot(oa);
+            let m5 = oa.dot(oa);
+            let k2 = c2 * dd - m2 * m2;
+            let k1 = c2 * m3 - m1 * m2 + m2 * s * ra;
+            let k0 = c2 * m5 - m1 * m1 + 2.0 * m1 * s * ra - ra2;
+            let hh = k1 * k1 - k0 * k2;
+            if hh < 0.0 && k2 >= 0.0 {
+                // Stays outside the infinite cone, which holds both spheres.
+                return None;
+            }
+            // (hh < 0 with k2 < 0: the ray runs inside the cone, nearly along its axis, and
+            // can only meet the caps.)
+            let sq = hh.max(0.0).sqrt();
+            let mut best: Option<(f32, Vec3)> = None;
+            let body = |t: f32| {
+                let y = m1 - ra * s + t * m2;
+                (y > 0.0 && y < band).then(|| (t, ((oa + d * t) * c2 - u * y).normalized()))
+            };
+            if hh < 0.0 {
+                // Inside the cone all along: only the caps.
+            } else if k2 > 1e-6 * dd {
+                // The ray crosses one nappe: the nearer root is where it enters the cone, so
+                // on the band it is the entry into the (convex) round cone.
+                if let Some(hit) = body((-k1 - sq) / k2) {
+                    return Some(hit);
+                }
+            } else if k2.abs() > 1e-12 * dd {
+                // Nearly along the axis: either root may be on the band.
+                for t in [(-k1 - sq) / k2, (-k1 + sq) / k2] {
+                    if let Some(hit) = body(t) {
+                        if best.is_none_or(|b| hit.0 < b.0) {
+                            best = Some(hit);
+                        }
+                    }
+                }
+            }
+            // Otherwise the entry (if any) is on a cap: the nearer sphere entry.
+            let mut sphere = |oc: Vec3, r2: f32, inv_r: f32| {
+                let b = d.dot(oc);
+                let c = oc.dot(oc) - r2;
+                let h = b * b - dd * c;
+                if h > 0.0 {
+                    let t = (-b - h.sqrt()) / dd;
+                    if best.is_none_or(|x| t < x.0) {
+                        best = Some((t, (oc + d * t) * inv_r));
+                    }
+                }
+            };
+            sphere(oa, ra2, inv_ra);
+            sphere(o - pb, rb2, inv_rb);
+            best
+        }
         Prepared::Ellipsoid { rows, .. } => {
             let lo = Vec3::new(rows[0].dot(o), rows[1].dot(o), rows[2].dot(o));
             let ld = Vec3::new(rows[0].dot(d), rows[1].dot(d), rows[2].dot(d));
@@ -527,6 +682,205 @@ fn intersect(p: &Prepared, o: Vec3, d: Vec3, dd: f32) -> Option<(f32, Vec3)> {
             // Gradient of |M x|² is Mᵀ M x: rows scaled by the local point.
             let n = (rows[0] * q.x + rows[1] * q.y + rows[2] * q.z).normalized();
             Some((t, n))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hand_model::{Primitive, Segment};
+    use rand::Rng;
+
+    /// Sphere tracing of the exact signed distance: `Some(t)` at the first surface point along
+    /// `o + t·d` (unit `d`), `None` on a clear miss, `Err(())` when the ray grazes the surface
+    /// too closely to tell.
+    fn march(shape: &PrimitiveShape, o: Vec3, d: Vec3, t_max: f32) -> Result<Option<f32>, ()> {
+        let mut t = 0.0;
+        let mut closest = f32::INFINITY;
+        for _ in 0..20_000 {
+            let dist = shape.signed_distance(o + d * t);
+            if dist < 1e-4 {
+                return Ok(Some(t));
+            }
+            closest = closest.min(dist);
+            t += dist;
+            if t > t_max {
+                return if closest > 0.02 { Ok(None) } else { Err(()) };
+            }
+        }
+        Err(())
+    }
+
+    fn random_cone(rng: &mut ChaCha8Rng) -> PrimitiveShape {
+        let mut v = |s: f32| {
+            Vec3::new(
+                s * (rng.random::<f32>() - 0.5),
+                s * (rng.random::<f32>() - 0.5),
+                s * (rng.random::<f32>() - 0.5),
+            )
+        };
+        let a = v(40.0);
+        let b = a + v(60.0);
+        let ra = 2.0 + 12.0 * rng.random::<f32>();
+        let rb = 2.0 + 12.0 * rng.random::<f32>();
+        PrimitiveShape::RoundCone { a, b, ra, rb }
+    }
+
+    #[test]
+    fn round_cone_intersection_matches_a_brute_force_ray_march() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let cam = Pinhole::new(Vec3::ZERO, 200.0, 40.0, 64, 64, [0.0; 2], 1.0, 0.0, false);
+        let (mut hits, mut misses, mut grazing) = (0, 0, 0);
+        for _ in 0..400 {
+            let shape = random_cone(&mut rng);
+            let Some((prep, _, _)) = prepare(&shape, &cam, 64, 64) else {
+                continue;
+            };
+            let mid = prep_mid(&prep);
+            for _ in 0..40 {
+                // Rays from random points around the cone toward random points near it, most
+                // of them nearly along its axis or grazing it, some through it.
+                let o = Vec3::new(
+                    150.0 * (rng.random::<f32>() - 0.5),
+                    150.0 * (rng.random::<f32>() - 0.5),
+                    150.0 * (rng.random::<f32>() - 0.5),
+                );
+                let (a, b) = match shape {
+                    PrimitiveShape::RoundCone { a, b, .. } => (a, b),
+                    _ => unreachable!(),
+                };
+                let aim = a.lerp(b, 1.4 * rng.random::<f32>() - 0.2)
+                    + Vec3::new(
+                        30.0 * (rng.random::<f32>() - 0.5),
+                        30.0 * (rng.random::<f32>() - 0.5),
+                        30.0 * (rng.random::<f32>() - 0.5),
+                    );
+                // Every fourth ray runs nearly along the axis (inside the cone's half angle),
+                // from either end.
+                let (o, aim) = if rng.random::<f32>() < 0.25 {
+                    let (from, to) = if rng.random::<bool>() { (a, b) } else { (b, a) };
+                    let u = (to - from).normalized();
+                    let jitter = Vec3::new(
+                        6.0 * (rng.random::<f32>() - 0.5),
+                        6.0 * (rng.random::<f32>() - 0.5),
+                        6.0 * (rng.random::<f32>() - 0.5),
+                    );
+                    (from - u * 60.0 + jitter, to + jitter * 0.5)
+                } else {
+                    (o, aim)
+                };
+                if shape.signed_distance(o) <= 0.0 {
+                    continue;
+                }
+                let du = (aim - o).normalized();
+                // The renderer's rays are unnormalised: scale the direction by 1.7.
+                let d = du * 1.7;
+                let got = intersect(&prep, o - mid, d, d.dot(d)).filter(|h| h.0 > 0.0);
+                match march(&shape, o, du, 400.0) {
+                    Err(()) => grazing += 1,
+                    Ok(None) => {
+                        misses += 1;
+                        assert!(
+                            got.is_none(),
+                            "{shape:?} {o:?} {du:?}: hit {got:?}, march missed"
+                        );
+                    }
+                    Ok(Some(t)) => {
+                        hits += 1;
+                        let (tg, n) = got.unwrap_or_else(|| {
+                            panic!("{shape:?} {o:?} {du:?}: march hit at {t}, intersect missed")
+                        });
+                        let tg = tg * 1.7;
+                        // The march stops 1e-4 mm short of the surface, which a grazing ray
+                        // reaches only much further on; the hit itself must be on the skin.
+                        let grazing_slack = 2e-4 / n.dot(du).abs().max(1e-3);
+                        assert!(
+                            tg > t - 0.005 && tg < t + 0.005 + grazing_slack,
+                            "{shape:?}: t {tg} vs {t}"
+                        );
+                        assert!(shape.signed_distance(o + du * tg).abs() < 5e-3);
+                        // The normal is the gradient of the distance at the hit.
+                        let p = o + du * tg;
+                        let e = 1e-2;
+                        let g = Vec3::new(
+                            shape.signed_distance(p + Vec3::X * e)
+                                - shape.signed_distance(p - Vec3::X * e),
+                            shape.signed_distance(p + Vec3::Y * e)
+                                - shape.signed_distance(p - Vec3::Y * e),
+                            shape.signed_distance(p + Vec3::Z * e)
+                                - shape.signed_distance(p - Vec3::Z * e),
+                        )
+                        .normalized();
+                        assert!(g.dot(n) > 0.99, "{shape:?}: normal {n:?} vs {g:?}");
+                        assert!((n.length() - 1.0).abs() < 1e-3);
+                    }
+                }
+            }
+        }
+        assert!(
+            hits > 2000 && misses > 2000,
+            "{hits} hits, {misses} misses, {grazing} grazing"
+        );
+    }
+
+    #[test]
+    fn round_cone_bounds_hold_its_whole_image_and_depth_is_the_ray_parameter() {
+        // A skeleton whose only visible primitive is one round cone, rendered through the
+        // bounded tracer, against every pixel of the frame tested without any bound.
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let renderer = Renderer::new(RenderConfig::default());
+        let look = Appearance::database();
+        let cam = renderer.pinhole(&look);
+        let (ax, ay) = cam.ray_basis();
+        let base = forward_kinematics(&HandPose::ZERO, &HandShape::default());
+        for k in 0..24 {
+            let mut shape = random_cone(&mut rng);
+            if let PrimitiveShape::RoundCone { a, b, .. } = &mut shape {
+                // Near the camera's target, some pointing at the camera.
+                let off = Vec3::new(0.0, 88.0, 0.0);
+                *a = *a + off;
+                *b = if k % 4 == 0 {
+                    *a + Vec3::Z * 30.0 + Vec3::X * (k as f32 * 0.1)
+                } else {
+                    *b + off
+                };
+            }
+            let mut sk = base.clone();
+            for p in sk.primitives.iter_mut() {
+                *p = Primitive {
+                    shape: PrimitiveShape::Capsule {
+                        a: Vec3::ZERO,
+                        b: Vec3::ZERO,
+                        radius: 0.0,
+                    },
+                    segment: Segment::Forearm,
+                };
+            }
+            sk.primitives[3].shape = shape;
+            let mut f = Frame::new(0, 0);
+            renderer.render_skeleton_into(&sk, &look, &mut f);
+            let (prep, _, _) = prepare(&shape, &cam, f.width, f.height).unwrap();
+            let rel_eye = cam.eye - prep_mid(&prep);
+            let mut n = 0;
+            for y in 0..f.height {
+                for x in 0..f.width {
+                    let px = x as f32 + 0.5 - cam.centre[0];
+                    let py = cam.centre[1] - (y as f32 + 0.5);
+                    let d = cam.forward + ax * px + ay * py;
+                    let t0 = -rel_eye.dot(d) / d.dot(d);
+                    let hit = intersect(&prep, rel_eye + d * t0, d, d.dot(d));
+                    let i = y * f.width + x;
+                    assert_eq!(hit.is_some(), f.prim[i] == 3, "{k}: pixel {x},{y}");
+                    if let Some((t, _)) = hit {
+                        let t = t0 + t;
+                        n += 1;
+                        // Depth along the view axis is the ray parameter (unit forward part).
+                        assert!((t - f.depth[i]).abs() < 0.05, "{t} vs {}", f.depth[i]);
+                    }
+                }
+            }
+            assert!(n > 50, "{k}: {n} pixels");
         }
     }
 }
