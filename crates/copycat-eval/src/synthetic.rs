@@ -150,13 +150,7 @@ impl SyntheticSource {
     pub fn new(config: SyntheticConfig, postures: Vec<KeyPosture>) -> Result<Self, CameraError> {
         config.validate(postures.len())?;
         let renderer = Renderer::new(RenderConfig::default());
-        let render = Frame {
-            width: 0,
-            height: 0,
-            grey: Vec::new(),
-            depth: Vec::new(),
-            prim: Vec::new(),
-        };
+        let render = Frame::new(0, 0);
         Ok(Self {
             config,
             postures,

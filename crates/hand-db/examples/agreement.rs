@@ -43,13 +43,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     }
     let mut estimator = db.estimator(tracker::TrackerConfig::default())?;
     let renderer = Renderer::new(RenderConfig::default());
-    let mut frame = Frame {
-        width: 0,
-        height: 0,
-        grey: Vec::new(),
-        depth: Vec::new(),
-        prim: Vec::new(),
-    };
+    let mut frame = Frame::new(0, 0);
     let mut q = vec![0.0f32; h.feature_dim];
     let mut s = SearchScratch::new();
     let index = db.index();

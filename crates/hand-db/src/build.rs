@@ -311,13 +311,7 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
                 || -> Result<Worker, DbError> {
                     Ok(Worker {
                         renderer: Renderer::new(RenderConfig::default()),
-                        frame: Frame {
-                            width: 0,
-                            height: 0,
-                            grey: Vec::new(),
-                            depth: Vec::new(),
-                            prim: Vec::new(),
-                        },
+                        frame: Frame::new(0, 0),
                         pipeline: FeaturePipeline::new(config.pipeline)?,
                     })
                 },

@@ -1,5 +1,6 @@
 //! The frames whose hashes are kept in `fixtures/render-hashes.txt`: every key posture with
-//! the default shape and the database look, a few individuals and camera-like looks.
+//! the default shape and the database look, a few individuals, camera-like looks and
+//! photo-like looks in the photo framing.
 //! `cargo xtask fixtures` writes the file; a test renders the same cases and compares.
 
 use hand_model::{HandShape, PostureFileError, default_postures};
@@ -13,6 +14,8 @@ pub struct HashCase {
     pub name: String,
     /// The render job.
     pub job: crate::RenderJob,
+    /// The camera it is rendered with.
+    pub config: RenderConfig,
 }
 
 /// Seed of the individuals and looks in the hash cases.
@@ -30,6 +33,7 @@ pub fn hash_cases() -> Result<Vec<HashCase>, PostureFileError> {
                 shape: HandShape::default(),
                 look: Appearance::database(),
             },
+            config: RenderConfig::default(),
         });
     }
     for i in 0..3u64 {
@@ -42,6 +46,7 @@ pub fn hash_cases() -> Result<Vec<HashCase>, PostureFileError> {
                 shape,
                 look: Appearance::database(),
             },
+            config: RenderConfig::default(),
         });
     }
     for i in 0..2u64 {
@@ -53,6 +58,19 @@ pub fn hash_cases() -> Result<Vec<HashCase>, PostureFileError> {
                 shape: HandShape::sample(HASH_SEED, 100 + i),
                 look: Appearance::sample(HASH_SEED, i),
             },
+            config: RenderConfig::default(),
+        });
+    }
+    for i in 0..4u64 {
+        let p = &postures[(i as usize * 7 + 2) % postures.len()];
+        cases.push(HashCase {
+            name: format!("photo{i}/{}", p.name),
+            job: crate::RenderJob {
+                pose: p.pose,
+                shape: HandShape::sample(HASH_SEED, 200 + i),
+                look: Appearance::photo_like(HASH_SEED, i),
+            },
+            config: RenderConfig::photo(),
         });
     }
     let p = &postures[0];
@@ -63,19 +81,19 @@ pub fn hash_cases() -> Result<Vec<HashCase>, PostureFileError> {
             shape: HandShape::default(),
             look: Appearance::database().mirrored(),
         },
+        config: RenderConfig::default(),
     });
     Ok(cases)
 }
 
 /// Renders every case and formats the hash file: `name blake3-hex` per line.
 pub fn render_hash_file() -> Result<String, PostureFileError> {
-    let renderer = Renderer::new(RenderConfig::default());
     let mut s = String::from(
-        "# blake3 of rendered frames (grey, depth, primitive buffers): `cargo xtask fixtures`\n\
+        "# blake3 of rendered frames (grey, rgb, depth, primitive buffers): `cargo xtask fixtures`\n\
          # regenerates this file; hand-render's determinism test compares against it.\n",
     );
     for c in hash_cases()? {
-        let f = renderer.render(&c.job.pose, &c.job.shape, &c.job.look);
+        let f = Renderer::new(c.config.clone()).render(&c.job.pose, &c.job.shape, &c.job.look);
         s.push_str(&format!("{} {}\n", c.name, f.content_hash()));
     }
     Ok(s)

@@ -1,15 +1,17 @@
 //! The ray caster: analytic capsules and ellipsoids, each traced only inside its projected
 //! bounding box, into a z-buffer and a primitive-id buffer, with Lambert shading.
 
+use std::cell::RefCell;
+
 use hand_model::{
-    HandPose, HandShape, PRIMITIVE_COUNT, PrimitiveShape, Skeleton, Vec3, forward_kinematics,
+    HandPose, HandShape, PRIMITIVE_COUNT, PrimitiveShape, Segment, Skeleton, Vec3,
+    forward_kinematics,
 };
-use rand::{RngCore, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::appearance::Appearance;
+use crate::compose::{Noise, box_blur3, gaussian_blur, luma, quantise};
 use crate::pinhole::Pinhole;
 
 /// Default image width, pixels.
@@ -33,7 +35,19 @@ pub struct RenderConfig {
     /// The point the camera looks at (hand frame, mm): above the wrist so the fingers fit
     /// and the forearm leaves the bottom of the frame.
     pub target: [f32; 3],
+    /// Rays per pixel along each axis (1–4): the frame is traced at `supersample` times its
+    /// size and box-reduced, so edges are anti-aliased as in a camera image. 1 = one ray
+    /// through each pixel centre.
+    #[serde(default = "one")]
+    pub supersample: usize,
 }
+
+fn one() -> usize {
+    1
+}
+
+/// Largest [`RenderConfig::supersample`] honoured (larger values are clamped to it).
+pub const MAX_SUPERSAMPLE: usize = 4;
 
 impl Default for RenderConfig {
     fn default() -> Self {
@@ -43,6 +57,24 @@ impl Default for RenderConfig {
             fov_y_deg: 15.0,
             distance_mm: 1000.0,
             target: [0.0, 88.0, 0.0],
+            supersample: 1,
+        }
+    }
+}
+
+impl RenderConfig {
+    /// The framing of a small photograph of one hand: 100×100 pixels, the same 15° field
+    /// 1 m away, aimed at the palm (0, 100, 0) mm, traced at 2×2 rays per pixel. At scale 1
+    /// the hand (wrist crease to middle fingertip, 189 mm) is 72 px tall;
+    /// [`Appearance::photo_like`] draws scales that make it 61–97 px.
+    pub fn photo() -> RenderConfig {
+        RenderConfig {
+            width: 100,
+            height: 100,
+            fov_y_deg: 15.0,
+            distance_mm: 1000.0,
+            target: [0.0, 100.0, 0.0],
+            supersample: 2,
         }
     }
 }
@@ -54,8 +86,11 @@ pub struct Frame {
     pub width: usize,
     /// Height in pixels.
     pub height: usize,
-    /// 8-bit grey image.
+    /// 8-bit grey image: the BT.601 luma of `rgb`, `(77·R + 150·G + 29·B + 128) >> 8`
+    /// (exactly the common level where R = G = B).
     pub grey: Vec<u8>,
+    /// 8-bit colour image, interleaved R, G, B (3 bytes a pixel, stride `3·width`).
+    pub rgb: Vec<u8>,
     /// Depth along the viewing axis, mm; `f32::INFINITY` on the background.
     pub depth: Vec<f32>,
     /// Id of the primitive seen at each pixel (index into
@@ -71,6 +106,7 @@ impl Frame {
             width,
             height,
             grey: vec![0; n],
+            rgb: vec![0; 3 * n],
             depth: vec![f32::INFINITY; n],
             prim: vec![NO_PRIMITIVE; n],
         }
@@ -81,12 +117,14 @@ impl Frame {
         self.prim.iter().filter(|&&p| p != NO_PRIMITIVE).count()
     }
 
-    /// blake3 hash of the grey image, depth and primitive buffers (little-endian bytes), as hex.
+    /// blake3 hash of the grey and colour images, depth and primitive buffers
+    /// (little-endian bytes), as hex.
     pub fn content_hash(&self) -> String {
         let mut h = blake3::Hasher::new();
         h.update(&(self.width as u64).to_le_bytes());
         h.update(&(self.height as u64).to_le_bytes());
         h.update(&self.grey);
+        h.update(&self.rgb);
         for d in &self.depth {
             h.update(&d.to_le_bytes());
         }
@@ -102,6 +140,8 @@ impl Frame {
         self.height = height;
         self.grey.clear();
         self.grey.resize(n, 0);
+        self.rgb.clear();
+        self.rgb.resize(3 * n, 0);
         self.depth.clear();
         self.depth.resize(n, f32::INFINITY);
         self.prim.clear();
@@ -173,16 +213,22 @@ impl Renderer {
         &self.config
     }
 
-    /// The pinhole camera model used for a frame with this look.
+    /// The pinhole camera model used for a frame with this look (in output pixels).
     pub fn pinhole(&self, look: &Appearance) -> Pinhole {
+        self.pinhole_scaled(look, 1)
+    }
+
+    /// The camera of the `k`-times finer grid the frame is traced on.
+    fn pinhole_scaled(&self, look: &Appearance, k: usize) -> Pinhole {
         let c = &self.config;
+        let kf = k as f32;
         Pinhole::new(
             Vec3::new(c.target[0], c.target[1], c.target[2]),
             c.distance_mm,
             c.fov_y_deg,
-            c.width,
-            c.height,
-            look.shift,
+            c.width * k,
+            c.height * k,
+            [look.shift[0] * kf, look.shift[1] * kf],
             look.scale,
             look.rotation_deg,
             look.mirror,
@@ -213,62 +259,194 @@ impl Renderer {
     pub fn render_skeleton_into(&self, sk: &Skeleton, look: &Appearance, out: &mut Frame) {
         let (w, h) = (self.config.width, self.config.height);
         out.reset(w, h);
-        let cam = self.pinhole(look);
-        let (ax, ay) = cam.ray_basis();
-        let light = Vec3::new(look.light_dir[0], look.light_dir[1], look.light_dir[2]).normalized();
-        let lit = look.skin * look.light_intensity;
-        let diffuse = lit * (1.0 - look.ambient);
-        let ambient = lit * look.ambient;
-        let bg = quantise(look.background);
-        out.grey.fill(bg);
+        let k = self.config.supersample.clamp(1, MAX_SUPERSAMPLE);
+        SCRATCH.with(|cell| {
+            let mut guard = cell.borrow_mut();
+            let s = &mut *guard;
+            let cam = self.pinhole_scaled(look, k);
+            let (tw, th) = (w * k, h * k);
+            s.col.clear();
+            s.col.resize(3 * tw * th, 0.0);
+            if k == 1 {
+                trace(
+                    sk,
+                    look,
+                    &cam,
+                    tw,
+                    th,
+                    &mut out.depth,
+                    &mut out.prim,
+                    &mut s.col,
+                );
+                if look.is_plain() {
+                    finish_plain(out, look, &s.col);
+                    return;
+                }
+            } else {
+                s.depth.clear();
+                s.depth.resize(tw * th, f32::INFINITY);
+                s.prim.clear();
+                s.prim.resize(tw * th, NO_PRIMITIVE);
+                trace(
+                    sk,
+                    look,
+                    &cam,
+                    tw,
+                    th,
+                    &mut s.depth,
+                    &mut s.prim,
+                    &mut s.col,
+                );
+            }
+            self.finish_effects(out, look, k, s);
+        });
+    }
 
-        for (id, prim) in sk.primitives.iter().enumerate().take(PRIMITIVE_COUNT) {
-            let Some((prep, bbox, stadium)) = prepare(&prim.shape, &cam, w, h) else {
-                continue;
-            };
-            let rel_eye = cam.eye - prep_mid(&prep);
-            let [x0, y0, x1, y1] = bbox;
-            for y in y0..y1 {
-                let yc = y as f32 + 0.5;
-                let (xa, xb) = match &stadium {
-                    Some(st) => match st.row_span(yc) {
-                        Some((lo, hi)) => (
-                            (lo.floor().max(0.0) as usize).max(x0),
-                            (hi.ceil().max(0.0) as usize).min(x1),
-                        ),
-                        None => continue,
-                    },
-                    None => (x0, x1),
-                };
-                let py = cam.centre[1] - yc;
-                let row = cam.forward + ay * py;
-                for x in xa..xb {
-                    let px = x as f32 + 0.5 - cam.centre[0];
-                    // Unnormalised ray with unit forward component: the ray parameter is the
-                    // depth itself, and no square root is spent on normalising.
-                    let d = row + ax * px;
-                    let dd = d.dot(d);
-                    // Re-centre the ray origin near the primitive: f32 keeps its precision.
-                    let t0 = -rel_eye.dot(d) / dd;
-                    let o = rel_eye + d * t0;
-                    let Some((t, n)) = intersect(&prep, o, d, dd) else {
-                        continue;
-                    };
-                    let z = t0 + t;
+    /// Box-reduces the traced samples (when supersampled), then the background with the
+    /// hand's shadow, vignetting, blur, noise and quantisation.
+    fn finish_effects(&self, out: &mut Frame, look: &Appearance, k: usize, s: &mut Scratch) {
+        let (w, h) = (out.width, out.height);
+        let n = w * h;
+        s.lin.clear();
+        s.lin.resize(3 * n, 0.0);
+        s.alpha.clear();
+        s.alpha.resize(n, 0.0);
+        let inv = 1.0 / (k * k) as f32;
+        if k == 1 {
+            for i in 0..n {
+                if out.prim[i] != NO_PRIMITIVE {
+                    s.alpha[i] = 1.0;
+                    s.lin[3 * i..3 * i + 3].copy_from_slice(&s.col[3 * i..3 * i + 3]);
+                }
+            }
+        } else {
+            let tw = w * k;
+            for y in 0..h {
+                for x in 0..w {
                     let i = y * w + x;
-                    if z > 0.0 && z < out.depth[i] {
-                        out.depth[i] = z;
-                        out.prim[i] = id as u16;
-                        let lambert = n.dot(light).max(0.0);
-                        out.grey[i] = quantise(ambient + diffuse * lambert);
+                    let (mut hits, mut sum) = (0usize, [0.0f32; 3]);
+                    let (mut best_z, mut best_p) = (f32::INFINITY, NO_PRIMITIVE);
+                    for sy in 0..k {
+                        for sx in 0..k {
+                            let j = (y * k + sy) * tw + x * k + sx;
+                            if s.prim[j] == NO_PRIMITIVE {
+                                continue;
+                            }
+                            hits += 1;
+                            for (c, v) in sum.iter_mut().enumerate() {
+                                *v += s.col[3 * j + c];
+                            }
+                            if s.depth[j] < best_z {
+                                best_z = s.depth[j];
+                                best_p = s.prim[j];
+                            }
+                        }
+                    }
+                    // The hand covers a pixel when it covers at least half its samples: then
+                    // depth and id are those of the nearest sample.
+                    if 2 * hits >= k * k {
+                        out.depth[i] = best_z;
+                        out.prim[i] = best_p;
+                    }
+                    s.alpha[i] = hits as f32 * inv;
+                    for (c, v) in sum.iter().enumerate() {
+                        s.lin[3 * i + c] = v * inv;
                     }
                 }
             }
         }
 
-        if look.noise_sigma > 0.0 {
-            add_noise(&mut out.grey, look.noise_sigma, look.noise_seed);
+        // The background, darkened by the hand's soft shadow where it shows.
+        s.shadow.clear();
+        s.shadow.resize(n, 0.0);
+        if look.shadow > 0.0 {
+            self.shadow_map(look, w, h, &s.alpha, &mut s.shadow, &mut s.tmp);
         }
+        let bg = look.background_rgb();
+        let dark = look.shadow.clamp(0.0, 1.0);
+        for i in 0..n {
+            let f = (1.0 - s.alpha[i]) * (1.0 - dark * s.shadow[i]);
+            for (c, b) in bg.iter().enumerate() {
+                s.lin[3 * i + c] += b * f;
+            }
+        }
+
+        if look.vignette > 0.0 {
+            // Brightness 1 − v·(r/r_corner)² about the image centre.
+            let (cx, cy) = (0.5 * w as f32, 0.5 * h as f32);
+            let inv_r2 = 1.0 / (cx * cx + cy * cy).max(1e-6);
+            let v = look.vignette.min(1.0);
+            for y in 0..h {
+                let dy = y as f32 + 0.5 - cy;
+                for x in 0..w {
+                    let dx = x as f32 + 0.5 - cx;
+                    let g = 1.0 - v * (dx * dx + dy * dy) * inv_r2;
+                    let i = 3 * (y * w + x);
+                    for c in 0..3 {
+                        s.lin[i + c] *= g;
+                    }
+                }
+            }
+        }
+        if look.blur_sigma > 0.0 {
+            gaussian_blur(&mut s.lin, &mut s.tmp, w, h, 3, look.blur_sigma);
+        }
+        write_out(out, look, |i| {
+            [s.lin[3 * i], s.lin[3 * i + 1], s.lin[3 * i + 2]]
+        });
+    }
+
+    /// The hand's coverage shifted to where its shadow falls on a plane
+    /// `shadow_distance_mm` behind it (along the light) and blurred by the penumbra.
+    fn shadow_map(
+        &self,
+        look: &Appearance,
+        w: usize,
+        h: usize,
+        alpha: &[f32],
+        out: &mut [f32],
+        tmp: &mut Vec<f32>,
+    ) {
+        let l = Vec3::new(look.light_dir[0], look.light_dir[1], look.light_dir[2]).normalized();
+        if l.z.is_nan() || l.z <= 0.05 {
+            return; // light from the side or behind: no shadow on the plane behind
+        }
+        let cam = self.pinhole(look);
+        let c = &self.config;
+        let dist = look.shadow_distance_mm.max(0.0);
+        let target = Vec3::new(c.target[0], c.target[1], c.target[2]);
+        // A point at the target depth casts its shadow at p − l·(D / l_z) on the plane.
+        let plane = target - Vec3::Z * dist;
+        let shadowed = target - l * (dist / l.z);
+        let (Some(p1), Some(t0)) = (cam.project(shadowed), cam.project(target)) else {
+            return;
+        };
+        let (ox, oy) = (p1[0] - t0[0], p1[1] - t0[1]);
+        if !(ox.is_finite() && oy.is_finite()) || ox.abs() > w as f32 || oy.abs() > h as f32 {
+            return;
+        }
+        // Pixels per mm on the plane.
+        let px_mm = cam.pixel_scale() / cam.depth(plane).max(1.0);
+        // Bilinear sampling of the coverage at (x − ox, y − oy); outside the frame: none.
+        let at = |x: isize, y: isize| -> f32 {
+            if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
+                0.0
+            } else {
+                alpha[y as usize * w + x as usize]
+            }
+        };
+        let (fx, fy) = (ox.floor(), oy.floor());
+        let (ax, ay) = (ox - fx, oy - fy);
+        let (ix, iy) = (fx as isize, fy as isize);
+        for y in 0..h {
+            for x in 0..w {
+                let (sx, sy) = (x as isize - ix, y as isize - iy);
+                let v = (1.0 - ay) * ((1.0 - ax) * at(sx, sy) + ax * at(sx - 1, sy))
+                    + ay * ((1.0 - ax) * at(sx, sy - 1) + ax * at(sx - 1, sy - 1));
+                out[y * w + x] = v;
+            }
+        }
+        box_blur3(out, tmp, w, h, look.shadow_blur_mm.max(0.0) * px_mm);
     }
 
     /// Renders a batch in parallel with rayon. Each frame depends only on its own job, so the
@@ -294,23 +472,165 @@ fn positive(v: f32) -> bool {
     v > 0.0
 }
 
-/// Grey level → u8, rounding; NaN becomes 0 (`as` saturates), never a panic.
-#[inline]
-fn quantise(v: f32) -> u8 {
-    (v + 0.5).clamp(0.0, 255.0) as u8
+/// Per-thread scratch buffers, reused from frame to frame.
+#[derive(Default)]
+struct Scratch {
+    /// Traced hand colour per sample (RGB, interleaved).
+    col: Vec<f32>,
+    /// Depth and primitive id per sample (supersampled frames only).
+    depth: Vec<f32>,
+    prim: Vec<u16>,
+    /// Output-resolution colour before quantisation, hand coverage, shadow, blur scratch.
+    lin: Vec<f32>,
+    alpha: Vec<f32>,
+    shadow: Vec<f32>,
+    tmp: Vec<f32>,
 }
 
-/// Sensor noise: per pixel an approximately normal deviate (the sum of four 16-bit uniforms
-/// of one ChaCha8 word), cheap and identical on every platform.
-fn add_noise(grey: &mut [u8], sigma: f32, seed: u64) {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    // Sum of 4 U(0,1) has mean 2 and variance 1/3.
-    let k = sigma * libm::sqrtf(3.0) / 65536.0;
-    for g in grey.iter_mut() {
-        let r = rng.next_u64();
-        let s = (r & 0xffff) + ((r >> 16) & 0xffff) + ((r >> 32) & 0xffff) + (r >> 48);
-        let n = (s as f32 - 2.0 * 65535.5) * k;
-        *g = quantise(*g as f32 + n);
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// Traces every primitive into the depth, id and colour buffers of a `w`×`h` grid.
+#[allow(clippy::too_many_arguments)]
+fn trace(
+    sk: &Skeleton,
+    look: &Appearance,
+    cam: &Pinhole,
+    w: usize,
+    h: usize,
+    depth: &mut [f32],
+    prim: &mut [u16],
+    col: &mut [f32],
+) {
+    let (ax, ay) = cam.ray_basis();
+    let light = Vec3::new(look.light_dir[0], look.light_dir[1], look.light_dir[2]).normalized();
+    let skin = look.skin_rgb().map(|c| c * look.light_intensity);
+    let sleeve = look
+        .sleeve
+        .map(|s| (s.start_mm, s.rgb.map(|c| c * look.light_intensity)));
+    let ambient = look.ambient;
+    let diffuse = 1.0 - look.ambient;
+    // The forearm's axis (from the wrist toward the elbow), for the sleeve.
+    let wrist = sk.points[0];
+    let fore_axis = match sk.primitives[0].shape {
+        PrimitiveShape::Capsule { a, b, .. } | PrimitiveShape::RoundCone { a, b, .. } => {
+            (b - a).normalized()
+        }
+        PrimitiveShape::Ellipsoid { .. } => -Vec3::Y,
+    };
+
+    for (id, p) in sk.primitives.iter().enumerate().take(PRIMITIVE_COUNT) {
+        let Some((prep, bbox, stadium)) = prepare(&p.shape, cam, w, h) else {
+            continue;
+        };
+        // A sleeve covers only forearm primitives.
+        let sleeved = match sleeve {
+            Some(sl) if p.segment == Segment::Forearm => Some(sl),
+            _ => None,
+        };
+        let rel_eye = cam.eye - prep_mid(&prep);
+        let [x0, y0, x1, y1] = bbox;
+        for y in y0..y1 {
+            let yc = y as f32 + 0.5;
+            let (xa, xb) = match &stadium {
+                Some(st) => match st.row_span(yc) {
+                    Some((lo, hi)) => (
+                        (lo.floor().max(0.0) as usize).max(x0),
+                        (hi.ceil().max(0.0) as usize).min(x1),
+                    ),
+                    None => continue,
+                },
+                None => (x0, x1),
+            };
+            let py = cam.centre[1] - yc;
+            let row = cam.forward + ay * py;
+            for x in xa..xb {
+                let px = x as f32 + 0.5 - cam.centre[0];
+                // Unnormalised ray with unit forward component: the ray parameter is the
+                // depth itself, and no square root is spent on normalising.
+                let d = row + ax * px;
+                let dd = d.dot(d);
+                // Re-centre the ray origin near the primitive: f32 keeps its precision.
+                let t0 = -rel_eye.dot(d) / dd;
+                let o = rel_eye + d * t0;
+                let Some((t, n)) = intersect(&prep, o, d, dd) else {
+                    continue;
+                };
+                let z = t0 + t;
+                let i = y * w + x;
+                if z > 0.0 && z < depth[i] {
+                    depth[i] = z;
+                    prim[i] = id as u16;
+                    let shade = ambient + diffuse * n.dot(light).max(0.0);
+                    let albedo = match sleeved {
+                        Some((start, cloth))
+                            if (cam.eye + d * z - wrist).dot(fore_axis) >= start =>
+                        {
+                            cloth
+                        }
+                        _ => skin,
+                    };
+                    col[3 * i] = albedo[0] * shade;
+                    col[3 * i + 1] = albedo[1] * shade;
+                    col[3 * i + 2] = albedo[2] * shade;
+                }
+            }
+        }
+    }
+}
+
+/// A frame without image-space effects, traced at one ray per pixel: the traced colour on
+/// the hand, the flat background elsewhere, then noise.
+fn finish_plain(out: &mut Frame, look: &Appearance, col: &[f32]) {
+    let bg = look.background_rgb();
+    let prim = std::mem::take(&mut out.prim);
+    write_out(out, look, |i| {
+        if prim[i] == NO_PRIMITIVE {
+            bg
+        } else {
+            [col[3 * i], col[3 * i + 1], col[3 * i + 2]]
+        }
+    });
+    out.prim = prim;
+}
+
+/// Quantises the colour of every pixel (with sensor noise) into `rgb`, and its luma into
+/// `grey`. Noise: one grey deviate per pixel shared by the channels, plus (with
+/// `noise_chroma`) three more whose luma is removed, so the grey noise stays `noise_sigma`.
+fn write_out(out: &mut Frame, look: &Appearance, colour: impl Fn(usize) -> [f32; 3]) {
+    let n = out.width * out.height;
+    let sigma = if look.noise_sigma > 0.0 {
+        look.noise_sigma
+    } else {
+        0.0
+    };
+    let chroma = if look.noise_chroma > 0.0 && sigma > 0.0 {
+        look.noise_chroma * sigma
+    } else {
+        0.0
+    };
+    let mut noise = Noise::new(look.noise_seed);
+    for i in 0..n {
+        let c = colour(i);
+        let mut v = c;
+        if sigma > 0.0 {
+            let g = sigma * noise.deviate();
+            let mut e = [0.0f32; 3];
+            if chroma > 0.0 {
+                let raw = [noise.deviate(), noise.deviate(), noise.deviate()];
+                let l = crate::compose::luma_f32(raw);
+                e = raw.map(|r| chroma * (r - l));
+            }
+            for k in 0..3 {
+                v[k] += g + e[k];
+            }
+        }
+        let (r, g, b) = (quantise(v[0]), quantise(v[1]), quantise(v[2]));
+        out.rgb[3 * i] = r;
+        out.rgb[3 * i + 1] = g;
+        out.rgb[3 * i + 2] = b;
+        out.grey[i] = luma(r, g, b);
     }
 }
 
@@ -689,8 +1009,9 @@ fn intersect(p: &Prepared, o: Vec3, d: Vec3, dd: f32) -> Option<(f32, Vec3)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hand_model::{Primitive, Segment};
-    use rand::Rng;
+    use hand_model::Primitive;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     /// Sphere tracing of the exact signed distance: `Some(t)` at the first surface point along
     /// `o + t·d` (unit `d`), `None` on a clear miss, `Err(())` when the ray grazes the surface

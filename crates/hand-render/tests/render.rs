@@ -34,9 +34,9 @@ fn frames_match_the_committed_hashes() {
         cases.iter().map(|c| c.name.as_str()).collect::<Vec<_>>(),
         "the case list changed: run `cargo xtask fixtures`"
     );
-    let r = renderer();
     let mut mismatched = Vec::new();
     for (c, (_, hash)) in cases.iter().zip(&expected) {
+        let r = Renderer::new(c.config.clone());
         let f = r.render(&c.job.pose, &c.job.shape, &c.job.look);
         if &f.content_hash() != hash {
             mismatched.push(c.name.clone());
@@ -329,4 +329,347 @@ proptest! {
             }
         }
     }
+}
+
+// ---- Colour, camera effects, sleeve, photo-like looks ----------------------------------
+
+use hand_render::compose::luma;
+use hand_render::{BackgroundKind, Sleeve, skin_tone};
+
+/// A photo-like look with every random effect but the ones a test names switched off.
+fn quiet(mut look: Appearance) -> Appearance {
+    look.noise_sigma = 0.0;
+    look.blur_sigma = 0.0;
+    look.vignette = 0.0;
+    look.shadow = 0.0;
+    look
+}
+
+fn photo() -> Renderer {
+    Renderer::new(RenderConfig::photo())
+}
+
+#[test]
+fn grey_is_the_luma_of_rgb_and_neutral_looks_are_grey() {
+    let r = renderer();
+    let p = pose("ok");
+    for (k, look) in [
+        Appearance::database(),
+        Appearance::sample(3, 1),
+        Appearance::photo_like(3, 1),
+        Appearance::photo_like(3, 2),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for rr in [&r, &photo()] {
+            let f = rr.render(&p, &HandShape::default(), &look);
+            assert_eq!(f.rgb.len(), 3 * f.grey.len());
+            for i in 0..f.grey.len() {
+                let (cr, cg, cb) = (f.rgb[3 * i], f.rgb[3 * i + 1], f.rgb[3 * i + 2]);
+                assert_eq!(f.grey[i], luma(cr, cg, cb), "look {k} pixel {i}");
+                if k < 2 {
+                    assert!(cr == cg && cg == cb, "look {k}: neutral looks are grey");
+                }
+            }
+        }
+    }
+    // A coloured look is coloured: the skin is redder than it is blue.
+    let mut look = quiet(Appearance::photo_like(3, 1));
+    look.set_skin_rgb(skin_tone(0.4));
+    let f = r.render(&p, &HandShape::default(), &look);
+    let i = (0..f.prim.len()).find(|&i| f.prim[i] == 1).unwrap();
+    assert!(
+        f.rgb[3 * i] > f.rgb[3 * i + 2] + 20,
+        "{:?}",
+        &f.rgb[3 * i..3 * i + 3]
+    );
+}
+
+#[test]
+fn the_shadow_darkens_only_the_background_and_falls_away_from_the_light() {
+    let r = renderer();
+    let mut look = quiet(Appearance::photo_like(5, 0));
+    look.sleeve = None;
+    look.set_background_rgb([220.0, 215.0, 205.0]);
+    look.light_dir = [0.5, 0.3, 1.0]; // from the right and above
+    let plain = r.render(&pose("paper"), &HandShape::default(), &look);
+    look.shadow = 0.5;
+    look.shadow_distance_mm = 200.0;
+    look.shadow_blur_mm = 5.0;
+    let shaded = r.render(&pose("paper"), &HandShape::default(), &look);
+    assert_eq!(plain.prim, shaded.prim);
+    let (mut darker, mut sx, mut sy) = (0usize, 0.0f64, 0.0f64);
+    for i in 0..plain.grey.len() {
+        if plain.prim[i] != NO_PRIMITIVE {
+            assert_eq!(plain.rgb[3 * i..3 * i + 3], shaded.rgb[3 * i..3 * i + 3]);
+        } else {
+            for c in 0..3 {
+                assert!(shaded.rgb[3 * i + c] <= plain.rgb[3 * i + c]);
+            }
+            let drop = plain.grey[i] as f64 - shaded.grey[i] as f64;
+            if drop > 0.0 {
+                darker += 1;
+                sx += drop * (i % WIDTH) as f64;
+                sy += drop * (i / WIDTH) as f64;
+            }
+            // No more than the darkening factor.
+            assert!(shaded.grey[i] as f32 >= plain.grey[i] as f32 * 0.5 - 1.0);
+        }
+    }
+    assert!(darker > 2000, "{darker} shadowed pixels");
+    // The shadow's weight lies left of and below the hand's centre: away from the light.
+    let (mut hx, mut hy, mut hn) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 0..plain.prim.len() {
+        if plain.prim[i] != NO_PRIMITIVE {
+            hx += (i % WIDTH) as f64;
+            hy += (i / WIDTH) as f64;
+            hn += 1.0;
+        }
+    }
+    let total: f64 = (0..plain.grey.len())
+        .filter(|&i| plain.prim[i] == NO_PRIMITIVE)
+        .map(|i| plain.grey[i] as f64 - shaded.grey[i] as f64)
+        .sum();
+    assert!(sx / total < hx / hn - 5.0, "{} vs {}", sx / total, hx / hn);
+    assert!(sy / total > hy / hn - 2.0, "{} vs {}", sy / total, hy / hn);
+}
+
+#[test]
+fn blur_keeps_the_mean_and_softens_edges() {
+    for rr in [renderer(), photo()] {
+        let mut look = quiet(Appearance::photo_like(8, 3));
+        look.vignette = 0.2;
+        let sharp = rr.render(&pose("paper"), &HandShape::default(), &look);
+        look.blur_sigma = 1.5;
+        let soft = rr.render(&pose("paper"), &HandShape::default(), &look);
+        let mean = |v: &[u8]| v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
+        assert!(
+            (mean(&sharp.rgb) - mean(&soft.rgb)).abs() < 0.3,
+            "{} vs {}",
+            mean(&sharp.rgb),
+            mean(&soft.rgb)
+        );
+        let tv = |v: &[u8], w: usize| {
+            v.windows(2)
+                .enumerate()
+                .filter(|(i, _)| (i + 1) % w != 0)
+                .map(|(_, p)| (p[0] as i32 - p[1] as i32).unsigned_abs() as u64)
+                .max()
+                .unwrap()
+        };
+        assert!(
+            tv(&soft.grey, soft.width) < tv(&sharp.grey, sharp.width),
+            "blur lowers the steepest step"
+        );
+        assert_eq!(sharp.prim, soft.prim, "blur is image-only");
+    }
+}
+
+#[test]
+fn vignetting_darkens_the_corners() {
+    let mut look = quiet(Appearance::database());
+    look.vignette = 0.3;
+    let f = renderer().render(&pose("rock"), &HandShape::default(), &look);
+    let bg = Appearance::database().background;
+    assert!((f.grey[0] as f32 - 0.7 * bg).abs() <= 1.5, "{}", f.grey[0]);
+    let mid = (HEIGHT / 2) * WIDTH + 2;
+    assert!(f.grey[mid] as f32 > f.grey[0] as f32);
+}
+
+#[test]
+fn the_sleeve_covers_the_forearm_from_its_start() {
+    let r = renderer();
+    let cam = r.pinhole(&Appearance::database());
+    let mut look = quiet(Appearance::database());
+    let cloth = [200.0, 30.0, 40.0];
+    for start in [0.0f32, 20.0] {
+        look.sleeve = Some(Sleeve {
+            start_mm: start,
+            rgb: cloth,
+        });
+        let f = r.render(&pose("paper"), &HandShape::default(), &look);
+        // Down the forearm's middle column: skin above the sleeve's start, cloth below it.
+        let x = cam
+            .project(hand_model::Vec3::new(-2.0, -10.0, 15.0))
+            .unwrap()[0] as usize;
+        let (mut cloth_px, mut skin_px) = (0, 0);
+        for y in 0..HEIGHT {
+            let i = y * WIDTH + x;
+            if f.prim[i] != 0 {
+                continue;
+            }
+            let px = &f.rgb[3 * i..3 * i + 3];
+            // The surface point from the depth buffer (rays have unit forward component).
+            let (ax, ay) = cam.ray_basis();
+            let d = cam.forward
+                + ax * (x as f32 + 0.5 - cam.centre[0])
+                + ay * (cam.centre[1] - (y as f32 + 0.5));
+            let world_y = (cam.eye + d * f.depth[i]).y;
+            if px[0] as i32 > px[1] as i32 + 60 {
+                cloth_px += 1;
+                assert!(
+                    world_y < -start + 0.5,
+                    "cloth at y = {world_y} mm, start {start}"
+                );
+            } else {
+                skin_px += 1;
+                assert_eq!(px[0], px[1], "skin stays neutral in this look");
+                assert!(
+                    world_y > -start - 0.5,
+                    "skin at y = {world_y} mm, start {start}"
+                );
+            }
+        }
+        assert!(cloth_px > 10, "{start}: {cloth_px} sleeve pixels");
+        if start > 0.0 {
+            assert!(skin_px > 10, "{start}: {skin_px} forearm skin pixels");
+        }
+    }
+}
+
+#[test]
+fn photo_like_looks_stay_within_their_documented_ranges() {
+    let lum = |c: [f32; 3]| (77.0 * c[0] + 150.0 * c[1] + 29.0 * c[2]) / 256.0;
+    let (light, dark) = (lum(skin_tone(0.0)), lum(skin_tone(1.0)));
+    assert!(
+        light > 150.0 && dark < 90.0 && dark > 50.0,
+        "{light} {dark}"
+    );
+    let n = 600;
+    let (mut sleeves, mut at_wrist, mut kinds) = (0, 0, [0usize; 3]);
+    for i in 0..n {
+        let l = Appearance::photo_like(17, i);
+        assert_eq!(l, Appearance::photo_like(17, i));
+        assert!(l.skin >= dark * 0.95 && l.skin <= light * 1.05, "{l:?}");
+        assert!((lum(l.skin_tint) - 1.0).abs() < 1e-4);
+        assert!((lum(l.background_tint) - 1.0).abs() < 1e-4);
+        let sk = l.skin_rgb();
+        assert!(
+            sk[0] >= sk[1] && sk[1] >= sk[2] * 0.95,
+            "skin is warm: {sk:?}"
+        );
+        let kind = [
+            BackgroundKind::Bright,
+            BackgroundKind::Mid,
+            BackgroundKind::Dark,
+        ]
+        .iter()
+        .position(|k| {
+            let (lo, hi) = k.luma_range();
+            l.background >= lo - 0.01 && l.background <= hi + 0.01
+        })
+        .expect("background in one of the kinds' ranges");
+        kinds[kind] += 1;
+        assert!((0.1..=0.4).contains(&l.shadow));
+        assert!((50.0..=250.0).contains(&l.shadow_distance_mm));
+        assert!((6.0..=20.0).contains(&l.shadow_blur_mm));
+        assert!((0.0..=0.35).contains(&l.vignette));
+        assert!((0.35..=1.1).contains(&l.blur_sigma));
+        assert!((0.5..=3.0).contains(&l.noise_sigma));
+        assert!((0.2..=0.8).contains(&l.noise_chroma));
+        assert!((0.85..=1.35).contains(&l.scale));
+        assert!(l.rotation_deg.abs() <= 15.0 && !l.mirror);
+        if let Some(s) = l.sleeve {
+            sleeves += 1;
+            assert!((0.0..=130.0).contains(&s.start_mm));
+            at_wrist += (s.start_mm < 15.0) as usize;
+            assert!(s.rgb.iter().all(|c| (0.0..=235.0).contains(c)));
+        }
+    }
+    let frac = |k: usize| k as f32 / n as f32;
+    assert!((frac(sleeves) - 0.65).abs() < 0.07, "{sleeves}");
+    assert!((at_wrist as f32 / sleeves as f32 - 0.25).abs() < 0.08);
+    assert!((frac(kinds[0]) - 0.55).abs() < 0.07, "{kinds:?}");
+    assert!((frac(kinds[2]) - 0.2).abs() < 0.06, "{kinds:?}");
+    assert_ne!(Appearance::photo_like(1, 0), Appearance::photo_like(2, 0));
+}
+
+#[test]
+fn photo_framing_gives_hands_as_tall_as_in_small_photographs() {
+    let r = photo();
+    let sk = forward_kinematics(&pose("paper"), &HandShape::default());
+    let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
+    for i in 0..200 {
+        let look = Appearance::photo_like(4, i);
+        let cam = r.pinhole(&look);
+        let a = cam.project(sk.wrist()).unwrap();
+        let b = cam
+            .project(sk.fingertip(hand_model::Digit::Middle))
+            .unwrap();
+        let tall = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+        lo = lo.min(tall);
+        hi = hi.max(tall);
+    }
+    assert!(lo >= 60.0 && hi <= 100.0 && hi - lo > 25.0, "{lo}–{hi} px");
+    // Anti-aliased: the supersampled frame has levels between hand and background at its
+    // edges; its hand pixels are those covered by at least half their rays.
+    let look = quiet(Appearance::database());
+    let f = r.render(&pose("paper"), &HandShape::default(), &look);
+    assert_eq!((f.width, f.height), (100, 100));
+    let bg = look.background as u8;
+    let between = f.grey.iter().filter(|&&g| g > bg + 10 && g < 100).count();
+    assert!(between > 50, "{between} edge pixels");
+    let single = Renderer::new(RenderConfig {
+        supersample: 1,
+        ..RenderConfig::photo()
+    })
+    .render(&pose("paper"), &HandShape::default(), &look);
+    let (a, b) = (f.hand_pixels() as f32, single.hand_pixels() as f32);
+    assert!((a / b - 1.0).abs() < 0.05, "{a} vs {b}");
+    for i in 0..f.prim.len() {
+        assert_eq!(f.prim[i] == NO_PRIMITIVE, f.depth[i].is_infinite());
+    }
+}
+
+#[test]
+fn mirrored_photo_like_frames_are_exact_flips() {
+    let r = photo();
+    let mut look = Appearance::photo_like(6, 2);
+    look.noise_sigma = 0.0;
+    look.shadow = 0.4;
+    look.light_dir = [0.0, 0.4, 1.0];
+    // Mirroring comes before the in-plane rotation and shift: without them the mirrored
+    // frame is the flipped one.
+    look.rotation_deg = 0.0;
+    look.shift[0] = 0.0;
+    let p = pose("asl_3");
+    let a = r.render(&p, &HandShape::default(), &look);
+    let b = r.render(&p, &HandShape::default(), &look.clone().mirrored());
+    let (w, h) = (a.width, a.height);
+    let mut off = 0;
+    for y in 0..h {
+        for x in 0..w {
+            for c in 0..3 {
+                let (u, v) = (
+                    a.rgb[3 * (y * w + x) + c],
+                    b.rgb[3 * (y * w + w - 1 - x) + c],
+                );
+                off += ((u as i32 - v as i32).abs() > 1) as usize;
+            }
+            assert_eq!(a.prim[y * w + x], b.prim[y * w + w - 1 - x]);
+        }
+    }
+    assert_eq!(off, 0, "{off} channels differ by more than rounding");
+}
+
+#[test]
+fn colour_noise_keeps_the_grey_noise_and_colours_the_channels() {
+    let r = renderer();
+    let mut look = quiet(Appearance::database());
+    look.noise_sigma = 3.0;
+    look.noise_chroma = 1.0;
+    look.noise_seed = 4;
+    let f = r.render(&pose("rock"), &HandShape::default(), &look);
+    let bg: Vec<usize> = (0..f.grey.len())
+        .filter(|&i| f.prim[i] == NO_PRIMITIVE)
+        .collect();
+    let sd = |v: &dyn Fn(usize) -> f32| {
+        let m = bg.iter().map(|&i| v(i)).sum::<f32>() / bg.len() as f32;
+        (bg.iter().map(|&i| (v(i) - m).powi(2)).sum::<f32>() / bg.len() as f32).sqrt()
+    };
+    let g = sd(&|i| f.grey[i] as f32);
+    assert!((g - 3.0).abs() < 0.35, "grey sd {g}");
+    let red_minus_green = sd(&|i| f.rgb[3 * i] as f32 - f.rgb[3 * i + 1] as f32);
+    assert!(red_minus_green > 2.0, "{red_minus_green}");
 }

@@ -42,10 +42,18 @@ const GLYPHS: &[(char, [u8; 7])] = &[
     ('-', [0x00, 0x00, 0x00, 0x1f, 0x00, 0x00, 0x00]),
 ];
 
-/// Draws `text` (case-insensitive; unknown characters are blank) at `(x, y)` in `value`,
-/// clipped to the buffer.
-pub fn draw_text(buf: &mut [u8], width: usize, x: usize, y: usize, text: &str, value: u8) {
-    let height = buf.len() / width.max(1);
+/// Draws `text` (case-insensitive; unknown characters are blank) at `(x, y)` into an
+/// interleaved image of `channels` bytes a pixel, in colour `value`, clipped to the buffer.
+pub fn draw_text(
+    buf: &mut [u8],
+    width: usize,
+    channels: usize,
+    x: usize,
+    y: usize,
+    text: &str,
+    value: &[u8],
+) {
+    let height = buf.len() / (width * channels).max(1);
     for (k, ch) in text.chars().enumerate() {
         let up = ch.to_ascii_uppercase();
         let Some((_, rows)) = GLYPHS.iter().find(|(c, _)| *c == up) else {
@@ -56,7 +64,8 @@ pub fn draw_text(buf: &mut [u8], width: usize, x: usize, y: usize, text: &str, v
                 if bits & (0x10 >> c) != 0 {
                     let (px, py) = (x + k * 6 + c, y + r);
                     if px < width && py < height {
-                        buf[py * width + px] = value;
+                        let i = (py * width + px) * channels;
+                        buf[i..i + channels].copy_from_slice(&value[..channels]);
                     }
                 }
             }
