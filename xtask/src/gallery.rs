@@ -37,6 +37,28 @@ pub struct Args {
     /// Photographs per digit on the comparison sheet.
     #[arg(long, default_value_t = 4)]
     per_digit: usize,
+    /// With `--only`: render in the photo framing with a plain photo look (light skin,
+    /// white paper, soft shadow), enlarged 3×, instead of the database look.
+    #[arg(long)]
+    photo_look: bool,
+}
+
+/// A representative photo look: medium-light skin before white paper, light from above
+/// the camera, a soft shadow and slight blur, no noise.
+fn plain_photo_look() -> Appearance {
+    let mut look = Appearance::database();
+    look.set_skin_rgb(hand_render::skin_tone(0.25));
+    look.set_background_rgb([222.0, 220.0, 214.0]);
+    look.light_dir = [0.1, 0.3, 1.0];
+    look.light_intensity = 1.05;
+    look.ambient = 0.6;
+    look.shadow = 0.25;
+    look.shadow_distance_mm = 120.0;
+    look.shadow_blur_mm = 10.0;
+    look.blur_sigma = 0.5;
+    look.scale = 1.15;
+    look.shift = [0.0, 4.0];
+    look
 }
 
 /// Thumbnails per contact-sheet row.
@@ -79,13 +101,21 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let renderer = Renderer::new(RenderConfig::default());
     let mut tiles: Vec<Tile> = Vec::new();
     if !args.only.is_empty() {
+        let photo = Renderer::new(RenderConfig::photo());
         for name in &args.only {
             let p = postures
                 .iter()
                 .find(|p| &p.name == name)
                 .with_context(|| format!("no posture named `{name}`"))?;
-            let f = renderer.render(&p.pose, &HandShape::default(), &Appearance::database());
+            let f = if args.photo_look {
+                photo.render(&p.pose, &HandShape::default(), &plain_photo_look())
+            } else {
+                renderer.render(&p.pose, &HandShape::default(), &Appearance::database())
+            };
             tiles.push(Tile::of(p.name.clone(), &f));
+        }
+        if args.photo_look {
+            return write_zoomed(args, &tiles, 3);
         }
         return write_all(args, &tiles);
     }
@@ -221,6 +251,24 @@ fn write_all(args: &Args, tiles: &[Tile]) -> anyhow::Result<()> {
         tiles.len(),
         args.out.display()
     );
+    Ok(())
+}
+
+/// The tiles (and, with `--photos`, one photograph per digit named in the posture) side by
+/// side, enlarged `zoom` times.
+fn write_zoomed(args: &Args, tiles: &[Tile], zoom: usize) -> anyhow::Result<()> {
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| anyhow::anyhow!("creating {}: {e}", args.out.display()))?;
+    let cell = tiles
+        .iter()
+        .map(|t| (t.width, t.height))
+        .max()
+        .unwrap_or((1, 1));
+    let cols = tiles.len().clamp(1, 4);
+    let (w, h, sheet) = contact_sheet(tiles, cell, 1, cols, zoom);
+    let path = args.out.join("photo-look.png");
+    write_atomic(&path, &png(w, h, &sheet)?)?;
+    println!("wrote {}", path.display());
     Ok(())
 }
 

@@ -2,7 +2,8 @@
 //! for a posture of `fixtures/postures.toml`, within the joint limits: how the thumb angles of
 //! the ASL digits 6–9, "O" and the OK ring were tuned.
 //!
-//! `cargo run -p hand-model --example thumb_solve -- <posture> <index|middle|ring|little>`
+//! `cargo run -p hand-model --example thumb_solve -- <posture> <index|middle|ring|little>[_pip|_side]`
+//! or `… <posture> index+middle` (the thumb tip between two fingertips).
 
 use hand_model::{
     Digit, HandPose, HandShape, Joint, JointLimits, default_postures, find_posture,
@@ -22,23 +23,41 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // `<finger>` aims at its tip; `<finger>_pip` at a point in front of its middle phalanx,
     // where the thumb lies in a fist.
     let target = args.next().unwrap_or_default();
-    let (finger_name, over_phalanx) = match target.strip_suffix("_pip") {
-        Some(f) => (f.to_string(), true),
-        None => (target.clone(), false),
+    // `<finger>` aims at its tip, `<finger>_pip` at a point 20 mm in front of its middle
+    // phalanx (where the thumb lies in a fist), `<finger>_side` at the radial side of its
+    // middle phalanx (the key pinch), `<a>+<b>` at the midpoint of two fingertips (tripod).
+    let parse = |name: &str| match name {
+        "index" => Ok(Digit::Index),
+        "middle" => Ok(Digit::Middle),
+        "ring" => Ok(Digit::Ring),
+        "little" => Ok(Digit::Little),
+        _ => Err("finger must be index, middle, ring or little (with _pip, _side or +other)"),
     };
-    let finger = match finger_name.as_str() {
-        "index" => Digit::Index,
-        "middle" => Digit::Middle,
-        "ring" => Digit::Ring,
-        "little" => Digit::Little,
-        _ => return Err("finger must be index, middle, ring or little (optionally _pip)".into()),
+    #[derive(Clone, Copy)]
+    enum Aim {
+        Tip,
+        Pip,
+        Side,
+        Between(Digit),
+    }
+    let (finger, how) = if let Some((a, b)) = target.split_once('+') {
+        (parse(a)?, Aim::Between(parse(b)?))
+    } else if let Some(f) = target.strip_suffix("_pip") {
+        (parse(f)?, Aim::Pip)
+    } else if let Some(f) = target.strip_suffix("_side") {
+        (parse(f)?, Aim::Side)
+    } else {
+        (parse(&target)?, Aim::Tip)
     };
+    let over_phalanx = matches!(how, Aim::Pip | Aim::Side);
     let aim = move |sk: &hand_model::Skeleton| {
-        if over_phalanx {
-            let mid = sk.point(finger, 1).lerp(sk.point(finger, 2), 0.5);
-            mid + hand_model::Vec3::Z * 20.0
-        } else {
-            sk.fingertip(finger)
+        let mid = sk.point(finger, 1).lerp(sk.point(finger, 2), 0.5);
+        match how {
+            Aim::Tip => sk.fingertip(finger),
+            Aim::Pip => mid + hand_model::Vec3::Z * 20.0,
+            // The pad of the thumb on the radial side of the phalanx: a finger radius out.
+            Aim::Side => mid + hand_model::Vec3::X * 11.0,
+            Aim::Between(other) => sk.fingertip(finger).lerp(sk.fingertip(other), 0.5),
         }
     };
     let postures = default_postures()?;

@@ -15,7 +15,7 @@ use crate::shape::{Digit, HandShape};
 /// Number of skeleton points: the wrist, then four per digit (base, two joints, tip).
 pub const POINT_COUNT: usize = 21;
 /// Number of primitives in every skeleton (the layout is fixed, see [`Skeleton::primitives`]).
-pub const PRIMITIVE_COUNT: usize = 24;
+pub const PRIMITIVE_COUNT: usize = 28;
 
 /// Thumb metacarpal at rest: angle radial from +Y in the palm plane, degrees.
 pub const THUMB_REST_RADIAL: f32 = 15.0;
@@ -35,6 +35,22 @@ const ARCH_SHARE: [f32; 4] = [0.0, 0.0, 0.5, 1.0];
 const MCP_AXIAL: [f32; 4] = [0.447, 0.446, 0.409, 0.368];
 /// Radio-ulnar position of the MCP heads (fraction of HB).
 const MCP_RADIAL: [f32; 4] = [0.251, 0.0, -0.206, -0.402];
+/// Radii of the finger metacarpals (fraction of HB) at their visible base and at the MCP
+/// head: the outer heads reach HB/2 beyond the index and little joint centres.
+const MC_BASE_RADIUS: [f32; 4] = [0.14, 0.13, 0.125, 0.13];
+const MC_HEAD_RADIUS: [f32; 4] = [0.17, 0.155, 0.15, 0.168];
+/// Radii of the finger phalanges (fractions of the breadth at the PIP joint) at their
+/// proximal and distal ends: proximal, middle, distal. Each phalanx tapers, and each joint
+/// (PIP, DIP) starts the next phalanx a little wider than the last one ended: the knuckle.
+/// PIP breadth 1.0, distal breadth 0.85 (reference §4); the tip is 0.72.
+pub const FINGER_RADII: [[f32; 2]; 3] = [[0.51, 0.46], [0.5, 0.4], [0.425, 0.36]];
+/// Finger webs: how far along the proximal phalanx the web margin (the finger-base crease
+/// on the palm side) lies, and the web's radius (fraction of the PIP breadth).
+const WEB_HEIGHT: f32 = 0.3;
+const WEB_RADIUS: f32 = 0.33;
+/// The same for the thumb (fractions of its breadth at the IP joint): metacarpal (under the
+/// thenar), proximal, distal.
+pub const THUMB_RADII: [[f32; 2]; 3] = [[0.6, 0.52], [0.5, 0.45], [0.47, 0.39]];
 
 /// Which rigid part of the hand a primitive belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -132,6 +148,12 @@ pub const PRIMITIVE_SEGMENTS: [Segment; PRIMITIVE_COUNT] = {
         b(Digit::Little, Bone::Proximal),
         b(Digit::Little, Bone::Middle),
         b(Digit::Little, Bone::Distal),
+        // The thumb web (first web space), bridging the index metacarpal and the thumb.
+        Segment::Palm,
+        // The webs between index and middle, middle and ring, ring and little finger.
+        Segment::Palm,
+        Segment::Palm,
+        Segment::Palm,
     ]
 };
 
@@ -270,8 +292,9 @@ pub struct Skeleton {
     /// base (thumb CMC / finger MCP), the next two joints, the tip (the MediaPipe layout).
     pub points: [Vec3; POINT_COUNT],
     /// Primitives in a fixed order whose segments are [`PRIMITIVE_SEGMENTS`]: forearm; palm
-    /// body, heel of the palm, thenar, hypothenar, index…little metacarpals; thumb metacarpal, proximal,
-    /// distal; then proximal, middle, distal of index, middle, ring, little.
+    /// body, heel of the palm, thenar, hypothenar, index…little metacarpals; thumb metacarpal,
+    /// proximal, distal; then proximal, middle, distal of index, middle, ring, little; the
+    /// thumb web; the three finger webs (index–middle, middle–ring, ring–little).
     pub primitives: [Primitive; PRIMITIVE_COUNT],
 }
 
@@ -321,11 +344,6 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
             segment: PRIMITIVE_SEGMENTS[i],
         };
     };
-    let capsule = |f: &Frame3, a: Vec3, b: Vec3, radius: f32| PrimitiveShape::Capsule {
-        a: f.point(a),
-        b: f.point(b),
-        radius,
-    };
     let ellipsoid = |f: &Frame3, centre: Vec3, axes: Mat3, radii: Vec3| PrimitiveShape::Ellipsoid {
         centre: f.point(centre),
         axes: f.rot.mul(&axes),
@@ -333,14 +351,19 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
     };
 
     points[0] = Vec3::ZERO;
-    // Forearm: fixed, leaving the bottom of any frame that shows the hand.
-    let fore_r = 0.33 * hb;
+    let t = shape.palm_thickness;
+    // Forearm: fixed, leaving the bottom of any frame that shows the hand. A round cone from
+    // the wrist (breadth 0.64·HB) widening toward the elbow (0.8·HB at 260 mm), its palmar
+    // surface level with the wrist's (z ≈ 0.4·T) so the palm shows no step there.
+    let (fore_a, fore_b) = (0.32 * hb, 0.40 * hb);
+    let fore_x = -0.03 * hb;
     set(
         0,
-        PrimitiveShape::Capsule {
-            a: Vec3::new(-0.03 * hb, 0.02 * hl, -0.1 * shape.palm_thickness),
-            b: Vec3::new(-0.03 * hb, -400.0, -0.1 * shape.palm_thickness),
-            radius: fore_r,
+        PrimitiveShape::RoundCone {
+            a: Vec3::new(fore_x, -0.03 * hl, 0.4 * t - fore_a),
+            b: Vec3::new(fore_x, -260.0, 0.4 * t - fore_b),
+            ra: fore_a,
+            rb: fore_b,
         },
     );
 
@@ -355,49 +378,37 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
             origin: pivot - r.mul_vec(pivot),
         })
     };
-    let half_t = 0.5 * shape.palm_thickness;
 
-    // Palm body, thenar and hypothenar eminences.
+    // Palm body: a broad, flat ellipsoid giving the palm its smooth palmar surface; the
+    // outline comes from the metacarpals, thenar and hypothenar around it.
     set(
         1,
         ellipsoid(
             &wrist,
-            Vec3::new(-0.04 * hb, 0.28 * hl, 0.03 * shape.palm_thickness),
+            Vec3::new(-0.07 * hb, 0.27 * hl, 0.05 * t),
             Mat3::IDENTITY,
-            Vec3::new(0.5 * hb, 0.215 * hl, half_t),
+            Vec3::new(0.46 * hb, 0.235 * hl, 0.45 * t),
         ),
     );
-    // The heel of the palm fills the narrowing body ellipsoid toward the wrist.
+    // The heel of the palm: wider than the wrist, filling the palm's proximal end.
     set(
         2,
         ellipsoid(
             &wrist,
-            Vec3::new(-0.02 * hb, 0.12 * hl, 0.0),
+            Vec3::new(-0.04 * hb, 0.12 * hl, 0.0),
             Mat3::IDENTITY,
-            Vec3::new(0.38 * hb, 0.14 * hl, 0.45 * shape.palm_thickness),
+            Vec3::new(0.39 * hb, 0.13 * hl, 0.45 * t),
         ),
     );
-    let th = shape.thenar_scale;
-    set(
-        3,
-        ellipsoid(
-            &wrist,
-            Vec3::new(0.27 * hb, 0.17 * hl, 0.15 * shape.palm_thickness),
-            Mat3::rot_z(-40.0),
-            Vec3::new(
-                0.24 * hb * th,
-                0.17 * hl * th,
-                0.45 * shape.palm_thickness * th,
-            ),
-        ),
-    );
+    // Hypothenar eminence: the ulnar edge of the palm, bulging a little beyond the line from
+    // the wrist to the little finger's knuckle; it follows the palm arch.
     set(
         4,
         ellipsoid(
             &arched(0.6),
-            Vec3::new(-0.3 * hb, 0.25 * hl, 0.08 * shape.palm_thickness),
-            Mat3::rot_z(5.0),
-            Vec3::new(0.16 * hb, 0.2 * hl, 0.42 * shape.palm_thickness),
+            Vec3::new(-0.31 * hb, 0.22 * hl, 0.05 * t),
+            Mat3::rot_z(6.0),
+            Vec3::new(0.17 * hb, 0.2 * hl, 0.42 * t),
         ),
     );
 
@@ -415,6 +426,9 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
         [Joint::LittleMcp, Joint::LittlePip, Joint::LittleDip],
     ];
     let y_mid = MCP_AXIAL[1] * hl;
+    let mut index_mc = (Vec3::ZERO, Vec3::ZERO);
+    // Where each finger's web margin crosses its proximal phalanx, and the web's radius.
+    let mut webs = [(Vec3::ZERO, 0.0f32); 4];
     for (f, digit) in Digit::FINGERS.iter().enumerate() {
         let ds = shape.digit(*digit);
         let base = arched(ARCH_SHARE[f]);
@@ -423,12 +437,24 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
             y_mid + shape.mcp_arc * (MCP_AXIAL[f] * hl - y_mid),
             shape.arch_offsets[f],
         );
-        let r0 = 0.5 * ds.breadth;
-        // Metacarpal: from the carpus (rays converge toward the wrist) to the MCP head.
-        // Only its distal part (the head, the knuckle) shows outside the palm ellipsoids, so
-        // the capsule starts 60 % of the way up: the renderer traces less hidden surface.
-        let carpal = Vec3::new(0.55 * mcp_local.x - 0.03 * hb, 0.17 * hl, 0.0).lerp(mcp_local, 0.6);
-        set(5 + f, capsule(&base, carpal, mcp_local, r0));
+        let b = ds.breadth;
+        // Metacarpal: from the carpus (rays converge toward the wrist) to the MCP head, which
+        // is the knuckle of a fist and, with the outer two, the palm's edge at the MCP row
+        // (hand breadth: the head radii reach HB/2 beyond the outer joint centres).
+        let carpal = Vec3::new(0.55 * mcp_local.x - 0.03 * hb, 0.17 * hl, 0.0);
+        let start = carpal.lerp(mcp_local, 0.3);
+        if f == 0 {
+            index_mc = (base.point(carpal), base.point(mcp_local));
+        }
+        set(
+            5 + f,
+            PrimitiveShape::RoundCone {
+                a: base.point(start),
+                b: base.point(mcp_local),
+                ra: MC_BASE_RADIUS[f] * hb,
+                rb: MC_HEAD_RADIUS[f] * hb,
+            },
+        );
 
         let mut fr = base.then(&Frame3 {
             rot: Mat3::rot_z(-(FINGER_REST_SPLAY[f] + spreads[f])).mul(&Mat3::rot_x(a(flex[f][0]))),
@@ -437,23 +463,28 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
         let p0 = 1 + 4 * digit.index();
         points[p0] = fr.origin;
         let lens = [ds.proximal, ds.middle, ds.distal];
-        let radii = [1.05 * r0, 0.95 * r0, 0.88 * r0];
+        webs[f] = (
+            fr.point(Vec3::new(0.0, WEB_HEIGHT * ds.proximal, -0.1 * b)),
+            WEB_RADIUS * b,
+        );
         for k in 0..3 {
             let start = fr.origin;
             let end_frame = fr.advanced(lens[k]);
             points[p0 + k + 1] = end_frame.origin;
-            // The distal capsule stops one radius short so its cap ends at the fingertip.
+            let [ra, rb] = FINGER_RADII[k].map(|x| x * b);
+            // The distal cone stops its tip radius short so its cap ends at the fingertip.
             let end = if k == 2 {
-                fr.point(Vec3::new(0.0, (lens[k] - radii[k]).max(0.0), 0.0))
+                fr.point(Vec3::new(0.0, (lens[k] - rb).max(0.0), 0.0))
             } else {
                 end_frame.origin
             };
             set(
                 12 + 3 * f + k,
-                PrimitiveShape::Capsule {
+                PrimitiveShape::RoundCone {
                     a: start,
                     b: end,
-                    radius: radii[k],
+                    ra,
+                    rb,
                 },
             );
             if k < 2 {
@@ -467,7 +498,7 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
     let cmc = Vec3::new(
         0.196 * hb + shape.thumb_base_offset[0],
         0.073 * hl,
-        0.25 * shape.palm_thickness + shape.thumb_base_offset[1],
+        0.25 * t + shape.thumb_base_offset[1],
     );
     // Opposition swings the thumb palmar about a Y-parallel axis (Ry(−rot) turns +X toward +Z);
     // abduction adds to the rest radial angle about the palm normal.
@@ -480,31 +511,81 @@ pub fn forward_kinematics(pose: &HandPose, shape: &HandShape) -> Skeleton {
             -THUMB_REST_PRONATION + THUMB_AXIAL_COUPLING * a(Joint::ThumbRotation),
         ));
     let mut fr = wrist.then(&Frame3 { rot, origin: cmc });
-    let tr = 0.5 * ts.breadth;
+    let tb = ts.breadth;
     let lens = [ts.metacarpal, ts.proximal, ts.distal];
-    let radii = [1.25 * tr, tr, 0.9 * tr];
     let tflex = [Joint::ThumbMcp, Joint::ThumbIp];
     points[1] = fr.origin;
+    let mut thumb_mcp = fr.origin;
     for k in 0..3 {
         let start = fr.origin;
         let end_frame = fr.advanced(lens[k]);
         points[2 + k] = end_frame.origin;
+        let [ra, rb] = THUMB_RADII[k].map(|x| x * tb);
         let end = if k == 2 {
-            fr.point(Vec3::new(0.0, (lens[k] - radii[k]).max(0.0), 0.0))
+            fr.point(Vec3::new(0.0, (lens[k] - rb).max(0.0), 0.0))
         } else {
             end_frame.origin
         };
+        if k == 0 {
+            thumb_mcp = end_frame.origin;
+        }
         set(
             9 + k,
-            PrimitiveShape::Capsule {
+            PrimitiveShape::RoundCone {
                 a: start,
                 b: end,
-                radius: radii[k],
+                ra,
+                rb,
             },
         );
         if k < 2 {
             fr = end_frame.rotated(&Mat3::rot_x(a(tflex[k])));
         }
+    }
+
+    // Thenar eminence: the thumb's muscle mass on the palm, lying along the thumb's
+    // metacarpal on its palmar-ulnar side and following it as the thumb moves. Its long axis
+    // is the metacarpal's direction, its short axes in and across the palm.
+    let th = shape.thenar_scale;
+    let mc_dir = (thumb_mcp - points[1]).normalized();
+    let palm_normal = wrist.dir(Vec3::Z);
+    let across = palm_normal.cross(mc_dir).normalized(); // toward the palm's centre (ulnar)
+    let depth_axis = mc_dir.cross(across);
+    let centre = points[1].lerp(thumb_mcp, 0.3) + across * (0.14 * hb) + palm_normal * (0.05 * t);
+    set(
+        3,
+        PrimitiveShape::Ellipsoid {
+            centre,
+            axes: Mat3 {
+                cols: [across, mc_dir, depth_axis],
+            },
+            radii: Vec3::new(0.16 * hb * th, 0.52 * ts.metacarpal * th, 0.4 * t * th),
+        },
+    );
+    // The thumb web: skin between the index metacarpal and the thumb's proximal phalanx,
+    // so the thumb does not stand off the palm as a separate tube.
+    let web_thumb = thumb_mcp.lerp(points[3], 0.2);
+    set(
+        24,
+        PrimitiveShape::RoundCone {
+            a: index_mc.0.lerp(index_mc.1, 0.6),
+            b: web_thumb,
+            ra: 0.12 * hb,
+            rb: 0.42 * tb,
+        },
+    );
+    // Finger webs: skin joining neighbouring proximal phalanges up to the finger-base crease,
+    // so spread fingers leave the palm at a rounded notch, not a V down to the knuckles.
+    for f in 0..3 {
+        set(
+            25 + f,
+            PrimitiveShape::RoundCone {
+                a: webs[f].0,
+                b: webs[f + 1].0,
+                ra: webs[f].1,
+                rb: webs[f + 1].1,
+            },
+        );
     }
 
     Skeleton {

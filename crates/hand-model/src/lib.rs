@@ -12,9 +12,9 @@ mod shape;
 pub use geom::{Mat3, Vec3};
 pub use joint::{JOINT_COUNT, JOINT_NAMES, Joint};
 pub use kinematics::{
-    Bone, POINT_COUNT, PRIMITIVE_COUNT, PRIMITIVE_SEGMENTS, Primitive, PrimitiveShape, Segment,
-    Skeleton, THUMB_AXIAL_COUPLING, THUMB_REST_PALMAR, THUMB_REST_PRONATION, THUMB_REST_RADIAL,
-    forward_kinematics, primitives_joined,
+    Bone, FINGER_RADII, POINT_COUNT, PRIMITIVE_COUNT, PRIMITIVE_SEGMENTS, Primitive,
+    PrimitiveShape, Segment, Skeleton, THUMB_AXIAL_COUPLING, THUMB_RADII, THUMB_REST_PALMAR,
+    THUMB_REST_PRONATION, THUMB_REST_RADIAL, forward_kinematics, primitives_joined,
 };
 pub use limits::JointLimits;
 pub use pose::{HandPose, PoseError};

@@ -113,6 +113,12 @@ fn thumb_meets_the_fingertip_in_the_contact_postures() {
         ("ok", Digit::Index),
         ("o", Digit::Index),
         ("asl_0", Digit::Middle),
+        ("asl_6_bent", Digit::Little),
+        ("asl_7_bent", Digit::Ring),
+        ("asl_8_bent", Digit::Middle),
+        ("asl_9_bent", Digit::Index),
+        ("ok_relaxed", Digit::Index),
+        ("pinch_tip", Digit::Index),
     ] {
         let sk = forward_kinematics(&posture(name), &shape);
         let d = sk.fingertip(Digit::Thumb).distance(sk.fingertip(finger));
@@ -132,6 +138,23 @@ fn thumb_meets_the_fingertip_in_the_contact_postures() {
                 );
             }
         }
+    }
+    // The tripod grip: the thumb tip between the index and middle tips, which meet it.
+    let sk = forward_kinematics(&posture("grasp_tripod"), &shape);
+    let (i, m) = (sk.fingertip(Digit::Index), sk.fingertip(Digit::Middle));
+    assert!(sk.fingertip(Digit::Thumb).distance(i.lerp(m, 0.5)) < 5.0);
+    assert!(i.distance(m) < 25.0);
+    // The key pinch: the thumb tip on the radial side of the index's middle phalanx.
+    let sk = forward_kinematics(&posture("grasp_key"), &shape);
+    let side = sk
+        .point(Digit::Index, 1)
+        .lerp(sk.point(Digit::Index, 2), 0.5)
+        + Vec3::X * 11.0;
+    assert!(sk.fingertip(Digit::Thumb).distance(side) < 5.0);
+    // In the power grasp every finger wraps round (flexed) and the thumb closes over them.
+    let sk = forward_kinematics(&posture("grasp_cylinder"), &shape);
+    for d in Digit::FINGERS {
+        assert!(sk.fingertip(d).z > 40.0, "{}", d.name());
     }
     // In "o" and "0" every fingertip curves round toward the thumb.
     for name in ["o", "asl_0"] {
@@ -175,12 +198,118 @@ fn every_documented_posture_is_present_and_within_limits() {
         "asl_8",
         "asl_9",
         "o",
+        "asl_1_bent",
+        "asl_2_narrow",
+        "asl_2_bent",
+        "asl_3_bent",
+        "asl_4_together",
+        "asl_4_bent",
+        "asl_5_together",
+        "asl_5_relaxed",
+        "asl_6_bent",
+        "asl_7_bent",
+        "asl_8_bent",
+        "asl_9_bent",
+        "thumb_count_1",
+        "thumb_count_2",
+        "thumb_count_3",
+        "thumb_count_4",
+        "shaka",
+        "horns",
+        "ok_relaxed",
+        "pinch_tip",
+        "grasp_cylinder",
+        "grasp_sphere",
+        "grasp_key",
+        "grasp_tripod",
     ];
     for n in names {
         let p = find_posture(&all, n).unwrap_or_else(|| panic!("missing {n}"));
         JointLimits::default().check(&p.pose).unwrap();
+        // ... and within the narrowest individual's range of motion, after clamping, the
+        // posture keeps its shape (the database clamps to each individual's limits).
+        let stiff = HandShape {
+            flex_scale: 0.85,
+            hyperextension: 0.0,
+            ..HandShape::default()
+        };
+        let clamped = stiff.limits().clamp(&p.pose);
+        for j in Joint::ALL {
+            assert!(
+                (clamped.get(j) - p.pose.get(j)).abs() <= 0.16 * p.pose.get(j).abs() + 1e-3,
+                "{n}: {j:?} {} → {}",
+                p.pose.get(j),
+                clamped.get(j)
+            );
+        }
     }
     assert_eq!(all.len(), names.len());
+    let mut unique: Vec<&str> = all.iter().map(|p| p.name.as_str()).collect();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(unique.len(), all.len());
+}
+
+/// Which fingers (index … little) stand up: little flexion at MCP and PIP.
+fn raised(p: &HandPose) -> [bool; 4] {
+    let f = [
+        [Joint::IndexMcp, Joint::IndexPip],
+        [Joint::MiddleMcp, Joint::MiddlePip],
+        [Joint::RingMcp, Joint::RingPip],
+        [Joint::LittleMcp, Joint::LittlePip],
+    ];
+    f.map(|[m, pip]| p.get(m) + p.get(pip) < 40.0)
+}
+
+#[test]
+fn digit_variants_raise_the_same_fingers_as_their_digit() {
+    let all = default_postures().unwrap();
+    let mut variants = 0;
+    for v in &all {
+        let Some(base) = v.name.strip_prefix("asl_").and_then(|r| r.split_once('_')) else {
+            continue;
+        };
+        let digit = find_posture(&all, &format!("asl_{}", base.0)).unwrap();
+        assert_eq!(raised(&v.pose), raised(&digit.pose), "{}", v.name);
+        assert_ne!(v.pose, digit.pose, "{}", v.name);
+        variants += 1;
+    }
+    assert!(variants >= 12, "{variants}");
+    // The ASL digits themselves, by their definitions.
+    let expect = [
+        ("asl_1", [true, false, false, false]),
+        ("asl_2", [true, true, false, false]),
+        ("asl_3", [true, true, false, false]),
+        ("asl_4", [true, true, true, true]),
+        ("asl_5", [true, true, true, true]),
+        ("asl_6", [true, true, true, false]),
+        ("asl_7", [true, true, false, true]),
+        ("asl_8", [true, false, true, true]),
+        ("asl_9", [false, true, true, true]),
+        ("asl_0", [false, false, false, false]),
+        ("thumb_count_1", [false, false, false, false]),
+        ("thumb_count_2", [true, false, false, false]),
+        ("thumb_count_3", [true, true, false, false]),
+        ("thumb_count_4", [true, true, true, false]),
+        ("shaka", [false, false, false, true]),
+        ("horns", [true, false, false, true]),
+    ];
+    for (name, up) in expect {
+        assert_eq!(raised(&posture(name)), up, "{name}");
+    }
+    // The thumb is out (abducted, not across the palm) in 3, 5 and thumb-first counting;
+    // folded into the palm in 4.
+    let sk = |n: &str| forward_kinematics(&posture(n), &HandShape::default());
+    for n in ["asl_3", "asl_5", "thumb_count_1", "thumb_count_2", "shaka"] {
+        let s = sk(n);
+        let tip = s.fingertip(Digit::Thumb);
+        assert!(tip.x > s.point(Digit::Index, 0).x + 25.0, "{n}: {tip:?}");
+    }
+    let s = sk("asl_4");
+    assert!(
+        s.fingertip(Digit::Thumb).x < s.point(Digit::Index, 0).x,
+        "asl_4"
+    );
 }
 
 #[test]
@@ -262,8 +391,8 @@ fn primitive_layout_and_joins() {
     for (i, p) in sk.primitives.iter().enumerate() {
         assert_eq!(p.segment, PRIMITIVE_SEGMENTS[i]);
     }
-    // Each slot holds its bone's geometry: the digits' three last bones are capsules from
-    // skeleton point k to point k + 1, the last one stopping its radius short of the tip.
+    // Each slot holds its bone's geometry: the digits' three last bones are round cones from
+    // skeleton point k to point k + 1, the last one stopping its tip radius short of the tip.
     let d =
         |a: Vec3, b: Vec3| ((a.x - b.x).powi(2) + (a.y - b.y).powi(2) + (a.z - b.z).powi(2)).sqrt();
     for (digit, first) in [
@@ -274,15 +403,27 @@ fn primitive_layout_and_joins() {
         (Digit::Little, 21),
     ] {
         for k in 0..3 {
-            let PrimitiveShape::Capsule { a, b, radius } = sk.primitives[first + k].shape else {
-                panic!("{digit:?} bone {k} is not a capsule");
+            let PrimitiveShape::RoundCone { a, b, ra, rb } = sk.primitives[first + k].shape else {
+                panic!("{digit:?} bone {k} is not a round cone");
             };
+            // Tapered: wider at the base than toward the tip.
+            assert!(ra > rb, "{digit:?} {k}: {ra} {rb}");
             assert!(d(a, sk.point(digit, k)) < 1e-3, "{digit:?} {k}");
             let next = sk.point(digit, k + 1);
             if k < 2 {
                 assert!(d(b, next) < 1e-3, "{digit:?} {k}");
+                // The next bone starts wider than this one ends: the knuckle (PIP and DIP of
+                // a finger, IP of the thumb, whose metacarpal head is the wider one).
+                let PrimitiveShape::RoundCone { ra: next_ra, .. } =
+                    sk.primitives[first + k + 1].shape
+                else {
+                    panic!()
+                };
+                if digit != Digit::Thumb || k == 1 {
+                    assert!(next_ra > rb, "{digit:?} joint {k}: {next_ra} vs {rb}");
+                }
             } else {
-                assert!((d(b, next) - radius).abs() < 1e-3, "{digit:?} tip");
+                assert!((d(b, next) - rb).abs() < 1e-3, "{digit:?} tip");
                 assert!(
                     (d(a, b) + d(b, next) - d(a, next)).abs() < 1e-3,
                     "{digit:?} on the axis"
