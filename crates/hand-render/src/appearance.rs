@@ -387,6 +387,16 @@ impl Appearance {
         (self.background, self.background_tint) = split_colour(rgb);
     }
 
+    /// True when every colour of the look is a neutral grey (skin, background, sleeve) and
+    /// its noise has no colour: the three channels of the frame are then equal.
+    pub fn is_neutral(&self) -> bool {
+        let grey = |c: [f32; 3]| c[0] == c[1] && c[1] == c[2];
+        self.skin_tint == neutral()
+            && self.background_tint == neutral()
+            && self.sleeve.is_none_or(|s| grey(s.rgb))
+            && (self.noise_chroma.is_nan() || self.noise_chroma <= 0.0)
+    }
+
     /// True when the look has no image-space effect (shadow, vignetting, blur): the renderer
     /// then writes the traced colours straight to the frame.
     pub fn is_plain(&self) -> bool {

@@ -74,35 +74,45 @@ pub fn gaussian_blur(
     // Beyond a few image sizes the kernel is the image mean anyway; keep it bounded.
     let sigma = sigma.min(4.0 * w.max(h) as f32);
     let taps = gaussian_taps(sigma);
+    let r = taps.len() - 1;
+    let stride = w * ch;
     tmp.clear();
-    tmp.resize(img.len(), 0.0);
-    // Horizontal: img → tmp.
+    tmp.resize(img.len() + (w + 2 * r) * ch, 0.0);
+    let (out, ext) = tmp.split_at_mut(img.len());
+    // Horizontal: each row, extended by r mirrored pixels on each side, into `out`.
     for y in 0..h {
-        let row = &img[y * w * ch..(y + 1) * w * ch];
-        let out = &mut tmp[y * w * ch..(y + 1) * w * ch];
-        for x in 0..w {
-            for c in 0..ch {
-                let mut s = taps[0] * row[x * ch + c];
-                for (k, &t) in taps.iter().enumerate().skip(1) {
-                    let l = reflect(x as isize - k as isize, w);
-                    let rr = reflect(x as isize + k as isize, w);
-                    s += t * (row[l * ch + c] + row[rr * ch + c]);
-                }
-                out[x * ch + c] = s;
+        let row = &img[y * stride..(y + 1) * stride];
+        for (e, px) in ext.chunks_exact_mut(ch).enumerate() {
+            let src = reflect(e as isize - r as isize, w) * ch;
+            px.copy_from_slice(&row[src..src + ch]);
+        }
+        // Value k0 of the row sits at ext index k0 + r·ch; whole shifted slices at a time.
+        let dst = &mut out[y * stride..(y + 1) * stride];
+        for (d, &c) in dst.iter_mut().zip(&ext[r * ch..r * ch + stride]) {
+            *d = taps[0] * c;
+        }
+        for (k, &t) in taps.iter().enumerate().skip(1) {
+            let left = &ext[(r - k) * ch..(r - k) * ch + stride];
+            let right = &ext[(r + k) * ch..(r + k) * ch + stride];
+            for ((d, &a), &b) in dst.iter_mut().zip(left).zip(right) {
+                *d += t * (a + b);
             }
         }
     }
-    // Vertical: tmp → img.
-    let stride = w * ch;
+    // Vertical: whole rows at a time (the mirrored row indices once per row and tap).
     for y in 0..h {
-        for k0 in 0..stride {
-            let mut s = taps[0] * tmp[y * stride + k0];
-            for (k, &t) in taps.iter().enumerate().skip(1) {
-                let u = reflect(y as isize - k as isize, h);
-                let d = reflect(y as isize + k as isize, h);
-                s += t * (tmp[u * stride + k0] + tmp[d * stride + k0]);
+        let dst = &mut img[y * stride..(y + 1) * stride];
+        let centre = &out[y * stride..(y + 1) * stride];
+        for (d, &c) in dst.iter_mut().zip(centre) {
+            *d = taps[0] * c;
+        }
+        for (k, &t) in taps.iter().enumerate().skip(1) {
+            let up = reflect(y as isize - k as isize, h) * stride;
+            let down = reflect(y as isize + k as isize, h) * stride;
+            let (u, dn) = (&out[up..up + stride], &out[down..down + stride]);
+            for ((d, &a), &b) in dst.iter_mut().zip(u).zip(dn) {
+                *d += t * (a + b);
             }
-            img[y * stride + k0] = s;
         }
     }
 }
@@ -110,7 +120,6 @@ pub fn gaussian_blur(
 /// An approximately Gaussian blur of one channel by three box passes in each direction
 /// (running sums: the cost does not grow with `sigma`), symmetric borders as above.
 pub fn box_blur3(img: &mut [f32], tmp: &mut Vec<f32>, w: usize, h: usize, sigma: f32) {
-    // (NaN sigma: no blur.)
     if sigma.is_nan() || sigma <= 0.0 || w == 0 || h == 0 {
         return;
     }
@@ -118,32 +127,52 @@ pub fn box_blur3(img: &mut [f32], tmp: &mut Vec<f32>, w: usize, h: usize, sigma:
     let r = ((libm::sqrtf(4.0 * sigma * sigma + 1.0) - 1.0) * 0.5)
         .round()
         .max(1.0) as usize;
-    tmp.clear();
-    tmp.resize(w.max(h) + 2 * r + 1, 0.0);
-    for _ in 0..3 {
-        for y in 0..h {
-            box_line(&mut img[y * w..(y + 1) * w], 1, w, r, tmp);
-        }
-        for x in 0..w {
-            box_line(&mut img[x..], w, h, r, tmp);
-        }
-    }
-}
-
-/// One box pass of half-width `r` along `n` samples `line[k·stride]`.
-fn box_line(line: &mut [f32], stride: usize, n: usize, r: usize, tmp: &mut [f32]) {
-    // tmp holds the extended line: r mirrored samples, the n samples, r mirrored samples.
-    let m = n + 2 * r;
-    for (i, t) in tmp.iter_mut().enumerate().take(m) {
-        *t = line[reflect(i as isize - r as isize, n) * stride];
-    }
     let inv = 1.0 / (2 * r + 1) as f32;
-    let mut s: f32 = tmp[..2 * r + 1].iter().sum();
-    for k in 0..n {
-        line[k * stride] = s * inv;
-        if k + 1 < n {
-            s += tmp[k + 2 * r + 1] - tmp[k];
+    tmp.clear();
+    tmp.resize(w * h + w.max(h) + 2 * r + 1 + w, 0.0);
+    let (rows, rest) = tmp.split_at_mut(w * h);
+    let (ext, acc) = rest.split_at_mut(w.max(h) + 2 * r + 1);
+    for _ in 0..3 {
+        // Horizontal, row by row through an extended copy.
+        for y in 0..h {
+            let line = &mut img[y * w..(y + 1) * w];
+            for (i, e) in ext.iter_mut().enumerate().take(w + 2 * r) {
+                *e = line[reflect(i as isize - r as isize, w)];
+            }
+            let mut s: f32 = ext[..2 * r + 1].iter().sum();
+            for (k, v) in line.iter_mut().enumerate() {
+                *v = s * inv;
+                if k + 1 < w {
+                    s += ext[k + 2 * r + 1] - ext[k];
+                }
+            }
         }
+        // Vertical: a running sum of whole rows.
+        let acc = &mut acc[..w];
+        acc.fill(0.0);
+        for k in 0..=2 * r {
+            let src = reflect(k as isize - r as isize, h) * w;
+            for (a, &v) in acc.iter_mut().zip(&img[src..src + w]) {
+                *a += v;
+            }
+        }
+        for y in 0..h {
+            for (d, &a) in rows[y * w..(y + 1) * w].iter_mut().zip(acc.iter()) {
+                *d = a * inv;
+            }
+            if y + 1 < h {
+                let add = reflect(y as isize + r as isize + 1, h) * w;
+                let sub = reflect(y as isize - r as isize, h) * w;
+                for ((a, &p), &m) in acc
+                    .iter_mut()
+                    .zip(&img[add..add + w])
+                    .zip(&img[sub..sub + w])
+                {
+                    *a += p - m;
+                }
+            }
+        }
+        img[..w * h].copy_from_slice(rows);
     }
 }
 
@@ -161,8 +190,21 @@ impl Noise {
         }
     }
 
+    /// Three uniform deviates of unit variance (mean 0) from one word: cheap colour noise.
+    #[inline(always)]
+    pub fn uniform3(&mut self) -> [f32; 3] {
+        // U(0,1) has variance 1/12.
+        const K: f32 = 3.464_101_6 / 65536.0;
+        let r = self.rng.next_u64();
+        [
+            ((r & 0xffff) as f32 - 32767.5) * K,
+            (((r >> 16) & 0xffff) as f32 - 32767.5) * K,
+            (((r >> 32) & 0xffff) as f32 - 32767.5) * K,
+        ]
+    }
+
     /// The next deviate (unit variance).
-    #[inline]
+    #[inline(always)]
     pub fn deviate(&mut self) -> f32 {
         // Sum of 4 U(0,1) has mean 2 and variance 1/3.
         const K: f32 = 1.732_050_8 / 65536.0;

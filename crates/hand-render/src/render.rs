@@ -265,8 +265,11 @@ impl Renderer {
             let s = &mut *guard;
             let cam = self.pinhole_scaled(look, k);
             let (tw, th) = (w * k, h * k);
-            s.col.clear();
-            s.col.resize(3 * tw * th, 0.0);
+            // Only samples the trace hits are read back, and it writes each of those: stale
+            // values from an earlier frame are never seen, so the buffer is not cleared.
+            if s.col.len() < 3 * tw * th {
+                s.col.resize(3 * tw * th, 0.0);
+            }
             if k == 1 {
                 trace(
                     sk,
@@ -360,7 +363,7 @@ impl Renderer {
         s.shadow.clear();
         s.shadow.resize(n, 0.0);
         if look.shadow > 0.0 {
-            self.shadow_map(look, w, h, &s.alpha, &mut s.shadow, &mut s.tmp);
+            self.shadow_map(look, w, h, &s.alpha, &mut s.shadow, &mut s.tmp, &mut s.low);
         }
         let bg = look.background_rgb();
         let dark = look.shadow.clamp(0.0, 1.0);
@@ -391,13 +394,12 @@ impl Renderer {
         if look.blur_sigma > 0.0 {
             gaussian_blur(&mut s.lin, &mut s.tmp, w, h, 3, look.blur_sigma);
         }
-        write_out(out, look, |i| {
-            [s.lin[3 * i], s.lin[3 * i + 1], s.lin[3 * i + 2]]
-        });
+        write_out(out, look, &s.lin);
     }
 
     /// The hand's coverage shifted to where its shadow falls on a plane
     /// `shadow_distance_mm` behind it (along the light) and blurred by the penumbra.
+    #[allow(clippy::too_many_arguments)]
     fn shadow_map(
         &self,
         look: &Appearance,
@@ -406,6 +408,7 @@ impl Renderer {
         alpha: &[f32],
         out: &mut [f32],
         tmp: &mut Vec<f32>,
+        low: &mut Vec<f32>,
     ) {
         let l = Vec3::new(look.light_dir[0], look.light_dir[1], look.light_dir[2]).normalized();
         if l.z.is_nan() || l.z <= 0.05 {
@@ -427,26 +430,69 @@ impl Renderer {
         }
         // Pixels per mm on the plane.
         let px_mm = cam.pixel_scale() / cam.depth(plane).max(1.0);
+        let sigma = look.shadow_blur_mm.max(0.0) * px_mm;
+        // A soft shadow has no detail finer than its penumbra: it is worked out on a grid
+        // f = 1, 2 or 4 times coarser (where that divides the frame), then interpolated.
+        let mut f = 1usize;
+        while f < 4 && sigma >= 2.0 * (2 * f) as f32 && w % (2 * f) == 0 && h % (2 * f) == 0 {
+            f *= 2;
+        }
+        let (lw, lh) = (w / f, h / f);
+        low.clear();
+        low.resize(2 * lw * lh, 0.0);
+        let (coarse, shifted) = low.split_at_mut(lw * lh);
+        let inv = 1.0 / (f * f) as f32;
+        for y in 0..lh {
+            for x in 0..lw {
+                let mut acc = 0.0;
+                for sy in 0..f {
+                    let row = &alpha[(y * f + sy) * w + x * f..(y * f + sy) * w + x * f + f];
+                    acc += row.iter().sum::<f32>();
+                }
+                coarse[y * lw + x] = acc * inv;
+            }
+        }
         // Bilinear sampling of the coverage at (x − ox, y − oy); outside the frame: none.
         let at = |x: isize, y: isize| -> f32 {
-            if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
+            if x < 0 || y < 0 || x >= lw as isize || y >= lh as isize {
                 0.0
             } else {
-                alpha[y as usize * w + x as usize]
+                coarse[y as usize * lw + x as usize]
             }
         };
+        let (ox, oy) = (ox / f as f32, oy / f as f32);
         let (fx, fy) = (ox.floor(), oy.floor());
         let (ax, ay) = (ox - fx, oy - fy);
         let (ix, iy) = (fx as isize, fy as isize);
-        for y in 0..h {
-            for x in 0..w {
+        for y in 0..lh {
+            for x in 0..lw {
                 let (sx, sy) = (x as isize - ix, y as isize - iy);
                 let v = (1.0 - ay) * ((1.0 - ax) * at(sx, sy) + ax * at(sx - 1, sy))
                     + ay * ((1.0 - ax) * at(sx, sy - 1) + ax * at(sx - 1, sy - 1));
-                out[y * w + x] = v;
+                shifted[y * lw + x] = v;
             }
         }
-        box_blur3(out, tmp, w, h, look.shadow_blur_mm.max(0.0) * px_mm);
+        box_blur3(shifted, tmp, lw, lh, sigma / f as f32);
+        if f == 1 {
+            out[..w * h].copy_from_slice(shifted);
+            return;
+        }
+        // Back to the frame's grid: bilinear between coarse cell centres, edges clamped.
+        let ff = f as f32;
+        let coord = |x: usize, n: usize| {
+            let u = ((x as f32 + 0.5) / ff - 0.5).clamp(0.0, (n - 1) as f32);
+            let i = (u as usize).min(n.saturating_sub(2));
+            (i, (i + 1).min(n - 1), u - i as f32)
+        };
+        let cols: Vec<(usize, usize, f32)> = (0..w).map(|x| coord(x, lw)).collect();
+        for y in 0..h {
+            let (y0, y1, ty) = coord(y, lh);
+            for (x, &(x0, x1, tx)) in cols.iter().enumerate() {
+                let top = shifted[y0 * lw + x0] * (1.0 - tx) + shifted[y0 * lw + x1] * tx;
+                let bot = shifted[y1 * lw + x0] * (1.0 - tx) + shifted[y1 * lw + x1] * tx;
+                out[y * w + x] = top * (1.0 - ty) + bot * ty;
+            }
+        }
     }
 
     /// Renders a batch in parallel with rayon. Each frame depends only on its own job, so the
@@ -463,6 +509,30 @@ fn prep_mid(p: &Prepared) -> Vec3 {
         Prepared::Capsule { mid, .. }
         | Prepared::RoundCone { mid, .. }
         | Prepared::Ellipsoid { mid, .. } => *mid,
+    }
+}
+
+/// A lower bound of the depth of every point of the primitive (NaN for nonsense input).
+fn near_depth(shape: &PrimitiveShape, cam: &Pinhole) -> f32 {
+    match *shape {
+        PrimitiveShape::Capsule { a, b, radius } => cam.depth(a).min(cam.depth(b)) - radius * 1.002,
+        PrimitiveShape::RoundCone { a, b, ra, rb } => {
+            (cam.depth(a) - ra).min(cam.depth(b) - rb) - 1e-3 * (ra + rb)
+        }
+        PrimitiveShape::Ellipsoid {
+            centre,
+            axes,
+            radii,
+        } => {
+            // Half extent along the view axis: sqrt(Σ_j (axis_j·forward · r_j)²).
+            let f = cam.forward;
+            let e = [
+                axes.cols[0].dot(f) * radii.x,
+                axes.cols[1].dot(f) * radii.y,
+                axes.cols[2].dot(f) * radii.z,
+            ];
+            cam.depth(centre) - (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() - 1e-3
+        }
     }
 }
 
@@ -485,6 +555,7 @@ struct Scratch {
     alpha: Vec<f32>,
     shadow: Vec<f32>,
     tmp: Vec<f32>,
+    low: Vec<f32>,
 }
 
 thread_local! {
@@ -520,7 +591,18 @@ fn trace(
         PrimitiveShape::Ellipsoid { .. } => -Vec3::Y,
     };
 
-    for (id, p) in sk.primitives.iter().enumerate().take(PRIMITIVE_COUNT) {
+    // Nearest primitives first: a pixel already holding a surface nearer than everything a
+    // primitive could show is skipped without a ray test (exact: a hit's depth is at least
+    // the primitive's nearest depth). The order is fixed by the depths and ids, so the
+    // output stays deterministic.
+    let mut order: [(f32, usize); PRIMITIVE_COUNT] = [(0.0, 0); PRIMITIVE_COUNT];
+    for (k, p) in sk.primitives.iter().enumerate().take(PRIMITIVE_COUNT) {
+        let near = near_depth(&p.shape, cam);
+        order[k] = (if near.is_nan() { f32::INFINITY } else { near }, k);
+    }
+    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    for &(near, id) in &order {
+        let p = &sk.primitives[id];
         let Some((prep, bbox, stadium)) = prepare(&p.shape, cam, w, h) else {
             continue;
         };
@@ -546,6 +628,10 @@ fn trace(
             let py = cam.centre[1] - yc;
             let row = cam.forward + ay * py;
             for x in xa..xb {
+                let i = y * w + x;
+                if depth[i] <= near {
+                    continue;
+                }
                 let px = x as f32 + 0.5 - cam.centre[0];
                 // Unnormalised ray with unit forward component: the ray parameter is the
                 // depth itself, and no square root is spent on normalising.
@@ -558,7 +644,6 @@ fn trace(
                     continue;
                 };
                 let z = t0 + t;
-                let i = y * w + x;
                 if z > 0.0 && z < depth[i] {
                     depth[i] = z;
                     prim[i] = id as u16;
@@ -583,54 +668,125 @@ fn trace(
 /// A frame without image-space effects, traced at one ray per pixel: the traced colour on
 /// the hand, the flat background elsewhere, then noise.
 fn finish_plain(out: &mut Frame, look: &Appearance, col: &[f32]) {
+    let n = out.width * out.height;
     let bg = look.background_rgb();
-    let prim = std::mem::take(&mut out.prim);
-    write_out(out, look, |i| {
-        if prim[i] == NO_PRIMITIVE {
-            bg
-        } else {
-            [col[3 * i], col[3 * i + 1], col[3 * i + 2]]
+    let mut noise = PixelNoise::new(look);
+    let pixels = out.prim[..n]
+        .iter()
+        .zip(col.chunks_exact(3))
+        .zip(out.rgb[..3 * n].chunks_exact_mut(3))
+        .zip(out.grey[..n].iter_mut());
+    if look.is_neutral() && noise.as_ref().is_none_or(|nz| nz.chroma == 0.0) {
+        // Grey looks (the database's, `Appearance::sample`): the three channels are one.
+        let bg = bg[0];
+        for (((&p, c), px), g) in pixels {
+            let mut v = if p == NO_PRIMITIVE { bg } else { c[0] };
+            if let Some(nz) = &mut noise {
+                v += nz.sigma * nz.noise.deviate();
+            }
+            let q = quantise(v);
+            px.fill(q);
+            *g = q;
         }
-    });
-    out.prim = prim;
+        return;
+    }
+    match &mut noise {
+        None => {
+            let bgq = bg.map(quantise);
+            let bg_grey = luma(bgq[0], bgq[1], bgq[2]);
+            for (((&p, c), px), g) in pixels {
+                if p == NO_PRIMITIVE {
+                    px.copy_from_slice(&bgq);
+                    *g = bg_grey;
+                } else {
+                    emit(px, g, [c[0], c[1], c[2]]);
+                }
+            }
+        }
+        Some(nz) => {
+            for (((&p, c), px), g) in pixels {
+                let v = if p == NO_PRIMITIVE {
+                    bg
+                } else {
+                    [c[0], c[1], c[2]]
+                };
+                emit(px, g, nz.add(v));
+            }
+        }
+    }
+}
+
+/// Quantises one colour into its RGB bytes and its luma.
+#[inline]
+fn emit(px: &mut [u8], g: &mut u8, v: [f32; 3]) {
+    let (r, gg, b) = (quantise(v[0]), quantise(v[1]), quantise(v[2]));
+    px[0] = r;
+    px[1] = gg;
+    px[2] = b;
+    *g = luma(r, gg, b);
+}
+
+/// Sensor noise of a look: one grey deviate per pixel shared by the channels, plus (with
+/// `noise_chroma`) three more whose luma is removed, so the grey noise stays `noise_sigma`.
+struct PixelNoise {
+    noise: Noise,
+    sigma: f32,
+    chroma: f32,
+}
+
+impl PixelNoise {
+    /// `None` for a look without noise.
+    fn new(look: &Appearance) -> Option<PixelNoise> {
+        if look.noise_sigma.is_nan() || look.noise_sigma <= 0.0 {
+            return None;
+        }
+        let sigma = look.noise_sigma;
+        let chroma = if look.noise_chroma > 0.0 {
+            look.noise_chroma * sigma
+        } else {
+            0.0
+        };
+        Some(PixelNoise {
+            noise: Noise::new(look.noise_seed),
+            sigma,
+            chroma,
+        })
+    }
+
+    #[inline(always)]
+    fn add(&mut self, mut v: [f32; 3]) -> [f32; 3] {
+        let g = self.sigma * self.noise.deviate();
+        if self.chroma > 0.0 {
+            let raw = self.noise.uniform3();
+            let l = crate::compose::luma_f32(raw);
+            for (x, r) in v.iter_mut().zip(raw) {
+                *x += g + self.chroma * (r - l);
+            }
+        } else {
+            for x in v.iter_mut() {
+                *x += g;
+            }
+        }
+        v
+    }
 }
 
 /// Quantises the colour of every pixel (with sensor noise) into `rgb`, and its luma into
-/// `grey`. Noise: one grey deviate per pixel shared by the channels, plus (with
-/// `noise_chroma`) three more whose luma is removed, so the grey noise stays `noise_sigma`.
-fn write_out(out: &mut Frame, look: &Appearance, colour: impl Fn(usize) -> [f32; 3]) {
+/// `grey`.
+fn write_out(out: &mut Frame, look: &Appearance, lin: &[f32]) {
     let n = out.width * out.height;
-    let sigma = if look.noise_sigma > 0.0 {
-        look.noise_sigma
-    } else {
-        0.0
-    };
-    let chroma = if look.noise_chroma > 0.0 && sigma > 0.0 {
-        look.noise_chroma * sigma
-    } else {
-        0.0
-    };
-    let mut noise = Noise::new(look.noise_seed);
-    for i in 0..n {
-        let c = colour(i);
-        let mut v = c;
-        if sigma > 0.0 {
-            let g = sigma * noise.deviate();
-            let mut e = [0.0f32; 3];
-            if chroma > 0.0 {
-                let raw = [noise.deviate(), noise.deviate(), noise.deviate()];
-                let l = crate::compose::luma_f32(raw);
-                e = raw.map(|r| chroma * (r - l));
-            }
-            for k in 0..3 {
-                v[k] += g + e[k];
-            }
-        }
-        let (r, g, b) = (quantise(v[0]), quantise(v[1]), quantise(v[2]));
-        out.rgb[3 * i] = r;
-        out.rgb[3 * i + 1] = g;
-        out.rgb[3 * i + 2] = b;
-        out.grey[i] = luma(r, g, b);
+    let mut noise = PixelNoise::new(look);
+    let pixels = lin[..3 * n]
+        .chunks_exact(3)
+        .zip(out.rgb[..3 * n].chunks_exact_mut(3))
+        .zip(out.grey[..n].iter_mut());
+    for ((c, px), g) in pixels {
+        let v = [c[0], c[1], c[2]];
+        let v = match &mut noise {
+            Some(nz) => nz.add(v),
+            None => v,
+        };
+        emit(px, g, v);
     }
 }
 
