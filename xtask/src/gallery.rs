@@ -1,6 +1,6 @@
 //! `cargo xtask gallery [--out DIR] [--sheet FILE] [--photos DIR]`: colour PNGs of every key
-//! posture, a few individuals, camera-like and photo-like looks, and a contact sheet of them
-//! all; with `--photos`, a comparison sheet of the ASL digit postures rendered like small
+//! posture (one fixed colour look), a few individuals, the grey database look, camera-like and
+//! photo-like looks, and a contact sheet of them all; with `--photos`, a comparison sheet of the ASL digit postures rendered like small
 //! photographs beside real photographs of the same digits.
 
 use std::path::{Path, PathBuf};
@@ -41,6 +41,15 @@ pub struct Args {
     /// white paper, soft shadow), enlarged 3×, instead of the database look.
     #[arg(long)]
     photo_look: bool,
+}
+
+/// The colour look of the gallery's posture tiles: a medium-light skin tone before a dark
+/// slate background, lit as the database is (the database itself renders grey).
+fn gallery_look() -> Appearance {
+    let mut look = Appearance::database();
+    look.set_skin_rgb(hand_render::skin_tone(0.3));
+    look.set_background_rgb([38.0, 42.0, 50.0]);
+    look
 }
 
 /// A representative photo look: medium-light skin before white paper, light from above
@@ -120,7 +129,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         return write_all(args, &tiles);
     }
     for p in &postures {
-        let f = renderer.render(&p.pose, &HandShape::default(), &Appearance::database());
+        let f = renderer.render(&p.pose, &HandShape::default(), &gallery_look());
         tiles.push(Tile::of(p.name.clone(), &f));
     }
     for i in 0..3u64 {
@@ -128,7 +137,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         for name in INDIVIDUAL_POSTURES {
             if let Some(p) = postures.iter().find(|p| p.name == name) {
                 let pose = shape.limits().clamp(&p.pose);
-                let f = renderer.render(&pose, &shape, &Appearance::database());
+                let mut look = gallery_look();
+                look.set_skin_rgb(hand_render::skin_tone(0.15 + 0.35 * i as f32));
+                let f = renderer.render(&pose, &shape, &look);
                 tiles.push(Tile::of(format!("individual{i}_{name}"), &f));
             }
         }
@@ -141,6 +152,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
     }
     if let Some(p) = postures.iter().find(|p| p.name == "paper") {
+        let f = renderer.render(&p.pose, &HandShape::default(), &Appearance::database());
+        tiles.push(Tile::of("database_paper", &f));
         let look = Appearance::database().mirrored();
         let f = renderer.render(&p.pose, &HandShape::default(), &look);
         tiles.push(Tile::of("mirrored_paper", &f));

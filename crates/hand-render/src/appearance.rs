@@ -278,10 +278,11 @@ impl Appearance {
     ///   0.2 ([`BackgroundKind`]), slightly tinted;
     /// - light: within ≈ 30° of the view axis, more often from above; intensity (exposure)
     ///   0.85–1.15, ambient 0.35–0.6;
-    /// - shadow: darkening 0.1–0.4 on a plane 50–250 mm behind the hand, penumbra σ
+    /// - shadow: darkening 0.05–0.3 on a plane 30–200 mm behind the hand, penumbra σ
     ///   6–20 mm;
-    /// - vignetting 0–0.35 (none in a third of the looks), blur σ 0.35–1.1 px, noise σ
-    ///   0.5–3 levels with colour noise 0.2–0.8;
+    /// - vignetting 0–0.35 (none in a third of the looks), blur σ 0.3–0.9 px (lens and
+    ///   the camera's own downscaling), noise σ 0.3–2 levels with colour noise 0.2–0.8 (a
+    ///   small image is a downscaled sensor image: little noise is left);
     /// - sleeve: none in 35 % of the looks (a bare forearm leaving the frame); otherwise from
     ///   0–15 mm (at the wrist, a quarter of the sleeves) or 15–130 mm beyond the wrist, in a
     ///   random cloth colour (any hue, saturation ≤ 0.7, value 20–235);
@@ -310,16 +311,16 @@ impl Appearance {
         let ambient = u(0.35, 0.6);
         let light_dir = [u(-0.4, 0.4), u(-0.2, 0.5), 1.0];
         let light_intensity = u(0.85, 1.15);
-        let shadow = u(0.1, 0.4);
-        let shadow_distance_mm = u(50.0, 250.0);
+        let shadow = u(0.05, 0.3);
+        let shadow_distance_mm = u(30.0, 200.0);
         let shadow_blur_mm = u(6.0, 20.0);
         let vignette = if u(0.0, 1.0) < 1.0 / 3.0 {
             0.0
         } else {
             u(0.0, 0.35)
         };
-        let blur_sigma = u(0.35, 1.1);
-        let noise_sigma = u(0.5, 3.0);
+        let blur_sigma = u(0.3, 0.9);
+        let noise_sigma = u(0.3, 2.0);
         let noise_chroma = u(0.2, 0.8);
         let sleeve = match u(0.0, 1.0) {
             k if k < 0.35 => None,

@@ -561,12 +561,12 @@ fn photo_like_looks_stay_within_their_documented_ranges() {
         })
         .expect("background in one of the kinds' ranges");
         kinds[kind] += 1;
-        assert!((0.1..=0.4).contains(&l.shadow));
-        assert!((50.0..=250.0).contains(&l.shadow_distance_mm));
+        assert!((0.05..=0.3).contains(&l.shadow));
+        assert!((30.0..=200.0).contains(&l.shadow_distance_mm));
         assert!((6.0..=20.0).contains(&l.shadow_blur_mm));
         assert!((0.0..=0.35).contains(&l.vignette));
-        assert!((0.35..=1.1).contains(&l.blur_sigma));
-        assert!((0.5..=3.0).contains(&l.noise_sigma));
+        assert!((0.3..=0.9).contains(&l.blur_sigma));
+        assert!((0.3..=2.0).contains(&l.noise_sigma));
         assert!((0.2..=0.8).contains(&l.noise_chroma));
         assert!((0.85..=1.35).contains(&l.scale));
         assert!(l.rotation_deg.abs() <= 15.0 && !l.mirror);
