@@ -1,5 +1,5 @@
 //! Forward kinematics: joint angles + hand shape → 3-D joint positions and the geometric
-//! primitives (capsules and ellipsoids) a renderer draws.
+//! primitives (round cones, capsules and ellipsoids) a renderer draws.
 //!
 //! World frame (millimetres): origin at the wrist centre, +Y toward the middle-finger MCP,
 //! +X radial (toward the thumb), +Z palmar. The forearm stays fixed along −Y; the wrist
@@ -310,6 +310,40 @@ impl Skeleton {
     /// The tip of a digit.
     pub fn fingertip(&self, digit: Digit) -> Vec3 {
         self.point(digit, 3)
+    }
+
+    /// The whole hand and forearm moved rigidly by `f` (points and primitives alike): a
+    /// view from elsewhere, e.g. the forearm turned about its long axis.
+    pub fn transformed(&self, f: &Frame3) -> Skeleton {
+        let mut out = self.clone();
+        for p in out.points.iter_mut() {
+            *p = f.point(*p);
+        }
+        for prim in out.primitives.iter_mut() {
+            prim.shape = match prim.shape {
+                PrimitiveShape::Capsule { a, b, radius } => PrimitiveShape::Capsule {
+                    a: f.point(a),
+                    b: f.point(b),
+                    radius,
+                },
+                PrimitiveShape::RoundCone { a, b, ra, rb } => PrimitiveShape::RoundCone {
+                    a: f.point(a),
+                    b: f.point(b),
+                    ra,
+                    rb,
+                },
+                PrimitiveShape::Ellipsoid {
+                    centre,
+                    axes,
+                    radii,
+                } => PrimitiveShape::Ellipsoid {
+                    centre: f.point(centre),
+                    axes: f.rot.mul(&axes),
+                    radii,
+                },
+            };
+        }
+        out
     }
 }
 

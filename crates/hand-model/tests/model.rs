@@ -464,3 +464,32 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn a_transformed_skeleton_moves_points_and_primitives_together() {
+    let sk = forward_kinematics(&posture("ok"), &HandShape::default());
+    let f = hand_model::geom::Frame3 {
+        rot: Mat3::rot_y(30.0).mul(&Mat3::rot_x(-10.0)),
+        origin: Vec3::new(5.0, -3.0, 2.0),
+    };
+    let moved = sk.transformed(&f);
+    for (a, b) in sk.points.iter().zip(&moved.points) {
+        assert!(f.point(*a).distance(*b) < 1e-4);
+    }
+    // Every skeleton point that lies on a primitive's surface stays there: distances are
+    // rigid-motion invariant.
+    for (p, q) in sk.primitives.iter().zip(&moved.primitives) {
+        for pt in [
+            sk.points[3],
+            sk.fingertip(Digit::Index),
+            Vec3::new(10.0, 60.0, 10.0),
+        ] {
+            let (d0, d1) = (
+                p.shape.signed_distance(pt),
+                q.shape.signed_distance(f.point(pt)),
+            );
+            assert!((d0 - d1).abs() < 1e-3, "{d0} vs {d1}");
+        }
+        assert_eq!(p.segment, q.segment);
+    }
+}

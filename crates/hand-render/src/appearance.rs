@@ -79,6 +79,15 @@ pub struct Appearance {
     /// A sleeve over the forearm, if any.
     #[serde(default)]
     pub sleeve: Option<Sleeve>,
+    /// The hand and forearm turned about the forearm's long axis (the Y axis through the
+    /// wrist centre), degrees: positive brings the thumb side toward the camera (a right
+    /// hand's supination seen from the palm side), as people rarely hold the palm square on.
+    #[serde(default)]
+    pub turn_deg: f32,
+    /// The hand and forearm tilted about the X axis through the wrist centre, degrees:
+    /// positive leans the fingers toward the camera.
+    #[serde(default)]
+    pub tilt_deg: f32,
 }
 
 /// A sleeve: the forearm is cloth-coloured from `start_mm` beyond the wrist crease on.
@@ -230,6 +239,8 @@ impl Appearance {
             blur_sigma: 0.0,
             noise_chroma: 0.0,
             sleeve: None,
+            turn_deg: 0.0,
+            tilt_deg: 0.0,
         }
     }
 
@@ -280,7 +291,7 @@ impl Appearance {
     ///   0.85–1.15, ambient 0.35–0.6;
     /// - shadow: darkening 0.05–0.3 on a plane 30–200 mm behind the hand, penumbra σ
     ///   6–20 mm;
-    /// - vignetting 0–0.35 (none in a third of the looks), blur σ 0.3–0.9 px (lens and
+    /// - vignetting 0–0.35 (none in a third of the looks), blur σ 0.25–0.7 px (lens and
     ///   the camera's own downscaling), noise σ 0.3–2 levels with colour noise 0.2–0.8 (a
     ///   small image is a downscaled sensor image: little noise is left);
     /// - sleeve: none in 35 % of the looks (a bare forearm leaving the frame); otherwise from
@@ -289,7 +300,8 @@ impl Appearance {
     /// - framing for [`RenderConfig::photo`](crate::RenderConfig::photo): scale 0.85–1.35
     ///   (a hand of 61–97 px in its 100×100 frame), shift ±8 px across and −4…+10 px down
     ///   (so 0–40 mm of forearm shows below the wrist), rotation ±15°, not mirrored (use
-    ///   [`Appearance::mirrored`]).
+    ///   [`Appearance::mirrored`]);
+    /// - view: the hand turned ±30° about the forearm and tilted ±12°.
     ///
     /// Nothing guarantees contrast: a dark hand before a dark cloth is drawn as often as
     /// real life shows one.
@@ -319,7 +331,7 @@ impl Appearance {
         } else {
             u(0.0, 0.35)
         };
-        let blur_sigma = u(0.3, 0.9);
+        let blur_sigma = u(0.25, 0.7);
         let noise_sigma = u(0.3, 2.0);
         let noise_chroma = u(0.2, 0.8);
         let sleeve = match u(0.0, 1.0) {
@@ -344,6 +356,8 @@ impl Appearance {
         rng2.set_stream(index);
         let background_rgb = kind.sample(&mut rng2);
         let noise_seed = rng2.random::<u64>();
+        let turn_deg = -30.0 + 60.0 * rng2.random::<f32>();
+        let tilt_deg = -12.0 + 24.0 * rng2.random::<f32>();
         let mut look = Appearance {
             ambient,
             light_dir,
@@ -361,6 +375,8 @@ impl Appearance {
             blur_sigma,
             noise_chroma,
             sleeve,
+            turn_deg,
+            tilt_deg,
             ..Appearance::database()
         };
         look.set_skin_rgb(skin_rgb);

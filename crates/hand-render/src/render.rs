@@ -3,8 +3,9 @@
 
 use std::cell::RefCell;
 
+use hand_model::geom::Frame3;
 use hand_model::{
-    HandPose, HandShape, PRIMITIVE_COUNT, PrimitiveShape, Segment, Skeleton, Vec3,
+    HandPose, HandShape, Mat3, PRIMITIVE_COUNT, PrimitiveShape, Segment, Skeleton, Vec3,
     forward_kinematics,
 };
 use rayon::prelude::*;
@@ -257,6 +258,18 @@ impl Renderer {
 
     /// Renders an already posed skeleton.
     pub fn render_skeleton_into(&self, sk: &Skeleton, look: &Appearance, out: &mut Frame) {
+        let turned;
+        let sk = if look.turn_deg != 0.0 || look.tilt_deg != 0.0 {
+            // Turn about the forearm's axis (Y through the wrist), then tilt about X.
+            let rot = Mat3::rot_x(look.tilt_deg).mul(&Mat3::rot_y(-look.turn_deg));
+            turned = sk.transformed(&Frame3 {
+                rot,
+                origin: Vec3::ZERO,
+            });
+            &turned
+        } else {
+            sk
+        };
         let (w, h) = (self.config.width, self.config.height);
         out.reset(w, h);
         let k = self.config.supersample.clamp(1, MAX_SUPERSAMPLE);

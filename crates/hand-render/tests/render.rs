@@ -565,11 +565,12 @@ fn photo_like_looks_stay_within_their_documented_ranges() {
         assert!((30.0..=200.0).contains(&l.shadow_distance_mm));
         assert!((6.0..=20.0).contains(&l.shadow_blur_mm));
         assert!((0.0..=0.35).contains(&l.vignette));
-        assert!((0.3..=0.9).contains(&l.blur_sigma));
+        assert!((0.25..=0.7).contains(&l.blur_sigma));
         assert!((0.3..=2.0).contains(&l.noise_sigma));
         assert!((0.2..=0.8).contains(&l.noise_chroma));
         assert!((0.85..=1.35).contains(&l.scale));
         assert!(l.rotation_deg.abs() <= 15.0 && !l.mirror);
+        assert!(l.turn_deg.abs() <= 30.0 && l.tilt_deg.abs() <= 12.0);
         if let Some(s) = l.sleeve {
             sleeves += 1;
             assert!((0.0..=130.0).contains(&s.start_mm));
@@ -672,4 +673,39 @@ fn colour_noise_keeps_the_grey_noise_and_colours_the_channels() {
     assert!((g - 3.0).abs() < 0.35, "grey sd {g}");
     let red_minus_green = sd(&|i| f.rgb[3 * i] as f32 - f.rgb[3 * i + 1] as f32);
     assert!(red_minus_green > 2.0, "{red_minus_green}");
+}
+
+#[test]
+fn turned_and_tilted_views_move_the_hand_as_documented() {
+    let r = renderer();
+    let mut look = Appearance::database();
+    let flat = r.render(&pose("paper"), &HandShape::default(), &look);
+    let mean_depth = |f: &Frame, ids: std::ops::RangeInclusive<u16>| {
+        let v: Vec<f32> = (0..f.prim.len())
+            .filter(|&i| ids.contains(&f.prim[i]))
+            .map(|i| f.depth[i])
+            .collect();
+        assert!(!v.is_empty(), "{ids:?} not in view");
+        v.iter().sum::<f32>() / v.len() as f32
+    };
+    // Turned by +40°: the thumb (9–11) comes nearer the camera than the little finger
+    // (21–23), much more than in the square-on view, and the hand shows narrower.
+    look.turn_deg = 40.0;
+    let turned = r.render(&pose("paper"), &HandShape::default(), &look);
+    assert!(turned.hand_pixels() < flat.hand_pixels() * 9 / 10);
+    let spread = |f: &Frame| mean_depth(f, 21..=23) - mean_depth(f, 9..=11);
+    assert!(
+        spread(&turned) > spread(&flat) + 30.0,
+        "{} {}",
+        spread(&turned),
+        spread(&flat)
+    );
+    look.turn_deg = -40.0;
+    let back = r.render(&pose("paper"), &HandShape::default(), &look);
+    assert!(spread(&back) < spread(&flat) - 30.0);
+    // Tilted by +20°: the middle finger (15–17) leans toward the camera.
+    look.turn_deg = 0.0;
+    look.tilt_deg = 20.0;
+    let tilted = r.render(&pose("paper"), &HandShape::default(), &look);
+    assert!(mean_depth(&tilted, 15..=17) < mean_depth(&flat, 15..=17) - 15.0);
 }
