@@ -329,8 +329,8 @@ fn contact_sheet(
                 for dy in 0..d {
                     for dx in 0..d {
                         let i = 3 * ((y * d + dy) * t.width + x * d + dx);
-                        for c in 0..3 {
-                            s[c] += t.rgb[i + c] as u32;
+                        for (c, v) in s.iter_mut().enumerate() {
+                            *v += t.rgb[i + c] as u32;
                         }
                     }
                 }

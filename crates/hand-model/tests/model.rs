@@ -468,7 +468,7 @@ proptest! {
 #[test]
 fn a_transformed_skeleton_moves_points_and_primitives_together() {
     let sk = forward_kinematics(&posture("ok"), &HandShape::default());
-    let f = hand_model::geom::Frame3 {
+    let f = geom::Frame3 {
         rot: Mat3::rot_y(30.0).mul(&Mat3::rot_x(-10.0)),
         origin: Vec3::new(5.0, -3.0, 2.0),
     };
