@@ -180,7 +180,8 @@ pub struct Masker {
     border: Vec<usize>,
     tmp: Vec<f32>,
     sorted: Vec<f32>,
-
+    /// The coarse mask dilated by one pixel: where the fine mask may hold object.
+    guide: Vec<u8>,
     comps: Components,
     stats: MaskStats,
     /// The last frame's background model, for the fine mask.
@@ -208,6 +209,7 @@ impl Masker {
             border: Vec::new(),
             tmp: Vec::new(),
             sorted: Vec::new(),
+            guide: Vec::new(),
             comps: Components::default(),
             stats: MaskStats::default(),
             model: None,
@@ -501,8 +503,10 @@ impl Masker {
     /// The fine mask: every pixel of the `size`×`size` square `square` (frame coordinates)
     /// classified with the last frame's background model and threshold, from the mean of
     /// four samples of the frame spread over the pixel's footprint (one when the footprint
-    /// is at most 1.5 frame pixels; nearest pixel each, the frame's edge repeated outside); rows from `cut_row` down (the forearm) are
-    /// background; the largest component is kept and small holes filled. Writes 255 for
+    /// is at most 1.5 frame pixels; nearest pixel each, the frame's edge repeated outside),
+    /// where the last coarse mask (as cut) dilated by one survey pixel allows object; rows
+    /// from `cut_row` down (the forearm) and everything else are background; the largest
+    /// component is kept and small holes filled. Writes 255 for
     /// object and 0 for background into `out`; returns the object's area in pixels.
     pub fn sample_square(
         &mut self,
@@ -564,12 +568,40 @@ impl Masker {
                 fixed(square.cy + sin * u0 + cos * v0),
             )
         };
+        // Only pixels near the coarse mask can be object: the coarse mask dilated by one
+        // survey pixel guides the sampling, and everything else is background unread.
+        let (sw, sh, blk) = (self.width, self.height, self.block as i64);
+        self.guide.clear();
+        self.guide.resize(sw * sh, 0);
+        for y in 0..sh {
+            for x in 0..sw {
+                if self.mask[y * sw + x] != 0 {
+                    for gy in y.saturating_sub(1)..(y + 2).min(sh) {
+                        for gx in x.saturating_sub(1)..(x + 2).min(sw) {
+                            self.guide[gy * sw + gx] = 1;
+                        }
+                    }
+                }
+            }
+        }
+        let guide = &self.guide;
+        let (smx, smy) = (sw as i64 - 1, sh as i64 - 1);
+        let maybe = |x: i64, y: i64| {
+            let gx = ((x >> 16) / blk).clamp(0, smx) as usize;
+            let gy = ((y >> 16) / blk).clamp(0, smy) as usize;
+            guide[gy * sw + gx] != 0
+        };
         match frame {
             FrameView::Grey(f) => {
                 let (data, stride) = (f.data(), f.stride());
                 for i in 0..last_row {
                     let (mut x, mut y) = start(i);
                     for o in &mut out[i * size..(i + 1) * size] {
+                        if !maybe(x, y) {
+                            x += ex;
+                            y += ey;
+                            continue;
+                        }
                         let mut sum = 0u32;
                         for &(dx, dy) in taps {
                             let (py, px) = at(x + dx, y + dy);
@@ -589,6 +621,11 @@ impl Masker {
                 for i in 0..last_row {
                     let (mut x, mut y) = start(i);
                     for o in &mut out[i * size..(i + 1) * size] {
+                        if !maybe(x, y) {
+                            x += ex;
+                            y += ey;
+                            continue;
+                        }
                         let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
                         for &(dx, dy) in taps {
                             let (py, px) = at(x + dx, y + dy);
