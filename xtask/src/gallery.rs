@@ -60,7 +60,8 @@ fn plain_photo_look() -> Appearance {
     look.set_background_rgb([222.0, 220.0, 214.0]);
     look.light_dir = [0.1, 0.3, 1.0];
     look.light_intensity = 1.05;
-    look.ambient = 0.6;
+    look.ambient = 0.45;
+    look.wrap = 0.4;
     look.shadow = 0.25;
     look.shadow_distance_mm = 120.0;
     look.shadow_blur_mm = 10.0;

@@ -79,6 +79,11 @@ pub struct Appearance {
     /// A sleeve over the forearm, if any.
     #[serde(default)]
     pub sleeve: Option<Sleeve>,
+    /// Wrapped diffuse light, 0–1: the Lambert term becomes `max(0, (n·l + wrap)/(1 + wrap))`,
+    /// so light reaches a little past the terminator, as it does in skin (light scattered
+    /// under the surface) and under the broad lights of a room. 0 = plain Lambert.
+    #[serde(default)]
+    pub wrap: f32,
     /// The hand and forearm turned about the forearm's long axis (the Y axis through the
     /// wrist centre), degrees: positive brings the thumb side toward the camera (a right
     /// hand's supination seen from the palm side), as people rarely hold the palm square on.
@@ -241,6 +246,7 @@ impl Appearance {
             sleeve: None,
             turn_deg: 0.0,
             tilt_deg: 0.0,
+            wrap: 0.0,
         }
     }
 
@@ -288,7 +294,7 @@ impl Appearance {
     /// - background: bright (paper, white wall) with probability 0.55, mid-grey 0.25, dark
     ///   0.2 ([`BackgroundKind`]), slightly tinted;
     /// - light: within ≈ 30° of the view axis, more often from above; intensity (exposure)
-    ///   0.85–1.15, ambient 0.35–0.6;
+    ///   0.85–1.15, ambient 0.35–0.6, wrap 0.2–0.6 (softer terminators, as skin shows);
     /// - shadow: darkening 0.05–0.3 on a plane 30–200 mm behind the hand, penumbra σ
     ///   6–20 mm;
     /// - vignetting 0–0.35 (none in a third of the looks), blur σ 0.25–0.7 px (lens and
@@ -358,6 +364,7 @@ impl Appearance {
         let noise_seed = rng2.random::<u64>();
         let turn_deg = -30.0 + 60.0 * rng2.random::<f32>();
         let tilt_deg = -12.0 + 24.0 * rng2.random::<f32>();
+        let wrap = 0.2 + 0.4 * rng2.random::<f32>();
         let mut look = Appearance {
             ambient,
             light_dir,
@@ -377,6 +384,7 @@ impl Appearance {
             sleeve,
             turn_deg,
             tilt_deg,
+            wrap,
             ..Appearance::database()
         };
         look.set_skin_rgb(skin_rgb);

@@ -594,7 +594,13 @@ fn trace(
         .sleeve
         .map(|s| (s.start_mm, s.rgb.map(|c| c * look.light_intensity)));
     let ambient = look.ambient;
-    let diffuse = 1.0 - look.ambient;
+    // Wrapped Lambert: max(0, (n·l + wrap) / (1 + wrap)); wrap 0 is plain Lambert.
+    let wrap = if look.wrap > 0.0 {
+        look.wrap.min(1.0)
+    } else {
+        0.0
+    };
+    let diffuse = (1.0 - look.ambient) / (1.0 + wrap);
     // The forearm's axis (from the wrist toward the elbow), for the sleeve.
     let wrist = sk.points[0];
     let fore_axis = match sk.primitives[0].shape {
@@ -660,7 +666,7 @@ fn trace(
                 if z > 0.0 && z < depth[i] {
                     depth[i] = z;
                     prim[i] = id as u16;
-                    let shade = ambient + diffuse * n.dot(light).max(0.0);
+                    let shade = ambient + diffuse * (n.dot(light) + wrap).max(0.0);
                     let albedo = match sleeved {
                         Some((start, cloth))
                             if (cam.eye + d * z - wrist).dot(fore_axis) >= start =>

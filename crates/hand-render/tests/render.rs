@@ -571,6 +571,7 @@ fn photo_like_looks_stay_within_their_documented_ranges() {
         assert!((0.85..=1.35).contains(&l.scale));
         assert!(l.rotation_deg.abs() <= 15.0 && !l.mirror);
         assert!(l.turn_deg.abs() <= 30.0 && l.tilt_deg.abs() <= 12.0);
+        assert!((0.2..=0.6).contains(&l.wrap));
         if let Some(s) = l.sleeve {
             sleeves += 1;
             assert!((0.0..=130.0).contains(&s.start_mm));
@@ -708,4 +709,32 @@ fn turned_and_tilted_views_move_the_hand_as_documented() {
     look.tilt_deg = 20.0;
     let tilted = r.render(&pose("paper"), &HandShape::default(), &look);
     assert!(mean_depth(&tilted, 15..=17) < mean_depth(&flat, 15..=17) - 15.0);
+}
+
+#[test]
+fn wrapped_light_softens_only_the_dark_side() {
+    let r = renderer();
+    let mut look = Appearance::database();
+    look.light_dir = [0.8, 0.0, 0.6];
+    let plain = r.render(&pose("paper"), &HandShape::default(), &look);
+    look.wrap = 0.5;
+    let wrapped = r.render(&pose("paper"), &HandShape::default(), &look);
+    assert_eq!(plain.prim, wrapped.prim);
+    let mut lighter = 0;
+    for i in 0..plain.grey.len() {
+        if plain.prim[i] == NO_PRIMITIVE {
+            assert_eq!(plain.grey[i], wrapped.grey[i]);
+            continue;
+        }
+        // (x + w)/(1 + w) ≥ x for x ≤ 1: never darker, equal where the light falls square on.
+        assert!(wrapped.grey[i] as i32 >= plain.grey[i] as i32 - 1);
+        if plain.grey[i] as f32 <= look.darkest_skin() + 0.5 {
+            // Beyond the terminator: wrapped light still reaches part of it.
+            lighter += (wrapped.grey[i] > plain.grey[i]) as usize;
+        }
+    }
+    assert!(lighter > 100, "{lighter}");
+    // The brightest pixel (the light square on) is the same.
+    let max = |f: &Frame| *f.grey.iter().max().unwrap() as i32;
+    assert!((max(&plain) - max(&wrapped)).abs() <= 1);
 }
