@@ -77,13 +77,16 @@ pub struct TrainArgs {
     /// No position correction (the paper's fixed placement).
     #[arg(long)]
     pub no_localise: bool,
-    /// Place frames by the object mask and the palm (hlac's segment stage) instead of the
-    /// localiser.
+    /// Place frames by the localiser (the bounding box of the object against the
+    /// background) instead of the object mask and the palm.
     #[arg(long)]
-    pub segment: bool,
-    /// With --segment: the mask stage's survey side (hlac::MaskConfig::survey_side).
+    pub localised: bool,
+    /// The mask stage's survey side (hlac::MaskConfig::survey_side).
     #[arg(long)]
     pub survey_side: Option<usize>,
+    /// Fraction of entries rendered as small colour photographs (hand_db::Sampling::photo_look).
+    #[arg(long, default_value_t = Sampling::default().photo_look)]
+    pub photo_look: f32,
     /// Position correction without undoing the in-plane rotation.
     #[arg(long)]
     pub no_derotate: bool,
@@ -166,15 +169,16 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
     }
     if args.no_localise {
         cfg.pipeline.localise = None;
+        cfg.pipeline.segment = None;
     }
-    if args.segment {
-        cfg.pipeline.localise = None;
-        let mut seg = hlac::SegmentConfig::default();
-        if let Some(side) = args.survey_side {
-            seg.mask.survey_side = side;
-        }
-        cfg.pipeline.segment = Some(seg);
+    if args.localised {
+        cfg.pipeline.segment = None;
+        cfg.pipeline.localise = Some(hlac::LocaliseConfig::default());
     }
+    if let (Some(side), Some(seg)) = (args.survey_side, cfg.pipeline.segment.as_mut()) {
+        seg.mask.survey_side = side;
+    }
+    cfg.sampling.photo_look = args.photo_look;
     cfg.progress = !args.quiet;
     Ok(cfg)
 }

@@ -131,8 +131,17 @@ pub struct SignDigitsArgs {
     /// half of its folder (its 4th and its 16th photo in name order).
     #[arg(long)]
     pub sheet: Option<PathBuf>,
+    /// Instead of photos, score this many synthetic photos of each digit (renders of the
+    /// digits' key postures on unseen individuals in photo-like looks: a stand-in that may
+    /// be tuned on, unlike the real photos).
+    #[arg(long, conflicts_with = "dir")]
+    pub synthetic: Option<usize>,
+    /// The seed of the synthetic photos.
+    #[arg(long, default_value_t = 1)]
+    pub synthetic_seed: u64,
     /// The photos: folders 0..9 (the digit) of images, or images named `digitN-...`.
-    pub dir: PathBuf,
+    #[arg(required_unless_present = "synthetic")]
+    pub dir: Option<PathBuf>,
 }
 
 /// Options of `copycat run`.

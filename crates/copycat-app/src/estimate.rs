@@ -159,12 +159,19 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
 /// Runs `copycat sign-digits`: the per-digit table and the four-finger score.
 pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
     let db = load(&args.db.db)?;
-    let photos = sign_digits::photos(&args.dir)
-        .with_context(|| format!("listing {}", args.dir.display()))?;
+    if let Some(n) = args.synthetic {
+        let score = sign_digits::synthetic_digits(&db, n, args.synthetic_seed)?;
+        print!("{}", score.report());
+        return Ok(());
+    }
+    let Some(dir) = &args.dir else {
+        anyhow::bail!("give a photo directory or --synthetic N");
+    };
+    let photos = sign_digits::photos(dir).with_context(|| format!("listing {}", dir.display()))?;
     if photos.is_empty() {
         anyhow::bail!(
             "no digit photos under {} (folders 0..9, or files named digitN-...)",
-            args.dir.display()
+            dir.display()
         );
     }
     let mut batch = Batch::new(db, args.overlay.as_deref(), args.sheet.is_some())?;

@@ -181,6 +181,92 @@ impl Score {
     }
 }
 
+/// Seed tags of the synthetic digit photos (the database and the held-out sequences use
+/// others).
+const TAG_DIGIT_INDIVIDUAL: u64 = 0x4449_4749_5449_4e44; // "DIGITIND"
+const TAG_DIGIT_LOOK: u64 = 0x4449_4749_544c_4f4b; // "DIGITLOK"
+const TAG_DIGIT_POSE: u64 = 0x4449_4749_5450_4f53; // "DIGITPOS"
+
+/// Largest per-joint offset (degrees, uniform in ±this) of a synthetic digit photo from its
+/// key posture.
+pub const DIGIT_JITTER_DEG: f32 = 8.0;
+
+/// Synthetic photographs of the sign-language digits, scored like the real ones: a CG
+/// stand-in for the photos that may be tuned on, since they are not the test set. Each
+/// digit's photos show its key postures (`asl_N` and its variants `asl_N_*`; `o` too for 0)
+/// with every joint offset by up to [`DIGIT_JITTER_DEG`], on individuals and in photo-like
+/// looks (`Appearance::photo_like`, `RenderConfig::photo`) that no database draws; a photo
+/// is right when the estimate's four-finger pattern is the truth's own.
+pub fn synthetic_digits(
+    db: &hand_db::Database,
+    per_digit: usize,
+    seed: u64,
+) -> Result<Score, crate::EvalError> {
+    use hand_model::{HandPose, HandShape, mix_seed};
+    use hand_render::{Appearance, RenderConfig, Renderer};
+    use rand::{Rng, SeedableRng};
+
+    let postures = hand_model::default_postures()
+        .map_err(|e| crate::EvalError::Options(format!("key postures: {e}")))?;
+    let renderer = Renderer::new(RenderConfig::photo());
+    let mut estimator = db.estimator(tracker::TrackerConfig::default())?;
+    let mut score = Score::default();
+    for digit in 0..10usize {
+        let base = format!("asl_{digit}");
+        let variants: Vec<&hand_model::KeyPosture> = postures
+            .iter()
+            .filter(|p| {
+                p.name == base
+                    || p.name.strip_prefix(&format!("{base}_")).is_some()
+                    || (digit == 0 && p.name == "o")
+            })
+            .collect();
+        if variants.is_empty() {
+            return Err(crate::EvalError::Options(format!("no key posture {base}")));
+        }
+        for k in 0..per_digit {
+            let item = (digit * per_digit + k) as u64;
+            let shape = HandShape::sample(mix_seed(seed, TAG_DIGIT_INDIVIDUAL, 0), item);
+            let mut rng =
+                rand_chacha::ChaCha8Rng::seed_from_u64(mix_seed(seed, TAG_DIGIT_POSE, item));
+            let mut angles = *variants[k % variants.len()].pose.angles();
+            for a in angles.iter_mut() {
+                *a += rng.random_range(-DIGIT_JITTER_DEG..=DIGIT_JITTER_DEG);
+            }
+            let pose = shape.limits().clamp(
+                &HandPose::from_degrees(angles)
+                    .map_err(|e| crate::EvalError::Options(e.to_string()))?,
+            );
+            let look = Appearance::photo_like(mix_seed(seed, TAG_DIGIT_LOOK, 0), item);
+            let frame = renderer.render(&pose, &shape, &look);
+            estimator.reset();
+            let r =
+                estimator.estimate(hlac::RgbView::new(&frame.rgb, frame.width, frame.height)?)?;
+            let truth = pattern(pose.angles());
+            let d = &mut score.per_digit[digit];
+            d.1 += 1;
+            let got = pattern(&r.angles);
+            if got == truth {
+                d.0 += 1;
+            } else {
+                let s = pattern_string(got);
+                match score
+                    .misses
+                    .iter_mut()
+                    .find(|(k, q, _)| *k == digit && *q == s)
+                {
+                    Some(m) => m.2 += 1,
+                    None => score.misses.push((digit, s, 1)),
+                }
+            }
+        }
+    }
+    score
+        .misses
+        .sort_by(|a, b| b.2.cmp(&a.2).then(a.0.cmp(&b.0)).then(a.1.cmp(&b.1)));
+    Ok(score)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,8 +9,9 @@ fn source(config: SyntheticConfig) -> SyntheticSource {
 
 #[test]
 fn trajectories_are_deterministic_smooth_within_limits_and_jump_sometimes() {
+    // Five sequences: a few dozen moves, of which about 30 % are jumps.
     let config = SyntheticConfig {
-        frames: 600,
+        frames: 1500,
         sequence_len: 300,
         jump_probability: 0.3,
         ..SyntheticConfig::default()
@@ -19,7 +20,7 @@ fn trajectories_are_deterministic_smooth_within_limits_and_jump_sometimes() {
     let mut b = source(config.clone());
     let mut jumps = 0;
     let mut prev: Option<[f32; 22]> = None;
-    for i in 0..600 {
+    for i in 0..1500 {
         let ta = a.truth_at(i).unwrap();
         let tb = b.truth_at(i).unwrap();
         assert_eq!(ta, tb);

@@ -9,8 +9,7 @@ use std::error::Error;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use hand_render::{Frame, RenderConfig, Renderer};
-use hlac::GrayView;
+use hand_render::Frame;
 use som_index::SearchScratch;
 
 fn main() -> Result<(), Box<dyn Error>> {
@@ -42,7 +41,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         );
     }
     let mut estimator = db.estimator(tracker::TrackerConfig::default())?;
-    let renderer = Renderer::new(RenderConfig::default());
+    let renderer = hand_db::EntryRenderer::default();
     let mut frame = Frame::new(0, 0);
     let mut q = vec![0.0f32; h.feature_dim];
     let mut s = SearchScratch::new();
@@ -56,12 +55,8 @@ fn main() -> Result<(), Box<dyn Error>> {
         })?;
         // The look a database entry of that seed and index would have.
         let look = hand_db::entry_look(seed, j as u64, &h.sampling);
-        renderer.render_into(&pose, &shape, &look, &mut frame);
-        q.copy_from_slice(estimator.query_features(GrayView::new(
-            &frame.grey,
-            frame.width,
-            frame.height,
-        )?)?);
+        let view = renderer.render(&pose, &shape, &look, &mut frame)?;
+        q.copy_from_slice(estimator.query_features(view)?);
         let t = Instant::now();
         let ex = index.search_exhaustive(&q, 1, &mut s)?[0];
         t_ex += t.elapsed().as_secs_f64();

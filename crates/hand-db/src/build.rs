@@ -4,14 +4,14 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use hand_model::KeyPosture;
-use hand_render::{Frame, RenderConfig, Renderer};
-use hlac::{FeaturePipeline, GrayView, PipelineConfig};
+use hand_render::Frame;
+use hlac::{FeaturePipeline, PipelineConfig};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use som_index::{FeatureRows, Index, IndexConfig, SampledBuildReport};
 
-use crate::sampling::{Sampling, entry_look, entry_pose, individual_shape};
+use crate::sampling::{EntryRenderer, Sampling, entry_look, entry_pose, individual_shape};
 use crate::{Database, DbError, DbHeader, FORMAT_VERSION, PAYLOAD_DIM, ProjectionSpec};
 use estimator::{FIT_ROWS, Projection, Regressor, RegressorConfig};
 
@@ -123,19 +123,18 @@ impl BuildConfig {
     }
 }
 
-/// The pipeline the database uses by default: hlac's paper defaults plus position
-/// correction, with the silhouette's contour only (no internal edges). Internal edges follow
-/// the shading, which changes with the light and the skin; over the learnt projection the
-/// silhouette alone is the more accurate on camera-like frames: on the default evaluation
-/// (three held-out seeds) the tracker's RMS went from 5.93 / 6.97 / 5.79° to 5.82 / 6.54 /
-/// 5.65°, and it skips the contour stage's edge detection (docs/accuracy.md).
+/// The pipeline the database uses by default: hlac's paper defaults placed by the object
+/// mask and the palm (colour where the frame has colour; the forearm cut at the wrist; the
+/// palm's size and orientation, not the bounding box's), with the silhouette's contour only
+/// (no internal edges: they follow the shading, which changes with the light and the skin;
+/// docs/accuracy.md).
 ///
 /// The silhouette thumbnail ([`hlac::ThumbnailConfig`]: coverage and shading on 16×16
 /// blocks, 512 values) follows the 1,600 HLAC counts. The counts see where the outline runs;
 /// the thumbnail sees how much of each block the hand covers and the pattern of its shading,
 /// which is where a finger folded over the palm shows.
 pub fn default_pipeline() -> PipelineConfig {
-    let mut p = PipelineConfig::localised();
+    let mut p = PipelineConfig::segmented();
     if let Some(c) = p.contour.as_mut() {
         c.internal_edges = false;
     }
@@ -191,7 +190,7 @@ pub fn peak_rss_kib() -> Option<u64> {
 }
 
 struct Worker {
-    renderer: Renderer,
+    renderer: EntryRenderer,
     frame: Frame,
     pipeline: FeaturePipeline,
 }
@@ -310,7 +309,7 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
             .try_for_each_init(
                 || -> Result<Worker, DbError> {
                     Ok(Worker {
-                        renderer: Renderer::new(RenderConfig::default()),
+                        renderer: EntryRenderer::default(),
                         frame: Frame::new(0, 0),
                         pipeline: FeaturePipeline::new(config.pipeline)?,
                     })
@@ -330,14 +329,13 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
                     )?;
                     let t1 = Instant::now();
                     let look = entry_look(config.seed, index, &config.sampling);
-                    w.renderer.render_into(
+                    let view = w.renderer.render(
                         &pose,
                         &shapes[individual as usize],
                         &look,
                         &mut w.frame,
-                    );
+                    )?;
                     let t2 = Instant::now();
-                    let view = GrayView::new(&w.frame.grey, w.frame.width, w.frame.height)?;
                     w.pipeline.features(view, f)?;
                     let t3 = Instant::now();
                     p.copy_from_slice(pose.angles());

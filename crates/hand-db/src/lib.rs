@@ -22,7 +22,8 @@ pub use build::{
 };
 pub use format::{FORMAT_VERSION, MAGIC, OLDEST_READABLE_VERSION};
 pub use sampling::{
-    MAX_INDIVIDUALS, MAX_JITTER_DEG, Sampling, entry_look, entry_pose, individual_shape, mix_seed,
+    EntryLook, EntryRenderer, MAX_INDIVIDUALS, MAX_JITTER_DEG, Sampling, entry_look, entry_pose,
+    individual_shape, mix_seed,
 };
 pub use spec::{ContourSpec, LocaliseSpec, PipelineSpec};
 /// The default [`BuildConfig::sample`]: up to this many entries the index is self-organised

@@ -14,6 +14,7 @@ use crate::DbError;
 const TAG_ENTRY: u64 = 0x4442_454e_5452_5900; // "DBENTRY"
 const TAG_INDIVIDUAL: u64 = 0x4442_494e_4449_5600; // "DBINDIV"
 const TAG_LOOK: u64 = 0x4442_4c4f_4f4b_0000; // "DBLOOK"
+const TAG_PHOTO: u64 = 0x4442_5048_4f54_4f00; // "DBPHOTO"
 
 pub use hand_model::mix_seed;
 
@@ -41,6 +42,14 @@ pub struct Sampling {
     /// in-plane rotation (which the position correction mostly undoes).
     #[serde(default)]
     pub varied_geometry: bool,
+    /// Fraction of entries rendered as a small colour photograph
+    /// (`Appearance::photo_like` in `RenderConfig::photo`: a 100×100 frame, the hand 61–97
+    /// px tall, skin tones from pale to dark, bright, mid-grey and dark backgrounds, soft
+    /// shadows, vignetting, blur, sleeves, the hand turned and tilted), before the
+    /// `varied_look` draw; the rest as before. Files written before this field existed
+    /// had none: it defaults to 0 there.
+    #[serde(default)]
+    pub photo_look: f32,
 }
 
 impl Default for Sampling {
@@ -52,6 +61,7 @@ impl Default for Sampling {
             jitter_deg: 0.0,
             varied_look: 1.0,
             varied_geometry: false,
+            photo_look: 0.5,
         }
     }
 }
@@ -98,6 +108,9 @@ impl Sampling {
         if !(0.0..=1.0).contains(&self.varied_look) {
             return bad("varied_look must lie in [0, 1]".into());
         }
+        if !(0.0..=1.0).contains(&self.photo_look) {
+            return bad("photo_look must lie in [0, 1]".into());
+        }
         Ok(())
     }
 }
@@ -107,25 +120,90 @@ pub fn individual_shape(seed: u64, individual: u32) -> HandShape {
     HandShape::sample(mix_seed(seed, TAG_INDIVIDUAL, 0), individual as u64)
 }
 
-/// The look entry `index` of a database built from `seed` is rendered with: the plain
-/// database look, or (for a `varied_look` fraction of entries) a camera-like one.
-pub fn entry_look(seed: u64, index: u64, sampling: &Sampling) -> Appearance {
-    let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, TAG_LOOK, index));
-    if rng.random::<f32>() >= sampling.varied_look {
-        return Appearance::database();
-    }
-    let look = Appearance::sample(mix_seed(seed, TAG_LOOK, u64::MAX), index);
-    if sampling.varied_geometry {
-        look
-    } else {
-        let plain = Appearance::database();
-        Appearance {
-            shift: plain.shift,
-            scale: plain.scale,
-            rotation_deg: plain.rotation_deg,
-            ..look
+/// How an entry is rendered: its look, and whether in the small photograph's framing
+/// (`RenderConfig::photo`) instead of the camera's (`RenderConfig::default`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EntryLook {
+    /// The look.
+    pub look: Appearance,
+    /// Rendered in `RenderConfig::photo`.
+    pub photo: bool,
+}
+
+/// Renders database entries: the camera's framing and the small photograph's, each as its
+/// look asks.
+#[derive(Debug)]
+pub struct EntryRenderer {
+    camera: hand_render::Renderer,
+    photo: hand_render::Renderer,
+}
+
+impl Default for EntryRenderer {
+    fn default() -> Self {
+        Self {
+            camera: hand_render::Renderer::new(hand_render::RenderConfig::default()),
+            photo: hand_render::Renderer::new(hand_render::RenderConfig::photo()),
         }
     }
+}
+
+impl EntryRenderer {
+    /// Renders `pose` of `shape` in `look` into `frame`, and returns the view the database's
+    /// pipeline reads: colour for a colour look (segmented in colour, as a colour camera's
+    /// frames are), grey for a grey one.
+    pub fn render<'f>(
+        &self,
+        pose: &HandPose,
+        shape: &HandShape,
+        look: &EntryLook,
+        frame: &'f mut hand_render::Frame,
+    ) -> Result<hlac::FrameView<'f>, DbError> {
+        let renderer = if look.photo {
+            &self.photo
+        } else {
+            &self.camera
+        };
+        renderer.render_into(pose, shape, &look.look, frame);
+        let (w, h) = (frame.width, frame.height);
+        Ok(if look.look.is_neutral() {
+            hlac::FrameView::Grey(hlac::GrayView::new(&frame.grey, w, h)?)
+        } else {
+            hlac::FrameView::Rgb(hlac::RgbView::new(&frame.rgb, w, h)?)
+        })
+    }
+}
+
+/// The look entry `index` of a database built from `seed` is rendered with: a small colour
+/// photograph (for a `photo_look` fraction of entries), or the plain database look, or (for
+/// a `varied_look` fraction of the rest) a camera-like one.
+pub fn entry_look(seed: u64, index: u64, sampling: &Sampling) -> EntryLook {
+    let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, TAG_LOOK, index));
+    // Drawn only when the fraction is set, so databases without photos keep their looks.
+    if sampling.photo_look > 0.0 && rng.random::<f32>() < sampling.photo_look {
+        return EntryLook {
+            look: Appearance::photo_like(mix_seed(seed, TAG_PHOTO, 0), index),
+            photo: true,
+        };
+    }
+    let plain = EntryLook {
+        look: Appearance::database(),
+        photo: false,
+    };
+    if rng.random::<f32>() >= sampling.varied_look {
+        return plain;
+    }
+    let look = Appearance::sample(mix_seed(seed, TAG_LOOK, u64::MAX), index);
+    let look = if sampling.varied_geometry {
+        look
+    } else {
+        Appearance {
+            shift: plain.look.shift,
+            scale: plain.look.scale,
+            rotation_deg: plain.look.rotation_deg,
+            ..look
+        }
+    };
+    EntryLook { look, photo: false }
 }
 
 /// The pose and individual of entry `index` of a database built from `seed`.

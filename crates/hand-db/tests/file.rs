@@ -200,47 +200,74 @@ fn invalid_build_options_are_errors() {
 fn entry_looks_are_deterministic_varied_and_old_headers_mean_plain() {
     use hand_db::{Sampling, entry_look};
     use hand_render::Appearance;
-    let varied = Sampling::default();
+    // Camera-like looks only (no photographs) first.
+    let varied = Sampling {
+        photo_look: 0.0,
+        ..Sampling::default()
+    };
     assert_eq!(varied.varied_look, 1.0);
-    let looks: Vec<Appearance> = (0..50).map(|i| entry_look(1, i, &varied)).collect();
+    let looks: Vec<Appearance> = (0..50).map(|i| entry_look(1, i, &varied).look).collect();
     // Deterministic per (seed, index), different between entries and between seeds.
-    assert_eq!(looks[7], entry_look(1, 7, &varied));
+    assert_eq!(looks[7], entry_look(1, 7, &varied).look);
     assert_ne!(looks[7], looks[8]);
-    assert_ne!(looks[7], entry_look(2, 7, &varied));
+    assert_ne!(looks[7], entry_look(2, 7, &varied).look);
     for l in &looks {
         assert!((170.0..=235.0).contains(&l.skin), "{l:?}");
         // Without varied_geometry the image-plane transform stays the plain one.
         assert_eq!((l.shift, l.scale, l.rotation_deg), ([0.0, 0.0], 1.0, 0.0));
     }
+    assert!((0..50).all(|i| !entry_look(1, i, &varied).photo));
     let geometric = Sampling {
         varied_geometry: true,
-        ..Sampling::default()
+        ..varied.clone()
     };
-    assert!((0..50).any(|i| entry_look(1, i, &geometric).rotation_deg != 0.0));
+    assert!((0..50).any(|i| entry_look(1, i, &geometric).look.rotation_deg != 0.0));
     // A fraction: about half the entries keep the plain look.
     let half = Sampling {
         varied_look: 0.5,
-        ..Sampling::default()
+        ..varied.clone()
     };
     let plain = (0..400)
-        .filter(|&i| entry_look(1, i, &half) == Appearance::database())
+        .filter(|&i| entry_look(1, i, &half).look == Appearance::database())
         .count();
     assert!((150..250).contains(&plain), "{plain} of 400 plain");
     let none = Sampling {
         varied_look: 0.0,
-        ..Sampling::default()
+        ..varied.clone()
     };
-    assert!((0..50).all(|i| entry_look(1, i, &none) == Appearance::database()));
-    // A header written before the field existed describes a plain-look database.
+    assert!((0..50).all(|i| entry_look(1, i, &none).look == Appearance::database()));
+    // The default: about half the entries are small colour photographs.
+    let default = Sampling::default();
+    let photos: Vec<u64> = (0..400)
+        .filter(|&i| entry_look(1, i, &default).photo)
+        .collect();
+    assert!(
+        (150..250).contains(&photos.len()),
+        "{} of 400 photos",
+        photos.len()
+    );
+    assert!(
+        photos
+            .iter()
+            .all(|&i| !entry_look(1, i, &default).look.is_neutral())
+    );
+    // A header written before the fields existed describes a plain-look database.
     let mut json = serde_json::to_value(&varied).unwrap();
     let obj = json.as_object_mut().unwrap();
     obj.remove("varied_look");
     obj.remove("varied_geometry");
+    obj.remove("photo_look");
     let old: Sampling = serde_json::from_value(json).unwrap();
-    assert_eq!((old.varied_look, old.varied_geometry), (0.0, false));
+    assert_eq!(
+        (old.varied_look, old.varied_geometry, old.photo_look),
+        (0.0, false, 0.0)
+    );
     // Out-of-range fractions are refused by the build.
     let mut c = small_config(10, 1);
     c.sampling.varied_look = 1.5;
+    assert!(matches!(hand_db::build(&c), Err(DbError::Config(_))));
+    let mut c = small_config(10, 1);
+    c.sampling.photo_look = -0.1;
     assert!(matches!(hand_db::build(&c), Err(DbError::Config(_))));
 }
 
@@ -253,16 +280,18 @@ fn query_of_entry(db: &Database, seed: u64, e: u64) -> Vec<f32> {
         hand_db::individual_shape(seed, k)
     })
     .unwrap();
-    let renderer = hand_render::Renderer::new(hand_render::RenderConfig::default());
-    let frame = renderer.render(
-        &pose,
-        &hand_db::individual_shape(seed, ind),
-        &hand_db::entry_look(seed, e, &h.sampling),
-    );
+    let renderer = hand_db::EntryRenderer::default();
+    let mut frame = hand_render::Frame::new(0, 0);
+    let view = renderer
+        .render(
+            &pose,
+            &hand_db::individual_shape(seed, ind),
+            &hand_db::entry_look(seed, e, &h.sampling),
+            &mut frame,
+        )
+        .unwrap();
     let mut est = db.estimator(tracker::TrackerConfig::default()).unwrap();
-    est.query_features(hlac::GrayView::new(&frame.grey, frame.width, frame.height).unwrap())
-        .unwrap()
-        .to_vec()
+    est.query_features(view).unwrap().to_vec()
 }
 
 #[test]

@@ -1,0 +1,948 @@
+//! A small convolutional network from the working image (the hand's mask, as hlac's segment
+//! stage normalises it) to the 22 joint angles: the learnt direct estimate that the tracker
+//! mixes with its neighbours' blend.
+//!
+//! The mask is pooled 2×2 to `side`×`side` (32), then three convolutions with ReLU
+//! (4×4 stride 2, 3×3 stride 2, 3×3 stride 2; zero padding 1) halve it three times to 4×4,
+//! a dense layer with ReLU and a linear one give the angles (in units of their training
+//! spread, added to their training mean). About 180,000 multiply-adds a frame, laid out so
+//! the innermost loop runs over output channels (contiguous, vectorised).
+//!
+//! [`Net::fit`] trains it on masks rendered from the project's own hand model only (Adam on
+//! the mean squared error, mini-batches, on-the-fly augmentation by small shifts, turns,
+//! scalings and boundary noise), from a seed, in `f32` with every sum in a fixed order:
+//! the same inputs and seed give the same bits whatever the thread count (batches are split
+//! into fixed groups whose gradients are summed in order).
+
+use rayon::prelude::*;
+
+use crate::ModelError;
+
+/// The network's layer sizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct NetShape {
+    /// Side of the working image the network reads (the pipeline's `size`, 64).
+    pub input: usize,
+    /// Output channels of the three convolutions.
+    pub channels: [usize; 3],
+    /// Units of the dense layer.
+    pub hidden: usize,
+    /// Outputs (22 angles).
+    pub outputs: usize,
+}
+
+impl Default for NetShape {
+    fn default() -> Self {
+        Self {
+            input: 64,
+            channels: [8, 16, 24],
+            hidden: 48,
+            outputs: 22,
+        }
+    }
+}
+
+impl NetShape {
+    /// Side after the 2×2 pooling.
+    fn pooled(&self) -> usize {
+        self.input / 2
+    }
+
+    /// The three convolutions: (kernel, input side, output side, input channels, output
+    /// channels).
+    fn convs(&self) -> [(usize, usize, usize, usize, usize); 3] {
+        let s0 = self.pooled();
+        let (s1, s2, s3) = (s0 / 2, s0 / 4, s0 / 8);
+        let [c1, c2, c3] = self.channels;
+        [(4, s0, s1, 1, c1), (3, s1, s2, c1, c2), (3, s2, s3, c2, c3)]
+    }
+
+    /// Values into the dense layer.
+    fn flat(&self) -> usize {
+        let s3 = self.pooled() / 8;
+        s3 * s3 * self.channels[2]
+    }
+
+    /// Number of parameters (weights and biases).
+    pub fn parameters(&self) -> usize {
+        let convs: usize = self
+            .convs()
+            .iter()
+            .map(|&(k, _, _, ci, co)| k * k * ci * co + co)
+            .sum();
+        convs + self.flat() * self.hidden + self.hidden + self.hidden * self.outputs + self.outputs
+    }
+
+    /// Checks the sizes: the input a multiple of 16 from 16 to 256, channels and units
+    /// from 1 to 256, outputs from 1 to 64.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        let bad = |m: String| Err(ModelError::Invalid(format!("network shape: {m}")));
+        if !(16..=256).contains(&self.input) || self.input % 16 != 0 {
+            return bad(format!(
+                "the input side must be a multiple of 16 in 16..=256, not {}",
+                self.input
+            ));
+        }
+        if self.channels.iter().any(|c| !(1..=256).contains(c)) || !(1..=256).contains(&self.hidden)
+        {
+            return bad(format!(
+                "channels {:?} and units {} must lie in 1..=256",
+                self.channels, self.hidden
+            ));
+        }
+        if !(1..=64).contains(&self.outputs) {
+            return bad(format!("outputs must lie in 1..=64, not {}", self.outputs));
+        }
+        Ok(())
+    }
+}
+
+/// How [`Net::fit`] trains.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct NetConfig {
+    /// Layer sizes.
+    pub shape: NetShape,
+    /// Passes over the training set.
+    pub epochs: usize,
+    /// Samples per step.
+    pub batch: usize,
+    /// Adam's step size at the start (it decays along a half cosine to a hundredth).
+    pub learning_rate: f32,
+    /// Seed of the initial weights, the order of the samples and the augmentation.
+    pub seed: u64,
+    /// Largest shift of an augmented mask, working-image pixels.
+    pub shift: f32,
+    /// Largest turn of an augmented mask, degrees.
+    pub turn_deg: f32,
+    /// Largest relative scaling of an augmented mask.
+    pub scale: f32,
+    /// Chance that a boundary pixel of an augmented mask flips.
+    pub boundary_noise: f32,
+}
+
+impl Default for NetConfig {
+    fn default() -> Self {
+        Self {
+            shape: NetShape::default(),
+            epochs: 12,
+            batch: 64,
+            learning_rate: 2e-3,
+            seed: 1,
+            shift: 2.0,
+            turn_deg: 6.0,
+            scale: 0.05,
+            boundary_noise: 0.15,
+        }
+    }
+}
+
+/// Samples whose gradients one task sums, in order: the batch is split into groups of this
+/// size whatever the thread count, and the groups' sums are added in order.
+const GROUP: usize = 8;
+
+/// Floor of an output's training spread, degrees: an angle that hardly varies in training
+/// is not magnified.
+const MIN_SPREAD: f32 = 5.0;
+
+/// The trained network.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Net {
+    shape: NetShape,
+    /// All parameters: per convolution its weights `[ky][kx][ci][co]` then biases `[co]`;
+    /// the dense layer's `[in][out]` then biases; the output layer's likewise.
+    params: Vec<f32>,
+    /// Per output: the training mean and spread the outputs are in units of.
+    mean: Vec<f32>,
+    spread: Vec<f32>,
+}
+
+/// Buffers of one forward pass (and of the backward pass in training).
+#[derive(Clone, Debug, Default)]
+pub struct NetScratch {
+    /// Activations: the pooled input, the three convolutions' outputs, the dense layer's,
+    /// the outputs.
+    act: [Vec<f32>; 6],
+    /// Gradients with respect to the same.
+    grad: [Vec<f32>; 6],
+    /// The augmented mask (training).
+    mask: Vec<u8>,
+}
+
+/// Offsets of each layer's weights and biases in the parameter vector.
+#[derive(Clone, Copy, Debug)]
+struct Layout {
+    conv: [(usize, usize); 3],
+    dense: (usize, usize),
+    out: (usize, usize),
+    total: usize,
+}
+
+fn layout(shape: &NetShape) -> Layout {
+    let mut at = 0;
+    let mut conv = [(0, 0); 3];
+    for (c, &(k, _, _, ci, co)) in conv.iter_mut().zip(&shape.convs()) {
+        *c = (at, at + k * k * ci * co);
+        at += k * k * ci * co + co;
+    }
+    let dense = (at, at + shape.flat() * shape.hidden);
+    at += shape.flat() * shape.hidden + shape.hidden;
+    let out = (at, at + shape.hidden * shape.outputs);
+    at += shape.hidden * shape.outputs + shape.outputs;
+    Layout {
+        conv,
+        dense,
+        out,
+        total: at,
+    }
+}
+
+impl Net {
+    /// The layer sizes.
+    pub fn shape(&self) -> &NetShape {
+        &self.shape
+    }
+
+    /// Outputs per frame.
+    pub fn outputs(&self) -> usize {
+        self.shape.outputs
+    }
+
+    /// The estimate for a working image (`input`² bytes, object non-zero) into `out`
+    /// (`outputs()` values).
+    pub fn predict(
+        &self,
+        working: &[u8],
+        out: &mut [f32],
+        scratch: &mut NetScratch,
+    ) -> Result<(), ModelError> {
+        let n = self.shape.input * self.shape.input;
+        if working.len() != n || out.len() != self.shape.outputs {
+            return Err(ModelError::Invalid(format!(
+                "network: got a {}-pixel image and room for {} outputs, it takes {n} and gives {}",
+                working.len(),
+                out.len(),
+                self.shape.outputs
+            )));
+        }
+        forward(&self.shape, &self.params, working, scratch);
+        for (((o, &y), &m), &s) in out
+            .iter_mut()
+            .zip(&scratch.act[5])
+            .zip(&self.mean)
+            .zip(&self.spread)
+        {
+            *o = m + s * y;
+        }
+        Ok(())
+    }
+
+    /// Trains a network on `masks` (`shape.input`² bytes each, object non-zero) and their
+    /// `targets` (`shape.outputs` values each).
+    pub fn fit(masks: &[u8], targets: &[f32], config: &NetConfig) -> Result<Net, ModelError> {
+        let shape = config.shape;
+        shape.validate()?;
+        let bad = |m: String| Err(ModelError::Invalid(format!("network fit: {m}")));
+        let n_px = shape.input * shape.input;
+        let n = masks.len() / n_px;
+        if n == 0 || masks.len() != n * n_px || targets.len() != n * shape.outputs {
+            return bad(format!(
+                "{} mask bytes and {} targets do not make whole samples of {n_px} and {}",
+                masks.len(),
+                targets.len(),
+                shape.outputs
+            ));
+        }
+        if targets.iter().any(|t| !t.is_finite()) {
+            return bad("a target is not finite".into());
+        }
+        if config.epochs == 0 || config.batch == 0 || config.batch > 1 << 16 {
+            return bad("epochs and batch must be at least 1 (batch at most 65536)".into());
+        }
+        if !(config.learning_rate > 0.0 && config.learning_rate < 1.0) {
+            return bad(format!(
+                "the learning rate must lie in (0, 1), not {}",
+                config.learning_rate
+            ));
+        }
+        // Output normalisation: every sum in order, in f64.
+        let k = shape.outputs;
+        let mut mean = vec![0f64; k];
+        for t in targets.chunks_exact(k) {
+            for (m, &v) in mean.iter_mut().zip(t) {
+                *m += f64::from(v);
+            }
+        }
+        mean.iter_mut().for_each(|m| *m /= n as f64);
+        let mut var = vec![0f64; k];
+        for t in targets.chunks_exact(k) {
+            for ((s, &v), &m) in var.iter_mut().zip(t).zip(&mean) {
+                *s += (f64::from(v) - m).powi(2);
+            }
+        }
+        let mean: Vec<f32> = mean.iter().map(|&m| m as f32).collect();
+        let spread: Vec<f32> = var
+            .iter()
+            .map(|&v| ((v / n as f64).sqrt() as f32).max(MIN_SPREAD))
+            .collect();
+        let goal: Vec<f32> = targets
+            .chunks_exact(k)
+            .flat_map(|t| {
+                t.iter()
+                    .zip(&mean)
+                    .zip(&spread)
+                    .map(|((&v, &m), &s)| (v - m) / s)
+            })
+            .collect();
+
+        let lay = layout(&shape);
+        let mut params = init_params(&shape, &lay, config.seed);
+        let (mut m1, mut m2) = (vec![0f32; lay.total], vec![0f32; lay.total]);
+        let steps_per_epoch = n.div_ceil(config.batch);
+        let total_steps = (steps_per_epoch * config.epochs) as f32;
+        let mut step = 0u64;
+        // β₁ᵗ and β₂ᵗ of Adam's bias correction, as running products.
+        let mut decay = (1f32, 1f32);
+        let mut order: Vec<usize> = (0..n).collect();
+        for epoch in 0..config.epochs {
+            shuffle(
+                &mut order,
+                copycat_base::splitmix64(config.seed ^ (epoch as u64 + 1) << 32),
+            );
+            for batch in order.chunks(config.batch) {
+                // Per group of samples, the summed gradient, in parallel; then in order.
+                let groups: Vec<Vec<f32>> = batch
+                    .par_chunks(GROUP)
+                    .enumerate()
+                    .map_init(NetScratch::default, |scratch, (g, items)| {
+                        let mut grad = vec![0f32; lay.total];
+                        for (j, &i) in items.iter().enumerate() {
+                            let salt = copycat_base::splitmix64(
+                                config.seed
+                                    ^ (step << 20)
+                                    ^ ((g * GROUP + j) as u64)
+                                    ^ 0xA5A5_0000_0000_0000,
+                            );
+                            augment(
+                                &masks[i * n_px..(i + 1) * n_px],
+                                shape.input,
+                                config,
+                                salt,
+                                &mut scratch.mask,
+                            );
+                            let mask = std::mem::take(&mut scratch.mask);
+                            forward(&shape, &params, &mask, scratch);
+                            backward(
+                                &shape,
+                                &lay,
+                                &params,
+                                &goal[i * k..(i + 1) * k],
+                                scratch,
+                                &mut grad,
+                            );
+                            scratch.mask = mask;
+                        }
+                        grad
+                    })
+                    .collect();
+                let mut grad = vec![0f32; lay.total];
+                for g in &groups {
+                    for (a, &b) in grad.iter_mut().zip(g) {
+                        *a += b;
+                    }
+                }
+                let scale = 1.0 / batch.len() as f32;
+                step += 1;
+                let progress = step as f32 / total_steps;
+                // libm's cosine: the same bits on every platform.
+                let lr = config.learning_rate
+                    * (0.01 + 0.99 * 0.5 * (1.0 + libm::cosf(std::f32::consts::PI * progress)));
+                decay.0 *= ADAM_B1;
+                decay.1 *= ADAM_B2;
+                adam(&mut params, &grad, scale, &mut m1, &mut m2, decay, lr);
+            }
+        }
+        Ok(Net {
+            shape,
+            params,
+            mean,
+            spread,
+        })
+    }
+
+    /// Little-endian image: magic, the shape (u32s), the output mean and spread, the
+    /// parameters (f32).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(64 + 4 * (self.params.len() + 2 * self.mean.len()));
+        out.extend_from_slice(NET_MAGIC);
+        let s = &self.shape;
+        for v in [
+            s.input,
+            s.channels[0],
+            s.channels[1],
+            s.channels[2],
+            s.hidden,
+            s.outputs,
+        ] {
+            out.extend_from_slice(&(v as u32).to_le_bytes());
+        }
+        for v in self.mean.iter().chain(&self.spread).chain(&self.params) {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out
+    }
+
+    /// Decodes [`Net::to_bytes`], checking the shape, the length and the values.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Net, ModelError> {
+        let bad = |m: String| ModelError::Invalid(format!("network section: {m}"));
+        if bytes.len() < NET_MAGIC.len() + 24 || &bytes[..NET_MAGIC.len()] != NET_MAGIC {
+            return Err(bad("not a copycat network (bad magic or too short)".into()));
+        }
+        let word = |i: usize| {
+            let at = NET_MAGIC.len() + 4 * i;
+            u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]) as usize
+        };
+        let shape = NetShape {
+            input: word(0),
+            channels: [word(1), word(2), word(3)],
+            hidden: word(4),
+            outputs: word(5),
+        };
+        shape.validate().map_err(|e| bad(e.to_string()))?;
+        let floats = 2 * shape.outputs + shape.parameters();
+        let body = &bytes[NET_MAGIC.len() + 24..];
+        if body.len() != 4 * floats {
+            return Err(bad(format!(
+                "the shape needs {} bytes of values, found {}",
+                4 * floats,
+                body.len()
+            )));
+        }
+        let vals: Vec<f32> = body
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        if let Some(i) = vals.iter().position(|v| !v.is_finite() || v.abs() > 1e6) {
+            return Err(bad(format!(
+                "value {i} is not a finite weight of reasonable size"
+            )));
+        }
+        let k = shape.outputs;
+        if vals[k..2 * k].iter().any(|&s| s <= 0.0) {
+            return Err(bad("an output spread is not positive".into()));
+        }
+        Ok(Net {
+            shape,
+            mean: vals[..k].to_vec(),
+            spread: vals[k..2 * k].to_vec(),
+            params: vals[2 * k..].to_vec(),
+        })
+    }
+}
+
+/// The first bytes of a network image.
+pub const NET_MAGIC: &[u8; 8] = b"CCNET001";
+
+/// He-initialised weights (uniform with the variance 2 / fan-in), zero biases.
+fn init_params(shape: &NetShape, lay: &Layout, seed: u64) -> Vec<f32> {
+    let mut p = vec![0f32; lay.total];
+    let mut state = copycat_base::splitmix64(seed ^ 0x4E45_5449_4E49_5400);
+    let mut uniform = |limit: f32| {
+        state = copycat_base::splitmix64(state);
+        // 24 random bits to [-1, 1).
+        ((state >> 40) as f32 / (1u64 << 23) as f32 - 1.0) * limit
+    };
+    for (&(k, _, _, ci, _), &(w0, w1)) in shape.convs().iter().zip(&lay.conv) {
+        let limit = (6.0 / (k * k * ci) as f32).sqrt();
+        p[w0..w1].iter_mut().for_each(|w| *w = uniform(limit));
+    }
+    let limit = (6.0 / shape.flat() as f32).sqrt();
+    p[lay.dense.0..lay.dense.1]
+        .iter_mut()
+        .for_each(|w| *w = uniform(limit));
+    let limit = (3.0 / shape.hidden as f32).sqrt();
+    p[lay.out.0..lay.out.1]
+        .iter_mut()
+        .for_each(|w| *w = uniform(limit));
+    p
+}
+
+/// Fisher–Yates with splitmix64.
+fn shuffle(v: &mut [usize], seed: u64) {
+    let mut state = seed;
+    for i in (1..v.len()).rev() {
+        state = copycat_base::splitmix64(state);
+        let j = (state % (i as u64 + 1)) as usize;
+        v.swap(i, j);
+    }
+}
+
+/// Adam's decay rates of the gradient's first and second moments.
+const ADAM_B1: f32 = 0.9;
+const ADAM_B2: f32 = 0.999;
+
+/// One Adam step on the summed gradient times `scale`; `decay` holds β₁ᵗ and β₂ᵗ.
+fn adam(
+    p: &mut [f32],
+    g: &[f32],
+    scale: f32,
+    m1: &mut [f32],
+    m2: &mut [f32],
+    decay: (f32, f32),
+    lr: f32,
+) {
+    const EPS: f32 = 1e-8;
+    let (c1, c2) = (1.0 - decay.0, 1.0 - decay.1);
+    for (((w, &gr), a), b) in p.iter_mut().zip(g).zip(m1.iter_mut()).zip(m2.iter_mut()) {
+        let gr = gr * scale;
+        *a = ADAM_B1 * *a + (1.0 - ADAM_B1) * gr;
+        *b = ADAM_B2 * *b + (1.0 - ADAM_B2) * gr * gr;
+        *w -= lr * (*a / c1) / ((*b / c2).sqrt() + EPS);
+    }
+}
+
+/// The augmented copy of a mask: turned, scaled and shifted about the centre (nearest
+/// pixel, outside is background), then boundary pixels flipped at random.
+fn augment(src: &[u8], side: usize, c: &NetConfig, seed: u64, out: &mut Vec<u8>) {
+    let mut state = seed;
+    let mut u = || {
+        state = copycat_base::splitmix64(state);
+        (state >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let turn = (2.0 * u() - 1.0) * c.turn_deg.to_radians();
+    let zoom = 1.0 + (2.0 * u() - 1.0) * c.scale;
+    let (dx, dy) = ((2.0 * u() - 1.0) * c.shift, (2.0 * u() - 1.0) * c.shift);
+    let (s, co) = (libm::sinf(turn) / zoom, libm::cosf(turn) / zoom);
+    let h = side as f32 / 2.0;
+    out.clear();
+    out.resize(side * side, 0);
+    for y in 0..side {
+        for x in 0..side {
+            let (px, py) = (x as f32 + 0.5 - h - dx, y as f32 + 0.5 - h - dy);
+            let (sx, sy) = (co * px + s * py + h, -s * px + co * py + h);
+            if sx >= 0.0 && sy >= 0.0 && (sx as usize) < side && (sy as usize) < side {
+                out[y * side + x] = u8::from(src[sy as usize * side + sx as usize] != 0);
+            }
+        }
+    }
+    if c.boundary_noise > 0.0 {
+        let orig = out.clone();
+        for y in 1..side - 1 {
+            for x in 1..side - 1 {
+                let i = y * side + x;
+                let v = orig[i];
+                let edge = orig[i - 1] != v
+                    || orig[i + 1] != v
+                    || orig[i - side] != v
+                    || orig[i + side] != v;
+                if edge && u() < c.boundary_noise {
+                    out[i] = 1 - v;
+                }
+            }
+        }
+    }
+}
+
+/// The forward pass: activations into `s.act`.
+fn forward(shape: &NetShape, p: &[f32], mask: &[u8], s: &mut NetScratch) {
+    let lay = layout(shape);
+    let side = shape.input;
+    let s0 = shape.pooled();
+    // 2×2 pooling of the mask to [-0.5, 0.5].
+    let a0 = &mut s.act[0];
+    a0.clear();
+    a0.resize(s0 * s0, 0.0);
+    for y in 0..s0 {
+        for x in 0..s0 {
+            let i = 2 * y * side + 2 * x;
+            let on = u32::from(mask[i] != 0)
+                + u32::from(mask[i + 1] != 0)
+                + u32::from(mask[i + side] != 0)
+                + u32::from(mask[i + side + 1] != 0);
+            a0[y * s0 + x] = on as f32 * 0.25 - 0.5;
+        }
+    }
+    for (l, (&(k, si, so, ci, co), &(w0, b0))) in shape.convs().iter().zip(&lay.conv).enumerate() {
+        let (input, output) = split_pair(&mut s.act, l);
+        conv_forward(
+            input,
+            output,
+            &p[w0..b0],
+            &p[b0..b0 + co],
+            k,
+            si,
+            so,
+            ci,
+            co,
+        );
+        output.iter_mut().for_each(|v| *v = v.max(0.0));
+    }
+    let (input, output) = split_pair(&mut s.act, 3);
+    dense_forward(
+        input,
+        output,
+        &p[lay.dense.0..lay.dense.1],
+        &p[lay.dense.1..lay.dense.1 + shape.hidden],
+        shape.flat(),
+        shape.hidden,
+    );
+    output.iter_mut().for_each(|v| *v = v.max(0.0));
+    let (input, output) = split_pair(&mut s.act, 4);
+    dense_forward(
+        input,
+        output,
+        &p[lay.out.0..lay.out.1],
+        &p[lay.out.1..lay.out.1 + shape.outputs],
+        shape.hidden,
+        shape.outputs,
+    );
+}
+
+/// Layer `l`'s input and output activations.
+fn split_pair(act: &mut [Vec<f32>; 6], l: usize) -> (&[f32], &mut Vec<f32>) {
+    let (a, b) = act.split_at_mut(l + 1);
+    (&a[l], &mut b[0])
+}
+
+/// A convolution with zero padding 1 and stride 2, channels last: output `[y][x][co]`.
+#[allow(clippy::too_many_arguments)]
+fn conv_forward(
+    input: &[f32],
+    out: &mut Vec<f32>,
+    w: &[f32],
+    b: &[f32],
+    k: usize,
+    si: usize,
+    so: usize,
+    ci: usize,
+    co: usize,
+) {
+    out.clear();
+    out.resize(so * so * co, 0.0);
+    for oy in 0..so {
+        for ox in 0..so {
+            let o = &mut out[(oy * so + ox) * co..(oy * so + ox + 1) * co];
+            o.copy_from_slice(b);
+            for ky in 0..k {
+                let iy = (2 * oy + ky) as isize - 1;
+                if iy < 0 || iy as usize >= si {
+                    continue;
+                }
+                for kx in 0..k {
+                    let ix = (2 * ox + kx) as isize - 1;
+                    if ix < 0 || ix as usize >= si {
+                        continue;
+                    }
+                    let src = &input[(iy as usize * si + ix as usize) * ci..][..ci];
+                    let wk = &w[(ky * k + kx) * ci * co..][..ci * co];
+                    for (c, &v) in src.iter().enumerate() {
+                        if v == 0.0 {
+                            continue;
+                        }
+                        for (oo, &ww) in o.iter_mut().zip(&wk[c * co..(c + 1) * co]) {
+                            *oo += v * ww;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A dense layer: `out[j] = b[j] + Σ_i in[i] · w[i][j]`.
+fn dense_forward(
+    input: &[f32],
+    out: &mut Vec<f32>,
+    w: &[f32],
+    b: &[f32],
+    n_in: usize,
+    n_out: usize,
+) {
+    out.clear();
+    out.extend_from_slice(&b[..n_out]);
+    for (i, &v) in input[..n_in].iter().enumerate() {
+        if v == 0.0 {
+            continue;
+        }
+        for (o, &ww) in out.iter_mut().zip(&w[i * n_out..(i + 1) * n_out]) {
+            *o += v * ww;
+        }
+    }
+}
+
+/// The backward pass of one sample against its normalised `goal`, adding the parameter
+/// gradients of half the squared error into `grad`.
+fn backward(
+    shape: &NetShape,
+    lay: &Layout,
+    p: &[f32],
+    goal: &[f32],
+    s: &mut NetScratch,
+    grad: &mut [f32],
+) {
+    // Output: d(½‖y − goal‖²)/dy.
+    let n_out = shape.outputs;
+    let g5 = &mut s.grad[5];
+    g5.clear();
+    g5.extend(s.act[5].iter().zip(goal).map(|(y, t)| y - t));
+    // Output layer.
+    dense_backward(
+        &s.act[4],
+        &s.grad[5].clone(),
+        &mut s.grad[4],
+        &p[lay.out.0..lay.out.1],
+        grad,
+        lay.out,
+        shape.hidden,
+        n_out,
+    );
+    relu_backward(&s.act[4], &mut s.grad[4]);
+    let g4 = s.grad[4].clone();
+    dense_backward(
+        &s.act[3],
+        &g4,
+        &mut s.grad[3],
+        &p[lay.dense.0..lay.dense.1],
+        grad,
+        lay.dense,
+        shape.flat(),
+        shape.hidden,
+    );
+    for (l, (&(k, si, so, ci, co), &(w0, b0))) in
+        shape.convs().iter().zip(&lay.conv).enumerate().rev()
+    {
+        relu_backward(&s.act[l + 1], &mut s.grad[l + 1]);
+        let g_out = s.grad[l + 1].clone();
+        let (input, g_in) = (&s.act[l], &mut s.grad[l]);
+        conv_backward(
+            input,
+            &g_out,
+            g_in,
+            &p[w0..b0],
+            grad,
+            (w0, b0),
+            k,
+            si,
+            so,
+            ci,
+            co,
+            l > 0,
+        );
+    }
+}
+
+fn relu_backward(act: &[f32], g: &mut [f32]) {
+    for (gv, &a) in g.iter_mut().zip(act) {
+        if a <= 0.0 {
+            *gv = 0.0;
+        }
+    }
+}
+
+/// Gradients of a dense layer: parameters into `grad` at `(w0, b0)`, input into `g_in`.
+#[allow(clippy::too_many_arguments)]
+fn dense_backward(
+    input: &[f32],
+    g_out: &[f32],
+    g_in: &mut Vec<f32>,
+    w: &[f32],
+    grad: &mut [f32],
+    (w0, b0): (usize, usize),
+    n_in: usize,
+    n_out: usize,
+) {
+    for (gb, &g) in grad[b0..b0 + n_out].iter_mut().zip(g_out) {
+        *gb += g;
+    }
+    g_in.clear();
+    g_in.resize(n_in, 0.0);
+    for i in 0..n_in {
+        let row = &w[i * n_out..(i + 1) * n_out];
+        let gw = &mut grad[w0 + i * n_out..w0 + (i + 1) * n_out];
+        let v = input[i];
+        let mut acc = 0f32;
+        for ((gwj, &wj), &g) in gw.iter_mut().zip(row).zip(g_out) {
+            *gwj += v * g;
+            acc += wj * g;
+        }
+        g_in[i] = acc;
+    }
+}
+
+/// Gradients of a convolution (stride 2, padding 1): parameters into `grad`, and the input
+/// gradient into `g_in` when `need_input`.
+#[allow(clippy::too_many_arguments)]
+fn conv_backward(
+    input: &[f32],
+    g_out: &[f32],
+    g_in: &mut Vec<f32>,
+    w: &[f32],
+    grad: &mut [f32],
+    (w0, b0): (usize, usize),
+    k: usize,
+    si: usize,
+    so: usize,
+    ci: usize,
+    co: usize,
+    need_input: bool,
+) {
+    g_in.clear();
+    g_in.resize(si * si * ci, 0.0);
+    for oy in 0..so {
+        for ox in 0..so {
+            let go = &g_out[(oy * so + ox) * co..(oy * so + ox + 1) * co];
+            if go.iter().all(|&g| g == 0.0) {
+                continue;
+            }
+            for (gb, &g) in grad[b0..b0 + co].iter_mut().zip(go) {
+                *gb += g;
+            }
+            for ky in 0..k {
+                let iy = (2 * oy + ky) as isize - 1;
+                if iy < 0 || iy as usize >= si {
+                    continue;
+                }
+                for kx in 0..k {
+                    let ix = (2 * ox + kx) as isize - 1;
+                    if ix < 0 || ix as usize >= si {
+                        continue;
+                    }
+                    let at = (iy as usize * si + ix as usize) * ci;
+                    let wk = (ky * k + kx) * ci * co;
+                    for c in 0..ci {
+                        let v = input[at + c];
+                        let row = &w[wk + c * co..wk + (c + 1) * co];
+                        let gw = &mut grad[w0 + wk + c * co..w0 + wk + (c + 1) * co];
+                        let mut acc = 0f32;
+                        for ((gwj, &wj), &g) in gw.iter_mut().zip(row).zip(go) {
+                            *gwj += v * g;
+                            acc += wj * g;
+                        }
+                        if need_input {
+                            g_in[at + c] += acc;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny() -> NetShape {
+        NetShape {
+            input: 16,
+            channels: [2, 3, 4],
+            hidden: 5,
+            outputs: 2,
+        }
+    }
+
+    fn blob(side: usize, r: f32) -> Vec<u8> {
+        let h = side as f32 / 2.0;
+        (0..side * side)
+            .map(|i| {
+                let (x, y) = ((i % side) as f32 + 0.5 - h, (i / side) as f32 + 0.5 - h);
+                u8::from(x * x + y * y <= r * r)
+            })
+            .collect()
+    }
+
+    /// The loss on one sample for the parameter vector `p`.
+    fn loss(shape: &NetShape, p: &[f32], mask: &[u8], goal: &[f32]) -> f64 {
+        let mut s = NetScratch::default();
+        forward(shape, p, mask, &mut s);
+        s.act[5]
+            .iter()
+            .zip(goal)
+            .map(|(y, t)| 0.5 * f64::from(y - t).powi(2))
+            .sum()
+    }
+
+    #[test]
+    fn gradients_match_finite_differences() {
+        let shape = tiny();
+        let lay = layout(&shape);
+        assert_eq!(lay.total, shape.parameters());
+        let p = init_params(&shape, &lay, 3);
+        let mask = blob(16, 5.0);
+        let goal = [0.7f32, -0.3];
+        let mut s = NetScratch::default();
+        forward(&shape, &p, &mask, &mut s);
+        let mut grad = vec![0f32; lay.total];
+        backward(&shape, &lay, &p, &goal, &mut s, &mut grad);
+        let mut checked = 0;
+        for i in (0..lay.total).step_by(7) {
+            let h = 1e-2f32;
+            let (mut up, mut down) = (p.clone(), p.clone());
+            up[i] += h;
+            down[i] -= h;
+            let fd = (loss(&shape, &up, &mask, &goal) - loss(&shape, &down, &mask, &goal))
+                / (2.0 * f64::from(h));
+            let g = f64::from(grad[i]);
+            // ReLU kinks make a few finite differences straddle a corner: compare loosely.
+            if (fd - g).abs() > 2e-3 + 0.05 * g.abs().max(fd.abs()) {
+                panic!("parameter {i}: backward {g}, finite difference {fd}");
+            }
+            checked += 1;
+        }
+        assert!(checked > 20);
+    }
+
+    #[test]
+    fn it_learns_a_size_and_the_bits_do_not_depend_on_the_threads() {
+        // Discs of radius 2..7 px; the target is the radius.
+        let shape = NetShape {
+            outputs: 1,
+            ..tiny()
+        };
+        let radii: Vec<f32> = (0..48).map(|i| 2.0 + (i % 12) as f32 * 0.45).collect();
+        let masks: Vec<u8> = radii.iter().flat_map(|&r| blob(16, r)).collect();
+        let config = NetConfig {
+            shape,
+            epochs: 60,
+            batch: 16,
+            learning_rate: 1e-2,
+            shift: 0.0,
+            turn_deg: 0.0,
+            scale: 0.0,
+            boundary_noise: 0.0,
+            seed: 5,
+        };
+        let fit = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| Net::fit(&masks, &radii, &config).unwrap())
+        };
+        let net = fit(1);
+        assert_eq!(net.to_bytes(), fit(3).to_bytes());
+        let mut s = NetScratch::default();
+        let mut err = 0f32;
+        for (i, &r) in radii.iter().enumerate() {
+            let mut out = [0f32];
+            net.predict(&masks[i * 256..(i + 1) * 256], &mut out, &mut s)
+                .unwrap();
+            err += (out[0] - r).abs();
+        }
+        let mae = err / radii.len() as f32;
+        // Predicting the mean would err by about 1.4 px.
+        assert!(mae < 0.6, "mean error {mae} px");
+        // The file image round-trips and damage is refused.
+        let bytes = net.to_bytes();
+        assert_eq!(Net::from_bytes(&bytes).unwrap(), net);
+        assert!(Net::from_bytes(&bytes[..bytes.len() - 4]).is_err());
+        let mut bad = bytes.clone();
+        bad[0] = b'X';
+        assert!(Net::from_bytes(&bad).is_err());
+        let mut nan = bytes.clone();
+        let at = nan.len() - 4;
+        nan[at..].copy_from_slice(&f32::NAN.to_le_bytes());
+        assert!(Net::from_bytes(&nan).is_err());
+        let mut out = [0f32; 2];
+        assert!(net.predict(&masks[..256], &mut out, &mut s).is_err());
+    }
+}
