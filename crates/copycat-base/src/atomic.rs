@@ -2,10 +2,15 @@
 //! synced, then renamed over the target, and the directory is synced. A reader (or a crash)
 //! sees the old file or the new one, never a partial one; a failed write removes its
 //! temporary file and leaves the target as it was. No directory is created.
+//!
+//! An interrupt ends a process without running destructors, so the temporary files being
+//! written are also listed here: an application's Ctrl-C handler calls
+//! [`remove_temporaries`] before it exits, and no temporary file outlives the process.
 
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Buffer of the writer behind [`AtomicFile`]: large writes (databases of hundreds of MB)
@@ -15,6 +20,31 @@ const BUFFER: usize = 1 << 20;
 /// Temporary files made by this process so far (part of each temporary name, so two writes
 /// of one target from two threads do not collide).
 static SERIAL: AtomicU64 = AtomicU64::new(0);
+
+/// The temporary files being written now (created, not yet committed or dropped).
+static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn live() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    // A panic while holding the list leaves it usable: it is a plain list of paths.
+    LIVE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn forget(tmp: &Path) {
+    let mut l = live();
+    if let Some(i) = l.iter().position(|p| p == tmp) {
+        l.swap_remove(i);
+    }
+}
+
+/// Removes every temporary file this process is writing (for a Ctrl-C or termination
+/// handler that is about to exit: the targets stay as they were). Returns how many were
+/// removed. A write still going on afterwards fails at its commit.
+pub fn remove_temporaries() -> usize {
+    let mut l = live();
+    let n = l.iter().filter(|p| std::fs::remove_file(p).is_ok()).count();
+    l.clear();
+    n
+}
 
 /// A file being written in place of `target`: [`commit`](Self::commit) moves it there;
 /// dropping it uncommitted removes it.
@@ -42,6 +72,7 @@ impl AtomicFile {
             SERIAL.fetch_add(1, Ordering::Relaxed)
         ));
         let file = File::options().write(true).create_new(true).open(&tmp)?;
+        live().push(tmp.clone());
         Ok(Self {
             out: Some(BufWriter::with_capacity(BUFFER, file)),
             tmp,
@@ -60,6 +91,7 @@ impl AtomicFile {
         if result.is_err() {
             let _ = std::fs::remove_file(&self.tmp);
         }
+        forget(&self.tmp);
         result
     }
 
@@ -105,6 +137,7 @@ impl Drop for AtomicFile {
     fn drop(&mut self) {
         if self.out.take().is_some() {
             let _ = std::fs::remove_file(&self.tmp);
+            forget(&self.tmp);
         }
     }
 }
@@ -179,6 +212,46 @@ mod tests {
         f.write_all(b"abandoned").unwrap();
         drop(f);
         assert!(entries(dir.path()).is_empty());
+    }
+
+    /// A write that fails after any number of bytes (a full disk, an interrupted write)
+    /// leaves the old file and nothing else.
+    #[test]
+    fn a_failure_at_any_point_of_the_write_leaves_no_temporary() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("db.bin");
+        std::fs::write(&path, b"previous").unwrap();
+        let data: Vec<u8> = (0..=255u8).cycle().take(3 << 20).collect();
+        for cut in [
+            0,
+            1,
+            4095,
+            4096,
+            BUFFER - 1,
+            BUFFER,
+            BUFFER + 1,
+            data.len() - 1,
+        ] {
+            let err = write_atomic_with(&path, |w| {
+                w.write_all(&data[..cut])?;
+                Err(io::Error::other("interrupted"))
+            })
+            .unwrap_err();
+            assert_eq!(err.to_string(), "interrupted");
+            assert_eq!(std::fs::read(&path).unwrap(), b"previous", "cut at {cut}");
+            assert_eq!(entries(dir.path()), ["db.bin"], "cut at {cut}");
+        }
+    }
+
+    #[test]
+    fn a_failed_rename_removes_the_temporary() {
+        let dir = tempfile::tempdir().unwrap();
+        // A non-empty directory where the file should go: the rename fails.
+        let path = dir.path().join("taken");
+        std::fs::create_dir(&path).unwrap();
+        std::fs::write(path.join("inside"), b"x").unwrap();
+        assert!(write_atomic(&path, b"data").is_err());
+        assert_eq!(entries(dir.path()), ["taken"]);
     }
 
     #[test]
