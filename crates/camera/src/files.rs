@@ -70,17 +70,52 @@ fn is_image(path: &Path) -> bool {
         .unwrap_or(false)
 }
 
-/// Reads one image file into `frame`: RGB when the image has colour, grey otherwise.
+/// Largest image file read, bytes.
+pub const MAX_IMAGE_FILE: u64 = 256 << 20;
+/// Largest image side decoded, pixels (a header may claim any size).
+pub const MAX_IMAGE_SIDE: u32 = 16_384;
+/// Most memory one decode may take, bytes.
+pub const MAX_IMAGE_ALLOC: u64 = 1 << 30;
+
+/// Reads one image file into `frame`: RGB when the image has colour, grey otherwise. The
+/// file must be a regular file of at most [`MAX_IMAGE_FILE`] bytes whose first bytes name
+/// a known format, and its header may claim at most [`MAX_IMAGE_SIDE`] pixels a side: all
+/// checked before the image is decoded.
 pub fn read_image(path: &Path, frame: &mut Frame) -> Result<(), CameraError> {
     let err = |message: String| CameraError::Image {
         path: path.to_path_buf(),
         message,
     };
-    let reader = image::ImageReader::open(path)
-        .map_err(|e| err(e.to_string()))?
+    let meta = std::fs::metadata(path).map_err(|e| err(e.to_string()))?;
+    if !meta.is_file() {
+        return Err(err(
+            "not a regular file (a device, FIFO or directory)".into()
+        ));
+    }
+    if meta.len() > MAX_IMAGE_FILE {
+        return Err(err(format!(
+            "{} bytes, more than the {MAX_IMAGE_FILE} an image may have",
+            meta.len()
+        )));
+    }
+    let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
+    decode_image(&bytes, frame).map_err(err)
+}
+
+/// Decodes an image file's bytes into `frame` (see [`read_image`]); the message says why not.
+pub fn decode_image(bytes: &[u8], frame: &mut Frame) -> Result<(), String> {
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
-        .map_err(|e| err(e.to_string()))?;
-    let img = reader.decode().map_err(|e| err(e.to_string()))?;
+        .map_err(|e| e.to_string())?;
+    if reader.format().is_none() {
+        return Err("not an image of a known format (PNG, JPEG, PGM/PPM, ...)".into());
+    }
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_IMAGE_SIDE);
+    limits.max_image_height = Some(MAX_IMAGE_SIDE);
+    limits.max_alloc = Some(MAX_IMAGE_ALLOC);
+    reader.limits(limits);
+    let img = reader.decode().map_err(|e| e.to_string())?;
     if img.color().has_color() {
         let rgb = img.into_rgb8();
         let (w, h) = rgb.dimensions();

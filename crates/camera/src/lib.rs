@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use hlac::{FrameView, GrayView, RgbView};
 
-pub use files::{ImageFiles, read_image};
+pub use files::{ImageFiles, MAX_IMAGE_FILE, MAX_IMAGE_SIDE, decode_image, read_image};
 #[cfg(feature = "v4l")]
 pub use v4l_source::V4lCamera;
 pub use yuv::{yuv_to_rgb, yuyv_to_rgb};

@@ -79,10 +79,12 @@ struct FileRepr {
 
 /// Reads and validates a posture file; errors name the file and line.
 pub fn load_postures(path: &Path) -> Result<Vec<KeyPosture>, PostureFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| PostureFileError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
+    // A regular file of bounded size: a device or FIFO is refused before anything is read.
+    let text = copycat_base::read_to_string_bounded(path, copycat_base::files::MAX_CONFIG_FILE)
+        .map_err(|source| PostureFileError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
     parse_postures(&text, &path.display().to_string())
 }
 

@@ -5,8 +5,7 @@
 //! `CAN_ERR_FLAG | class` with 8 digits, remote frames as `123#R` (or `123#R4` with a length).
 
 use std::fmt::Write as _;
-use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufRead, BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -167,33 +166,68 @@ pub fn parse_line(line: &str) -> Result<LogEntry, String> {
     })
 }
 
-/// Reads a whole log file.
+/// Longest line of a candump log (a real one is under 60 bytes): a file without line
+/// breaks is refused at this length, not read into one string.
+pub const MAX_LINE: usize = 4096;
+
+/// Reads a whole log file: a regular file of at most `copycat_base::files::MAX_CANDUMP_FILE`
+/// bytes (a device or FIFO is refused before anything is read).
 pub fn read_log(path: impl AsRef<Path>) -> Result<Vec<LogEntry>, LogError> {
     let path = path.as_ref();
     let io = |source| LogError::Io {
         path: path.to_path_buf(),
         source,
     };
-    let f = File::open(path).map_err(io)?;
+    let (f, _) =
+        copycat_base::open_bounded(path, copycat_base::files::MAX_CANDUMP_FILE).map_err(io)?;
     read_log_from(BufReader::new(f), path)
 }
 
-/// Reads a log from any reader; `path` is used in errors.
-pub fn read_log_from(r: impl BufRead, path: &Path) -> Result<Vec<LogEntry>, LogError> {
+/// Reads a log from any reader; `path` is used in errors. Lines are at most [`MAX_LINE`]
+/// bytes of UTF-8.
+pub fn read_log_from(mut r: impl BufRead, path: &Path) -> Result<Vec<LogEntry>, LogError> {
     let mut out = Vec::new();
-    for (i, line) in r.lines().enumerate() {
-        let line = line.map_err(|source| LogError::Io {
+    let mut buf = Vec::new();
+    for i in 0.. {
+        buf.clear();
+        let io = |source| LogError::Io {
             path: path.to_path_buf(),
             source,
+        };
+        let n = (&mut r)
+            .take(MAX_LINE as u64 + 1)
+            .read_until(b'\n', &mut buf)
+            .map_err(io)?;
+        if n == 0 {
+            break;
+        }
+        if buf.last() == Some(&b'\n') {
+            buf.pop();
+            if buf.last() == Some(&b'\r') {
+                buf.pop();
+            }
+        } else if n > MAX_LINE {
+            return Err(LogError::Parse {
+                path: path.to_path_buf(),
+                line: i + 1,
+                message: format!("a line of more than {MAX_LINE} bytes"),
+                text: String::from_utf8_lossy(&buf[..80]).into_owned(),
+            });
+        }
+        let line = std::str::from_utf8(&buf).map_err(|_| {
+            io(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!("line {} is not UTF-8", i + 1),
+            ))
         })?;
         if line.trim().is_empty() {
             continue;
         }
-        let e = parse_line(&line).map_err(|message| LogError::Parse {
+        let e = parse_line(line).map_err(|message| LogError::Parse {
             path: path.to_path_buf(),
             line: i + 1,
             message,
-            text: line.clone(),
+            text: line.to_string(),
         })?;
         out.push(e);
     }

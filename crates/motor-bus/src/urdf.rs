@@ -59,10 +59,12 @@ pub struct Urdf {
 }
 
 impl Urdf {
-    /// Reads a URDF file.
+    /// Reads a URDF file: a regular file of at most `copycat_base::files::MAX_URDF_FILE`
+    /// bytes (a device or FIFO is refused before anything is read).
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        let text = copycat_base::read_to_string_bounded(path, copycat_base::files::MAX_URDF_FILE)
+            .map_err(|source| ConfigError::Io {
             path: path.to_path_buf(),
             source,
         })?;

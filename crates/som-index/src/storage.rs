@@ -188,10 +188,11 @@ impl Index {
 
     /// Loads an index saved by [`save`](Self::save).
     pub fn load(path: &Path) -> Result<Index, IndexError> {
-        let bytes = std::fs::read(path).map_err(|source| IndexError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let bytes = copycat_base::read_bounded(path, copycat_base::files::MAX_DATABASE_FILE)
+            .map_err(|source| IndexError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
         Self::from_bytes_at(&bytes, &path.display().to_string())
     }
 
@@ -202,10 +203,11 @@ impl Index {
         feature_dim: usize,
         payload_dim: usize,
     ) -> Result<Index, IndexError> {
-        let bytes = std::fs::read(path).map_err(|source| IndexError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let bytes = copycat_base::read_bounded(path, copycat_base::files::MAX_DATABASE_FILE)
+            .map_err(|source| IndexError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
         let origin = path.display().to_string();
         let h = read_header(&bytes, &origin)?;
         if h.feature_dim != feature_dim || h.payload_dim != payload_dim {
