@@ -93,11 +93,15 @@ fn backticked(msg: &str) -> Option<String> {
     Some(msg[a + 1..a + 1 + b].to_string())
 }
 
+/// Reads a TOML file: a regular file of at most `copycat_base::files::MAX_CONFIG_FILE`
+/// bytes (a device or FIFO is refused before anything is read).
 fn read(path: &Path) -> Result<String, ConfigError> {
-    std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    copycat_base::read_to_string_bounded(path, copycat_base::files::MAX_CONFIG_FILE).map_err(
+        |source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+    )
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1249,12 +1253,45 @@ fn parse_joint(
             }
             (kp, kd)
         }
-        MotorConfig::Canopen { .. } => (
-            j.kp.as_ref()
-                .map_or(Ok(0.0), |v| finite_nonneg(src, v, "kp"))?,
-            j.kd.as_ref()
-                .map_or(Ok(0.0), |v| finite_nonneg(src, v, "kd"))?,
-        ),
+        MotorConfig::Canopen { counts_per_rad, .. } => {
+            // The whole joint range, seen at the drive, must fit the 32-bit target position
+            // (and the velocity limit the 32-bit profile velocity), or the drive would get a
+            // saturated target: the check MIT's packing ranges give.
+            for deg in [lo, hi] {
+                let counts = f64::from((deg - zero_deg).to_radians() * ratio) * counts_per_rad;
+                if !(f64::from(i32::MIN)..=f64::from(i32::MAX)).contains(&counts) {
+                    return Err(src.err(
+                        lim.span(),
+                        "position_limits_deg",
+                        format!(
+                            "{deg}° is {counts:.3e} counts at the drive ({counts_per_rad} counts/rad), \
+                             outside the 32-bit target position's range"
+                        ),
+                    ));
+                }
+            }
+            let counts_s = f64::from(vel.to_radians() * ratio.abs()) * counts_per_rad;
+            if counts_s > f64::from(i32::MAX) {
+                let span = j
+                    .velocity_limit_deg_s
+                    .as_ref()
+                    .map_or(whole.clone(), |s| s.span());
+                return Err(src.err(
+                    span,
+                    "velocity_limit_deg_s",
+                    format!(
+                        "{vel}°/s is {counts_s:.3e} counts/s at the drive, outside the 32-bit \
+                         profile velocity's range"
+                    ),
+                ));
+            }
+            (
+                j.kp.as_ref()
+                    .map_or(Ok(0.0), |v| finite_nonneg(src, v, "kp"))?,
+                j.kd.as_ref()
+                    .map_or(Ok(0.0), |v| finite_nonneg(src, v, "kd"))?,
+            )
+        }
     };
     let home_deg = match &j.home_deg {
         None => 0.0f32.clamp(lo, hi),

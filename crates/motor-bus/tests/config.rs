@@ -317,3 +317,76 @@ source = "wrist_pitch"
     assert!(parse_err(&text).to_string().contains("NMT"));
     RobotHand::parse(&format!("{GOOD}{cano}"), Path::new("hand.toml"), &models()).unwrap();
 }
+
+/// A CiA 402 drive's whole range must fit its 32-bit target (and profile velocity) at load
+/// time, as an MIT drive's must fit its packing ranges: `counts_per_rad = 1e30` would send
+/// the saturated target 2147483647.
+#[test]
+fn a_canopen_joint_whose_range_overflows_the_drive_is_refused_at_load() {
+    let text = std::fs::read_to_string(fixture("robot-hands/canopen-6.toml")).unwrap();
+    let m = models();
+    RobotHand::parse(&text, Path::new("canopen.toml"), &m).unwrap();
+    let huge = text.replacen("counts_per_rad = 10430.378", "counts_per_rad = 1e30", 1);
+    let e = RobotHand::parse(&huge, Path::new("canopen.toml"), &m).unwrap_err();
+    assert_eq!(e.field(), Some("position_limits_deg"), "{e}");
+    assert!(e.to_string().contains("32-bit"), "{e}");
+    // Within the position range but a velocity limit past the 32-bit profile velocity.
+    let fast = text.replacen("counts_per_rad = 10430.378", "counts_per_rad = 1e9", 1);
+    let e = RobotHand::parse(&fast, Path::new("canopen.toml"), &m).unwrap_err();
+    assert!(e.to_string().contains("32-bit"), "{e}");
+    // The largest that fits still loads, and its commands stay within the drive's range.
+    let hand = RobotHand::parse(
+        &text.replacen("counts_per_rad = 10430.378", "counts_per_rad = 1e6", 1),
+        Path::new("canopen.toml"),
+        &m,
+    )
+    .unwrap();
+    for j in &hand.joints {
+        if let MotorConfig::Canopen { counts_per_rad, .. } = j.motor {
+            for deg in [j.limits.min_deg, j.limits.max_deg] {
+                let c = f64::from(j.motor_rad(deg)) * counts_per_rad;
+                assert!(c.abs() < f64::from(i32::MAX), "{deg}° → {c}");
+            }
+        }
+    }
+}
+
+#[test]
+fn special_files_are_refused_where_a_file_is_expected() {
+    for p in ["/dev/zero", "/dev/null"] {
+        if !Path::new(p).exists() {
+            continue;
+        }
+        let e = RobotHand::load(p).unwrap_err().to_string();
+        assert!(e.contains("special file") && e.contains(p), "{e}");
+        let e = MotorModels::load(p).unwrap_err().to_string();
+        assert!(e.contains("special file"), "{e}");
+        let e = Urdf::load(p).unwrap_err().to_string();
+        assert!(e.contains("special file"), "{e}");
+        let e = motor_bus::read_log(p).unwrap_err().to_string();
+        assert!(e.contains("special file"), "{e}");
+    }
+    // A robot file whose motor models or URDF point at a device.
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(fixture("robot-hands/mit-11-coupled.toml")).unwrap();
+    let models = fixture("motor-models.toml").display().to_string();
+    let text = text.replace("\"../motor-models.toml\"", &format!("{models:?}"));
+    for (from, to) in [
+        ("\"mit-11-coupled.urdf\"", "\"/dev/zero\""),
+        (&format!("{models:?}")[..], "\"/dev/zero\""),
+    ] {
+        let to_dev = text.replace(from, to);
+        assert_ne!(to_dev, text);
+        let p = dir.path().join("hand.toml");
+        std::fs::write(&p, to_dev).unwrap();
+        let e = RobotHand::load(&p).unwrap_err().to_string();
+        assert!(e.contains("special file"), "{e}");
+    }
+}
+
+#[test]
+fn a_candump_log_without_line_breaks_is_refused_at_the_line_limit() {
+    let long = vec![b'1'; motor_bus::candump::MAX_LINE * 4];
+    let e = motor_bus::candump::read_log_from(&long[..], Path::new("x.log")).unwrap_err();
+    assert!(e.to_string().contains("more than"), "{e}");
+}
