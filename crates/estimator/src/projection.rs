@@ -21,6 +21,10 @@ use rayon::prelude::*;
 
 use crate::ModelError;
 
+/// Largest magnitude of a stored weight or offset: a fit maps features to coordinates of at
+/// most [`MAX_COORDINATE`] with weights far below this; a file with more is damaged.
+pub const MAX_WEIGHT: f32 = 1e6;
+
 /// Most rows the principal components are fitted on (the first entries of the database,
 /// which are an independent sample: every entry's pose and look come from its own seed).
 pub const FIT_ROWS: usize = 4096;
@@ -212,6 +216,11 @@ impl Projection {
         }
         if weights.iter().chain(&bias).any(|v| !v.is_finite()) {
             return Err(bad("a weight or offset is not finite".into()));
+        }
+        if let Some(v) = weights.iter().chain(&bias).find(|v| v.abs() > MAX_WEIGHT) {
+            return Err(bad(format!(
+                "a weight or offset of {v:e} is beyond ±{MAX_WEIGHT:e} (no fit gives one)"
+            )));
         }
         Ok(Self {
             dim_in,

@@ -29,6 +29,11 @@ use crate::ModelError;
 use crate::projection::avx2;
 use crate::projection::{ridge, sparse_moments};
 
+/// Largest magnitude of a stored weight, offset or constant term. A fit on features of at
+/// most `MAX_COORDINATE` and angles of at most 180° gives weights orders of magnitude below;
+/// a file with more is damaged (a weight of 1e38 would give angles of 1e33°).
+pub const MAX_WEIGHT: f32 = 1e6;
+
 /// [`RegressorConfig::fit_rows`]'s default: the database builder fits the regressor on the
 /// first this many entries (the fit's cost grows with them; twice as many gave 0.01° on the
 /// default evaluation).
@@ -336,6 +341,17 @@ impl Regressor {
             .any(|v| !v.is_finite())
         {
             return Err(bad("a weight is not finite".into()));
+        }
+        if let Some(v) = weights
+            .iter()
+            .chain(&offsets)
+            .chain(&readout)
+            .chain(&bias)
+            .find(|v| v.abs() > MAX_WEIGHT)
+        {
+            return Err(bad(format!(
+                "a weight of {v:e} is beyond ±{MAX_WEIGHT:e} (no fit gives one)"
+            )));
         }
         if readout
             .chunks_exact(stride)

@@ -377,11 +377,29 @@ impl Database {
     }
 
     /// Reads a database file, checking magic, version, checksum and consistency.
+    /// The file must be a regular file of at most `copycat_base::files::MAX_DATABASE_FILE`
+    /// bytes that starts with the magic; both are checked before it is read whole.
     pub fn load(path: &Path) -> Result<Self, DbError> {
-        let bytes = std::fs::read(path).map_err(|source| DbError::Io {
+        use std::io::Read;
+        let io = |source| DbError::Io {
             path: path.to_path_buf(),
             source,
-        })?;
+        };
+        let (file, len) =
+            copycat_base::open_bounded(path, copycat_base::files::MAX_DATABASE_FILE).map_err(io)?;
+        let mut bytes = Vec::new();
+        let mut file = file.take(len);
+        (&mut file)
+            .take(MAGIC.len() as u64)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        if bytes[..] != MAGIC {
+            return Err(DbError::NotADatabase {
+                origin: path.display().to_string(),
+            });
+        }
+        bytes.reserve_exact(usize::try_from(len).unwrap_or(0));
+        file.read_to_end(&mut bytes).map_err(io)?;
         Self::from_bytes_named(&bytes, &path.display().to_string())
     }
 
@@ -426,9 +444,12 @@ impl Database {
             Some(r) => db.and_then(|d| d.with_regressor(r)),
             None => db,
         };
+        // Every error names the file, once (docs/database.md): a bad setting in a header
+        // that passed its checksum is the file's fault, like any other damage.
         db.map_err(|e| match e {
             DbError::Corrupt { what, .. } => corrupt(what),
-            other => other,
+            e @ (DbError::Io { .. } | DbError::NotADatabase { .. } | DbError::Version { .. }) => e,
+            other => corrupt(other.to_string()),
         })
     }
 }
