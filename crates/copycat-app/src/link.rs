@@ -5,35 +5,84 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, OnceLock};
 
 use anyhow::Result;
-use estimator::{FrameEstimate, TrackingState};
+use estimator::FrameEstimate;
 use motor_bus::HandEstimate;
 
 /// The frame's estimate as the robot takes it: the angles with the match quality as the
 /// confidence for its lost-hand gate (the tracker's ambiguity `confidence` is low for a fist,
 /// whose entries look alike, and is not a reason to stop the robot); a frame without a hand
-/// is a lost hand.
+/// (or one matched no better than an unrelated hand) is a lost hand.
 pub fn to_robot(e: &FrameEstimate) -> HandEstimate {
-    match e.state {
-        TrackingState::NoHand => HandEstimate::lost(),
-        _ => HandEstimate {
-            angles_deg: e.angles,
-            confidence: e.match_quality,
-            tracking: motor_bus::TrackingState::Tracking,
-        },
+    if !e.state.has_hand() {
+        return HandEstimate::lost();
+    }
+    HandEstimate {
+        angles_deg: e.angles,
+        confidence: e.match_quality,
+        tracking: motor_bus::TrackingState::Tracking,
     }
 }
 
-/// Installs (once per process) a Ctrl-C / SIGTERM handler that sets the returned flag, for
-/// `Controller::watch_shutdown`: the controller's next step then disables the motors.
-pub fn ctrl_c_flag() -> Result<Arc<AtomicBool>> {
+/// Set once a loop watches the Ctrl-C flag (it then stops on its own, motors disabled).
+static WATCHED: AtomicBool = AtomicBool::new(false);
+
+/// Exit status after an interrupt (128 + SIGINT), as shells report it.
+const INTERRUPTED_EXIT: i32 = 130;
+
+/// Installs (once per process) the Ctrl-C / SIGTERM handler: it sets the flag
+/// [`ctrl_c_flag`] returns when a loop watches it; otherwise (building a database, an
+/// evaluation) it removes the temporary files being written and exits at once.
+pub fn install_interrupt_handler() -> Result<()> {
+    flag().map(drop)
+}
+
+fn flag() -> Result<Arc<AtomicBool>> {
     static FLAG: OnceLock<Result<Arc<AtomicBool>, String>> = OnceLock::new();
     FLAG.get_or_init(|| {
         let flag = Arc::new(AtomicBool::new(false));
         let f = flag.clone();
-        ctrlc::set_handler(move || f.store(true, Ordering::SeqCst))
-            .map(|()| flag)
-            .map_err(|e| format!("cannot install the Ctrl-C handler: {e}"))
+        ctrlc::set_handler(move || {
+            if WATCHED.load(Ordering::SeqCst) {
+                f.store(true, Ordering::SeqCst);
+            } else {
+                copycat_base::remove_temporaries();
+                std::process::exit(INTERRUPTED_EXIT);
+            }
+        })
+        .map(|()| flag)
+        .map_err(|e| format!("cannot install the Ctrl-C handler: {e}"))
     })
     .clone()
     .map_err(anyhow::Error::msg)
+}
+
+/// The flag the Ctrl-C / SIGTERM handler sets, for `Controller::watch_shutdown`: the
+/// controller's next step then disables the motors. From this call on, Ctrl-C no longer
+/// ends the process at once.
+pub fn ctrl_c_flag() -> Result<Arc<AtomicBool>> {
+    let flag = flag()?;
+    WATCHED.store(true, Ordering::SeqCst);
+    Ok(flag)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_frame_without_a_hand_is_a_lost_hand_for_the_robot() {
+        let db = hand_db::Database::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/db/small.ccdb"),
+        )
+        .unwrap();
+        let mut est = db.estimator(tracker::TrackerConfig::default()).unwrap();
+        let blank = vec![0u8; 320 * 240];
+        let e = est
+            .estimate(hlac::GrayView::new(&blank, 320, 240).unwrap())
+            .unwrap();
+        assert_eq!(e.state, estimator::TrackingState::NoHand);
+        let hand = to_robot(&e);
+        assert_eq!(hand.tracking, motor_bus::TrackingState::Lost);
+        assert_eq!(hand.confidence, 0.0);
+    }
 }

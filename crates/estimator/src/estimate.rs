@@ -9,6 +9,7 @@ use hlac::{FeaturePipeline, FrameView, PipelineConfig};
 use som_index::Index;
 use tracker::{Estimate, SearchMode, Tracker, TrackerConfig};
 
+use crate::presence::{DistanceScale, Presence, PresenceConfig};
 use crate::{EstimatorError, Projection, Regressor, RegressorScratch};
 
 /// What the per-frame path needs from a database: its index (features of every entry, their
@@ -86,9 +87,23 @@ pub enum TrackingState {
     Tracking,
     /// A coarse-to-fine search replaced a lost or clearly worse track.
     Reacquired,
-    /// Nothing was seen: the frame's features are all zero (no object against the
-    /// background). The angles are not a hand's; the robot applies its lost-hand policy.
+    /// No hand in view: the segment stage found no hand-sized object (or, without one, the
+    /// features are all zero); see [`FrameEstimate::presence`]. Confidence and match quality
+    /// are 0, the angles are not a hand's, the robot applies its lost-hand policy, and the
+    /// next frame with a hand is searched as a first frame.
     NoHand,
+    /// Something is in view, but its best match is no closer than two unrelated database
+    /// entries are to each other ([`DistanceScale::far`]): not a recognisable hand. Treated
+    /// as [`TrackingState::NoHand`].
+    NoMatch,
+}
+
+impl TrackingState {
+    /// True when the frame's estimate is a hand's (not [`NoHand`](Self::NoHand) or
+    /// [`NoMatch`](Self::NoMatch)).
+    pub fn has_hand(self) -> bool {
+        !matches!(self, TrackingState::NoHand | TrackingState::NoMatch)
+    }
 }
 
 /// What each stage of one frame cost (wall time).
@@ -131,20 +146,25 @@ impl StageTimes {
 pub struct FrameEstimate {
     /// The 22 joint angles (degrees, CyberGlove order, `hand_model::JOINT_NAMES`): the
     /// tracker's blend of its best candidates and the regressor's estimate, smoothed over
-    /// frames (the figure the evaluation measures).
+    /// frames (the figure the evaluation measures), within the hand model's joint limits
+    /// (`hand_model::JointLimits::default`).
     pub angles: [f32; JOINT_COUNT],
     /// The search's answer: the winning entry and class, the match distance, the ambiguity
     /// `confidence` (1 − distance / distance of the best clearly different candidate), how
     /// it was found.
     pub search: Estimate,
-    /// How well the frame matched compared with the frames before it: 1 while the match
-    /// distance is at or below the running typical distance, falling as typical / distance
-    /// beyond it (0.5 at twice the typical distance, the tracker's default loss ratio).
-    /// Unlike the ambiguity `confidence` (low for a fist, whose entries look alike), a low
-    /// value means the frame is unlike the database.
+    /// How well the frame matched: the smaller of two readings of the match distance. Against
+    /// the database's own distances ([`DistanceScale::quality`]: 1 at the entries' typical
+    /// nearest-neighbour distance, 0 at the distance between unrelated entries), and against
+    /// the frames before it (1 while at or below the running typical distance, falling as
+    /// typical / distance beyond it: 0.5 at twice the typical distance, the tracker's default
+    /// loss ratio). Unlike the ambiguity `confidence` (low for a fist, whose entries look
+    /// alike), a low value means the frame is unlike the database. 0 without a hand.
     pub match_quality: f32,
     /// Where the tracker stands.
     pub state: TrackingState,
+    /// What the segment stage saw (why a frame holds no hand).
+    pub presence: Presence,
     /// What each stage cost.
     pub times: StageTimes,
 }
@@ -162,6 +182,10 @@ pub struct Estimator {
     query: Vec<f32>,
     direct: Vec<f32>,
     scratch: RegressorScratch,
+    presence: PresenceConfig,
+    /// The index's own distances, measured once (`None` for a degenerate index).
+    scale: Option<DistanceScale>,
+    limits: hand_model::JointLimits,
 }
 
 impl Estimator {
@@ -187,6 +211,9 @@ impl Estimator {
             query,
             direct,
             scratch: RegressorScratch::default(),
+            presence: PresenceConfig::default(),
+            scale: DistanceScale::measure(&models.index),
+            limits: hand_model::JointLimits::default(),
             models,
         })
     }
@@ -210,7 +237,13 @@ impl Estimator {
         };
         self.hlac.features(frame, out)?;
         let t1 = Instant::now();
-        let seen = out.iter().any(|&v| v != 0.0);
+        let seen = Presence::of(
+            &self.hlac,
+            frame.width(),
+            frame.height(),
+            out,
+            &self.presence,
+        );
         if let Some(p) = &self.models.projection {
             // Lengths were checked when the estimator was made; hlac never yields NaN.
             p.project_into(&self.raw, &mut self.query);
@@ -231,14 +264,18 @@ impl Estimator {
             )));
         }
         self.query.copy_from_slice(query);
-        let seen = query.iter().any(|&v| v != 0.0);
+        let seen = if query.iter().any(|&v| v != 0.0) {
+            Presence::Seen
+        } else {
+            Presence::Empty
+        };
         self.search(seen, Duration::ZERO, Duration::ZERO)
     }
 
     /// Regressor, tracker step, angles: the second half of every frame.
     fn search(
         &mut self,
-        seen: bool,
+        seen: Presence,
         features: Duration,
         projection: Duration,
     ) -> Result<FrameEstimate, EstimatorError> {
@@ -251,18 +288,23 @@ impl Estimator {
             None => None,
         };
         let t3 = Instant::now();
-        let search = self.tracker.step(&self.models.index, &self.query, direct)?;
+        let mut search = self.tracker.step(&self.models.index, &self.query, direct)?;
         let mut angles = [0f32; JOINT_COUNT];
         angles.copy_from_slice(&self.tracker.payload()[..JOINT_COUNT]);
+        self.limit(&mut angles);
         let t4 = Instant::now();
-        let match_quality = match self.tracker.typical_distance() {
+        let mut match_quality = match self.tracker.typical_distance() {
             Some(typical) if search.distance > typical && search.distance > 0.0 => {
                 (typical / search.distance).clamp(0.0, 1.0)
             }
             _ => 1.0,
         };
-        let state = if !seen {
+        let absolute = self.scale.map(|s| s.quality(search.distance));
+        match_quality = match_quality.min(absolute.unwrap_or(1.0));
+        let state = if !seen.seen() {
             TrackingState::NoHand
+        } else if absolute == Some(0.0) {
+            TrackingState::NoMatch
         } else {
             match search.mode {
                 SearchMode::Initial => TrackingState::Acquired,
@@ -270,11 +312,19 @@ impl Estimator {
                 SearchMode::Neighbourhood | SearchMode::Refined => TrackingState::Tracking,
             }
         };
+        if !state.has_hand() {
+            // Nothing to follow: the next hand is searched as a first frame, and what this
+            // frame matched is worth nothing.
+            self.tracker.reset();
+            search.confidence = 0.0;
+            match_quality = 0.0;
+        }
         Ok(FrameEstimate {
             angles,
             search,
             match_quality,
             state,
+            presence: seen,
             times: StageTimes {
                 features,
                 projection,
@@ -282,6 +332,27 @@ impl Estimator {
                 search: t4 - t3,
             },
         })
+    }
+
+    /// Clamps angles into the hand model's limits (the regressor's direct estimate, mixed in,
+    /// is not bounded by the entries' payloads); a value that is not a number becomes the
+    /// nearest limit to 0.
+    fn limit(&self, angles: &mut [f32; JOINT_COUNT]) {
+        for ((a, lo), hi) in angles
+            .iter_mut()
+            .zip(&self.limits.min)
+            .zip(&self.limits.max)
+        {
+            if a.is_nan() {
+                *a = 0.0;
+            }
+            *a = a.max(*lo).min(*hi);
+        }
+    }
+
+    /// The index's own distances, against which a match is read ([`FrameEstimate::match_quality`]).
+    pub fn distance_scale(&self) -> Option<DistanceScale> {
+        self.scale
     }
 
     /// The last frame's query coordinates (the values the index holds for its entries).

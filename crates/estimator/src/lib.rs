@@ -4,6 +4,7 @@
 mod error;
 mod estimate;
 pub mod net;
+pub mod presence;
 pub mod projection;
 pub mod regressor;
 pub mod summary;
@@ -11,6 +12,7 @@ pub mod summary;
 pub use error::{EstimatorError, ModelError};
 pub use estimate::{Estimator, FrameEstimate, Models, StageTimes, TrackingState};
 pub use net::{Net, NetConfig, NetScratch, NetShape};
+pub use presence::{DistanceScale, Presence, PresenceConfig};
 pub use projection::{FIT_ROWS, MAX_COORDINATE, Projection};
 pub use regressor::{
     REGRESSOR_FIT_ROWS, Regressor, RegressorConfig, RegressorParts, RegressorScratch,

@@ -357,12 +357,18 @@ impl Masker {
         let (offs, n) = self.taps();
         let norm = 1.0 / (n * n) as f32;
         for sy in 0..h {
-            let rows = [v.row(sy * b + offs[0]), v.row(sy * b + offs[1])];
+            // Clamped: a frame shorter than one block in a direction (1×1, 320×1) has one
+            // survey pixel there, whose taps would fall outside it.
+            let last = v.height() - 1;
+            let rows = [
+                v.row((sy * b + offs[0]).min(last)),
+                v.row((sy * b + offs[1]).min(last)),
+            ];
             for x in 0..w {
                 let mut s = 0u32;
                 for row in &rows[..n] {
                     for &o in &offs[..n] {
-                        s += u32::from(row[x * b + o]);
+                        s += u32::from(row[(x * b + o).min(v.width() - 1)]);
                     }
                 }
                 let m = s as f32 * norm;
@@ -383,12 +389,19 @@ impl Masker {
         let (offs, n) = self.taps();
         let norm = 1.0 / (n * n) as f32;
         for sy in 0..h {
-            let rows = [v.row(sy * b + offs[0]), v.row(sy * b + offs[1])];
+            // Clamped: a frame shorter than one block in a direction (1×1, 320×1) has one
+            // survey pixel there, whose taps would fall outside it.
+            let last = v.height() - 1;
+            let rows = [
+                v.row((sy * b + offs[0]).min(last)),
+                v.row((sy * b + offs[1]).min(last)),
+            ];
             for x in 0..w {
                 let mut sum = [0u32; 3];
                 for row in &rows[..n] {
                     for &o in &offs[..n] {
-                        let p = &row[3 * (x * b + o)..3 * (x * b + o) + 3];
+                        let c = (x * b + o).min(v.width() - 1);
+                        let p = &row[3 * c..3 * c + 3];
                         sum[0] += u32::from(p[0]);
                         sum[1] += u32::from(p[1]);
                         sum[2] += u32::from(p[2]);
