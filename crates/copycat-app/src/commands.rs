@@ -69,6 +69,9 @@ pub struct DemoArgs {
     /// Write the CAN traffic as a candump -L log here.
     #[arg(long, default_value = "target/copycat-demo.log")]
     pub log: PathBuf,
+    /// Create the directories of `--log` and of a database to be built if they are missing.
+    #[arg(long)]
+    pub create_dirs: bool,
     /// Entries of the database built when `--db` is missing.
     #[arg(long, default_value_t = 15_000)]
     pub entries: usize,
@@ -177,9 +180,12 @@ pub enum DbCommand {
         /// Seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Output file.
+        /// Output file (its directory must exist unless `--create-dirs`).
         #[arg(long, default_value = DEFAULT_DB)]
         out: PathBuf,
+        /// Create the output file's directory if it is missing.
+        #[arg(long)]
+        create_dirs: bool,
         /// Key postures (TOML); default: the built-in fixtures/postures.toml.
         #[arg(long)]
         postures: Option<PathBuf>,
@@ -215,6 +221,6 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         );
     }
     let report = copycat_eval::run(&opts).context("evaluation failed")?;
-    println!("{}", copycat_eval::format_report(&report));
+    crate::outln!("{}", copycat_eval::format_report(&report))?;
     Ok(())
 }

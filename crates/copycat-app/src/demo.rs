@@ -24,7 +24,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     if args.frames == 0 {
         anyhow::bail!("--frames must be at least 1");
     }
-    let db = load_or_build(&args.db.db, args.entries)?;
+    // Every output path is checked before the work (a database build, the run).
+    copycat_base::check_output_path(&args.log, args.create_dirs)
+        .with_context(|| format!("cannot write {}", args.log.display()))?;
+    let db = load_or_build(&args.db.db, args.entries, args.create_dirs)?;
     let robot = RobotHand::load(&args.robot)?;
     let postures = db
         .header()
@@ -45,9 +48,6 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let mut source = SyntheticSource::new(config, postures)?;
     let mut estimator = db.estimator(tracker::TrackerConfig::default())?;
 
-    if let Some(dir) = args.log.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
     let log = CandumpWriter::create(&args.log, &robot.bus.interface, Timestamp::now())
         .with_context(|| format!("creating {}", args.log.display()))?;
     let bus = LoggingBus::new(SimBus::for_hand(&robot, 0.0), log);
@@ -57,7 +57,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let mut controller = controller.guard();
     let period = robot.period();
 
-    println!(
+    crate::outln!(
         "copycat demo: {} entries, {} held-out frames (seed {}), robot `{}` ({} joints, {} Hz, simulated bus)",
         db.len(),
         args.frames,
@@ -65,11 +65,16 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         robot.name,
         robot.joints.len(),
         robot.control.rate_hz
-    );
-    println!(
+    )?;
+    crate::outln!(
         "{:>6} {:>9} {:>10} {:>10} {:>9} {:>8}  mode",
-        "frame", "err(°)", "feat(µs)", "search(µs)", "conf", "robot(°)"
-    );
+        "frame",
+        "err(°)",
+        "feat(µs)",
+        "search(µs)",
+        "conf",
+        "robot(°)"
+    )?;
 
     let mut frame = Frame::default();
     let mut abs_err_sum = 0.0f64;
@@ -111,7 +116,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
                 .max((joint.joint_deg(sim.nodes()[i].position()) - target.position_deg).abs());
         }
         if args.every > 0 && k as usize % args.every == 0 {
-            println!(
+            crate::outln!(
                 "{:>6} {:>9.2} {:>10.1} {:>10.1} {:>9.2} {:>8.2}  {:?}/{:?}",
                 k,
                 window_err / window_n.max(1) as f64,
@@ -121,7 +126,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
                 robot_err_max,
                 r.search.mode,
                 report.mode
-            );
+            )?;
             window_err = 0.0;
             window_n = 0;
             robot_err_max = 0.0;
@@ -133,33 +138,33 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     controller.into_inner().into_bus().finish()?;
 
     let latency = Summary::of(latencies);
-    println!();
+    crate::outln!()?;
     if interrupted {
-        println!("interrupted: motors disabled");
+        crate::outln!("interrupted: motors disabled")?;
     }
-    println!(
+    crate::outln!(
         "{} frames: finger-joint mean absolute error {:.2}°, re-acquisitions {}",
         k,
         abs_err_sum / err_count.max(1) as f64,
         estimator.tracker().reacquisitions()
-    );
-    println!(
+    )?;
+    crate::outln!(
         "per-frame latency (frame → angles, this build, one thread): p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs, {:.0} fps",
         latency.p50,
         latency.p99,
         latency.max,
         1e6 / latency.mean.max(1e-9)
-    );
-    println!(
+    )?;
+    crate::outln!(
         "CAN: {} frames sent, {} received, {} bus errors; motors disabled; log {}",
         stats.sent,
         stats.received,
         stats.no_buffer_space + stats.io_errors + stats.error_frames,
         args.log.display()
-    );
-    println!(
+    )?;
+    crate::outln!(
         "For the full accuracy and speed evaluation: copycat eval --db {}",
         args.db.db.display()
-    );
+    )?;
     Ok(())
 }

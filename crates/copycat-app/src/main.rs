@@ -8,6 +8,7 @@ mod estimate;
 mod link;
 mod run;
 
+use std::io::Write as _;
 use std::process::ExitCode;
 
 use anyhow::Result;
@@ -15,15 +16,41 @@ use clap::Parser;
 
 use commands::{Cli, Command};
 
+/// `println!` that returns an error instead of panicking when standard output fails (a full
+/// disk, a closed pipe): `outln!(...)?`.
+#[macro_export]
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)
+            .map_err(|e| anyhow::Error::new(e).context("writing to standard output"))
+    }};
+}
+
 fn main() -> ExitCode {
+    // Ctrl-C ends a command that does not watch for it without leaving temporary files.
+    if let Err(e) = link::install_interrupt_handler() {
+        let _ = writeln!(std::io::stderr(), "warning: {e:#}");
+    }
     match run() {
         Ok(()) => ExitCode::SUCCESS,
+        // A reader that stopped reading (`| head`): end quietly, as Unix tools do.
+        Err(e) if closed_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             // The chain of causes, one line: what failed and where, without a backtrace.
-            eprintln!("error: {e:#}");
+            // stderr may be full or closed too: nothing more can be said then.
+            let _ = writeln!(std::io::stderr(), "error: {e:#}");
             ExitCode::FAILURE
         }
     }
+}
+
+/// True when the error comes from writing into a pipe whose reader has gone (EPIPE).
+fn closed_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }
 
 fn run() -> Result<()> {

@@ -252,8 +252,16 @@ pub fn held_out_frames(
 }
 
 /// Runs the evaluation: accuracy of tracker, exhaustive search and oracle on the held-out
-/// frames, then single-thread latency. Writes the JSON and the plot when asked.
+/// frames, then single-thread latency. Writes the JSON and the plot when asked (their paths
+/// are checked first: an existing directory, a file that can be created there).
 pub fn run(opts: &EvalOptions) -> Result<EvalReport, EvalError> {
+    // Before the long work: a report that cannot be written is known now, not at the end.
+    for path in opts.json.iter().chain(&opts.plot) {
+        copycat_base::check_output_path(path, false).map_err(|e| EvalError::Write {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+    }
     let db = Database::load(&opts.db)?;
     let (report, series) = evaluate(&db, opts)?;
     if let Some(path) = &opts.json {

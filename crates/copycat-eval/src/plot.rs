@@ -165,7 +165,13 @@ pub fn draw(panels: &[Panel<'_>], width: u32) -> RgbImage {
 
 /// Draws the panels and writes a PNG.
 pub fn write_png(panels: &[Panel<'_>], width: u32, path: &Path) -> Result<(), image::ImageError> {
-    draw(panels, width).save_with_format(path, image::ImageFormat::Png)
+    // Encoded in memory, then written atomically: an interrupted write leaves no half PNG.
+    let mut bytes = Vec::new();
+    draw(panels, width).write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )?;
+    copycat_base::write_atomic(path, &bytes).map_err(image::ImageError::IoError)
 }
 
 #[cfg(test)]
