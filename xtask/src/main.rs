@@ -2,7 +2,9 @@
 
 mod eval;
 mod fixtures;
+mod fuzz;
 mod gallery;
+mod soak;
 mod train;
 
 use std::path::{Path, PathBuf};
@@ -28,6 +30,12 @@ enum Command {
     Train(train::TrainArgs),
     /// Evaluate accuracy and latency on held-out sequences (tracker, exhaustive, oracle).
     Eval(eval::EvalArgs),
+    /// The live loop for a long time: the synthetic camera, paced, through the estimator and
+    /// the controller onto the simulated bus; memory, latency, deadlines and bus errors.
+    Soak(soak::Args),
+    /// Mutation fuzzing of every reader of outside data (database, TOML, URDF, candump,
+    /// images); crash inputs are kept in fixtures/fuzz/.
+    Fuzz(fuzz::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -37,6 +45,8 @@ fn main() -> anyhow::Result<()> {
         Command::Fixtures(a) => fixtures::run(&a),
         Command::Train(a) => train::run(&a),
         Command::Eval(a) => eval::run(&a),
+        Command::Soak(a) => soak::run(&a),
+        Command::Fuzz(a) => fuzz::run(&a),
     }
 }
 
