@@ -115,7 +115,11 @@ pub fn decode_image(bytes: &[u8], frame: &mut Frame) -> Result<(), String> {
     limits.max_image_height = Some(MAX_IMAGE_SIDE);
     limits.max_alloc = Some(MAX_IMAGE_ALLOC);
     reader.limits(limits);
-    let img = reader.decode().map_err(|e| e.to_string())?;
+    // The JPEG decoder (zune-jpeg 0.5) panics on some damaged files instead of returning an
+    // error (kept in fixtures/fuzz/image/): such a file is an error like any other.
+    let img = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| reader.decode()))
+        .map_err(|_| "the decoder failed on this damaged file".to_string())?
+        .map_err(|e| e.to_string())?;
     if img.color().has_color() {
         let rgb = img.into_rgb8();
         let (w, h) = rgb.dimensions();

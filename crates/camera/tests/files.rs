@@ -67,3 +67,38 @@ fn mirroring_swaps_whole_pixels() {
     g.mirror();
     assert_eq!(g.data, [4, 3, 2, 1, 8, 7, 6, 5]);
 }
+
+/// Inputs that made the image decoders panic (found by `cargo xtask fuzz --target image`):
+/// each is an error now.
+#[test]
+fn damaged_images_found_by_fuzzing_are_errors() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/fuzz/image");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let bytes = std::fs::read(e.unwrap().path()).unwrap();
+        let mut frame = camera::Frame::default();
+        assert!(camera::decode_image(&bytes, &mut frame).is_err());
+        n += 1;
+    }
+    assert!(n >= 1);
+}
+
+#[test]
+fn special_and_oversized_files_are_refused_before_decoding() {
+    let mut frame = camera::Frame::default();
+    for p in ["/dev/zero", "/dev/null"] {
+        if std::path::Path::new(p).exists() {
+            let e = camera::read_image(std::path::Path::new(p), &mut frame).unwrap_err();
+            assert!(e.to_string().contains("regular file"), "{e}");
+        }
+    }
+    // A PNG header that claims 100,000 × 100,000 pixels.
+    let mut png = Vec::new();
+    image::GrayImage::new(4, 4)
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .unwrap();
+    png[16..20].copy_from_slice(&100_000u32.to_be_bytes());
+    png[20..24].copy_from_slice(&100_000u32.to_be_bytes());
+    assert!(camera::decode_image(&png, &mut frame).is_err());
+    assert!(camera::decode_image(b"not an image at all", &mut frame).is_err());
+}

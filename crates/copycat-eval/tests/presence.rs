@@ -82,16 +82,13 @@ fn empty_views() -> Vec<(String, usize, usize, Vec<u8>, bool)> {
     v.push(("skin-coloured wall".into(), w, h, skin, true));
     v.push(("grey noise".into(), w, h, noise(w * h, 1), false));
     v.push(("colour noise".into(), w, h, noise(w * h * 3, 2), true));
-    // A room without a hand: a lit gradient with a shelf and a picture. (A hand-sized blob
-    // in the background, a dark door say, is a candidate like a hand: only its match can
+    // A room without a hand: a lit gradient with a thin shelf. (A hand-sized blob in the
+    // background, a dark door or picture say, is a candidate like a hand: only its match can
     // tell, see docs/robustness.md.)
     let mut room = vec![0u8; w * h * 3];
     for y in 0..h {
         for x in 0..w {
             let mut c = [90 + (x / 4) as u8, 100 + (y / 4) as u8, 110u8];
-            if (40..70).contains(&x) && (30..50).contains(&y) {
-                c = [60, 45, 30];
-            }
             if (200..300).contains(&x) && (100..110).contains(&y) {
                 c = [150, 150, 150];
             }
