@@ -3,6 +3,7 @@
 mod eval;
 mod fixtures;
 mod gallery;
+mod learn;
 mod train;
 
 use std::path::{Path, PathBuf};
@@ -28,6 +29,9 @@ enum Command {
     Train(train::TrainArgs),
     /// Evaluate accuracy and latency on held-out sequences (tracker, exhaustive, oracle).
     Eval(eval::EvalArgs),
+    /// Train the network from working images to angles on the hand model's renders
+    /// (fixtures/net/hand.net, embedded by database builds).
+    Learn(learn::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -37,6 +41,7 @@ fn main() -> anyhow::Result<()> {
         Command::Fixtures(a) => fixtures::run(&a),
         Command::Train(a) => train::run(&a),
         Command::Eval(a) => eval::run(&a),
+        Command::Learn(a) => learn::run(&a),
     }
 }
 

@@ -84,6 +84,13 @@ pub struct TrainArgs {
     /// The mask stage's survey side (hlac::MaskConfig::survey_side).
     #[arg(long)]
     pub survey_side: Option<usize>,
+    /// The network to embed (default: the built-in one, fixtures/net/hand.net, made by
+    /// `cargo xtask learn`).
+    #[arg(long)]
+    pub net: Option<PathBuf>,
+    /// Build without the network.
+    #[arg(long, conflicts_with = "net")]
+    pub no_net: bool,
     /// Fraction of entries rendered as small colour photographs (hand_db::Sampling::photo_look).
     #[arg(long, default_value_t = Sampling::default().photo_look)]
     pub photo_look: f32,
@@ -179,6 +186,24 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
         seg.mask.survey_side = side;
     }
     cfg.sampling.photo_look = args.photo_look;
+    if !args.no_net {
+        let net = match &args.net {
+            Some(path) => hand_db::NetFile::load(path)
+                .with_context(|| format!("loading the network {}", path.display()))?,
+            None => hand_db::default_net()?,
+        };
+        if !net.fits(&cfg.pipeline) {
+            anyhow::bail!(
+                "the network{} was trained on another pipeline than this build's: train one \
+                 for it (`cargo xtask learn --out FILE`, then --net FILE) or build with --no-net",
+                args.net
+                    .as_ref()
+                    .map(|p| format!(" {}", p.display()))
+                    .unwrap_or_default()
+            );
+        }
+        cfg.net = Some(net);
+    }
     cfg.progress = !args.quiet;
     Ok(cfg)
 }

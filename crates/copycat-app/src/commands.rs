@@ -139,6 +139,10 @@ pub struct SignDigitsArgs {
     /// The seed of the synthetic photos.
     #[arg(long, default_value_t = 1)]
     pub synthetic_seed: u64,
+    /// The direct estimate's weight in the answer (the tracker's `direct_weight`; default
+    /// the tracker's).
+    #[arg(long)]
+    pub direct_weight: Option<f32>,
     /// The photos: folders 0..9 (the digit) of images, or images named `digitN-...`.
     #[arg(required_unless_present = "synthetic")]
     pub dir: Option<PathBuf>,

@@ -41,6 +41,8 @@ pub fn build(
     let mut config = BuildConfig::new(postures);
     config.entries = entries;
     config.seed = seed;
+    // The built-in network, as `cargo xtask train` embeds it: the same default database.
+    config.net = Some(hand_db::default_net()?);
     config.progress = true;
     let (db, report) = hand_db::build(&config).context("building the database")?;
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {

@@ -40,8 +40,13 @@ struct Batch {
 impl Batch {
     /// `overlay`: the directory strips are written to; `strips`: draw them (also without
     /// a directory, for a contact sheet).
-    fn new(db: Database, overlay: Option<&Path>, strips: bool) -> Result<Self> {
-        let estimator = db.estimator(TrackerConfig::default())?;
+    fn new(
+        db: Database,
+        overlay: Option<&Path>,
+        strips: bool,
+        tracker: TrackerConfig,
+    ) -> Result<Self> {
+        let estimator = db.estimator(tracker)?;
         if let Some(dir) = overlay {
             if !dir.is_dir() {
                 anyhow::bail!("overlay directory {} does not exist", dir.display());
@@ -142,7 +147,7 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
     for p in &args.images {
         paths.extend(ImageFiles::open(p)?.paths().iter().cloned());
     }
-    let mut batch = Batch::new(db, args.overlay.as_deref(), false)?;
+    let mut batch = Batch::new(db, args.overlay.as_deref(), false, TrackerConfig::default())?;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     Batch::header(&mut out)?;
@@ -160,7 +165,11 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
 pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
     let db = load(&args.db.db)?;
     if let Some(n) = args.synthetic {
-        let score = sign_digits::synthetic_digits(&db, n, args.synthetic_seed)?;
+        let mut tracker = TrackerConfig::default();
+        if let Some(w) = args.direct_weight {
+            tracker.direct_weight = w;
+        }
+        let score = sign_digits::synthetic_digits(&db, n, args.synthetic_seed, tracker)?;
         print!("{}", score.report());
         return Ok(());
     }
@@ -174,7 +183,11 @@ pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
             dir.display()
         );
     }
-    let mut batch = Batch::new(db, args.overlay.as_deref(), args.sheet.is_some())?;
+    let mut tracker = TrackerConfig::default();
+    if let Some(w) = args.direct_weight {
+        tracker.direct_weight = w;
+    }
+    let mut batch = Batch::new(db, args.overlay.as_deref(), args.sheet.is_some(), tracker)?;
     let mut csv = Vec::new();
     Batch::header(&mut csv)?;
     let mut score = Score::default();
@@ -189,7 +202,7 @@ pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
                 .unwrap_or_default()
         );
         let r = batch.one(path, false, &title, &mut csv)?;
-        score.add(*digit, Some(sign_digits::pattern(&r.angles)));
+        score.add(*digit, Some(sign_digits::pattern_printed(&r.angles)));
         // The sheet: each digit's 4th and 16th photo (one per half of a 24-photo folder).
         if matches!(seen[*digit], 3 | 15) {
             if let Some(strip) = batch.strip.take() {

@@ -45,6 +45,18 @@ pub fn pattern(angles: &[f32]) -> [bool; 4] {
     })
 }
 
+/// [`pattern`] of the angles as `copycat estimate`'s CSV prints them (one decimal), read
+/// back and compared in `f64`, as the shared scorer reads that CSV: the two figures agree
+/// to the photo, even where an angle sum lies within rounding of the threshold.
+pub fn pattern_printed(angles: &[f32]) -> [bool; 4] {
+    let printed = |j: Joint| -> f64 {
+        let a = angles[j.index()];
+        format!("{a:.1}").parse().unwrap_or(f64::from(a))
+    };
+    let limit = f64::from(EXTENDED_BELOW_DEG);
+    JOINTS.map(|[mcp, pip, dip]| printed(mcp) < limit && printed(pip) + printed(dip) < limit)
+}
+
 /// A pattern as the scorer prints it: `1` extended, `0` flexed, index first.
 pub fn pattern_string(p: [bool; 4]) -> String {
     p.iter().map(|&e| if e { '1' } else { '0' }).collect()
@@ -201,6 +213,7 @@ pub fn synthetic_digits(
     db: &hand_db::Database,
     per_digit: usize,
     seed: u64,
+    tracker: tracker::TrackerConfig,
 ) -> Result<Score, crate::EvalError> {
     use hand_model::{HandPose, HandShape, mix_seed};
     use hand_render::{Appearance, RenderConfig, Renderer};
@@ -209,7 +222,7 @@ pub fn synthetic_digits(
     let postures = hand_model::default_postures()
         .map_err(|e| crate::EvalError::Options(format!("key postures: {e}")))?;
     let renderer = Renderer::new(RenderConfig::photo());
-    let mut estimator = db.estimator(tracker::TrackerConfig::default())?;
+    let mut estimator = db.estimator(tracker)?;
     let mut score = Score::default();
     for digit in 0..10usize {
         let base = format!("asl_{digit}");
@@ -282,6 +295,13 @@ mod tests {
         a[Joint::RingDip.index()] = 20.0;
         assert_eq!(pattern(&a), [false, true, false, true]);
         assert_eq!(pattern_string(pattern(&a)), "0101");
+        assert_eq!(pattern_printed(&a), pattern(&a));
+        // Within rounding of the threshold the CSV's one decimal decides, as for the scorer.
+        a[Joint::IndexMcp.index()] = 59.96; // printed 60.0: flexed
+        a[Joint::LittlePip.index()] = 29.96; // printed 30.0 + 30.0 = 60: flexed
+        a[Joint::LittleDip.index()] = 30.0;
+        assert_eq!(pattern(&a), [true, true, false, true]);
+        assert_eq!(pattern_printed(&a), [false, true, false, false]);
         let mut s = Score::default();
         s.add(1, Some([true, false, false, false]));
         s.add(1, Some([false; 4]));

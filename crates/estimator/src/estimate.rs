@@ -9,7 +9,7 @@ use hlac::{FeaturePipeline, FrameView, PipelineConfig};
 use som_index::Index;
 use tracker::{Estimate, SearchMode, Tracker, TrackerConfig};
 
-use crate::{EstimatorError, Projection, Regressor, RegressorScratch};
+use crate::{EstimatorError, Net, NetScratch, Projection, Regressor, RegressorScratch};
 
 /// What the per-frame path needs from a database: its index (features of every entry, their
 /// 22 angles, the classes), the pipeline configuration its images went through, and the
@@ -24,6 +24,9 @@ pub struct Models {
     pub projection: Option<Arc<Projection>>,
     /// The learnt direct estimate of the angles from the index's coordinates, if any.
     pub regressor: Option<Arc<Regressor>>,
+    /// The learnt direct estimate of the angles from the working image, if any; it takes
+    /// the regressor's place when a frame's working image is at hand.
+    pub net: Option<Arc<Net>>,
 }
 
 impl Models {
@@ -54,6 +57,19 @@ impl Models {
             return bad(format!(
                 "the index holds {} values per entry, not the {JOINT_COUNT} joint angles",
                 self.index.payload_dim()
+            ));
+        }
+        if let Some(n) = &self.net
+            && (n.shape().input != self.pipeline.size || n.outputs() != JOINT_COUNT)
+        {
+            return bad(format!(
+                "the network reads {}×{} images and gives {} values; the pipeline's working \
+                 image is {}×{} and a hand has {JOINT_COUNT} angles",
+                n.shape().input,
+                n.shape().input,
+                n.outputs(),
+                self.pipeline.size,
+                self.pipeline.size
             ));
         }
         if let Some(r) = &self.regressor
@@ -162,6 +178,9 @@ pub struct Estimator {
     query: Vec<f32>,
     direct: Vec<f32>,
     scratch: RegressorScratch,
+    net_scratch: NetScratch,
+    /// The regressor's estimate when the network's is in `direct`.
+    second: Vec<f32>,
 }
 
 impl Estimator {
@@ -175,7 +194,7 @@ impl Estimator {
             Vec::new()
         };
         let query = vec![0.0; models.query_len()];
-        let direct = if models.regressor.is_some() {
+        let direct = if models.regressor.is_some() || models.net.is_some() {
             vec![0.0; JOINT_COUNT]
         } else {
             Vec::new()
@@ -187,6 +206,8 @@ impl Estimator {
             query,
             direct,
             scratch: RegressorScratch::default(),
+            net_scratch: NetScratch::default(),
+            second: Vec::new(),
             models,
         })
     }
@@ -216,7 +237,7 @@ impl Estimator {
             p.project_into(&self.raw, &mut self.query);
         }
         let t2 = Instant::now();
-        self.search(seen, t1 - t0, t2 - t1)
+        self.search(seen, true, t1 - t0, t2 - t1)
     }
 
     /// Estimates the hand from a frame's query coordinates (what [`Self::query`] holds after
@@ -232,23 +253,40 @@ impl Estimator {
         }
         self.query.copy_from_slice(query);
         let seen = query.iter().any(|&v| v != 0.0);
-        self.search(seen, Duration::ZERO, Duration::ZERO)
+        self.search(seen, false, Duration::ZERO, Duration::ZERO)
     }
 
-    /// Regressor, tracker step, angles: the second half of every frame.
+    /// The direct estimate, tracker step, angles: the second half of every frame. With
+    /// `working` the frame's working image is at hand (not for a replayed query), so the
+    /// network, if any, gives the direct estimate; otherwise the regressor, if any.
     fn search(
         &mut self,
         seen: bool,
+        working: bool,
         features: Duration,
         projection: Duration,
     ) -> Result<FrameEstimate, EstimatorError> {
         let t2 = Instant::now();
-        let direct = match &self.models.regressor {
-            Some(r) => {
+        let direct = match (&self.models.net, &self.models.regressor) {
+            (Some(net), regressor) if working => {
+                let w = self.hlac.working_image();
+                let image = &w.data_packed();
+                net.predict(image, &mut self.direct, &mut self.net_scratch)?;
+                if let Some(r) = regressor {
+                    // Both: their mean (two estimates from different inputs err apart).
+                    self.second.resize(JOINT_COUNT, 0.0);
+                    r.predict_into(&self.query, &mut self.second, &mut self.scratch)?;
+                    for (d, &s) in self.direct.iter_mut().zip(&self.second) {
+                        *d = 0.5 * (*d + s);
+                    }
+                }
+                Some(&self.direct[..])
+            }
+            (_, Some(r)) => {
                 r.predict_into(&self.query, &mut self.direct, &mut self.scratch)?;
                 Some(&self.direct[..])
             }
-            None => None,
+            _ => None,
         };
         let t3 = Instant::now();
         let search = self.tracker.step(&self.models.index, &self.query, direct)?;
@@ -305,9 +343,10 @@ impl Estimator {
         Ok(&self.query)
     }
 
-    /// The regressor's estimate of the last frame's angles, when the models have a regressor.
+    /// The direct estimate of the last frame's angles (the network's or the regressor's),
+    /// when the models have either.
     pub fn direct(&self) -> Option<&[f32]> {
-        self.models.regressor.as_ref().map(|_| &self.direct[..])
+        (self.models.regressor.is_some() || self.models.net.is_some()).then_some(&self.direct[..])
     }
 
     /// The models.

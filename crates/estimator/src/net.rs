@@ -73,8 +73,8 @@ impl NetShape {
         convs + self.flat() * self.hidden + self.hidden + self.hidden * self.outputs + self.outputs
     }
 
-    /// Checks the sizes: the input a multiple of 16 from 16 to 256, channels and units
-    /// from 1 to 256, outputs from 1 to 64.
+    /// Checks the sizes: the input a multiple of 16 from 16 to 256, channels multiples of
+    /// [`LANES`] up to 256, units from 1 to 256, outputs from 1 to 64.
     pub fn validate(&self) -> Result<(), ModelError> {
         let bad = |m: String| Err(ModelError::Invalid(format!("network shape: {m}")));
         if !(16..=256).contains(&self.input) || self.input % 16 != 0 {
@@ -83,10 +83,14 @@ impl NetShape {
                 self.input
             ));
         }
-        if self.channels.iter().any(|c| !(1..=256).contains(c)) || !(1..=256).contains(&self.hidden)
+        if self
+            .channels
+            .iter()
+            .any(|c| !(1..=256).contains(c) || c % LANES != 0)
+            || !(1..=256).contains(&self.hidden)
         {
             return bad(format!(
-                "channels {:?} and units {} must lie in 1..=256",
+                "channels {:?} must be multiples of {LANES} up to 256 and units {} lie in 1..=256",
                 self.channels, self.hidden
             ));
         }
@@ -136,6 +140,10 @@ impl Default for NetConfig {
     }
 }
 
+/// Lanes of the forward pass's accumulators: channels and units come in blocks of this
+/// many, so the innermost loop is one vector of fused multiply-adds.
+pub const LANES: usize = 8;
+
 /// Samples whose gradients one task sums, in order: the batch is split into groups of this
 /// size whatever the thread count, and the groups' sums are added in order.
 const GROUP: usize = 8;
@@ -166,6 +174,8 @@ pub struct NetScratch {
     grad: [Vec<f32>; 6],
     /// The augmented mask (training).
     mask: Vec<u8>,
+    /// A convolution's input with its zero border.
+    pad: Vec<f32>,
 }
 
 /// Offsets of each layer's weights and biases in the parameter vector.
@@ -542,8 +552,28 @@ fn augment(src: &[u8], side: usize, c: &NetConfig, seed: u64, out: &mut Vec<u8>)
     }
 }
 
-/// The forward pass: activations into `s.act`.
+/// The forward pass: activations into `s.act`. On CPUs with AVX2 and FMA the whole pass is
+/// compiled for them and the multiply-adds run in AVX2 registers; every one is fused on
+/// every CPU, in one order, so the outputs are the same bits everywhere.
 fn forward(shape: &NetShape, p: &[f32], mask: &[u8], s: &mut NetScratch) {
+    #[cfg(target_arch = "x86_64")]
+    if copycat_base::CpuFeatures::get().avx2_fma() {
+        // SAFETY: the CPU has AVX2 and FMA (checked at run time).
+        unsafe { forward_avx2(shape, p, mask, s) };
+        return;
+    }
+    forward_body::<false>(shape, p, mask, s);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn forward_avx2(shape: &NetShape, p: &[f32], mask: &[u8], s: &mut NetScratch) {
+    forward_body::<true>(shape, p, mask, s);
+}
+
+/// The pass itself; `SIMD` only where AVX2 and FMA are present.
+#[inline(always)]
+fn forward_body<const SIMD: bool>(shape: &NetShape, p: &[f32], mask: &[u8], s: &mut NetScratch) {
     let lay = layout(shape);
     let side = shape.input;
     let s0 = shape.pooled();
@@ -563,8 +593,9 @@ fn forward(shape: &NetShape, p: &[f32], mask: &[u8], s: &mut NetScratch) {
     }
     for (l, (&(k, si, so, ci, co), &(w0, b0))) in shape.convs().iter().zip(&lay.conv).enumerate() {
         let (input, output) = split_pair(&mut s.act, l);
-        conv_forward(
+        conv_forward::<SIMD>(
             input,
+            &mut s.pad,
             output,
             &p[w0..b0],
             &p[b0..b0 + co],
@@ -577,7 +608,7 @@ fn forward(shape: &NetShape, p: &[f32], mask: &[u8], s: &mut NetScratch) {
         output.iter_mut().for_each(|v| *v = v.max(0.0));
     }
     let (input, output) = split_pair(&mut s.act, 3);
-    dense_forward(
+    dense_forward::<SIMD>(
         input,
         output,
         &p[lay.dense.0..lay.dense.1],
@@ -587,7 +618,7 @@ fn forward(shape: &NetShape, p: &[f32], mask: &[u8], s: &mut NetScratch) {
     );
     output.iter_mut().for_each(|v| *v = v.max(0.0));
     let (input, output) = split_pair(&mut s.act, 4);
-    dense_forward(
+    dense_forward::<SIMD>(
         input,
         output,
         &p[lay.out.0..lay.out.1],
@@ -603,10 +634,108 @@ fn split_pair(act: &mut [Vec<f32>; 6], l: usize) -> (&[f32], &mut Vec<f32>) {
     (&a[l], &mut b[0])
 }
 
-/// A convolution with zero padding 1 and stride 2, channels last: output `[y][x][co]`.
+/// Partial sums per output: the multiply-adds of one output go round-robin into this many
+/// accumulators (added in a fixed order at the end), so that they are not one chain of
+/// dependent instructions.
+const PARTS: usize = 4;
+
+/// Adds `Σ_j src[j] · rows[j][blk..blk + LANES]` into `acc`, term `j` into partial sum
+/// `j % PARTS`; `rows` holds one row of `stride` weights per term. Every multiply-add is
+/// fused, in the same order on every path, so all paths give the same bits.
+#[inline(always)]
+fn fma_run<const SIMD: bool>(
+    acc: &mut [[f32; LANES]; PARTS],
+    src: &[f32],
+    rows: &[f32],
+    stride: usize,
+    blk: usize,
+) {
+    assert!(src.is_empty() || (src.len() - 1) * stride + blk + LANES <= rows.len());
+    #[cfg(target_arch = "x86_64")]
+    if SIMD {
+        // SAFETY: SIMD is set only inside `forward_avx2`, on a CPU with AVX2 and FMA; the
+        // bounds are checked above.
+        unsafe { fma_run_avx2(acc, src, rows, stride, blk) };
+        return;
+    }
+    for (j, &v) in src.iter().enumerate() {
+        let row = &rows[j * stride + blk..j * stride + blk + LANES];
+        for (x, &w) in acc[j % PARTS].iter_mut().zip(row) {
+            *x = v.mul_add(w, *x);
+        }
+    }
+}
+
+/// [`fma_run`] in AVX2 registers. The caller checks that every row read lies in `rows`,
+/// and calls it only from code compiled for AVX2 and FMA (into which it is inlined).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn fma_run_avx2(
+    acc: &mut [[f32; LANES]; PARTS],
+    src: &[f32],
+    rows: &[f32],
+    stride: usize,
+    blk: usize,
+) {
+    use std::arch::x86_64::{_mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_storeu_ps};
+    // SAFETY: the caller checked that row `j` (from `blk`, LANES wide) lies in `rows`.
+    unsafe {
+        let p = rows.as_ptr().add(blk);
+        macro_rules! term {
+            ($a:expr, $j:expr) => {
+                _mm256_fmadd_ps(
+                    _mm256_set1_ps(src[$j]),
+                    _mm256_loadu_ps(p.add($j * stride)),
+                    $a,
+                )
+            };
+        }
+        let mut a0 = _mm256_loadu_ps(acc[0].as_ptr());
+        let mut a1 = _mm256_loadu_ps(acc[1].as_ptr());
+        let mut a2 = _mm256_loadu_ps(acc[2].as_ptr());
+        let mut a3 = _mm256_loadu_ps(acc[3].as_ptr());
+        let quads = src.len() / PARTS;
+        for q in 0..quads {
+            let j = q * PARTS;
+            a0 = term!(a0, j);
+            a1 = term!(a1, j + 1);
+            a2 = term!(a2, j + 2);
+            a3 = term!(a3, j + 3);
+        }
+        let rest = quads * PARTS;
+        // `j` indexes the weights' rows as well as `src` (inside `term!`).
+        #[allow(clippy::needless_range_loop)]
+        for j in rest..src.len() {
+            match j - rest {
+                0 => a0 = term!(a0, j),
+                1 => a1 = term!(a1, j),
+                _ => a2 = term!(a2, j),
+            }
+        }
+        _mm256_storeu_ps(acc[0].as_mut_ptr(), a0);
+        _mm256_storeu_ps(acc[1].as_mut_ptr(), a1);
+        _mm256_storeu_ps(acc[2].as_mut_ptr(), a2);
+        _mm256_storeu_ps(acc[3].as_mut_ptr(), a3);
+    }
+}
+
+/// `b + ((p0 + p1) + (p2 + p3))` per lane.
+#[inline(always)]
+fn finish(acc: &[[f32; LANES]; PARTS], b: &[f32], out: &mut [f32]) {
+    for (l, v) in out.iter_mut().enumerate() {
+        *v = b[l] + ((acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]));
+    }
+}
+
+/// A convolution with zero padding 1 and stride 2, channels last: output `[y][x][co]`,
+/// `co` a multiple of [`LANES`]. The input is first copied into `pad` with its zero border,
+/// so every output has all `k·k·ci` taps; per output, row of taps `ky` and block of
+/// channels, tap `j` of the row (in (kx, ci) order) goes into partial sum `j % PARTS`.
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn conv_forward(
+fn conv_forward<const SIMD: bool>(
     input: &[f32],
+    pad: &mut Vec<f32>,
     out: &mut Vec<f32>,
     w: &[f32],
     b: &[f32],
@@ -616,40 +745,36 @@ fn conv_forward(
     ci: usize,
     co: usize,
 ) {
+    let ps = si + 2;
+    pad.clear();
+    pad.resize(ps * ps * ci, 0.0);
+    for y in 0..si {
+        pad[((y + 1) * ps + 1) * ci..((y + 1) * ps + 1 + si) * ci]
+            .copy_from_slice(&input[y * si * ci..(y + 1) * si * ci]);
+    }
     out.clear();
     out.resize(so * so * co, 0.0);
+    let run = k * ci;
     for oy in 0..so {
         for ox in 0..so {
             let o = &mut out[(oy * so + ox) * co..(oy * so + ox + 1) * co];
-            o.copy_from_slice(b);
-            for ky in 0..k {
-                let iy = (2 * oy + ky) as isize - 1;
-                if iy < 0 || iy as usize >= si {
-                    continue;
+            for blk in (0..co).step_by(LANES) {
+                let mut acc = [[0f32; LANES]; PARTS];
+                for ky in 0..k {
+                    // The k taps of row ky, all channels: contiguous in `pad` and in `w`.
+                    let src = &pad[((2 * oy + ky) * ps + 2 * ox) * ci..][..run];
+                    fma_run::<SIMD>(&mut acc, src, &w[ky * run * co..][..run * co], co, blk);
                 }
-                for kx in 0..k {
-                    let ix = (2 * ox + kx) as isize - 1;
-                    if ix < 0 || ix as usize >= si {
-                        continue;
-                    }
-                    let src = &input[(iy as usize * si + ix as usize) * ci..][..ci];
-                    let wk = &w[(ky * k + kx) * ci * co..][..ci * co];
-                    for (c, &v) in src.iter().enumerate() {
-                        if v == 0.0 {
-                            continue;
-                        }
-                        for (oo, &ww) in o.iter_mut().zip(&wk[c * co..(c + 1) * co]) {
-                            *oo += v * ww;
-                        }
-                    }
-                }
+                finish(&acc, &b[blk..blk + LANES], &mut o[blk..blk + LANES]);
             }
         }
     }
 }
 
-/// A dense layer: `out[j] = b[j] + Σ_i in[i] · w[i][j]`.
-fn dense_forward(
+/// A dense layer: `out[j] = b[j] + Σ_i in[i] · w[i][j]`, input `i` into partial sum
+/// `i % PARTS`, the partial sums added in a fixed order.
+#[inline(always)]
+fn dense_forward<const SIMD: bool>(
     input: &[f32],
     out: &mut Vec<f32>,
     w: &[f32],
@@ -658,14 +783,21 @@ fn dense_forward(
     n_out: usize,
 ) {
     out.clear();
-    out.extend_from_slice(&b[..n_out]);
-    for (i, &v) in input[..n_in].iter().enumerate() {
-        if v == 0.0 {
-            continue;
+    out.resize(n_out, 0.0);
+    let full = n_out - n_out % LANES;
+    let input = &input[..n_in];
+    let w = &w[..n_in * n_out];
+    for blk in (0..full).step_by(LANES) {
+        let mut acc = [[0f32; LANES]; PARTS];
+        fma_run::<SIMD>(&mut acc, input, w, n_out, blk);
+        finish(&acc, &b[blk..blk + LANES], &mut out[blk..blk + LANES]);
+    }
+    for j in full..n_out {
+        let mut acc = [0f32; PARTS];
+        for (i, (&v, row)) in input.iter().zip(w.chunks_exact(n_out)).enumerate() {
+            acc[i % PARTS] = v.mul_add(row[j], acc[i % PARTS]);
         }
-        for (o, &ww) in out.iter_mut().zip(&w[i * n_out..(i + 1) * n_out]) {
-            *o += v * ww;
-        }
+        out[j] = b[j] + ((acc[0] + acc[1]) + (acc[2] + acc[3]));
     }
 }
 
@@ -834,8 +966,8 @@ mod tests {
     fn tiny() -> NetShape {
         NetShape {
             input: 16,
-            channels: [2, 3, 4],
-            hidden: 5,
+            channels: [8, 8, 8],
+            hidden: 8,
             outputs: 2,
         }
     }
@@ -873,21 +1005,27 @@ mod tests {
         forward(&shape, &p, &mask, &mut s);
         let mut grad = vec![0f32; lay.total];
         backward(&shape, &lay, &p, &goal, &mut s, &mut grad);
-        let mut checked = 0;
-        for i in (0..lay.total).step_by(7) {
-            let h = 1e-2f32;
+        // ReLU kinks make a few finite differences straddle a corner, so a small share of
+        // parameters may disagree; the rest must match closely.
+        let (mut checked, mut off) = (0, Vec::new());
+        for i in (0..lay.total).step_by(5) {
+            let h = 3e-3f32;
             let (mut up, mut down) = (p.clone(), p.clone());
             up[i] += h;
             down[i] -= h;
             let fd = (loss(&shape, &up, &mask, &goal) - loss(&shape, &down, &mask, &goal))
                 / (2.0 * f64::from(h));
             let g = f64::from(grad[i]);
-            // ReLU kinks make a few finite differences straddle a corner: compare loosely.
-            if (fd - g).abs() > 2e-3 + 0.05 * g.abs().max(fd.abs()) {
-                panic!("parameter {i}: backward {g}, finite difference {fd}");
+            if (fd - g).abs() > 1e-3 + 0.03 * g.abs().max(fd.abs()) {
+                off.push((i, g, fd));
             }
             checked += 1;
         }
+        assert!(
+            off.len() * 20 <= checked,
+            "{} of {checked} disagree: {off:?}",
+            off.len()
+        );
         assert!(checked > 20);
     }
 
@@ -944,5 +1082,34 @@ mod tests {
         assert!(Net::from_bytes(&nan).is_err());
         let mut out = [0f32; 2];
         assert!(net.predict(&masks[..256], &mut out, &mut s).is_err());
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        /// The AVX2 pass gives the portable pass's bits, on any weights and any image.
+        #[test]
+        fn the_simd_pass_is_the_portable_pass(
+            seed in 0u64..1 << 40,
+            hidden in 1usize..40,
+            outputs in 1usize..30,
+            c in 1usize..4,
+        ) {
+            let shape = NetShape { input: 32, channels: [8 * c, 8, 16], hidden, outputs };
+            let lay = layout(&shape);
+            let p: Vec<f32> = (0..lay.total)
+                .map(|i| (copycat_base::splitmix64(seed ^ i as u64) >> 40) as f32 / 8e6 - 1.0)
+                .collect();
+            let mask: Vec<u8> = (0..32 * 32)
+                .map(|i| (copycat_base::splitmix64(!seed ^ i as u64) & 1) as u8)
+                .collect();
+            let mut a = NetScratch::default();
+            let mut b = NetScratch::default();
+            forward(&shape, &p, &mask, &mut a);
+            forward_body::<false>(&shape, &p, &mask, &mut b);
+            for (x, y) in a.act.iter().zip(&b.act) {
+                let bits = |v: &Vec<f32>| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                proptest::prop_assert_eq!(bits(x), bits(y));
+            }
+        }
     }
 }

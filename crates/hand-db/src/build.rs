@@ -55,6 +55,9 @@ pub struct BuildConfig {
     /// first [`RegressorConfig::fit_rows`] entries) and store it in the file; the tracker averages
     /// it with its nearest neighbours' blend. `None` for none. Default on.
     pub regressor: Option<RegressorConfig>,
+    /// A trained network to embed (`cargo xtask learn` makes one); its pipeline must be the
+    /// build's own.
+    pub net: Option<crate::NetFile>,
 }
 
 /// Most classes the index's top layer should hold: the coarse-to-fine search compares every
@@ -119,6 +122,7 @@ impl BuildConfig {
             supervised: true,
             scale_layers: true,
             regressor: Some(RegressorConfig::default()),
+            net: None,
         }
     }
 }
@@ -216,6 +220,15 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
     let start = Instant::now();
     if config.entries == 0 {
         return Err(DbError::Config("entries must be at least 1".into()));
+    }
+    if let Some(n) = &config.net {
+        if !n.fits(&config.pipeline) {
+            return Err(DbError::Config(
+                "the network was trained on another pipeline's working images than this \
+                 build's (retrain it with `cargo xtask learn`)"
+                    .into(),
+            ));
+        }
     }
     if u32::try_from(config.entries).is_err() {
         return Err(DbError::Config(format!(
@@ -444,10 +457,15 @@ pub fn build(config: &BuildConfig) -> Result<(Database, BuildReport), DbError> {
             fit_rows: fit_target,
             regressed: if supervised { PAYLOAD_DIM } else { 0 },
         }),
+        net: config.net.as_ref().map(|n| n.training.clone()),
     };
     let db = Database::new(header, index, individuals, projection)?;
     let db = match regressor {
         Some(r) => db.with_regressor(r)?,
+        None => db,
+    };
+    let db = match &config.net {
+        Some(n) => db.with_net(n.net.clone())?,
         None => db,
     };
     let report = BuildReport {

@@ -12,6 +12,8 @@
 //! ..      P     the feature projection (`Projection::to_bytes`)
 //! ..      8     regressor length R, u64 LE (version 3 on; 0 = none)
 //! ..      R     the angle regressor (`Regressor::to_bytes`)
+//! ..      8     network length N, u64 LE (version 4 on; 0 = none)
+//! ..      N     the network (`Net::to_bytes`)
 //! ..      4·N   individual id of every entry, u32 LE
 //! end−32  32    BLAKE3 of every byte before it
 //! ```
@@ -24,10 +26,10 @@ use crate::DbError;
 /// The file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"CCHANDDB";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// The oldest version this build reads (version 1 has no projection section, version 2 no
-/// regressor section).
+/// regressor section, version 3 no network section).
 pub const OLDEST_READABLE_VERSION: u32 = 1;
 const CHECKSUM_LEN: usize = 32;
 
@@ -39,6 +41,8 @@ pub(crate) struct Sections<'a> {
     pub projection: &'a [u8],
     /// Empty when the file has no regressor.
     pub regressor: &'a [u8],
+    /// Empty when the file has no network.
+    pub net: &'a [u8],
     pub individuals: &'a [u8],
 }
 
@@ -50,6 +54,7 @@ pub(crate) fn encode_to<W: Write>(
     index: &[u8],
     projection: &[u8],
     regressor: &[u8],
+    net: &[u8],
     individuals: &[u32],
 ) -> std::io::Result<()> {
     let mut hasher = blake3::Hasher::new();
@@ -67,6 +72,8 @@ pub(crate) fn encode_to<W: Write>(
     put(w, projection)?;
     put(w, &(regressor.len() as u64).to_le_bytes())?;
     put(w, regressor)?;
+    put(w, &(net.len() as u64).to_le_bytes())?;
+    put(w, net)?;
     let mut buf = Vec::with_capacity(4096);
     for chunk in individuals.chunks(1024) {
         buf.clear();
@@ -138,10 +145,15 @@ pub(crate) fn decode<'a>(bytes: &'a [u8], origin: &str) -> Result<Sections<'a>, 
     } else {
         (&body[index_end..index_end], index_end)
     };
-    let (regressor, individuals_start) = if version >= 3 {
+    let (regressor, regressor_end) = if version >= 3 {
         section(projection_end, "regressor")?
     } else {
         (&body[projection_end..projection_end], projection_end)
+    };
+    let (net, individuals_start) = if version >= 4 {
+        section(regressor_end, "network")?
+    } else {
+        (&body[regressor_end..regressor_end], regressor_end)
     };
     let individuals = &body[individuals_start..];
     if individuals.len() % 4 != 0 {
@@ -155,6 +167,7 @@ pub(crate) fn decode<'a>(bytes: &'a [u8], origin: &str) -> Result<Sections<'a>, 
         index,
         projection,
         regressor,
+        net,
         individuals,
     })
 }

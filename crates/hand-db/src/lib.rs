@@ -3,6 +3,7 @@
 
 mod build;
 mod format;
+mod net;
 mod sampling;
 mod spec;
 
@@ -10,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use std::sync::Arc;
 
-use estimator::{Estimator, EstimatorError, ModelError, Models, Projection, Regressor};
+use estimator::{Estimator, EstimatorError, ModelError, Models, Net, Projection, Regressor};
 use hlac::{FeaturePipeline, HlacError, PipelineConfig};
 use serde::{Deserialize, Serialize};
 use som_index::{EntryId, Index};
@@ -21,6 +22,10 @@ pub use build::{
     peak_rss_kib,
 };
 pub use format::{FORMAT_VERSION, MAGIC, OLDEST_READABLE_VERSION};
+pub use net::{
+    DEFAULT_NET, MAX_NET_FILE, NET_FILE_MAGIC, NetFile, NetTraining, default_net, net_samples,
+    train_net,
+};
 pub use sampling::{
     EntryLook, EntryRenderer, MAX_INDIVIDUALS, MAX_JITTER_DEG, Sampling, entry_look, entry_pose,
     individual_shape, mix_seed,
@@ -122,6 +127,10 @@ pub struct DbHeader {
     /// (absent in files written before it existed: features indexed as computed).
     #[serde(default)]
     pub projection: Option<ProjectionSpec>,
+    /// What the embedded network was trained on, if the file has one (left out otherwise,
+    /// so files without one read as before).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub net: Option<NetTraining>,
 }
 
 /// What the header records of a database's feature projection (the map itself is a section
@@ -234,6 +243,7 @@ impl Database {
                 pipeline: header.pipeline.into(),
                 projection: projection.map(Arc::new),
                 regressor: None,
+                net: None,
             },
             header,
             individuals,
@@ -259,6 +269,38 @@ impl Database {
         }
         self.models.regressor = Some(Arc::new(regressor));
         Ok(self)
+    }
+
+    /// Attaches the learnt network, checking that it reads this pipeline's working images
+    /// and gives the 22 angles, and that the header records its training.
+    pub fn with_net(mut self, net: Net) -> Result<Self, DbError> {
+        let size = self.header.pipeline.size;
+        if net.shape().input != size || net.outputs() != self.header.payload_dim {
+            return Err(DbError::Corrupt {
+                origin: "database".into(),
+                what: format!(
+                    "the network reads {}-pixel images and gives {} values; the pipeline's \
+                     working image is {size} pixels and the index holds {} angles",
+                    net.shape().input,
+                    net.outputs(),
+                    self.header.payload_dim
+                ),
+            });
+        }
+        if self.header.net.is_none() {
+            return Err(DbError::Corrupt {
+                origin: "database".into(),
+                what: "the file has a network but its header does not say how it was trained"
+                    .into(),
+            });
+        }
+        self.models.net = Some(Arc::new(net));
+        Ok(self)
+    }
+
+    /// The learnt network, if the file has one (files before format version 4 do not).
+    pub fn net(&self) -> Option<&Net> {
+        self.models.net.as_deref()
     }
 
     /// The learnt direct estimate of the angles from the index's features, if the file has
@@ -328,6 +370,7 @@ impl Database {
         let index = self.models.index.to_bytes();
         let projection = self.projection_bytes();
         let regressor = self.regressor_bytes();
+        let net = self.net_bytes();
         format::write_atomic(path, |w| {
             format::encode_to(
                 w,
@@ -335,6 +378,7 @@ impl Database {
                 &index,
                 &projection,
                 &regressor,
+                &net,
                 &self.individuals,
             )
         })
@@ -349,15 +393,25 @@ impl Database {
         // Writing into a Vec cannot fail.
         let projection = self.projection_bytes();
         let regressor = self.regressor_bytes();
+        let net = self.net_bytes();
         let _ = format::encode_to(
             &mut out,
             &header,
             &index,
             &projection,
             &regressor,
+            &net,
             &self.individuals,
         );
         out
+    }
+
+    fn net_bytes(&self) -> Vec<u8> {
+        self.models
+            .net
+            .as_ref()
+            .map(|n| n.to_bytes())
+            .unwrap_or_default()
     }
 
     fn regressor_bytes(&self) -> Vec<u8> {
@@ -378,10 +432,7 @@ impl Database {
 
     /// Reads a database file, checking magic, version, checksum and consistency.
     pub fn load(path: &Path) -> Result<Self, DbError> {
-        let bytes = std::fs::read(path).map_err(|source| DbError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let bytes = read_bounded(path, MAX_DATABASE_FILE)?;
         Self::from_bytes_named(&bytes, &path.display().to_string())
     }
 
@@ -421,9 +472,18 @@ impl Database {
         } else {
             Some(Regressor::from_bytes(s.regressor).map_err(|e| corrupt(e.to_string()))?)
         };
+        let net = if s.net.is_empty() {
+            None
+        } else {
+            Some(Net::from_bytes(s.net).map_err(|e| corrupt(e.to_string()))?)
+        };
         let db = Self::new(header, index, individuals, projection);
         let db = match regressor {
             Some(r) => db.and_then(|d| d.with_regressor(r)),
+            None => db,
+        };
+        let db = match net {
+            Some(n) => db.and_then(|d| d.with_net(n)),
             None => db,
         };
         db.map_err(|e| match e {
@@ -431,4 +491,33 @@ impl Database {
             other => other,
         })
     }
+}
+
+/// Largest database file read, bytes (a million entries take about 300 MB).
+pub const MAX_DATABASE_FILE: u64 = 16 << 30;
+
+/// Reads a regular file of at most `max` bytes whole; a special file (a FIFO, a device) or a
+/// larger file is an error before anything is read.
+pub(crate) fn read_bounded(path: &Path, max: u64) -> Result<Vec<u8>, DbError> {
+    let io = |source| DbError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(DbError::Corrupt {
+            origin: path.display().to_string(),
+            what: "not a regular file".into(),
+        });
+    }
+    if meta.len() > max {
+        return Err(DbError::Corrupt {
+            origin: path.display().to_string(),
+            what: format!(
+                "{} bytes, more than the {max} a file of this kind may have",
+                meta.len()
+            ),
+        });
+    }
+    std::fs::read(path).map_err(io)
 }

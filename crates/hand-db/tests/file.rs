@@ -358,27 +358,35 @@ fn unreduced_builds_index_the_hlac_features_and_bad_reductions_are_refused() {
     assert_eq!(&q[..], &db.index().feature(9)[..]);
 }
 
-/// Where a version-3 file image's sections start: (index length field, projection length
-/// field, regressor length field, individuals), the body (without checksum).
-fn layout(v3: &[u8]) -> (usize, usize, usize, usize, &[u8]) {
-    let body = &v3[..v3.len() - 32];
+/// Where a file image's sections start: (index length field, projection length field,
+/// regressor length field, network length field, individuals), the body (without checksum).
+fn layout(v4: &[u8]) -> (usize, usize, usize, usize, usize, &[u8]) {
+    let body = &v4[..v4.len() - 32];
     let u64_at = |at: usize| u64::from_le_bytes(body[at..at + 8].try_into().unwrap()) as usize;
     let header_len = u32::from_le_bytes(body[12..16].try_into().unwrap()) as usize;
     let index_at = 16 + header_len;
     let proj_at = index_at + 8 + u64_at(index_at);
     let reg_at = proj_at + 8 + u64_at(proj_at);
-    let ind_at = reg_at + 8 + u64_at(reg_at);
-    (index_at, proj_at, reg_at, ind_at, body)
+    let net_at = reg_at + 8 + u64_at(reg_at);
+    let ind_at = net_at + 8 + u64_at(net_at);
+    (index_at, proj_at, reg_at, net_at, ind_at, body)
 }
 
-/// Rewrites a file image as an older `version`: its header's version, and without the
-/// sections that version lacks (version 1: projection and regressor, both empty; version
-/// 2: the regressor), with a fresh checksum.
-fn as_version(v3: &[u8], version: u32) -> Vec<u8> {
-    let (index_at, proj_at, reg_at, ind_at, body) = layout(v3);
+/// Rewrites a file image without a network as an older `version`: its header's version,
+/// and without the sections that version lacks (version 1: projection, regressor and
+/// network, all empty; version 2: the regressor and the network; version 3: the network),
+/// with a fresh checksum.
+fn as_version(v4: &[u8], version: u32) -> Vec<u8> {
+    let (index_at, proj_at, reg_at, net_at, ind_at, body) = layout(v4);
+    assert_eq!(
+        net_at + 8,
+        ind_at,
+        "a file with a network has no older form"
+    );
     let header = String::from_utf8(body[16..index_at].to_vec()).unwrap();
+    assert!(!header.contains("\"net\""), "{header}");
     let mut header = header.replace(
-        "\"format_version\":3",
+        &format!("\"format_version\":{FORMAT_VERSION}"),
         &format!("\"format_version\":{version}"),
     );
     let mut out = Vec::new();
@@ -392,7 +400,11 @@ fn as_version(v3: &[u8], version: u32) -> Vec<u8> {
     }
     out.extend_from_slice(&(header.len() as u32).to_le_bytes());
     out.extend_from_slice(header.as_bytes());
-    let kept_end = if version == 1 { proj_at } else { reg_at };
+    let kept_end = match version {
+        1 => proj_at,
+        2 => reg_at,
+        _ => net_at,
+    };
     out.extend_from_slice(&body[index_at..kept_end]);
     out.extend_from_slice(&body[ind_at..]);
     let sum = blake3::hash(&out);
@@ -419,6 +431,11 @@ fn the_regressor_is_stored_and_older_files_load_without_it() {
     r.predict(&q, &mut want).unwrap();
     assert_eq!(direct, want);
     assert!(direct.iter().all(|v| v.is_finite()));
+    // A version-3 file (no network section) loads as it was.
+    let v3 = Database::from_bytes(&as_version(&bytes, 3)).unwrap();
+    assert_eq!(v3.header().format_version, 3);
+    assert_eq!(v3.regressor(), db.regressor());
+    assert!(v3.net().is_none());
     // A version-2 file (no regressor section) loads, without a regressor.
     let v2 = as_version(&bytes, 2);
     let old = Database::from_bytes(&v2).unwrap();
@@ -432,7 +449,7 @@ fn the_regressor_is_stored_and_older_files_load_without_it() {
     );
     assert_eq!(old.index().to_bytes(), db.index().to_bytes());
     // A damaged regressor section is named.
-    let (_, _, reg_at, _, body) = layout(&bytes);
+    let (_, _, reg_at, _, _, body) = layout(&bytes);
     let mut bad = body.to_vec();
     bad[reg_at + 8..reg_at + 12].copy_from_slice(&127u32.to_le_bytes()); // dim_in 128 → 127
     let sum = blake3::hash(&bad);
@@ -487,7 +504,7 @@ fn version_1_files_still_load_and_damaged_projections_are_named() {
 
 /// `v3` with `from` replaced by `to` in its header and a fresh checksum.
 fn with_header(v3: &[u8], from: &str, to: &str) -> Vec<u8> {
-    let (index_at, _, _, _, body) = layout(v3);
+    let (index_at, _, _, _, _, body) = layout(v3);
     let header = String::from_utf8(body[16..index_at].to_vec()).unwrap();
     assert!(header.contains(from), "{from} in {header}");
     let header = header.replace(from, to);
@@ -541,4 +558,91 @@ fn parts_that_disagree_with_a_hand_database_are_refused() {
     )
     .unwrap_err();
     assert!(e.to_string().contains("3 angles"), "{e}");
+}
+
+#[test]
+fn the_network_is_stored_checked_against_the_pipeline_and_mixed_with_the_regressor() {
+    let c = small_config(60, 5);
+    let mut config = estimator::NetConfig {
+        epochs: 1,
+        ..estimator::NetConfig::default()
+    };
+    config.shape.channels = [8, 8, 8];
+    config.shape.hidden = 8;
+    let file = hand_db::train_net(&c.pipeline, &c.sampling, &c.postures, 16, 9, &config).unwrap();
+    assert!(file.fits(&c.pipeline));
+    // The network file round-trips and damage is named.
+    let bytes = file.to_bytes();
+    assert_eq!(hand_db::NetFile::from_bytes(&bytes, "n.net").unwrap(), file);
+    let mut bad = bytes.clone();
+    bad[20] ^= 1;
+    let err = hand_db::NetFile::from_bytes(&bad, "n.net")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("n.net"), "{err}");
+    // A network trained on another pipeline's working images is refused by the build.
+    let mut other = c.clone();
+    other.pipeline.segment = None;
+    other.net = Some(file.clone());
+    assert!(!file.fits(&other.pipeline));
+    assert!(hand_db::build(&other).is_err());
+    // Embedded, it survives the file and the header records its training.
+    let mut with = c.clone();
+    with.net = Some(file.clone());
+    let (db, _) = hand_db::build(&with).unwrap();
+    assert_eq!(db.net(), Some(&file.net));
+    assert_eq!(db.header().net.as_ref(), Some(&file.training));
+    let image = db.to_bytes();
+    let back = Database::from_bytes(&image).unwrap();
+    assert_eq!(back.net(), Some(&file.net));
+    assert_eq!(back.to_bytes(), image);
+    // Apart from the network, the build is the one without it.
+    let (without, _) = hand_db::build(&c).unwrap();
+    assert_eq!(without.index().to_bytes(), db.index().to_bytes());
+    // On a frame, the direct estimate is the mean of the network's and the regressor's.
+    let h = back.header();
+    let (pose, ind, _) = hand_db::entry_pose(5, 3, &h.sampling, &c.postures, |k| {
+        hand_db::individual_shape(5, k)
+    })
+    .unwrap();
+    let mut frame = hand_render::Frame::new(0, 0);
+    let renderer = hand_db::EntryRenderer::default();
+    let view = renderer
+        .render(
+            &pose,
+            &hand_db::individual_shape(5, ind),
+            &hand_db::entry_look(5, 3, &h.sampling),
+            &mut frame,
+        )
+        .unwrap();
+    let mut est = back.estimator(tracker::TrackerConfig::default()).unwrap();
+    est.estimate(view).unwrap();
+    let direct = est.direct().unwrap().to_vec();
+    let query = est.query().to_vec();
+    let mut p = hlac::FeaturePipeline::new(back.models().pipeline).unwrap();
+    p.prepare(view).unwrap();
+    let mut from_net = vec![0f32; 22];
+    file.net
+        .predict(
+            &p.working_image().data_packed(),
+            &mut from_net,
+            &mut Default::default(),
+        )
+        .unwrap();
+    let mut from_regressor = vec![0f32; 22];
+    back.regressor()
+        .unwrap()
+        .predict(&query, &mut from_regressor)
+        .unwrap();
+    for ((d, n), r) in direct.iter().zip(&from_net).zip(&from_regressor) {
+        assert_eq!(*d, 0.5 * (n + r));
+    }
+    // A damaged network section is named.
+    let (_, _, _, net_at, _, body) = layout(&image);
+    let mut bad = body.to_vec();
+    bad[net_at + 8] ^= 0xFF;
+    let sum = blake3::hash(&bad);
+    bad.extend_from_slice(sum.as_bytes());
+    let err = Database::from_bytes(&bad).unwrap_err().to_string();
+    assert!(err.contains("network"), "{err}");
 }

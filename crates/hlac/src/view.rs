@@ -92,6 +92,21 @@ impl<'a> GrayView<'a> {
     pub fn get(&self, x: usize, y: usize) -> Option<u8> {
         (x < self.width && y < self.height).then(|| self.data[y * self.stride + x])
     }
+
+    /// The pixels as one row-major slice of `width · height` bytes when the view is tightly
+    /// packed (`stride == width`); otherwise a packed copy.
+    pub fn data_packed(&self) -> std::borrow::Cow<'a, [u8]> {
+        let n = self.width * self.height;
+        if self.stride == self.width {
+            std::borrow::Cow::Borrowed(&self.data[..n])
+        } else {
+            std::borrow::Cow::Owned(
+                (0..self.height)
+                    .flat_map(|y| self.row(y).to_vec())
+                    .collect(),
+            )
+        }
+    }
 }
 
 impl<'a> GrayView<'a> {

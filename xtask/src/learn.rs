@@ -1,0 +1,117 @@
+//! `cargo xtask learn`: trains the network that estimates the angles from the working image
+//! (estimator::Net) on the hand model's own renders, and writes it as a fixture
+//! (fixtures/net/hand.net) that database builds embed. Deterministic: the same options
+//! give the same bytes on any thread count (`--check` proves it on a short run).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use estimator::NetConfig;
+use hand_db::{BuildConfig, NetFile};
+
+use crate::workspace_root;
+
+/// Arguments of `learn`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Training images (rendered like database entries, from --data-seed).
+    #[arg(long, default_value_t = 60_000)]
+    samples: usize,
+    /// Passes over the training images.
+    #[arg(long, default_value_t = NetConfig::default().epochs)]
+    epochs: usize,
+    /// Seed of the training images (a database seed; the default database uses 1).
+    #[arg(long, default_value_t = 2)]
+    data_seed: u64,
+    /// Seed of the network's initial weights, sample order and augmentation.
+    #[arg(long, default_value_t = NetConfig::default().seed)]
+    seed: u64,
+    /// Where to write the network (default: fixtures/net/hand.net in the workspace).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Output channels of the three convolutions.
+    #[arg(long, value_delimiter = ',', default_values_t = NetConfig::default().shape.channels)]
+    channels: Vec<usize>,
+    /// Units of the dense layer.
+    #[arg(long, default_value_t = NetConfig::default().shape.hidden)]
+    hidden: usize,
+    /// A short run (2,000 images, 2 epochs) written nowhere unless --out is given.
+    #[arg(long)]
+    quick: bool,
+    /// Train twice, on one thread and on two, and fail unless the bytes are identical.
+    #[arg(long)]
+    check: bool,
+}
+
+/// The network trained on `samples` renders with the default build's pipeline, sampling
+/// and key postures.
+fn learn(samples: usize, data_seed: u64, config: &NetConfig) -> anyhow::Result<NetFile> {
+    let postures = hand_model::default_postures()?;
+    let build = BuildConfig::new(postures);
+    Ok(hand_db::train_net(
+        &build.pipeline,
+        &build.sampling,
+        &build.postures,
+        samples,
+        data_seed,
+        config,
+    )?)
+}
+
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let (samples, epochs) = if args.quick {
+        (2_000, 2)
+    } else {
+        (args.samples, args.epochs)
+    };
+    let [c1, c2, c3] = args.channels[..] else {
+        anyhow::bail!("--channels takes three numbers, not {:?}", args.channels);
+    };
+    let mut config = NetConfig {
+        epochs,
+        seed: args.seed,
+        ..NetConfig::default()
+    };
+    config.shape.channels = [c1, c2, c3];
+    config.shape.hidden = args.hidden;
+    if args.check {
+        let on = |threads: usize| -> anyhow::Result<Vec<u8>> {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
+            Ok(pool
+                .install(|| learn(samples, args.data_seed, &config))?
+                .to_bytes())
+        };
+        let (one, two) = (on(1)?, on(2)?);
+        anyhow::ensure!(
+            one == two,
+            "the network differs between one and two threads: training is not deterministic"
+        );
+        println!(
+            "network of {samples} images × {epochs} epochs: identical on 1 and 2 threads ({} bytes)",
+            one.len()
+        );
+        return Ok(());
+    }
+    let t = Instant::now();
+    let file = learn(samples, args.data_seed, &config)?;
+    let out = match (&args.out, args.quick) {
+        (Some(o), _) => Some(o.clone()),
+        (None, false) => Some(workspace_root().join("fixtures/net/hand.net")),
+        (None, true) => None,
+    };
+    if let Some(out) = &out {
+        file.save(out)
+            .with_context(|| format!("writing {}", out.display()))?;
+    }
+    println!(
+        "trained the network ({} parameters) on {samples} images × {epochs} epochs in {:.1} s{}",
+        file.net.shape().parameters(),
+        t.elapsed().as_secs_f64(),
+        out.map(|o| format!(" -> {}", o.display()))
+            .unwrap_or_default()
+    );
+    Ok(())
+}
