@@ -4,6 +4,7 @@ mod eval;
 mod fixtures;
 mod fuzz;
 mod gallery;
+mod learn;
 mod soak;
 mod train;
 
@@ -36,6 +37,9 @@ enum Command {
     /// Mutation fuzzing of every reader of outside data (database, TOML, URDF, candump,
     /// images); crash inputs are kept in fixtures/fuzz/.
     Fuzz(fuzz::Args),
+    /// Train the network from working images to angles on the hand model's renders
+    /// (fixtures/net/hand.net, embedded by database builds).
+    Learn(learn::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -47,6 +51,7 @@ fn main() -> anyhow::Result<()> {
         Command::Eval(a) => eval::run(&a),
         Command::Soak(a) => soak::run(&a),
         Command::Fuzz(a) => fuzz::run(&a),
+        Command::Learn(a) => learn::run(&a),
     }
 }
 

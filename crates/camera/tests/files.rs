@@ -76,7 +76,7 @@ fn damaged_images_found_by_fuzzing_are_errors() {
     let mut n = 0;
     for e in std::fs::read_dir(&dir).unwrap() {
         let bytes = std::fs::read(e.unwrap().path()).unwrap();
-        let mut frame = camera::Frame::default();
+        let mut frame = Frame::default();
         assert!(camera::decode_image(&bytes, &mut frame).is_err());
         n += 1;
     }
@@ -85,7 +85,7 @@ fn damaged_images_found_by_fuzzing_are_errors() {
 
 #[test]
 fn special_and_oversized_files_are_refused_before_decoding() {
-    let mut frame = camera::Frame::default();
+    let mut frame = Frame::default();
     for p in ["/dev/zero", "/dev/null"] {
         if std::path::Path::new(p).exists() {
             let e = camera::read_image(std::path::Path::new(p), &mut frame).unwrap_err();
@@ -94,7 +94,7 @@ fn special_and_oversized_files_are_refused_before_decoding() {
     }
     // A PNG header that claims 100,000 × 100,000 pixels.
     let mut png = Vec::new();
-    image::GrayImage::new(4, 4)
+    GrayImage::new(4, 4)
         .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
         .unwrap();
     png[16..20].copy_from_slice(&100_000u32.to_be_bytes());

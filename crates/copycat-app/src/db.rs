@@ -46,6 +46,8 @@ pub fn build(
     let mut config = BuildConfig::new(postures);
     config.entries = entries;
     config.seed = seed;
+    // The built-in network, as `cargo xtask train` embeds it: the same default database.
+    config.net = Some(hand_db::default_net()?);
     config.progress = true;
     let (db, report) = hand_db::build(&config).context("building the database")?;
     db.save(out)
