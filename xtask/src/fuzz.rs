@@ -11,7 +11,7 @@
 //! seeds that already reach deep.
 
 use std::panic::AssertUnwindSafe;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -367,7 +367,7 @@ fn image_seeds() -> Result<Vec<Vec<u8>>> {
 
 /// The inputs kept in `fixtures/fuzz/<target>/`.
 #[cfg(test)]
-fn kept_inputs() -> Vec<(String, PathBuf)> {
+fn kept_inputs() -> Vec<(String, std::path::PathBuf)> {
     let mut out = Vec::new();
     for t in TARGETS {
         let dir = workspace_root().join("fixtures/fuzz").join(t);

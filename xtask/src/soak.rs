@@ -77,13 +77,13 @@ fn to_robot(e: &FrameEstimate) -> HandEstimate {
 
 /// Runs the soak.
 pub fn run(args: &Args) -> Result<()> {
-    if !(args.minutes > 0.0 && args.minutes <= 7.0 * 24.0 * 60.0) {
+    if args.minutes.is_nan() || args.minutes <= 0.0 || args.minutes > 7.0 * 24.0 * 60.0 {
         anyhow::bail!("--minutes must lie in (0, 10080], not {}", args.minutes);
     }
-    if !(args.fps >= 1.0 && args.fps <= 1000.0) {
+    if args.fps.is_nan() || args.fps < 1.0 || args.fps > 1000.0 {
         anyhow::bail!("--fps must lie in [1, 1000], not {}", args.fps);
     }
-    if !(args.every > 0.0) {
+    if args.every.is_nan() || args.every <= 0.0 {
         anyhow::bail!("--every must be positive");
     }
     let root = workspace_root();
@@ -237,6 +237,8 @@ pub fn run(args: &Args) -> Result<()> {
             next_report += Duration::from_secs_f64(args.every);
         }
     }
+    // Read before the summaries below, which copy every sample.
+    let rss_last = resident_kib();
     let mut controller = controller.into_inner();
     controller.shutdown(start.elapsed())?;
     let stats = controller.stats();
@@ -269,7 +271,7 @@ pub fn run(args: &Args) -> Result<()> {
             first as f64 / 1024.0,
             rss_min as f64 / 1024.0,
             rss_max as f64 / 1024.0,
-            (resident_kib().unwrap_or(first) as f64 - first as f64) / 1024.0
+            (rss_last.unwrap_or(first) as f64 - first as f64) / 1024.0
         );
     }
     Ok(())

@@ -122,7 +122,7 @@ impl Presence {
 /// (the turned square's inscribed circle is the same whatever the angle, so the aligned
 /// square is close enough for "mostly outside").
 fn square_inside(cx: f32, cy: f32, side: f32, width: usize, height: usize) -> f32 {
-    if !(side > 0.0) {
+    if side.is_nan() || side <= 0.0 {
         return 0.0;
     }
     let h = side / 2.0;
