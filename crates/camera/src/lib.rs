@@ -1,19 +1,31 @@
 #![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
+mod ffmpeg;
 mod files;
+pub mod raw;
+mod source;
+mod v4l_common;
 #[cfg(feature = "v4l")]
 mod v4l_source;
+pub mod y4m;
 mod yuv;
 
 use std::path::PathBuf;
 
 use hlac::{FrameView, GrayView, RgbView};
 
-pub use files::{ImageFiles, read_image};
+pub use ffmpeg::FfmpegVideo;
+pub use files::{EXTENSIONS, ImageFiles, decode_image, is_image, read_image};
+pub use raw::{RawFormat, RawFrames, parse_size};
+pub use source::{SourceKind, SourceOptions};
+#[cfg(not(feature = "v4l"))]
+pub use v4l_common::list_cameras;
+pub use v4l_common::{CameraInfo, CameraMode, V4lFormat, V4lOptions};
 #[cfg(feature = "v4l")]
-pub use v4l_source::V4lCamera;
-pub use yuv::{yuv_to_rgb, yuyv_to_rgb};
+pub use v4l_source::{CAPTURE_TIMEOUT, V4lCamera, list_cameras};
+pub use y4m::{Chroma, Y4mHeader, Y4mReader, Y4mWriter};
+pub use yuv::{rgb_to_yuv, yuv_to_rgb, yuv_to_rgb_full, yuyv_to_rgb};
 
 /// How a frame's bytes encode its pixels.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -103,6 +115,33 @@ pub trait FrameSource {
     fn remaining(&self) -> Option<usize> {
         None
     }
+
+    /// Frames a second the source was recorded or is sent at, when it says (a Y4M header,
+    /// a camera's setting): what a real-time replay paces itself to.
+    fn frame_rate(&self) -> Option<f64> {
+        None
+    }
+
+    /// Whether frames arrive at their own pace (a camera), so that reading them is already
+    /// real time.
+    fn is_live(&self) -> bool {
+        false
+    }
+}
+
+impl<S: FrameSource + ?Sized> FrameSource for Box<S> {
+    fn next_into(&mut self, frame: &mut Frame) -> Result<bool, CameraError> {
+        (**self).next_into(frame)
+    }
+    fn remaining(&self) -> Option<usize> {
+        (**self).remaining()
+    }
+    fn frame_rate(&self) -> Option<f64> {
+        (**self).frame_rate()
+    }
+    fn is_live(&self) -> bool {
+        (**self).is_live()
+    }
 }
 
 /// Errors of the frame sources.
@@ -135,6 +174,28 @@ pub enum CameraError {
         /// What went wrong.
         message: String,
     },
+    /// A stream (Y4M, raw frames) is unreadable, truncated or corrupt; `frame` is the
+    /// 0-based number of the frame being read, when past the header.
+    #[error("{name}: {}{message}", frame.map(|f| format!("frame {f}: ")).unwrap_or_default())]
+    Stream {
+        /// The file, or `stdin`.
+        name: String,
+        /// The frame being read.
+        frame: Option<u64>,
+        /// What went wrong.
+        message: String,
+    },
+    /// A video file could not be decoded (ffmpeg missing, or failing).
+    #[error("cannot read video {path}: {message}")]
+    Video {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// This build lacks what was asked for.
+    #[error("{0}")]
+    Unsupported(String),
     /// The configuration of a source is invalid.
     #[error("invalid source configuration: {0}")]
     Config(String),

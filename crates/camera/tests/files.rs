@@ -67,3 +67,35 @@ fn mirroring_swaps_whole_pixels() {
     g.mirror();
     assert_eq!(g.data, [4, 3, 2, 1, 8, 7, 6, 5]);
 }
+
+#[test]
+fn cut_jpegs_and_pngs_are_errors_not_half_images() {
+    let dir = tempfile::tempdir().unwrap();
+    let img = RgbImage::from_fn(64, 48, |x, y| Rgb([(x * 4) as u8, (y * 5) as u8, 90]));
+    for ext in ["jpg", "png"] {
+        let whole = dir.path().join(format!("whole.{ext}"));
+        img.save(&whole).unwrap();
+        let bytes = std::fs::read(&whole).unwrap();
+        let mut f = Frame::default();
+        camera::read_image(&whole, &mut f).unwrap();
+        assert_eq!((f.width, f.height), (64, 48));
+        for keep in [bytes.len() / 2, bytes.len() - 2, bytes.len() - 1] {
+            let cut = dir.path().join(format!("cut{keep}.{ext}"));
+            std::fs::write(&cut, &bytes[..keep]).unwrap();
+            let err = camera::read_image(&cut, &mut f).unwrap_err().to_string();
+            assert!(
+                err.contains(&format!("cut{keep}.{ext}")) && err.contains("truncated"),
+                "{ext} cut at {keep}: {err}"
+            );
+        }
+    }
+    // A cut PGM is refused by its decoder (its header states the size).
+    let whole = dir.path().join("g.pgm");
+    GrayImage::from_pixel(16, 16, Luma([9]))
+        .save(&whole)
+        .unwrap();
+    let bytes = std::fs::read(&whole).unwrap();
+    let cut = dir.path().join("cut.pgm");
+    std::fs::write(&cut, &bytes[..bytes.len() - 10]).unwrap();
+    assert!(camera::read_image(&cut, &mut Frame::default()).is_err());
+}

@@ -1,0 +1,48 @@
+//! What reading a Y4M stream costs per 320×240 frame: parsing the `FRAME` line and copying
+//! the planes in (mono, what the fixture is), and the same with the BT.601 conversion of a
+//! colour stream to RGB (4:2:0, what `ffmpeg -f yuv4mpegpipe -pix_fmt yuv420p` sends).
+//! The stream is in memory, so the figure is the reader's own cost, not the disk's.
+
+use camera::{Chroma, Frame, FrameSource, Y4mHeader, Y4mReader, Y4mWriter};
+use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
+
+const W: usize = 320;
+const H: usize = 240;
+const FRAMES: usize = 64;
+
+fn stream(chroma: Chroma) -> Vec<u8> {
+    let header = Y4mHeader::new(W, H, chroma, Some((30, 1)));
+    let len = chroma.frame_len(W, H);
+    let mut w = Y4mWriter::with_header(Vec::new(), header).unwrap();
+    let planes: Vec<u8> = (0..len).map(|i| (i * 31 % 251) as u8).collect();
+    for _ in 0..FRAMES {
+        w.write_planes(&planes).unwrap();
+    }
+    w.into_inner().unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("y4m_320x240");
+    g.throughput(Throughput::Elements(1));
+    for (name, chroma) in [("mono", Chroma::Mono), ("c420_to_rgb", Chroma::C420)] {
+        let bytes = stream(chroma);
+        let mut frame = Frame::default();
+        // One frame per iteration: the reader is rebuilt (header parsed) every FRAMES
+        // frames, outside the timed part.
+        g.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || Y4mReader::new(&bytes[..], "bench").unwrap(),
+                |r| {
+                    for _ in 0..FRAMES {
+                        assert!(r.next_into(&mut frame).unwrap());
+                    }
+                },
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
