@@ -3,6 +3,9 @@
 //! colour stream to RGB (4:2:0, what `ffmpeg -f yuv4mpegpipe -pix_fmt yuv420p` sends).
 //! The stream is in memory, so the figure is the reader's own cost, not the disk's.
 
+// criterion_group! expands to an undocumented public function.
+#![allow(missing_docs)]
+
 use camera::{Chroma, Frame, FrameSource, Y4mHeader, Y4mReader, Y4mWriter};
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 
@@ -23,12 +26,12 @@ fn stream(chroma: Chroma) -> Vec<u8> {
 
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("y4m_320x240");
-    g.throughput(Throughput::Elements(1));
+    g.throughput(Throughput::Elements(FRAMES as u64));
     for (name, chroma) in [("mono", Chroma::Mono), ("c420_to_rgb", Chroma::C420)] {
         let bytes = stream(chroma);
         let mut frame = Frame::default();
-        // One frame per iteration: the reader is rebuilt (header parsed) every FRAMES
-        // frames, outside the timed part.
+        // FRAMES frames per iteration (criterion's time / FRAMES is the figure per frame);
+        // the reader is rebuilt (its header parsed) outside the timed part.
         g.bench_function(name, |b| {
             b.iter_batched_ref(
                 || Y4mReader::new(&bytes[..], "bench").unwrap(),

@@ -146,10 +146,8 @@ fn check_complete(bytes: &[u8], format: image::ImageFormat) -> Result<(), String
                 );
             }
         }
-        image::ImageFormat::Png => {
-            if !bytes.ends_with(&PNG_IEND) {
-                return Err("truncated PNG: the file does not end with its IEND chunk".into());
-            }
+        image::ImageFormat::Png if !bytes.ends_with(&PNG_IEND) => {
+            return Err("truncated PNG: the file does not end with its IEND chunk".into());
         }
         _ => {}
     }

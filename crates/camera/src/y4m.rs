@@ -285,6 +285,16 @@ impl<R: BufRead> Y4mReader<R> {
     /// Reads the next frame's planes (Y, Cb, Cr) as they are in the stream; `Ok(false)` at
     /// the end.
     pub fn next_planes(&mut self) -> Result<bool, CameraError> {
+        let mut planes = std::mem::take(&mut self.planes);
+        let h = &self.header;
+        planes.resize(h.chroma.frame_len(h.width, h.height), 0);
+        let r = self.next_frame_into(&mut planes);
+        self.planes = planes;
+        r
+    }
+
+    /// Reads the next frame's planes into `dst` (exactly one frame's bytes).
+    fn next_frame_into(&mut self, dst: &mut [u8]) -> Result<bool, CameraError> {
         if self.ended {
             return Ok(false);
         }
@@ -304,10 +314,8 @@ impl<R: BufRead> Y4mReader<R> {
             let shown = String::from_utf8_lossy(&self.line[..self.line.len().min(40)]).into_owned();
             return Err(self.fail(format!("corrupt stream: expected `FRAME`, found `{shown}`")));
         }
-        let h = &self.header;
-        let len = h.chroma.frame_len(h.width, h.height);
-        self.planes.resize(len, 0);
-        let got = read_full(&mut self.input, &mut self.planes).map_err(|e| {
+        let len = dst.len();
+        let got = read_full(&mut self.input, dst).map_err(|e| {
             self.ended = true;
             self.fail(format!("read error: {e}"))
         })?;
@@ -336,43 +344,98 @@ pub fn planes_to_rgb(
     full_range: bool,
     out: &mut [u8],
 ) {
+    if full_range {
+        planes_to_rgb_with::<true>(planes, width, height, chroma, out)
+    } else {
+        planes_to_rgb_with::<false>(planes, width, height, chroma, out)
+    }
+}
+
+/// BT.601 in 8-bit fixed point (×256): studio range (Y 16–235) or full range.
+#[inline(always)]
+fn convert<const FULL: bool>(y: u8, u: u8, v: u8) -> [u8; 3] {
+    if FULL {
+        yuv_to_rgb_full(y, u, v)
+    } else {
+        yuv_to_rgb(y, u, v)
+    }
+}
+
+/// The luma's share of R, G and B (×256), as [`yuv_to_rgb`] / [`yuv_to_rgb_full`] compute it.
+#[inline(always)]
+fn luma_term<const FULL: bool>(y: u8) -> i32 {
+    if FULL {
+        256 * i32::from(y)
+    } else {
+        298 * (i32::from(y) - 16)
+    }
+}
+
+/// The chroma's shares of R, G and B (×256).
+#[inline(always)]
+fn chroma_terms<const FULL: bool>(u: u8, v: u8) -> [i32; 3] {
+    let (d, e) = (i32::from(u) - 128, i32::from(v) - 128);
+    if FULL {
+        [359 * e, -88 * d - 183 * e, 454 * d]
+    } else {
+        [409 * e, -100 * d - 208 * e, 516 * d]
+    }
+}
+
+#[inline(always)]
+fn clip(x: i32) -> u8 {
+    ((x + 128) >> 8).clamp(0, 255) as u8
+}
+
+fn planes_to_rgb_with<const FULL: bool>(
+    planes: &[u8],
+    width: usize,
+    height: usize,
+    chroma: Chroma,
+    out: &mut [u8],
+) {
     let (cw, ch) = chroma.plane_size(width, height);
     let (y_plane, rest) = planes.split_at(width * height);
     let (u_plane, v_plane) = rest.split_at(cw * ch);
-    let convert = if full_range {
-        yuv_to_rgb_full
-    } else {
-        yuv_to_rgb
-    };
     for (row, out_row) in out.chunks_exact_mut(3 * width).enumerate().take(height) {
         let ys = &y_plane[row * width..][..width];
-        let crow = match chroma {
-            Chroma::C420 => row / 2,
-            _ => row,
-        };
         match chroma {
             Chroma::Mono => {
                 for (px, &y) in out_row.chunks_exact_mut(3).zip(ys) {
-                    px.copy_from_slice(&convert(y, 128, 128));
+                    px.copy_from_slice(&convert::<FULL>(y, 128, 128));
                 }
             }
             Chroma::C444 => {
-                let us = &u_plane[crow * cw..][..cw];
-                let vs = &v_plane[crow * cw..][..cw];
+                let us = &u_plane[row * cw..][..cw];
+                let vs = &v_plane[row * cw..][..cw];
                 for (((px, &y), &u), &v) in out_row.chunks_exact_mut(3).zip(ys).zip(us).zip(vs) {
-                    px.copy_from_slice(&convert(y, u, v));
+                    px.copy_from_slice(&convert::<FULL>(y, u, v));
                 }
             }
             Chroma::C420 | Chroma::C422 => {
+                let crow = if chroma == Chroma::C420 { row / 2 } else { row };
                 let us = &u_plane[crow * cw..][..cw];
                 let vs = &v_plane[crow * cw..][..cw];
-                // Two pixels share one chroma pair.
-                for (((pair, yy), &u), &v) in
-                    out_row.chunks_mut(6).zip(ys.chunks(2)).zip(us).zip(vs)
-                {
-                    for (px, &y) in pair.chunks_exact_mut(3).zip(yy) {
-                        px.copy_from_slice(&convert(y, u, v));
-                    }
+                // Two pixels share one chroma pair: its three terms are computed once.
+                let pairs = width / 2;
+                let (y_pairs, out_pairs) = (&ys[..2 * pairs], &mut out_row[..6 * pairs]);
+                for (i, px) in out_pairs.chunks_exact_mut(6).enumerate() {
+                    let [r, g, b] = chroma_terms::<FULL>(us[i], vs[i]);
+                    let c0 = luma_term::<FULL>(y_pairs[2 * i]);
+                    let c1 = luma_term::<FULL>(y_pairs[2 * i + 1]);
+                    px[0] = clip(c0 + r);
+                    px[1] = clip(c0 + g);
+                    px[2] = clip(c0 + b);
+                    px[3] = clip(c1 + r);
+                    px[4] = clip(c1 + g);
+                    px[5] = clip(c1 + b);
+                }
+                if width % 2 == 1 {
+                    out_row[3 * (width - 1)..].copy_from_slice(&convert::<FULL>(
+                        ys[width - 1],
+                        us[pairs],
+                        vs[pairs],
+                    ));
                 }
             }
         }
@@ -381,14 +444,32 @@ pub fn planes_to_rgb(
 
 impl<R: BufRead> FrameSource for Y4mReader<R> {
     fn next_into(&mut self, frame: &mut Frame) -> Result<bool, CameraError> {
+        let (w, hh) = (self.header.width, self.header.height);
+        if self.header.chroma == Chroma::Mono {
+            // Straight into the frame: a grey stream is copied once.
+            let mut data = std::mem::take(&mut frame.data);
+            data.resize(w * hh, 0);
+            let r = self.next_frame_into(&mut data);
+            let done = matches!(r, Ok(true));
+            if done {
+                frame.width = w;
+                frame.height = hh;
+                frame.format = PixelFormat::Grey;
+            } else {
+                // Left unchanged at the end, as the trait says.
+                data.resize(
+                    frame.width * frame.height * frame.format.bytes_per_pixel(),
+                    0,
+                );
+            }
+            frame.data = data;
+            return r;
+        }
         if !self.next_planes()? {
             return Ok(false);
         }
         let h = &self.header;
-        if h.chroma == Chroma::Mono {
-            frame.resize(h.width, h.height, PixelFormat::Grey);
-            frame.data.copy_from_slice(&self.planes);
-        } else {
+        {
             frame.resize(h.width, h.height, PixelFormat::Rgb);
             planes_to_rgb(
                 &self.planes,

@@ -446,6 +446,7 @@ pub fn write_plot(series: &Series, frames: usize, path: &Path) -> Result<(), Eva
         .iter()
         .map(|(j, t, k, e)| plot::Panel {
             name: hand_model::JOINT_NAMES[*j],
+            joint: *j,
             truth: t,
             tracker: k,
             exhaustive: e,

@@ -10,12 +10,16 @@
 //! 5. that entry's working image and contour, as the database holds it;
 //! 6. the estimate: the four-finger pattern, each finger's MCP and PIP + DIP flexion, the
 //!    match distance and the confidences.
+//!
+//! [`Overlay::annotate`] draws the live view instead (the paper's Fig. 8): the input at its
+//! own size with the estimated hand, re-rendered from the 22 estimated angles, drawn over
+//! it as a contour where the per-frame path placed the hand, and labelled.
 
 use camera::{Frame, PixelFormat};
 use estimator::{Estimator, FrameEstimate};
 use hand_db::Database;
 use hand_model::{HandPose, Joint};
-use hand_render::{Appearance, RenderConfig, Renderer};
+use hand_render::{Appearance, NO_PRIMITIVE, RenderConfig, Renderer};
 use hlac::{FeaturePipeline, GrayView, Placement};
 use image::{Rgb, RgbImage};
 
@@ -163,6 +167,154 @@ impl Overlay {
             1,
         );
         Ok(out)
+    }
+}
+
+/// Colour of the re-rendered estimate's contour in annotated frames.
+pub const CONTOUR: Rgb<u8> = Rgb([40, 240, 60]);
+/// Colour of the working square (where the hand was found) in annotated frames.
+pub const SQUARE: Rgb<u8> = Rgb([40, 200, 230]);
+
+/// What an annotated frame says about its estimate, besides the angles.
+#[derive(Clone, Debug, Default)]
+pub struct Caption {
+    /// The frame's number in its stream (0-based).
+    pub frame: u64,
+    /// The tracking state, in words (`tracking`, `no hand`, ...).
+    pub state: String,
+}
+
+impl Overlay {
+    /// The live view of one frame (the paper's Fig. 8): the input at its own size, with the
+    /// hand re-rendered from `estimate`'s 22 angles (in the winning entry's individual
+    /// shape) drawn over it as a green contour, mapped from the rendering's working square
+    /// onto the input's, the input's working square in cyan, and labels saying what is
+    /// drawn, the frame, state, confidence and each finger's flexion.
+    pub fn annotate(
+        &mut self,
+        db: &Database,
+        frame: &Frame,
+        estimator: &Estimator,
+        estimate: &FrameEstimate,
+        caption: &Caption,
+    ) -> Result<RgbImage, EvalError> {
+        let mut out = frame_rgb(frame);
+        let input = estimator.hlac().last_placement();
+        let seen = estimate.state != estimator::TrackingState::NoHand;
+        if let (Some(pl), true) = (input, seen) {
+            let pose = HandPose::from_degrees(estimate.angles)
+                .map_err(|e| EvalError::Options(format!("the estimate's angles: {e}")))?;
+            let individual = db.individuals()[estimate.search.entry as usize];
+            let shape = hand_db::individual_shape(self.seed, individual);
+            let render = self.renderer.render(&pose, &shape, &Appearance::database());
+            let view = GrayView::new(&render.grey, render.width, render.height)?;
+            self.pipeline.prepare(view)?;
+            if let Some(rp) = self.pipeline.last_placement() {
+                let (a, b) = (rp.square, pl.square);
+                let k = b.side / a.side.max(1e-3);
+                let turn = b.angle - a.angle;
+                let (s, c) = (libm::sinf(turn), libm::cosf(turn));
+                let (w, h) = (render.width, render.height);
+                let inside = |x: usize, y: usize| render.prim[y * w + x] != NO_PRIMITIVE;
+                for y in 0..h {
+                    for x in 0..w {
+                        if !inside(x, y) {
+                            continue;
+                        }
+                        let edge = x == 0
+                            || y == 0
+                            || x + 1 == w
+                            || y + 1 == h
+                            || !inside(x - 1, y)
+                            || !inside(x + 1, y)
+                            || !inside(x, y - 1)
+                            || !inside(x, y + 1);
+                        if edge {
+                            let (dx, dy) = (x as f32 - a.cx, y as f32 - a.cy);
+                            let px = b.cx + k * (c * dx - s * dy);
+                            let py = b.cy + k * (s * dx + c * dy);
+                            let (px, py) = (px.round() as i64, py.round() as i64);
+                            draw::put(&mut out, px, py, CONTOUR);
+                            draw::put(&mut out, px + 1, py, CONTOUR);
+                        }
+                    }
+                }
+            }
+            draw_square(&mut out, &pl.square, SQUARE);
+        }
+        // Labels on dark bands, so they read on any background.
+        let width = out.width();
+        let band = |img: &mut RgbImage, y0: u32, rows: u32| {
+            for y in y0..(y0 + rows).min(img.height()) {
+                for x in 0..width {
+                    let p = img.get_pixel_mut(x, y);
+                    p.0 = p.0.map(|v| v / 4);
+                }
+            }
+        };
+        band(&mut out, 0, 2 * draw::LINE_HEIGHT + 2);
+        draw::text(&mut out, 2, 2, "GREEN: ESTIMATE RE-RENDERED", CONTOUR, 1);
+        draw::text(
+            &mut out,
+            2,
+            2 + i64::from(draw::LINE_HEIGHT),
+            &format!(
+                "FRAME {} {} CONF {:.2} MATCH {:.2}",
+                caption.frame,
+                caption.state.to_uppercase(),
+                estimate.search.confidence,
+                estimate.match_quality
+            ),
+            WHITE,
+            1,
+        );
+        let bottom = out.height().saturating_sub(draw::LINE_HEIGHT + 2);
+        band(&mut out, bottom, draw::LINE_HEIGHT + 2);
+        let a = &estimate.angles;
+        let mut flex = format!(
+            "FLEXION THUMB {:.0}",
+            a[Joint::ThumbMcp.index()] + a[Joint::ThumbIp.index()]
+        );
+        for (f, name) in ["I", "M", "R", "L"].iter().enumerate() {
+            let [mcp, pip, dip] = finger_joints(f);
+            flex += &format!(
+                " {name} {:.0}",
+                a[mcp.index()] + a[pip.index()] + a[dip.index()]
+            );
+        }
+        draw::text(&mut out, 2, i64::from(bottom) + 2, &(flex + "°"), WHITE, 1);
+        Ok(out)
+    }
+}
+
+/// The frame as an RGB image at its own size.
+fn frame_rgb(frame: &Frame) -> RgbImage {
+    let (w, h) = (frame.width as u32, frame.height as u32);
+    match frame.format {
+        PixelFormat::Rgb => {
+            RgbImage::from_raw(w, h, frame.data.clone()).unwrap_or_else(|| RgbImage::new(w, h))
+        }
+        PixelFormat::Grey => draw::grey_image(&frame.data, frame.width, frame.height, 1),
+    }
+}
+
+fn draw_square(img: &mut RgbImage, sq: &hlac::TurnedSquare, colour: Rgb<u8>) {
+    let (s, c) = (libm::sinf(sq.angle), libm::cosf(sq.angle));
+    let half = sq.side / 2.0;
+    let corner = |u: f32, v: f32| {
+        (
+            (sq.cx + c * u - s * v).round() as i64,
+            (sq.cy + s * u + c * v).round() as i64,
+        )
+    };
+    let corners = [
+        corner(-half, -half),
+        corner(half, -half),
+        corner(half, half),
+        corner(-half, half),
+    ];
+    for i in 0..4 {
+        draw::line(img, corners[i], corners[(i + 1) % 4], colour);
     }
 }
 

@@ -1,16 +1,21 @@
 //! A PNG plot of estimated against true angle over time (the paper's Fig. 9), drawn with the
-//! `image` crate: one panel per joint, the truth in black, the tracker in red, exhaustive search
-//! in blue; horizontal grid lines every 10° (labelled with a tiny built-in digit font) and
-//! vertical ones every 100 frames.
+//! `image` crate: one panel per joint, titled with the joint's name, the truth in black, the
+//! tracker in red, exhaustive search in blue, with a legend; horizontal grid lines every 10°
+//! (labelled, the axis named "angle (°)") and vertical ones every 100 frames (labelled, the
+//! axis named "frame").
 
 use std::path::Path;
 
 use image::{Rgb, RgbImage};
 
+use crate::draw;
+
 /// One panel: a joint's name and its three series (same length).
 pub struct Panel<'a> {
-    /// Joint name (shown only in the file's documentation; the image has no text).
+    /// The panel's title: the joint's name.
     pub name: &'a str,
+    /// The joint's index (CyberGlove order).
+    pub joint: usize,
     /// True angles per frame.
     pub truth: &'a [f32],
     /// Tracker estimates per frame.
@@ -19,10 +24,15 @@ pub struct Panel<'a> {
     pub exhaustive: &'a [f32],
 }
 
-const PANEL_H: u32 = 220;
-const MARGIN_L: u32 = 40;
+const PANEL_H: u32 = 250;
+/// Room for the vertical axis label and the degree numbers.
+const MARGIN_L: u32 = 52;
 const MARGIN_R: u32 = 10;
-const MARGIN_V: u32 = 12;
+/// Room above the plot for the title and legend.
+const MARGIN_TOP: u32 = 24;
+/// Room below the plot for the frame numbers and the axis label.
+const MARGIN_BOTTOM: u32 = 26;
+const TEXT: Rgb<u8> = Rgb([40, 40, 40]);
 const BLACK: Rgb<u8> = Rgb([0, 0, 0]);
 const RED: Rgb<u8> = Rgb([220, 30, 30]);
 const BLUE: Rgb<u8> = Rgb([60, 110, 230]);
@@ -102,8 +112,8 @@ pub fn draw(panels: &[Panel<'_>], width: u32) -> RgbImage {
     let mut img = RgbImage::from_pixel(width, PANEL_H * panels.len().max(1) as u32, Rgb([255; 3]));
     let plot_w = (width - MARGIN_L - MARGIN_R) as f32;
     for (p, panel) in panels.iter().enumerate() {
-        let top = p as u32 * PANEL_H + MARGIN_V;
-        let h = (PANEL_H - 2 * MARGIN_V) as f32;
+        let top = p as u32 * PANEL_H + MARGIN_TOP;
+        let h = (PANEL_H - MARGIN_TOP - MARGIN_BOTTOM) as f32;
         let n = panel.truth.len();
         let all = panel
             .truth
@@ -135,9 +145,38 @@ pub fn draw(panels: &[Panel<'_>], width: u32) -> RgbImage {
             number(&mut img, g, MARGIN_L as i64 - 4, y - 5, AXIS);
             g += step;
         }
+        let base = top as i64 + h as i64;
         for f in (0..n).step_by(100) {
             let x = tx(f);
-            line(&mut img, (x, top as i64), (x, top as i64 + h as i64), GRID);
+            line(&mut img, (x, top as i64), (x, base), GRID);
+            number(&mut img, f as i64, x + 8, base + 4, AXIS);
+        }
+        line(
+            &mut img,
+            (MARGIN_L as i64, base),
+            ((width - MARGIN_R) as i64, base),
+            AXIS,
+        );
+        // What the panel shows: title, axis names, legend.
+        let title = format!("{} (joint {})", panel.name.replace('_', " "), panel.joint);
+        draw::text(&mut img, MARGIN_L as i64, top as i64 - 18, &title, TEXT, 2);
+        draw::text(
+            &mut img,
+            (width - MARGIN_R) as i64 - draw::text_width("frame", 1) as i64,
+            base + 15,
+            "frame",
+            TEXT,
+            1,
+        );
+        draw::text_vertical(&mut img, 4, base - 10, "angle (°)", TEXT, 1);
+        let mut lx = (width - MARGIN_R) as i64 - 3 * 110;
+        for (label, colour) in [("truth", BLACK), ("tracker", RED), ("exhaustive", BLUE)] {
+            let ly = top as i64 - 12;
+            for t in 0..2 {
+                line(&mut img, (lx, ly + t), (lx + 20, ly + t), colour);
+            }
+            draw::text(&mut img, lx + 25, ly - 3, label, TEXT, 1);
+            lx += 110;
         }
         line(
             &mut img,
@@ -179,11 +218,12 @@ mod tests {
         let exhaustive: Vec<f32> = truth.iter().map(|v| v + 2.5).collect();
         let panels = [Panel {
             name: "thumb_ip",
+            joint: 2,
             truth: &truth,
             tracker: &tracker,
             exhaustive: &exhaustive,
         }];
-        let img = draw(&panels, 400);
+        let img = draw(&panels, 700);
         assert_eq!(img.height(), PANEL_H);
         let count = |c: Rgb<u8>| img.pixels().filter(|p| **p == c).count();
         assert!(count(RED) > 150, "tracker line drawn");
@@ -196,11 +236,25 @@ mod tests {
                 .filter(|&y| *img.get_pixel(MARGIN_L, y) == c)
                 .collect()
         };
-        let bottom = PANEL_H - MARGIN_V;
+        let bottom = PANEL_H - MARGIN_BOTTOM;
         assert_eq!(rows_of(BLACK), vec![bottom]);
         let (red, blue) = (rows_of(RED), rows_of(BLUE));
         assert!(red.len() == 1 && blue.len() == 1, "{red:?} {blue:?}");
         // Higher values are drawn higher: truth 0° < exhaustive 2.5° < tracker 5°.
         assert!(red[0] < blue[0] && blue[0] < bottom, "{red:?} {blue:?}");
+        // The title, the axis names and the legend are drawn (in the text colour, above,
+        // left of and below the plot area).
+        let text_in = |x0: u32, x1: u32, y0: u32, y1: u32| {
+            (y0..y1).any(|y| (x0..x1).any(|x| *img.get_pixel(x, y) == TEXT))
+        };
+        assert!(text_in(MARGIN_L, 200, 0, MARGIN_TOP - 4), "title");
+        assert!(text_in(0, 12, MARGIN_TOP, bottom), "vertical axis name");
+        assert!(
+            text_in(600, 700, bottom + 12, PANEL_H),
+            "horizontal axis name"
+        );
+        let legend =
+            |c: Rgb<u8>| (0..MARGIN_TOP).any(|y| (300..700).any(|x| *img.get_pixel(x, y) == c));
+        assert!(legend(BLACK) && legend(RED) && legend(BLUE), "legend");
     }
 }
