@@ -33,12 +33,16 @@ pub enum Command {
     Demo(DemoArgs),
     /// Accuracy and speed on held-out sequences: tracker, exhaustive search and oracle.
     Eval(EvalArgs),
-    /// Estimate the 22 angles of hand photographs (PNG, JPEG, PGM), one CSV row per image.
+    /// Estimate the 22 angles of hand photographs (PNG, JPEG, PGM), one CSV row (or JSON
+    /// line) per image.
     Estimate(EstimateArgs),
     /// Score photographs of sign-language digits (folders 0..9) by their four-finger pattern.
     SignDigits(SignDigitsArgs),
-    /// Live: a V4L2 camera drives a robot hand on a SocketCAN bus.
+    /// The live loop: a camera, video, Y4M pipe or image directory drives a robot hand on a
+    /// CAN bus, a simulated one, or a candump log.
     Run(RunArgs),
+    /// List the V4L2 cameras and the formats, sizes and frame rates they offer.
+    Cameras,
     /// Build or inspect a database file.
     #[command(subcommand)]
     Db(DbCommand),
@@ -99,6 +103,16 @@ pub struct EvalArgs {
     pub no_exhaustive: bool,
 }
 
+/// How `copycat estimate` writes its rows.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum EstimateFormat {
+    /// CSV (RFC 4180 quoting), a header row first.
+    #[default]
+    Csv,
+    /// JSON Lines: one object per image, one per line.
+    Json,
+}
+
 /// Options of `copycat estimate`.
 #[derive(Args, Debug)]
 pub struct EstimateArgs {
@@ -107,11 +121,16 @@ pub struct EstimateArgs {
     /// Mirror the images first (a left hand against a right-hand database).
     #[arg(long)]
     pub mirror: bool,
+    /// Output: `csv` (a header, then one row per image) or `json` (JSON Lines: one object
+    /// per image and line). A bad image gets a row with its `error` filled in.
+    #[arg(long, value_enum, default_value_t = EstimateFormat::Csv)]
+    pub format: EstimateFormat,
     /// Write one diagnostic PNG strip per image into this directory (it must exist): the
     /// input, the hand mask, the working image and contour, the matched entry re-rendered.
     #[arg(long)]
     pub overlay: Option<PathBuf>,
-    /// Image files or directories of images.
+    /// Image files, or directories searched recursively (in path order); `-` reads one
+    /// image from standard input.
     #[arg(required = true)]
     pub images: Vec<PathBuf>,
 }
@@ -144,26 +163,73 @@ pub struct SignDigitsArgs {
     pub dir: Option<PathBuf>,
 }
 
-/// Options of `copycat run`.
-#[derive(Args, Debug)]
+/// Options of `copycat run`. Every option may also come from the `--config` file; the
+/// command line wins.
+#[derive(Args, Debug, Default)]
 pub struct RunArgs {
-    #[command(flatten)]
-    pub db: DbArg,
-    /// V4L2 camera device.
-    #[arg(long, default_value = "/dev/video0")]
-    pub camera: PathBuf,
-    /// Robot-hand description (TOML); its `[bus] interface` names the CAN interface.
-    #[arg(long, default_value = DEFAULT_ROBOT)]
-    pub robot: PathBuf,
-    /// Override the CAN interface of the robot file.
+    /// A TOML configuration file (sections camera, bus, robot, database, filter, record;
+    /// see the README); options given here override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The database file [default: target/copycat-db.bin].
+    #[arg(long)]
+    pub db: Option<PathBuf>,
+    /// The frames: a V4L2 device (/dev/video0), a video file (through ffmpeg), a Y4M file,
+    /// raw frames (.raw, .yuv; with --size and --pixel-format), an image file or a directory
+    /// of images (searched recursively, in path order), or `-` for a Y4M stream on standard
+    /// input [default: /dev/video0].
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// How to read --camera instead of guessing from its name: auto, v4l, images, y4m, raw,
+    /// video.
+    #[arg(long)]
+    pub camera_kind: Option<String>,
+    /// Frame size WIDTHxHEIGHT: asked of a camera; required for raw frames.
+    #[arg(long)]
+    pub size: Option<String>,
+    /// Frames a second: asked of a camera; the replay rate of images and raw frames with
+    /// --realtime (Y4M and video files carry their own).
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Pixel format: a camera's (yuyv, mjpeg, grey) or raw frames' (grey, rgb24, yuyv,
+    /// i420).
+    #[arg(long)]
+    pub pixel_format: Option<String>,
+    /// Mirror every frame (a left hand against a right-hand database).
+    #[arg(long)]
+    pub mirror: bool,
+    /// The bus: `socketcan:IFACE` (a real CAN interface, feature `socketcan`), `sim` (simulated
+    /// motors), or `log:FILE` (simulated motors, every frame written to FILE as a candump -L
+    /// log) [default: socketcan on the robot file's interface].
     #[arg(long)]
     pub bus: Option<String>,
-    /// Also log the CAN traffic (candump -L) here.
+    /// Robot-hand description (TOML) [default: fixtures/robot-hands/mit-22.toml].
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Also log the CAN traffic (candump -L) here, whatever the bus.
     #[arg(long)]
     pub log: Option<PathBuf>,
-    /// Stop after this many frames (default: until Ctrl-C).
+    /// Stop after this many frames (default: the end of the stream, or Ctrl-C).
     #[arg(long)]
     pub frames: Option<u64>,
+    /// Pace the frames at the source's frame rate (the Y4M or video header, or --fps), and
+    /// run the robot's control loop on the wall clock. Cameras are always real time; files
+    /// otherwise go as fast as they can, the robot on a simulated clock.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Save every frame's angles, with timestamps: CSV (.csv) or JSON Lines (.jsonl, .json).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// The record's format, whatever its extension: csv or jsonl.
+    #[arg(long)]
+    pub record_format: Option<String>,
+    /// Save annotated frames (the estimate re-rendered over the input): a Y4M file
+    /// (.y4m), or else a directory of PNGs (created if missing; its parent must exist).
+    #[arg(long)]
+    pub overlay: Option<PathBuf>,
+    /// No live status line on stderr.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// `copycat db ...`.

@@ -1,6 +1,9 @@
 //! `copycat estimate IMAGE...`: each image searched on its own (coarse-to-fine, as a first
-//! frame), one CSV row per image with the 22 angles under their CyberGlove names (the
-//! tracker's blend of its best candidates; no smoothing, as no image follows another).
+//! frame), one CSV row (RFC 4180 quoting) or JSON line per image with the 22 angles under
+//! their CyberGlove names (the tracker's blend of its best candidates; no smoothing, as no
+//! image follows another). Directories are searched recursively; `-` is one image on
+//! standard input. A bad or cut image gets a row with its `error` and no angles, is named
+//! on stderr, and the command goes on, exiting non-zero at the end.
 //! `copycat sign-digits DIR` does the same for photos of sign-language digits and scores
 //! their four-finger pattern.
 
@@ -8,14 +11,15 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use camera::{Frame, FrameSource, ImageFiles};
+use camera::{Frame, ImageFiles};
 use copycat_eval::overlay::Overlay;
 use copycat_eval::sign_digits::{self, Score};
 use estimator::{Estimator, FrameEstimate};
 use hand_db::Database;
 use tracker::TrackerConfig;
 
-use crate::commands::{EstimateArgs, SignDigitsArgs};
+use crate::commands::{EstimateArgs, EstimateFormat, SignDigitsArgs};
+use crate::table::{csv_field, state_name};
 
 fn load(path: &Path) -> Result<Database> {
     Database::load(path).with_context(|| {
@@ -70,6 +74,44 @@ impl Batch {
         Ok(())
     }
 
+    /// `copycat estimate`'s header: the columns of [`Self::header`], the tracking state and
+    /// the error of an image that could not be estimated.
+    fn header_with_error(out: &mut impl Write) -> Result<()> {
+        write!(out, "image,distance,confidence")?;
+        for name in hand_model::JOINT_NAMES {
+            write!(out, ",{name}")?;
+        }
+        writeln!(out, ",state,error")?;
+        Ok(())
+    }
+
+    /// Reads `path` (or standard input for `-`) into the batch's frame.
+    fn read(&mut self, path: &Path) -> Result<()> {
+        if path == Path::new("-") {
+            let mut bytes = Vec::new();
+            std::io::Read::read_to_end(&mut std::io::stdin().lock(), &mut bytes)
+                .context("reading an image from standard input")?;
+            camera::decode_image(&bytes, Path::new("stdin"), &mut self.frame)?;
+        } else {
+            camera::read_image(path, &mut self.frame)?;
+        }
+        Ok(())
+    }
+
+    /// Estimates the image in the batch's frame, as a first frame.
+    fn estimate(&mut self, path: &Path, mirror: bool) -> Result<FrameEstimate> {
+        if mirror {
+            self.frame.mirror();
+        }
+        // Every image is a first frame: no history carries over from the previous one.
+        self.estimator.reset();
+        self.frame
+            .view()
+            .map_err(estimator::EstimatorError::from)
+            .and_then(|view| self.estimator.estimate(view))
+            .with_context(|| format!("estimating {}", path.display()))
+    }
+
     fn one(
         &mut self,
         path: &Path,
@@ -77,25 +119,12 @@ impl Batch {
         title: &str,
         out: &mut impl Write,
     ) -> Result<FrameEstimate> {
-        let mut files = ImageFiles::from_list(vec![path.to_path_buf()])?;
-        if !files.next_into(&mut self.frame)? {
-            anyhow::bail!("{} holds no image", path.display());
-        }
-        if mirror {
-            self.frame.mirror();
-        }
-        // Every image is a first frame: no history carries over from the previous one.
-        self.estimator.reset();
-        let r = self
-            .frame
-            .view()
-            .map_err(estimator::EstimatorError::from)
-            .and_then(|view| self.estimator.estimate(view))
-            .with_context(|| format!("estimating {}", path.display()))?;
+        self.read(path)?;
+        let r = self.estimate(path, mirror)?;
         write!(
             out,
             "{},{:.1},{:.3}",
-            path.display(),
+            csv_field(&path.display().to_string()),
             r.search.distance,
             r.search.confidence
         )?;
@@ -103,16 +132,83 @@ impl Batch {
             write!(out, ",{a:.1}")?;
         }
         writeln!(out)?;
+        self.draw_strip(path, &r, title)?;
+        Ok(r)
+    }
+
+    fn draw_strip(&mut self, path: &Path, r: &FrameEstimate, title: &str) -> Result<()> {
         self.strip = None;
         if let Some((overlay, dir)) = self.overlay.as_mut() {
-            let strip = overlay.strip(&self.db, &self.frame, &self.estimator, &r, title)?;
+            let strip = overlay.strip(&self.db, &self.frame, &self.estimator, r, title)?;
             if let Some(dir) = dir {
                 let target = dir.join(strip_name(path));
                 write_png(&target, &strip)?;
             }
             self.strip = Some(strip);
         }
-        Ok(r)
+        Ok(())
+    }
+}
+
+/// One `copycat estimate` row: the estimate, or the error that stopped it.
+fn write_row(
+    out: &mut impl Write,
+    format: EstimateFormat,
+    path: &Path,
+    result: &Result<FrameEstimate>,
+) -> Result<()> {
+    let name = path.display().to_string();
+    match format {
+        EstimateFormat::Csv => {
+            write!(out, "{}", csv_field(&name))?;
+            match result {
+                Ok(r) => {
+                    write!(out, ",{:.1},{:.3}", r.search.distance, r.search.confidence)?;
+                    for a in r.angles {
+                        write!(out, ",{a:.1}")?;
+                    }
+                    writeln!(out, ",{},", state_name(r.state))?;
+                }
+                Err(e) => {
+                    // No angles: empty fields, never numbers that could be taken for an answer.
+                    write!(out, ",,")?;
+                    for _ in 0..hand_model::JOINT_COUNT {
+                        write!(out, ",")?;
+                    }
+                    writeln!(out, ",,{}", csv_field(&format!("{e:#}")))?;
+                }
+            }
+        }
+        EstimateFormat::Json => {
+            let value = match result {
+                Ok(r) => {
+                    let angles: serde_json::Map<String, serde_json::Value> = hand_model::JOINT_NAMES
+                        .iter()
+                        .zip(r.angles)
+                        .map(|(n, a)| (n.to_string(), round1(a)))
+                        .collect();
+                    serde_json::json!({
+                        "image": name,
+                        "distance": round1(r.search.distance),
+                        "confidence": (f64::from(r.search.confidence) * 1000.0).round() / 1000.0,
+                        "state": state_name(r.state),
+                        "angles": angles,
+                        "error": null,
+                    })
+                }
+                Err(e) => serde_json::json!({ "image": name, "error": format!("{e:#}") }),
+            };
+            writeln!(out, "{value}")?;
+        }
+    }
+    Ok(())
+}
+
+fn round1(v: f32) -> serde_json::Value {
+    if v.is_finite() {
+        serde_json::json!((f64::from(v) * 10.0).round() / 10.0)
+    } else {
+        serde_json::Value::Null
     }
 }
 
@@ -140,18 +236,43 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
     let db = load(&args.db.db)?;
     let mut paths = Vec::new();
     for p in &args.images {
-        paths.extend(ImageFiles::open(p)?.paths().iter().cloned());
+        if p == Path::new("-") {
+            paths.push(p.clone());
+        } else {
+            paths.extend(ImageFiles::open(p)?.paths().iter().cloned());
+        }
+    }
+    if paths.iter().filter(|p| *p == Path::new("-")).count() > 1 {
+        anyhow::bail!("`-` (an image on standard input) may be given once");
     }
     let mut batch = Batch::new(db, args.overlay.as_deref(), false)?;
     let stdout = std::io::stdout();
-    let mut out = stdout.lock();
-    Batch::header(&mut out)?;
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    if args.format == EstimateFormat::Csv {
+        Batch::header_with_error(&mut out)?;
+    }
+    let mut failed = 0usize;
     for path in &paths {
         let title = path
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        batch.one(path, args.mirror, &title, &mut out)?;
+            .unwrap_or_else(|| "stdin".into());
+        let result = batch
+            .read(path)
+            .and_then(|()| batch.estimate(path, args.mirror))
+            .and_then(|r| batch.draw_strip(path, &r, &title).map(|()| r));
+        if let Err(e) = &result {
+            failed += 1;
+            eprintln!("error: {e:#}");
+        }
+        write_row(&mut out, args.format, path, &result)?;
+    }
+    out.flush()?;
+    if failed > 0 {
+        anyhow::bail!(
+            "{failed} of {} images could not be estimated (their rows say why)",
+            paths.len()
+        );
     }
     Ok(())
 }

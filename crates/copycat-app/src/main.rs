@@ -2,11 +2,14 @@
 //! copies them over CAN. This binary only wires the library crates together.
 
 mod commands;
+mod config;
 mod db;
 mod demo;
 mod estimate;
 mod link;
+mod record;
 mod run;
+mod table;
 
 use std::process::ExitCode;
 
@@ -41,6 +44,7 @@ fn run() -> Result<()> {
         Command::Estimate(args) => estimate::run(&args),
         Command::SignDigits(args) => estimate::sign_digits(&args),
         Command::Run(args) => run::run(&args),
+        Command::Cameras => run::cameras(),
         Command::Db(cmd) => db::run(&cmd),
     }
 }

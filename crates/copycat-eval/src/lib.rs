@@ -229,6 +229,24 @@ fn oracle(db: &Database, truth: &[f32]) -> EntryId {
     best.1
 }
 
+/// Where `cargo xtask fixtures` writes the held-out sequence of
+/// [`video_fixture_config`] as a grey (`Cmono`) Y4M video, from the workspace root: the
+/// input the live loop's tests replay.
+pub const VIDEO_FIXTURE: &str = "fixtures/video/held-out.y4m";
+
+/// The frame rate stated in [`VIDEO_FIXTURE`]'s header.
+pub const VIDEO_FIXTURE_FPS: u32 = 30;
+
+/// The held-out sequence behind [`VIDEO_FIXTURE`]: short (20 frames, 1.5 MB), with the
+/// evaluation's perturbations, rendered from the fixture database's key postures.
+pub fn video_fixture_config() -> SyntheticConfig {
+    SyntheticConfig {
+        seed: 16,
+        frames: 20,
+        ..SyntheticConfig::default()
+    }
+}
+
 /// Most held-out frames an evaluation takes: it keeps them all in memory (≈ 77 KB each at
 /// 320×240), so this is ≈ 8 GB.
 pub const MAX_FRAMES: usize = 100_000;

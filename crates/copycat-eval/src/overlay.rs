@@ -253,7 +253,10 @@ impl Overlay {
             }
         };
         band(&mut out, 0, 2 * draw::LINE_HEIGHT + 2);
-        draw::text(&mut out, 2, 2, "GREEN: ESTIMATE RE-RENDERED", CONTOUR, 1);
+        let what = "GREEN: ESTIMATE RE-RENDERED ";
+        draw::text(&mut out, 2, 2, what, CONTOUR, 1);
+        let x = 2 + i64::from(draw::text_width(what, 1));
+        draw::text(&mut out, x, 2, "CYAN: HAND SQUARE", SQUARE, 1);
         draw::text(
             &mut out,
             2,
