@@ -43,10 +43,7 @@ fn write_video_fixture() -> anyhow::Result<()> {
     let root = workspace_root();
     let db = hand_db::Database::load(&root.join("fixtures/db/small.ccdb"))?;
     let (frames, _) = copycat_eval::held_out_frames(&db, &copycat_eval::video_fixture_config())?;
-    let mut y4m = camera::Y4mWriter::new(
-        Vec::new(),
-        Some((copycat_eval::VIDEO_FIXTURE_FPS, 1)),
-    );
+    let mut y4m = camera::Y4mWriter::new(Vec::new(), Some((copycat_eval::VIDEO_FIXTURE_FPS, 1)));
     for f in &frames {
         y4m.write_frame(f)?;
     }

@@ -22,7 +22,7 @@
 //! file = "target/copycat-db.bin"
 //!
 //! [filter]
-//! smoothing = 0.3          # the tracker's smoothing of the angles (0 = none)
+//! smoothing = 0.5          # the tracker's smoothing: the newest frame's weight, (0, 1], 1 = none
 //! enabled = true           # the robot's One Euro filter, over the robot file's [filter]
 //! min_cutoff_hz = 1.5
 //! beta = 0.02
@@ -141,7 +141,11 @@ impl RunConfig {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("reading config file {}", path.display()))?;
         let mut config: RunConfig = toml::from_str(&text).map_err(|e| {
-            anyhow::anyhow!("config file {}: {}", path.display(), e.to_string().trim_end())
+            anyhow::anyhow!(
+                "config file {}: {}",
+                path.display(),
+                e.to_string().trim_end()
+            )
         })?;
         let base = path.parent().unwrap_or(Path::new(""));
         config.rebase(base);
@@ -187,13 +191,19 @@ mod tests {
         let path = dir.path().join("copycat.toml");
         std::fs::write(&path, "[camera]\nsorce = \"-\"\n").unwrap();
         let err = format!("{:#}", RunConfig::load(&path).unwrap_err());
-        assert!(err.contains("copycat.toml") && err.contains("sorce"), "{err}");
+        assert!(
+            err.contains("copycat.toml") && err.contains("sorce"),
+            "{err}"
+        );
         std::fs::write(&path, "[camera]\nfps = \"fast\"\n").unwrap();
         let err = format!("{:#}", RunConfig::load(&path).unwrap_err());
         assert!(err.contains("copycat.toml") && err.contains("fps"), "{err}");
         std::fs::write(&path, "[camera\n").unwrap();
         let err = format!("{:#}", RunConfig::load(&path).unwrap_err());
-        assert!(err.contains("copycat.toml") && err.contains("line 1"), "{err}");
+        assert!(
+            err.contains("copycat.toml") && err.contains("line 1"),
+            "{err}"
+        );
     }
 
     #[test]

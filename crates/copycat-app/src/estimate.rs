@@ -182,11 +182,12 @@ fn write_row(
         EstimateFormat::Json => {
             let value = match result {
                 Ok(r) => {
-                    let angles: serde_json::Map<String, serde_json::Value> = hand_model::JOINT_NAMES
-                        .iter()
-                        .zip(r.angles)
-                        .map(|(n, a)| (n.to_string(), round1(a)))
-                        .collect();
+                    let angles: serde_json::Map<String, serde_json::Value> =
+                        hand_model::JOINT_NAMES
+                            .iter()
+                            .zip(r.angles)
+                            .map(|(n, a)| (n.to_string(), round1(a)))
+                            .collect();
                     serde_json::json!({
                         "image": name,
                         "distance": round1(r.search.distance),

@@ -29,10 +29,12 @@ impl RecordFormat {
             Some("jsonl" | "json" | "ndjson") => Ok(Self::JsonLines),
             Some(other) => anyhow::bail!("--record-format {other}: use csv or jsonl"),
             None => Ok(
-                match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase) {
-                    Some(e) if matches!(e.as_str(), "jsonl" | "json" | "ndjson") => {
-                        Self::JsonLines
-                    }
+                match path
+                    .extension()
+                    .and_then(|e| e.to_str())
+                    .map(str::to_ascii_lowercase)
+                {
+                    Some(e) if matches!(e.as_str(), "jsonl" | "json" | "ndjson") => Self::JsonLines,
                     _ => Self::Csv,
                 },
             ),
@@ -65,9 +67,8 @@ impl Recorder {
         let mut out =
             AtomicFile::create(path).with_context(|| format!("creating {}", path.display()))?;
         if format == RecordFormat::Csv {
-            let mut header = String::from(
-                "frame,time_s,source_time_s,state,distance,confidence,match_quality",
-            );
+            let mut header =
+                String::from("frame,time_s,source_time_s,state,distance,confidence,match_quality");
             for name in hand_model::JOINT_NAMES {
                 header.push(',');
                 header.push_str(name);

@@ -149,8 +149,9 @@ fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
     assert!(out.status.success(), "estimate failed: {stderr}");
     let mut lines = stdout.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.len(), 3 + 22);
-    assert_eq!(&header[3..], &hand_model::JOINT_NAMES[..]);
+    assert_eq!(header.len(), 3 + 22 + 2);
+    assert_eq!(&header[3..25], &hand_model::JOINT_NAMES[..]);
+    assert_eq!(&header[25..], ["state", "error"]);
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 24, "{stdout}");
     // Each row is the tracker's answer for the photo alone (a fresh tracker, its blend of the
@@ -170,8 +171,9 @@ fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
     let mut blended_differs = 0;
     for row in rows {
         let cols: Vec<&str> = row.split(',').collect();
-        assert_eq!(cols.len(), 25, "{row}");
-        let values: Vec<f32> = cols[1..]
+        assert_eq!(cols.len(), 27, "{row}");
+        assert!(cols[26].is_empty(), "no error: {row}");
+        let values: Vec<f32> = cols[1..25]
             .iter()
             .map(|c| {
                 c.parse()
@@ -355,4 +357,173 @@ fn sign_digits_prints_the_score_its_csv_gives_by_the_samples_rule() {
     let img = image::open(&sheet).unwrap();
     assert_eq!(img.height() % 20, 0);
     assert!(img.height() >= 20 * 128);
+}
+
+/// Splits one RFC 4180 CSV document into records of fields.
+fn parse_csv(text: &str) -> Vec<Vec<String>> {
+    let mut rows = Vec::new();
+    let mut row = Vec::new();
+    let mut field = String::new();
+    let mut chars = text.chars().peekable();
+    let mut quoted = false;
+    while let Some(c) = chars.next() {
+        match (quoted, c) {
+            (true, '"') if chars.peek() == Some(&'"') => {
+                chars.next();
+                field.push('"');
+            }
+            (true, '"') => quoted = false,
+            (true, c) => field.push(c),
+            (false, '"') if field.is_empty() => quoted = true,
+            (false, ',') => row.push(std::mem::take(&mut field)),
+            (false, '\n') => {
+                row.push(std::mem::take(&mut field));
+                rows.push(std::mem::take(&mut row));
+            }
+            (false, c) => field.push(c),
+        }
+    }
+    assert!(!quoted, "an unterminated quoted field");
+    rows
+}
+
+#[test]
+fn estimate_quotes_odd_names_goes_past_bad_images_and_fails_at_the_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let photos = root().join("fixtures/sign-digits-sample/3");
+    let mut good: Vec<PathBuf> = std::fs::read_dir(&photos)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    good.sort();
+    // A name with a comma, a quote and a newline; a cut JPEG; a file that is no image; all
+    // in a subdirectory (directories are searched recursively).
+    let sub = dir.path().join("a/b");
+    std::fs::create_dir_all(&sub).unwrap();
+    let odd = sub.join("hand, \"left\"\nnew.jpg");
+    std::fs::copy(&good[0], &odd).unwrap();
+    let bytes = std::fs::read(&good[1]).unwrap();
+    let cut = dir.path().join("a/cut.jpg");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let junk = dir.path().join("a/junk.png");
+    std::fs::write(&junk, b"no png here").unwrap();
+    let db = fixture_db();
+    let out = copycat(&[
+        "estimate",
+        "--db",
+        db.to_str().unwrap(),
+        dir.path().to_str().unwrap(),
+    ]);
+    let (stdout, stderr) = text(&out);
+    assert!(!out.status.success(), "{stdout}");
+    assert!(stderr.contains("2 of 3 images"), "{stderr}");
+    assert!(
+        stderr.contains("cut.jpg") && stderr.contains("truncated"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("junk.png"), "{stderr}");
+    let rows = parse_csv(&stdout);
+    assert_eq!(rows.len(), 1 + 3, "{stdout}");
+    let header = &rows[0];
+    assert_eq!(header.len(), 3 + 22 + 2);
+    assert_eq!(&header[header.len() - 2..], ["state", "error"]);
+    for r in &rows {
+        assert_eq!(r.len(), header.len(), "{r:?}");
+    }
+    // In path order: a/b/<odd>, a/cut.jpg, a/junk.png.
+    assert_eq!(rows[1][0], odd.display().to_string());
+    assert!(rows[1][3].parse::<f32>().is_ok() && rows[1][26].is_empty());
+    for (row, name) in [(&rows[2], "cut.jpg"), (&rows[3], "junk.png")] {
+        assert!(row[0].ends_with(name));
+        // No numbers for a bad image: nothing could be mistaken for an answer.
+        assert!(row[1..26].iter().all(String::is_empty), "{row:?}");
+        assert!(!row[26].is_empty(), "{row:?}");
+    }
+}
+
+#[test]
+fn estimate_writes_json_lines_and_reads_one_image_from_stdin() {
+    let photo = root().join("fixtures/sign-digits-sample/5");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&photo)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    let db = fixture_db();
+    let out = copycat(&[
+        "estimate",
+        "--db",
+        db.to_str().unwrap(),
+        "--format",
+        "json",
+        files[0].to_str().unwrap(),
+    ]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    let lines: Vec<serde_json::Value> = stdout
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 1);
+    let v = &lines[0];
+    assert!(v["error"].is_null());
+    assert_eq!(v["angles"].as_object().unwrap().len(), 22);
+
+    let mut child = Command::new(env!("CARGO_BIN_EXE_copycat"))
+        .args([
+            "estimate",
+            "--db",
+            db.to_str().unwrap(),
+            "--format",
+            "json",
+            "-",
+        ])
+        .current_dir(root())
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::Write;
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(&std::fs::read(&files[0]).unwrap())
+        .unwrap();
+    let piped = child.wait_with_output().unwrap();
+    assert!(piped.status.success());
+    let w: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&piped.stdout).trim()).unwrap();
+    assert_eq!(w["image"], "-");
+    assert_eq!(w["angles"], v["angles"], "the same image, the same answer");
+
+    // A cut image on stdin: an error line, a failure, never angles.
+    let bytes = std::fs::read(&files[0]).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_copycat"))
+        .args([
+            "estimate",
+            "--db",
+            db.to_str().unwrap(),
+            "--format",
+            "json",
+            "-",
+        ])
+        .current_dir(root())
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(&bytes[..bytes.len() / 2])
+        .unwrap();
+    let cut = child.wait_with_output().unwrap();
+    assert!(!cut.status.success());
+    let e: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&cut.stdout).trim()).unwrap();
+    assert!(e["angles"].is_null());
+    assert!(e["error"].as_str().unwrap().contains("truncated"), "{e}");
 }
