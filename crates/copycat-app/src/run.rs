@@ -247,7 +247,8 @@ enum Ending {
 /// its own on the wall clock.
 enum Drive<B: CanBus + 'static> {
     Stepped {
-        guard: ControllerGuard<B>,
+        // Boxed: the controller is large, the handle small.
+        guard: Box<ControllerGuard<B>>,
         steps: u32,
     },
     Spawned(LoopHandle<B>),
@@ -282,7 +283,7 @@ impl<B: CanBus + Send + 'static> Drive<B> {
             Drive::Stepped { mut guard, steps } => {
                 let now = guard.hand().period() * steps + Duration::from_millis(1);
                 guard.shutdown(now)?;
-                Ok(guard.into_inner().into_bus())
+                Ok((*guard).into_inner().into_bus())
             }
             Drive::Spawned(h) => match h.stop() {
                 Ok(c) => Ok(c.into_bus()),
@@ -426,7 +427,7 @@ fn drive<B: CanBus + Send + 'static>(
         Drive::Spawned(controller.spawn())
     } else {
         Drive::Stepped {
-            guard: controller.guard(),
+            guard: Box::new(controller.guard()),
             steps: 0,
         }
     };
