@@ -44,8 +44,13 @@ struct Batch {
 impl Batch {
     /// `overlay`: the directory strips are written to; `strips`: draw them (also without
     /// a directory, for a contact sheet).
-    fn new(db: Database, overlay: Option<&Path>, strips: bool) -> Result<Self> {
-        let estimator = db.estimator(TrackerConfig::default())?;
+    fn new(
+        db: Database,
+        overlay: Option<&Path>,
+        strips: bool,
+        tracker: TrackerConfig,
+    ) -> Result<Self> {
+        let estimator = db.estimator(tracker)?;
         if let Some(dir) = overlay {
             if !dir.is_dir() {
                 anyhow::bail!("overlay directory {} does not exist", dir.display());
@@ -246,7 +251,7 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
     if paths.iter().filter(|p| *p == Path::new("-")).count() > 1 {
         anyhow::bail!("`-` (an image on standard input) may be given once");
     }
-    let mut batch = Batch::new(db, args.overlay.as_deref(), false)?;
+    let mut batch = Batch::new(db, args.overlay.as_deref(), false, TrackerConfig::default())?;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     if args.format == EstimateFormat::Csv {
@@ -282,7 +287,11 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
 pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
     let db = load(&args.db.db)?;
     if let Some(n) = args.synthetic {
-        let score = sign_digits::synthetic_digits(&db, n, args.synthetic_seed)?;
+        let mut tracker = TrackerConfig::default();
+        if let Some(w) = args.direct_weight {
+            tracker.direct_weight = w;
+        }
+        let score = sign_digits::synthetic_digits(&db, n, args.synthetic_seed, tracker)?;
         print!("{}", score.report());
         return Ok(());
     }
@@ -296,7 +305,11 @@ pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
             dir.display()
         );
     }
-    let mut batch = Batch::new(db, args.overlay.as_deref(), args.sheet.is_some())?;
+    let mut tracker = TrackerConfig::default();
+    if let Some(w) = args.direct_weight {
+        tracker.direct_weight = w;
+    }
+    let mut batch = Batch::new(db, args.overlay.as_deref(), args.sheet.is_some(), tracker)?;
     let mut csv = Vec::new();
     Batch::header(&mut csv)?;
     let mut score = Score::default();
@@ -311,7 +324,7 @@ pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
                 .unwrap_or_default()
         );
         let r = batch.one(path, false, &title, &mut csv)?;
-        score.add(*digit, Some(sign_digits::pattern(&r.angles)));
+        score.add(*digit, Some(sign_digits::pattern_printed(&r.angles)));
         // The sheet: each digit's 4th and 16th photo (one per half of a 24-photo folder).
         if matches!(seen[*digit], 3 | 15) {
             if let Some(strip) = batch.strip.take() {
