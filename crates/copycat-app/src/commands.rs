@@ -171,8 +171,8 @@ pub struct SignDigitsArgs {
 /// command line wins.
 #[derive(Args, Debug, Default)]
 pub struct RunArgs {
-    /// A TOML configuration file (sections camera, bus, robot, database, filter, record;
-    /// see the README); options given here override it.
+    /// A TOML configuration file (sections camera, bus, robot, database, filter, run; see
+    /// the README); options given here override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// The database file [default: target/copycat-db.bin].
@@ -217,8 +217,9 @@ pub struct RunArgs {
     #[arg(long)]
     pub frames: Option<u64>,
     /// Pace the frames at the source's frame rate (the Y4M or video header, or --fps), and
-    /// run the robot's control loop on the wall clock. Cameras are always real time; files
-    /// otherwise go as fast as they can, the robot on a simulated clock.
+    /// run the robot's control loop on the wall clock. Cameras and real CAN buses are always
+    /// real time; files on the simulated bus otherwise go as fast as they can, the robot on
+    /// a simulated clock.
     #[arg(long)]
     pub realtime: bool,
     /// Save every frame's angles, with timestamps: CSV (.csv) or JSON Lines (.jsonl, .json).

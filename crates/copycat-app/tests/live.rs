@@ -322,9 +322,22 @@ fn ctrl_c_during_a_real_time_run_disables_the_motors() {
     input.flush().unwrap();
     // The first status line says frames flow; then Ctrl-C while the stream stays open.
     let mut err = BufReader::new(child.stderr.take().unwrap());
-    let mut line = String::new();
-    err.read_line(&mut line).unwrap();
-    assert!(line.starts_with("frame"), "{line}");
+    let mut seen = Vec::new();
+    while seen.len() < 50 {
+        let mut line = String::new();
+        if err.read_line(&mut line).unwrap() == 0 {
+            break;
+        }
+        let status = line.starts_with("frame");
+        seen.push(line);
+        if status {
+            break;
+        }
+    }
+    assert!(
+        seen.last().is_some_and(|l| l.starts_with("frame")),
+        "no status line: {seen:?}"
+    );
     std::thread::sleep(std::time::Duration::from_millis(200));
     let status = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
