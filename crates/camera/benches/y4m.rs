@@ -45,6 +45,14 @@ fn bench(c: &mut Criterion) {
         });
     }
     g.finish();
+    // The conversion alone, one frame.
+    let planes: Vec<u8> = (0..Chroma::C420.frame_len(W, H))
+        .map(|i| (i * 31 % 251) as u8)
+        .collect();
+    let mut rgb = vec![0u8; 3 * W * H];
+    c.bench_function("c420_to_rgb_conversion_only_320x240", |b| {
+        b.iter(|| camera::y4m::planes_to_rgb(&planes, W, H, Chroma::C420, false, &mut rgb))
+    });
 }
 
 criterion_group!(benches, bench);
