@@ -344,6 +344,43 @@ pub fn planes_to_rgb(
     full_range: bool,
     out: &mut [u8],
 ) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above, cached by the standard library).
+        unsafe { planes_to_rgb_avx2(planes, width, height, chroma, full_range, out) };
+        return;
+    }
+    planes_to_rgb_portable(planes, width, height, chroma, full_range, out)
+}
+
+/// The same code compiled for AVX2: the baseline x86-64 target has no 32-bit vector
+/// multiply (SSE4.1's `pmulld`), so without it the conversion stays scalar, ≈ 6× slower.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn planes_to_rgb_avx2(
+    planes: &[u8],
+    width: usize,
+    height: usize,
+    chroma: Chroma,
+    full_range: bool,
+    out: &mut [u8],
+) {
+    planes_to_rgb_portable(planes, width, height, chroma, full_range, out)
+}
+
+/// The conversion for any CPU (and the reference the AVX2 build is tested against).
+#[inline(always)]
+fn planes_to_rgb_portable(
+    planes: &[u8],
+    width: usize,
+    height: usize,
+    chroma: Chroma,
+    full_range: bool,
+    out: &mut [u8],
+) {
     if full_range {
         planes_to_rgb_with::<true>(planes, width, height, chroma, out)
     } else {
@@ -387,6 +424,7 @@ fn clip(x: i32) -> u8 {
     ((x + 128) >> 8).clamp(0, 255) as u8
 }
 
+#[inline(always)]
 fn planes_to_rgb_with<const FULL: bool>(
     planes: &[u8],
     width: usize,
@@ -628,6 +666,22 @@ mod tests {
             Y4mHeader::parse(b"YUV4MPEG2 W2 H2").unwrap().chroma,
             Chroma::C420
         );
+    }
+
+    #[test]
+    fn the_dispatched_conversion_equals_the_portable_one() {
+        let (w, h) = (37, 9);
+        for chroma in [Chroma::C420, Chroma::C422, Chroma::C444, Chroma::Mono] {
+            for full in [false, true] {
+                let planes: Vec<u8> = (0..chroma.frame_len(w, h))
+                    .map(|i| (i * 97 % 256) as u8)
+                    .collect();
+                let (mut a, mut b) = (vec![0; 3 * w * h], vec![0; 3 * w * h]);
+                planes_to_rgb(&planes, w, h, chroma, full, &mut a);
+                planes_to_rgb_portable(&planes, w, h, chroma, full, &mut b);
+                assert_eq!(a, b, "{chroma:?} full {full}");
+            }
+        }
     }
 
     #[test]

@@ -317,3 +317,34 @@ fn video_files_are_decoded_by_ffmpeg_and_its_failures_reported() {
     };
     assert!(err.contains("bad.mp4") && err.contains("ffmpeg"), "{err}");
 }
+
+proptest! {
+    /// The row-wise colour conversion gives, pixel by pixel, what `yuv_to_rgb` (or its full
+    /// range twin) gives for that pixel's samples.
+    #[test]
+    fn colour_conversion_matches_the_per_pixel_formula(
+        w in 1usize..40, h in 1usize..6, c in prop_oneof![Just(Chroma::C420), Just(Chroma::C422), Just(Chroma::C444)],
+        full in any::<bool>(), seed in any::<u64>(),
+    ) {
+        let len = c.frame_len(w, h);
+        let mut x = seed | 1;
+        let planes: Vec<u8> = (0..len).map(|_| { x ^= x << 13; x ^= x >> 7; x ^= x << 17; x as u8 }).collect();
+        let mut rgb = vec![0; 3 * w * h];
+        planes_to_rgb(&planes, w, h, c, full, &mut rgb);
+        let (cw, ch) = c.plane_size(w, h);
+        let (ys, rest) = planes.split_at(w * h);
+        let (us, vs) = rest.split_at(cw * ch);
+        for y in 0..h {
+            for xx in 0..w {
+                let (cx, cy) = match c {
+                    Chroma::C420 => (xx / 2, y / 2),
+                    Chroma::C422 => (xx / 2, y),
+                    _ => (xx, y),
+                };
+                let (yy, u, v) = (ys[y * w + xx], us[cy * cw + cx], vs[cy * cw + cx]);
+                let want = if full { camera::yuv_to_rgb_full(yy, u, v) } else { camera::yuv_to_rgb(yy, u, v) };
+                prop_assert_eq!(&rgb[3 * (y * w + xx)..][..3], &want[..], "pixel {},{}", xx, y);
+            }
+        }
+    }
+}
