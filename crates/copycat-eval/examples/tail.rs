@@ -1,5 +1,6 @@
 //! Where the per-frame latency tail comes from: the evaluation's latency pass, frame by frame,
-//! with the features stage split into its parts (localise, reduce, contour, HLAC) and the
+//! with the features stage split into its parts (localise, reduce, contour, HLAC; localised
+//! pipelines only) and the
 //! search stage into the neighbourhood search and the coarse-to-fine probe.
 //!
 //! `cargo run --release -p copycat-eval --example tail -- [DB] [PASSES] [CACHE]`
@@ -164,7 +165,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .collect::<Vec<_>>()
     );
 
-    // Pass 2: the features stage split into its parts (must reproduce the pipeline).
+    // Pass 2: the features stage split into its parts (must reproduce the pipeline). The
+    // split re-implements the localised pipeline only; the segment stage has its own timings
+    // in hlac's criterion benches.
+    if cfg.segment.is_some() {
+        println!(
+            "(no stage split: the database's pipeline has the segment stage; \
+             see `cargo bench -p hlac`)"
+        );
+        return Ok(());
+    }
     let mut localiser = cfg.localise.map(Localiser::new).transpose()?;
     let mut contour = cfg.contour.map(ContourExtractor::new).transpose()?;
     let mut hlac = Hlac::new(cfg.hlac)?;
