@@ -213,7 +213,7 @@ impl Target {
             "candump" => drop(motor_bus::candump::read_log_from(input, path)),
             "image" => {
                 let mut frame = camera::Frame::default();
-                drop(camera::decode_image(input, &mut frame));
+                drop(camera::decode_image(input, path, &mut frame));
             }
             _ => {}
         }
