@@ -2,8 +2,10 @@
 
 mod eval;
 mod fixtures;
+mod fuzz;
 mod gallery;
 mod learn;
+mod soak;
 mod train;
 
 use std::path::{Path, PathBuf};
@@ -29,6 +31,12 @@ enum Command {
     Train(train::TrainArgs),
     /// Evaluate accuracy and latency on held-out sequences (tracker, exhaustive, oracle).
     Eval(eval::EvalArgs),
+    /// The live loop for a long time: the synthetic camera, paced, through the estimator and
+    /// the controller onto the simulated bus; memory, latency, deadlines and bus errors.
+    Soak(soak::Args),
+    /// Mutation fuzzing of every reader of outside data (database, TOML, URDF, candump,
+    /// images); crash inputs are kept in fixtures/fuzz/.
+    Fuzz(fuzz::Args),
     /// Train the network from working images to angles on the hand model's renders
     /// (fixtures/net/hand.net, embedded by database builds).
     Learn(learn::Args),
@@ -41,6 +49,8 @@ fn main() -> anyhow::Result<()> {
         Command::Fixtures(a) => fixtures::run(&a),
         Command::Train(a) => train::run(&a),
         Command::Eval(a) => eval::run(&a),
+        Command::Soak(a) => soak::run(&a),
+        Command::Fuzz(a) => fuzz::run(&a),
         Command::Learn(a) => learn::run(&a),
     }
 }

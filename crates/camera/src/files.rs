@@ -94,13 +94,36 @@ pub fn is_image(path: &Path) -> bool {
 }
 
 /// Reads one image file into `frame`: RGB when the image has colour, grey otherwise.
+///
+/// The file must be a regular file of at most [`MAX_IMAGE_FILE`] bytes (a device, FIFO or
+/// directory is refused before anything is read).
 pub fn read_image(path: &Path, frame: &mut Frame) -> Result<(), CameraError> {
-    let bytes = std::fs::read(path).map_err(|e| CameraError::Image {
+    let err = |message: String| CameraError::Image {
         path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
+        message,
+    };
+    let meta = std::fs::metadata(path).map_err(|e| err(e.to_string()))?;
+    if !meta.is_file() {
+        return Err(err(
+            "not a regular file (a device, FIFO or directory)".into()
+        ));
+    }
+    if meta.len() > MAX_IMAGE_FILE {
+        return Err(err(format!(
+            "{} bytes, more than the {MAX_IMAGE_FILE} an image may have",
+            meta.len()
+        )));
+    }
+    let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
     decode_image(&bytes, path, frame)
 }
+
+/// Largest image file read, bytes.
+pub const MAX_IMAGE_FILE: u64 = 256 << 20;
+/// Largest image side decoded, pixels (a header may claim any size).
+pub const MAX_IMAGE_SIDE: u32 = 16_384;
+/// Most memory one decode may take, bytes.
+pub const MAX_IMAGE_ALLOC: u64 = 1 << 30;
 
 /// Decodes an image held in memory (`name` goes into errors), refusing cut files: the
 /// `image` crate decodes a JPEG missing its end half-grey without complaint, so a JPEG
@@ -112,7 +135,17 @@ pub fn decode_image(bytes: &[u8], name: &Path, frame: &mut Frame) -> Result<(), 
     };
     let format = image::guess_format(bytes).map_err(|e| err(e.to_string()))?;
     check_complete(bytes, format).map_err(err)?;
-    let img = image::load_from_memory_with_format(bytes, format).map_err(|e| err(e.to_string()))?;
+    let mut reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_IMAGE_SIDE);
+    limits.max_image_height = Some(MAX_IMAGE_SIDE);
+    limits.max_alloc = Some(MAX_IMAGE_ALLOC);
+    reader.limits(limits);
+    // The JPEG decoder (zune-jpeg 0.5) panics on some damaged files instead of returning an
+    // error (kept in fixtures/fuzz/image/): such a file is an error like any other.
+    let img = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| reader.decode()))
+        .map_err(|_| err("the decoder failed on this damaged file".into()))?
+        .map_err(|e| err(e.to_string()))?;
     if img.color().has_color() {
         let rgb = img.into_rgb8();
         let (w, h) = rgb.dimensions();

@@ -16,7 +16,9 @@ use std::path::PathBuf;
 use hlac::{FrameView, GrayView, RgbView};
 
 pub use ffmpeg::FfmpegVideo;
-pub use files::{EXTENSIONS, ImageFiles, decode_image, is_image, read_image};
+pub use files::{
+    EXTENSIONS, ImageFiles, MAX_IMAGE_FILE, MAX_IMAGE_SIDE, decode_image, is_image, read_image,
+};
 pub use raw::{RawFormat, RawFrames, parse_size};
 pub use source::{SourceKind, SourceOptions};
 #[cfg(not(feature = "v4l"))]

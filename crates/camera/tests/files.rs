@@ -99,3 +99,45 @@ fn cut_jpegs_and_pngs_are_errors_not_half_images() {
     std::fs::write(&cut, &bytes[..bytes.len() - 10]).unwrap();
     assert!(camera::read_image(&cut, &mut Frame::default()).is_err());
 }
+
+/// Inputs that made the image decoders panic (found by `cargo xtask fuzz --target image`):
+/// each is an error now.
+#[test]
+fn damaged_images_found_by_fuzzing_are_errors() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/fuzz/image");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let bytes = std::fs::read(e.unwrap().path()).unwrap();
+        let mut frame = Frame::default();
+        assert!(camera::decode_image(&bytes, std::path::Path::new("crash"), &mut frame).is_err());
+        n += 1;
+    }
+    assert!(n >= 1);
+}
+
+#[test]
+fn special_and_oversized_files_are_refused_before_decoding() {
+    let mut frame = Frame::default();
+    for p in ["/dev/zero", "/dev/null"] {
+        if std::path::Path::new(p).exists() {
+            let e = camera::read_image(std::path::Path::new(p), &mut frame).unwrap_err();
+            assert!(e.to_string().contains("regular file"), "{e}");
+        }
+    }
+    // A PNG header that claims 100,000 × 100,000 pixels.
+    let mut png = Vec::new();
+    GrayImage::new(4, 4)
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .unwrap();
+    png[16..20].copy_from_slice(&100_000u32.to_be_bytes());
+    png[20..24].copy_from_slice(&100_000u32.to_be_bytes());
+    assert!(camera::decode_image(&png, std::path::Path::new("big.png"), &mut frame).is_err());
+    assert!(
+        camera::decode_image(
+            b"not an image at all",
+            std::path::Path::new("x"),
+            &mut frame
+        )
+        .is_err()
+    );
+}

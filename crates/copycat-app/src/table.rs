@@ -14,13 +14,14 @@ pub fn csv_field(s: &str) -> std::borrow::Cow<'_, str> {
 }
 
 /// A tracking state in one lower-case word (`acquired`, `tracking`, `reacquired`,
-/// `no_hand`).
+/// `no_hand`, `no_match`).
 pub fn state_name(s: TrackingState) -> &'static str {
     match s {
         TrackingState::Acquired => "acquired",
         TrackingState::Tracking => "tracking",
         TrackingState::Reacquired => "reacquired",
         TrackingState::NoHand => "no_hand",
+        TrackingState::NoMatch => "no_match",
     }
 }
 

@@ -200,7 +200,7 @@ impl Overlay {
     ) -> Result<RgbImage, EvalError> {
         let mut out = frame_rgb(frame);
         let input = estimator.hlac().last_placement();
-        let seen = estimate.state != estimator::TrackingState::NoHand;
+        let seen = estimate.state.has_hand();
         if let (Some(pl), true) = (input, seen) {
             let pose = HandPose::from_degrees(estimate.angles)
                 .map_err(|e| EvalError::Options(format!("the estimate's angles: {e}")))?;
