@@ -95,13 +95,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    let t = Instant::now();
-    let file = learn(samples, args.data_seed, &config)?;
     let out = match (&args.out, args.quick) {
         (Some(o), _) => Some(o.clone()),
         (None, false) => Some(workspace_root().join("fixtures/net/hand.net")),
         (None, true) => None,
     };
+    // Before the training: a path that cannot be written fails now, not after it.
+    if let Some(out) = &out {
+        copycat_base::check_output_path(out, false)
+            .with_context(|| format!("cannot write {}", out.display()))?;
+    }
+    let t = Instant::now();
+    let file = learn(samples, args.data_seed, &config)?;
     if let Some(out) = &out {
         file.save(out)
             .with_context(|| format!("writing {}", out.display()))?;

@@ -220,9 +220,6 @@ pub fn build_to(
     }
     let pool = pool.build().context("starting the worker threads")?;
     let (db, report) = pool.install(|| hand_db::build(cfg))?;
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
     db.save(out)?;
     Ok(report)
 }
@@ -275,6 +272,9 @@ pub fn print_report(report: &BuildReport, out: &Path, write_secs: f64) {
 
 /// `cargo xtask train`.
 pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
+    // Before the build: a path that cannot be written fails now, not after it.
+    copycat_base::check_output_path(&args.out, false)
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
     let cfg = config(args)?;
     let t = Instant::now();
     let report = build_to(&cfg, &args.out, args.threads)?;

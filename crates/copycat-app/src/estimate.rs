@@ -285,6 +285,11 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
 
 /// Runs `copycat sign-digits`: the per-digit table and the four-finger score.
 pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
+    // The output paths first: a bad one fails before the photos are read.
+    for path in [&args.csv, &args.sheet].into_iter().flatten() {
+        copycat_base::check_output_path(path, false)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
     let db = load(&args.db.db)?;
     if let Some(n) = args.synthetic {
         let mut tracker = TrackerConfig::default();

@@ -118,3 +118,29 @@ fn eval_checks_its_report_paths_before_the_evaluation() {
     // Nothing was written: no JSON without its plot.
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 }
+
+#[test]
+fn sign_digits_checks_its_output_paths_before_the_photos() {
+    let dir = tempfile::tempdir().unwrap();
+    let photos = root().join("fixtures/sign-digits-sample");
+    for flag in ["--csv", "--sheet"] {
+        let target = dir.path().join("missing/out.file");
+        let out = run(&[
+            "sign-digits",
+            "--db",
+            &fixture_db(),
+            photos.to_str().unwrap(),
+            flag,
+            target.to_str().unwrap(),
+        ]);
+        assert!(!out.status.success(), "{flag}");
+        let e = stderr(&out);
+        assert!(
+            e.contains("does not exist") && e.contains("out.file"),
+            "{e}"
+        );
+        // Failed before any photo: no score was printed, nothing was created.
+        assert!(!String::from_utf8_lossy(&out.stdout).contains("four-finger"));
+        assert!(!dir.path().join("missing").exists());
+    }
+}
