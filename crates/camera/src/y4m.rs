@@ -103,12 +103,15 @@ impl Y4mHeader {
         let mut chroma = Chroma::C420;
         let mut full_range = false;
         for w in words.filter(|w| !w.is_empty()) {
-            let (tag, value) = w.split_at(1);
+            // The tag is the first character, which need not be one byte (a damaged header).
+            let mut chars = w.chars();
+            let tag = chars.next().unwrap_or(' ');
+            let value = chars.as_str();
             match tag {
-                "W" => width = Some(parse_side(value, "width")?),
-                "H" => height = Some(parse_side(value, "height")?),
-                "F" => rate = Some(parse_ratio(value)?),
-                "C" => {
+                'W' => width = Some(parse_side(value, "width")?),
+                'H' => height = Some(parse_side(value, "height")?),
+                'F' => rate = Some(parse_ratio(value)?),
+                'C' => {
                     chroma = match value {
                         "mono" => Chroma::Mono,
                         "420jpeg" | "420paldv" | "420mpeg2" | "420" => Chroma::C420,
@@ -123,13 +126,13 @@ impl Y4mHeader {
                         }
                     }
                 }
-                "X" => {
+                'X' => {
                     if value == "COLORRANGE=FULL" {
                         full_range = true;
                     }
                 }
                 // Interlacing, aspect ratio: they do not change the samples' layout.
-                "I" | "A" => {}
+                'I' | 'A' => {}
                 _ => return Err(format!("unknown header field `{w}`")),
             }
         }
@@ -682,6 +685,13 @@ mod tests {
                 assert_eq!(a, b, "{chroma:?} full {full}");
             }
         }
+    }
+
+    #[test]
+    fn a_header_field_starting_with_a_multibyte_character_is_an_error() {
+        // Found by fuzzing: the tag was cut at byte 1, inside the character.
+        let err = Y4mHeader::parse("YUV4MPEG2 W4 H2 é44".as_bytes()).unwrap_err();
+        assert!(err.contains("unknown header field"), "{err}");
     }
 
     #[test]
