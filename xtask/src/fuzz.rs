@@ -375,6 +375,43 @@ fn image_seeds() -> Result<Vec<Vec<u8>>> {
 }
 
 /// The inputs kept in `fixtures/fuzz/<target>/`.
+/// Small Y4M streams of every chroma layout the reader takes, written by the project's own
+/// writer (three frames each, colour and grey, odd sizes).
+fn y4m_seeds() -> Vec<Vec<u8>> {
+    let mut seeds = Vec::new();
+    for (w, h, format) in [
+        (5, 3, camera::PixelFormat::Grey),
+        (6, 4, camera::PixelFormat::Rgb),
+        (7, 5, camera::PixelFormat::Rgb),
+    ] {
+        let mut out = Vec::new();
+        {
+            let mut writer = camera::Y4mWriter::new(&mut out, Some((30, 1)));
+            for k in 0..3u8 {
+                let mut frame = camera::Frame::new(w, h, format);
+                for (i, b) in frame.data.iter_mut().enumerate() {
+                    *b = (i as u8).wrapping_mul(37).wrapping_add(k * 11);
+                }
+                // Writing into a Vec cannot fail.
+                let _ = writer.write_frame(&frame);
+            }
+        }
+        seeds.push(out);
+    }
+    // The other headers the reader takes: 4:2:0 and 4:2:2 from other tools, full range.
+    let mut c420 = b"YUV4MPEG2 W4 H2 F25:1 Ip A1:1 C420jpeg XCOLORRANGE=FULL\n".to_vec();
+    for _ in 0..2 {
+        c420.extend_from_slice(b"FRAME\n");
+        c420.extend((0..8 + 2 + 2).map(|i| (i * 29) as u8));
+    }
+    seeds.push(c420);
+    let mut c422 = b"YUV4MPEG2 W4 H2 F30000:1001 C422\n".to_vec();
+    c422.extend_from_slice(b"FRAME\n");
+    c422.extend((0..8 + 4 + 4).map(|i| (i * 13) as u8));
+    seeds.push(c422);
+    seeds
+}
+
 #[cfg(test)]
 fn kept_inputs() -> Vec<(String, std::path::PathBuf)> {
     let mut out = Vec::new();
@@ -426,41 +463,4 @@ mod tests {
             assert_eq!(target.case(&mut a), target.case(&mut b));
         }
     }
-}
-
-/// Small Y4M streams of every chroma layout the reader takes, written by the project's own
-/// writer (three frames each, colour and grey, odd sizes).
-fn y4m_seeds() -> Vec<Vec<u8>> {
-    let mut seeds = Vec::new();
-    for (w, h, format) in [
-        (5, 3, camera::PixelFormat::Grey),
-        (6, 4, camera::PixelFormat::Rgb),
-        (7, 5, camera::PixelFormat::Rgb),
-    ] {
-        let mut out = Vec::new();
-        {
-            let mut writer = camera::Y4mWriter::new(&mut out, Some((30, 1)));
-            for k in 0..3u8 {
-                let mut frame = camera::Frame::new(w, h, format);
-                for (i, b) in frame.data.iter_mut().enumerate() {
-                    *b = (i as u8).wrapping_mul(37).wrapping_add(k * 11);
-                }
-                // Writing into a Vec cannot fail.
-                let _ = writer.write_frame(&frame);
-            }
-        }
-        seeds.push(out);
-    }
-    // The other headers the reader takes: 4:2:0 and 4:2:2 from other tools, full range.
-    let mut c420 = b"YUV4MPEG2 W4 H2 F25:1 Ip A1:1 C420jpeg XCOLORRANGE=FULL\n".to_vec();
-    for _ in 0..2 {
-        c420.extend_from_slice(b"FRAME\n");
-        c420.extend((0..8 + 2 + 2).map(|i| (i * 29) as u8));
-    }
-    seeds.push(c420);
-    let mut c422 = b"YUV4MPEG2 W4 H2 F30000:1001 C422\n".to_vec();
-    c422.extend_from_slice(b"FRAME\n");
-    c422.extend((0..8 + 4 + 4).map(|i| (i * 13) as u8));
-    seeds.push(c422);
-    seeds
 }
