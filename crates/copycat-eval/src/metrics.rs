@@ -129,24 +129,16 @@ pub fn pooled(errors: &[f32]) -> Pooled {
         / n;
     let mae = errors.iter().map(|&e| (e as f64).abs()).sum::<f64>() / n;
     let rms = (errors.iter().map(|&e| (e as f64).powi(2)).sum::<f64>() / n).sqrt();
-    let mut abs: Vec<f32> = errors.iter().map(|e| e.abs()).collect();
-    abs.sort_by(f32::total_cmp);
+    let mut abs: Vec<f64> = errors.iter().map(|e| f64::from(e.abs())).collect();
+    abs.sort_by(f64::total_cmp);
     Pooled {
         mean,
         std: var.sqrt(),
         mae,
         rms,
-        p95: percentile_sorted(&abs, 0.95) as f64,
+        // The one percentile rule of every report (nearest rank).
+        p95: estimator::percentile(&abs, 0.95).unwrap_or(0.0),
     }
-}
-
-/// The `q` quantile (nearest rank) of sorted values.
-pub fn percentile_sorted(sorted: &[f32], q: f64) -> f32 {
-    if sorted.is_empty() {
-        return 0.0;
-    }
-    let rank = (q * sorted.len() as f64).ceil() as usize;
-    sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
 #[cfg(test)]
@@ -169,12 +161,12 @@ mod tests {
     }
 
     #[test]
-    fn percentile_is_nearest_rank() {
-        let v: Vec<f32> = (1..=100).map(|x| x as f32).collect();
-        assert_eq!(percentile_sorted(&v, 0.95), 95.0);
-        assert_eq!(percentile_sorted(&v, 0.5), 50.0);
-        assert_eq!(percentile_sorted(&v, 1.0), 100.0);
-        assert_eq!(percentile_sorted(&[7.0], 0.99), 7.0);
+    fn the_p95_of_the_errors_is_the_nearest_rank_one() {
+        let e: Vec<f32> = (1..=100)
+            .map(|x| if x % 2 == 0 { x as f32 } else { -(x as f32) })
+            .collect();
+        assert_eq!(pooled(&e).p95, 95.0);
+        assert_eq!(pooled(&[7.0]).p95, 7.0);
     }
 
     #[test]

@@ -82,12 +82,15 @@ fn thread_cpu_ns() -> Option<u64> {
     s.split_whitespace().next()?.parse().ok()
 }
 
+/// Nearest rank, the rule of every report (`estimator::percentile`; som-index sits below
+/// the estimator crate, so the rule is restated here rather than imported).
 fn percentile(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     if v.is_empty() {
         return f64::NAN;
     }
-    v[((v.len() - 1) as f64 * p).round() as usize]
+    let rank = (p.clamp(0.0, 1.0) * v.len() as f64).ceil() as usize;
+    v[rank.clamp(1, v.len()) - 1]
 }
 
 fn report(name: &str, times: &mut [f64]) {
