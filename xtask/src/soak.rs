@@ -103,17 +103,7 @@ pub fn run(args: &Args) -> Result<()> {
         .clone()
         .unwrap_or_else(|| root.join("fixtures/robot-hands/mit-22.toml"));
     let robot = RobotHand::load(&robot_path)?;
-    let postures = db
-        .header()
-        .postures
-        .iter()
-        .map(|(name, a)| {
-            Ok(hand_model::KeyPosture {
-                name: name.clone(),
-                pose: hand_model::HandPose::from_slice(a)?,
-            })
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let postures = db.header().key_postures()?;
     let period = Duration::from_secs_f64(1.0 / args.fps);
     let total = (args.minutes * 60.0 * args.fps).ceil() as usize;
     let config = SyntheticConfig {

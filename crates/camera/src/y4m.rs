@@ -348,8 +348,8 @@ pub fn planes_to_rgb(
     out: &mut [u8],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2 (checked just above, cached by the standard library).
+    if copycat_base::CpuFeatures::get().avx2 {
+        // SAFETY: the CPU has AVX2 (the project's one run-time check).
         unsafe { planes_to_rgb_avx2(planes, width, height, chroma, full_range, out) };
         return;
     }

@@ -29,17 +29,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         .with_context(|| format!("cannot write {}", args.log.display()))?;
     let db = load_or_build(&args.db.db, args.entries, args.create_dirs)?;
     let robot = RobotHand::load(&args.robot)?;
-    let postures = db
-        .header()
-        .postures
-        .iter()
-        .map(|(name, a)| {
-            Ok(hand_model::KeyPosture {
-                name: name.clone(),
-                pose: hand_model::HandPose::from_slice(a)?,
-            })
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let postures = db.header().key_postures()?;
     let config = SyntheticConfig {
         seed: args.seed,
         frames: args.frames,

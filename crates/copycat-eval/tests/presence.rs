@@ -21,15 +21,7 @@ fn estimator(db: &Database) -> Estimator {
 }
 
 fn held_out(db: &Database, frames: usize, seed: u64) -> SyntheticSource {
-    let postures = db
-        .header()
-        .postures
-        .iter()
-        .map(|(name, a)| hand_model::KeyPosture {
-            name: name.clone(),
-            pose: hand_model::HandPose::from_slice(a).unwrap(),
-        })
-        .collect();
+    let postures = db.header().key_postures().unwrap();
     let config = SyntheticConfig {
         seed,
         frames,

@@ -133,6 +133,22 @@ pub struct DbHeader {
     pub net: Option<NetTraining>,
 }
 
+impl DbHeader {
+    /// The key postures the entries interpolate, as hand poses (what a held-out sequence
+    /// of the same postures is drawn from).
+    pub fn key_postures(&self) -> Result<Vec<hand_model::KeyPosture>, hand_model::PoseError> {
+        self.postures
+            .iter()
+            .map(|(name, a)| {
+                Ok(hand_model::KeyPosture {
+                    name: name.clone(),
+                    pose: hand_model::HandPose::from_slice(a)?,
+                })
+            })
+            .collect()
+    }
+}
+
 /// What the header records of a database's feature projection (the map itself is a section
 /// of the file).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
