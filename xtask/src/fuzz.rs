@@ -220,8 +220,20 @@ impl Target {
                 use camera::FrameSource;
                 if let Ok(mut r) = camera::Y4mReader::new(input, "fuzz") {
                     let mut frame = camera::Frame::default();
+                    // The pipeline reads planar YUV where it samples: every frame goes
+                    // through it, as the live loop sends it.
+                    let mut pipeline =
+                        hlac::FeaturePipeline::new(hlac::PipelineConfig::segmented())
+                            .expect("the segmented configuration is valid");
+                    let mut features = vec![0f32; pipeline.feature_len()];
                     // Every frame until the end or the first error.
-                    while let Ok(true) = r.next_into(&mut frame) {}
+                    while let Ok(true) = r.next_into(&mut frame) {
+                        if let Ok(view) = frame.view() {
+                            drop(pipeline.features(view, &mut features));
+                        }
+                        drop(frame.to_interleaved());
+                        frame.mirror();
+                    }
                 }
             }
             _ => {}

@@ -1,7 +1,9 @@
 //! What reading a Y4M stream costs per 320×240 frame: parsing the `FRAME` line and copying
-//! the planes in (mono, what the fixture is), and the same with the BT.601 conversion of a
-//! colour stream to RGB (4:2:0, what `ffmpeg -f yuv4mpegpipe -pix_fmt yuv420p` sends).
-//! The stream is in memory, so the figure is the reader's own cost, not the disk's.
+//! the planes in, grey (mono, what the fixture is) and colour (4:2:0, what `ffmpeg -f
+//! yuv4mpegpipe -pix_fmt yuv420p` sends: kept planar). The stream is in memory, so the
+//! figure is the reader's own cost, not the disk's. Then the whole-frame conversion to RGB
+//! alone (what reading cost before frames stayed planar; the pipeline's cost on planar and
+//! RGB frames is in `cargo bench -p hlac`, `yuv420_320x240`).
 
 // criterion_group! expands to an undocumented public function.
 #![allow(missing_docs)]
@@ -27,7 +29,7 @@ fn stream(chroma: Chroma) -> Vec<u8> {
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("y4m_320x240");
     g.throughput(Throughput::Elements(FRAMES as u64));
-    for (name, chroma) in [("mono", Chroma::Mono), ("c420_to_rgb", Chroma::C420)] {
+    for (name, chroma) in [("mono", Chroma::Mono), ("c420", Chroma::C420)] {
         let bytes = stream(chroma);
         let mut frame = Frame::default();
         // FRAMES frames per iteration (criterion's time / FRAMES is the figure per frame);

@@ -13,7 +13,8 @@ mod yuv;
 
 use std::path::PathBuf;
 
-use hlac::{FrameView, GrayView, RgbView};
+use hlac::{FrameView, GrayView, RgbView, YuvView};
+pub use hlac::{Subsampling, YuvFormat};
 
 pub use ffmpeg::FfmpegVideo;
 pub use files::{
@@ -37,20 +38,25 @@ pub enum PixelFormat {
     Grey,
     /// Three bytes a pixel: R, G, B.
     Rgb,
+    /// Planar YUV as video delivers it (the Y plane, then Cb and Cr): kept as it came, so a
+    /// stream costs one copy, and converted only where the pipeline samples it.
+    Yuv(YuvFormat),
 }
 
 impl PixelFormat {
-    /// Bytes a pixel.
-    pub fn bytes_per_pixel(self) -> usize {
+    /// Bytes of one `width` × `height` frame (saturating: no real frame comes near).
+    pub fn frame_len(self, width: usize, height: usize) -> usize {
+        let n = width.saturating_mul(height);
         match self {
-            PixelFormat::Grey => 1,
-            PixelFormat::Rgb => 3,
+            PixelFormat::Grey => n,
+            PixelFormat::Rgb => n.saturating_mul(3),
+            PixelFormat::Yuv(f) => f.frame_len(width, height).unwrap_or(usize::MAX),
         }
     }
 }
 
-/// A frame: row-major, tightly packed, grey or colour (a colour camera or image gives
-/// colour, a grey one grey).
+/// A frame: row-major, tightly packed, grey, colour or planar YUV (a colour camera or image
+/// gives colour, a grey one grey, a video YUV).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Frame {
     /// Width in pixels.
@@ -59,18 +65,18 @@ pub struct Frame {
     pub height: usize,
     /// What the bytes encode.
     pub format: PixelFormat,
-    /// `width * height * format.bytes_per_pixel()` bytes, row-major.
+    /// `format.frame_len(width, height)` bytes.
     pub data: Vec<u8>,
 }
 
 impl Frame {
-    /// A black frame of the given size and format.
+    /// A black frame of the given size and format (zero bytes: for YUV, a dark green).
     pub fn new(width: usize, height: usize, format: PixelFormat) -> Self {
         Self {
             width,
             height,
             format,
-            data: vec![0; width * height * format.bytes_per_pixel()],
+            data: vec![0; format.frame_len(width, height)],
         }
     }
 
@@ -79,8 +85,7 @@ impl Frame {
         self.width = width;
         self.height = height;
         self.format = format;
-        self.data
-            .resize(width * height * format.bytes_per_pixel(), 0);
+        self.data.resize(format.frame_len(width, height), 0);
     }
 
     /// The frame as the vision pipeline reads it.
@@ -90,18 +95,64 @@ impl Frame {
                 FrameView::Grey(GrayView::new(&self.data, self.width, self.height)?)
             }
             PixelFormat::Rgb => FrameView::Rgb(RgbView::new(&self.data, self.width, self.height)?),
+            PixelFormat::Yuv(f) => {
+                FrameView::Yuv(YuvView::new(&self.data, self.width, self.height, f)?)
+            }
         })
     }
 
-    /// Mirrors the frame left to right in place (a left hand seen as a right hand).
+    /// The frame with planar YUV converted to interleaved RGB (grey and RGB frames are
+    /// returned as they are): for code that wants every pixel, such as drawing.
+    pub fn to_interleaved(&self) -> Result<Frame, hlac::HlacError> {
+        let PixelFormat::Yuv(f) = self.format else {
+            return Ok(self.clone());
+        };
+        let mut data = Vec::new();
+        YuvView::new(&self.data, self.width, self.height, f)?.to_rgb(&mut data);
+        Ok(Frame {
+            width: self.width,
+            height: self.height,
+            format: PixelFormat::Rgb,
+            data,
+        })
+    }
+
+    /// Mirrors the frame left to right in place (a left hand seen as a right hand). A YUV
+    /// frame stays YUV, plane by plane, except when its width is odd and its chroma
+    /// subsampled: mirrored chroma pairs would no longer line up with their pixels, so that
+    /// frame becomes RGB first.
     pub fn mirror(&mut self) {
-        let bpp = self.format.bytes_per_pixel();
-        for row in self.data.chunks_exact_mut((self.width * bpp).max(1)) {
-            let n = row.len() / bpp;
-            for x in 0..n / 2 {
-                for c in 0..bpp {
-                    row.swap(x * bpp + c, (n - 1 - x) * bpp + c);
+        let (w, h) = (self.width, self.height);
+        match self.format {
+            PixelFormat::Grey => mirror_rows(&mut self.data, w, 1),
+            PixelFormat::Rgb => mirror_rows(&mut self.data, w, 3),
+            PixelFormat::Yuv(f) if w % 2 == 0 || f.subsampling == Subsampling::S444 => {
+                let (cw, ch) = f.subsampling.plane_size(w, h);
+                let luma_len = (w * h).min(self.data.len());
+                let (luma, chroma) = self.data.split_at_mut(luma_len);
+                mirror_rows(luma, w, 1);
+                let chroma_len = (cw * ch).min(chroma.len());
+                mirror_rows(&mut chroma[..chroma_len], cw, 1);
+                mirror_rows(&mut chroma[chroma_len..], cw, 1);
+            }
+            PixelFormat::Yuv(_) => {
+                // A frame whose buffer does not fit its size has nothing sound to mirror.
+                if let Ok(rgb) = self.to_interleaved() {
+                    *self = rgb;
+                    mirror_rows(&mut self.data, w, 3);
                 }
+            }
+        }
+    }
+}
+
+/// Mirrors each row of `width` pixels of `bpp` bytes.
+fn mirror_rows(data: &mut [u8], width: usize, bpp: usize) {
+    for row in data.chunks_exact_mut((width * bpp).max(1)) {
+        let n = row.len() / bpp;
+        for x in 0..n / 2 {
+            for c in 0..bpp {
+                row.swap(x * bpp + c, (n - 1 - x) * bpp + c);
             }
         }
     }

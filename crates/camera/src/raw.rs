@@ -4,8 +4,8 @@
 use std::io::BufRead;
 use std::str::FromStr;
 
-use crate::y4m::{Chroma, MAX_SIDE, planes_to_rgb};
-use crate::{CameraError, Frame, FrameSource, PixelFormat, yuyv_to_rgb};
+use crate::y4m::{Chroma, MAX_SIDE};
+use crate::{CameraError, Frame, FrameSource, PixelFormat, YuvFormat, yuyv_to_rgb};
 
 /// How a raw frame's bytes encode its pixels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -170,8 +170,9 @@ impl<R: BufRead> FrameSource for RawFrames<R> {
                 }
             }
             RawFormat::I420 => {
-                frame.resize(w, h, PixelFormat::Rgb);
-                planes_to_rgb(&self.buf, w, h, Chroma::C420, false, &mut frame.data);
+                // Kept planar, as Y4M is: the pipeline converts only what it samples.
+                frame.resize(w, h, PixelFormat::Yuv(YuvFormat::I420));
+                frame.data.copy_from_slice(&self.buf);
             }
         }
         self.frame += 1;

@@ -3,12 +3,16 @@
 //! frame a `FRAME` line and the planes (Y, then Cb and Cr unless mono), 8 bits a sample.
 //!
 //! Read: `Cmono` gives grey frames, byte for byte; `C420jpeg`, `C420paldv`, `C420mpeg2`,
-//! `C420` (one chroma sample per 2×2 pixels, the siting ignored), `C422` and `C444` give RGB
-//! frames (BT.601, studio range unless the header says `XCOLORRANGE=FULL`). Written: grey
-//! frames as `Cmono`, colour frames as `C444` (no chroma subsampling, so thin coloured
-//! lines in annotated frames survive).
+//! `C420` (one chroma sample per 2×2 pixels, the siting ignored), `C422` and `C444` give
+//! planar YUV frames ([`PixelFormat::Yuv`]), byte for byte: the pipeline reads them as BT.601
+//! (studio range unless the header says `XCOLORRANGE=FULL`) where it samples them, so reading
+//! a colour stream costs one copy. Written: grey frames as `Cmono`, YUV frames as they are,
+//! RGB frames as `C444` (no chroma subsampling, so thin coloured lines in annotated frames
+//! survive).
 
 use std::io::{BufRead, Write};
+
+use hlac::{GrayView, Subsampling, YuvFormat, YuvView};
 
 use crate::yuv::{rgb_to_yuv, yuv_to_rgb, yuv_to_rgb_full};
 use crate::{CameraError, Frame, FrameSource, PixelFormat};
@@ -47,6 +51,25 @@ impl Chroma {
     pub fn frame_len(self, width: usize, height: usize) -> usize {
         let (cw, ch) = self.plane_size(width, height);
         width * height + 2 * cw * ch
+    }
+
+    /// The chroma planes' sampling, `None` for mono.
+    pub fn subsampling(self) -> Option<Subsampling> {
+        match self {
+            Chroma::Mono => None,
+            Chroma::C420 => Some(Subsampling::S420),
+            Chroma::C422 => Some(Subsampling::S422),
+            Chroma::C444 => Some(Subsampling::S444),
+        }
+    }
+
+    /// The layout of a sampling.
+    pub fn of(subsampling: Subsampling) -> Chroma {
+        match subsampling {
+            Subsampling::S420 => Chroma::C420,
+            Subsampling::S422 => Chroma::C422,
+            Subsampling::S444 => Chroma::C444,
+        }
     }
 
     fn tag(self) -> &'static str {
@@ -338,7 +361,9 @@ impl<R: BufRead> Y4mReader<R> {
     }
 }
 
-/// Converts planar YUV (`chroma` layout) to interleaved RGB, `3 · width · height` bytes.
+/// Converts planar YUV (`chroma` layout) to interleaved RGB, `3 · width · height` bytes of
+/// `out` (a frame the pipeline reads as YUV needs no conversion: see [`PixelFormat::Yuv`]).
+/// Short planes or a short `out` are an error.
 pub fn planes_to_rgb(
     planes: &[u8],
     width: usize,
@@ -346,182 +371,65 @@ pub fn planes_to_rgb(
     chroma: Chroma,
     full_range: bool,
     out: &mut [u8],
-) {
-    #[cfg(target_arch = "x86_64")]
-    if copycat_base::CpuFeatures::get().avx2 {
-        // SAFETY: the CPU has AVX2 (the project's one run-time check).
-        unsafe { planes_to_rgb_avx2(planes, width, height, chroma, full_range, out) };
-        return;
+) -> Result<(), hlac::HlacError> {
+    let n = width
+        .checked_mul(height)
+        .filter(|n| n.checked_mul(3).is_some())
+        .ok_or(hlac::HlacError::GeometryOverflow { width, height })?;
+    if out.len() < 3 * n {
+        return Err(hlac::HlacError::OutputLength {
+            expected: 3 * n,
+            got: out.len(),
+        });
     }
-    planes_to_rgb_portable(planes, width, height, chroma, full_range, out)
-}
-
-/// The same code compiled for AVX2: the baseline x86-64 target has no 32-bit vector
-/// multiply (SSE4.1's `pmulld`), so without it the conversion stays scalar, ≈ 6× slower.
-///
-/// # Safety
-/// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn planes_to_rgb_avx2(
-    planes: &[u8],
-    width: usize,
-    height: usize,
-    chroma: Chroma,
-    full_range: bool,
-    out: &mut [u8],
-) {
-    planes_to_rgb_portable(planes, width, height, chroma, full_range, out)
-}
-
-/// The conversion for any CPU (and the reference the AVX2 build is tested against).
-#[inline(always)]
-fn planes_to_rgb_portable(
-    planes: &[u8],
-    width: usize,
-    height: usize,
-    chroma: Chroma,
-    full_range: bool,
-    out: &mut [u8],
-) {
-    if full_range {
-        planes_to_rgb_with::<true>(planes, width, height, chroma, out)
-    } else {
-        planes_to_rgb_with::<false>(planes, width, height, chroma, out)
-    }
-}
-
-/// BT.601 in 8-bit fixed point (×256): studio range (Y 16–235) or full range.
-#[inline(always)]
-fn convert<const FULL: bool>(y: u8, u: u8, v: u8) -> [u8; 3] {
-    if FULL {
-        yuv_to_rgb_full(y, u, v)
-    } else {
-        yuv_to_rgb(y, u, v)
-    }
-}
-
-/// The luma's share of R, G and B (×256), as [`yuv_to_rgb`] / [`yuv_to_rgb_full`] compute it.
-#[inline(always)]
-fn luma_term<const FULL: bool>(y: u8) -> i32 {
-    if FULL {
-        256 * i32::from(y)
-    } else {
-        298 * (i32::from(y) - 16)
-    }
-}
-
-/// The chroma's shares of R, G and B (×256).
-#[inline(always)]
-fn chroma_terms<const FULL: bool>(u: u8, v: u8) -> [i32; 3] {
-    let (d, e) = (i32::from(u) - 128, i32::from(v) - 128);
-    if FULL {
-        [359 * e, -88 * d - 183 * e, 454 * d]
-    } else {
-        [409 * e, -100 * d - 208 * e, 516 * d]
-    }
-}
-
-#[inline(always)]
-fn clip(x: i32) -> u8 {
-    ((x + 128) >> 8).clamp(0, 255) as u8
-}
-
-#[inline(always)]
-fn planes_to_rgb_with<const FULL: bool>(
-    planes: &[u8],
-    width: usize,
-    height: usize,
-    chroma: Chroma,
-    out: &mut [u8],
-) {
-    let (cw, ch) = chroma.plane_size(width, height);
-    let (y_plane, rest) = planes.split_at(width * height);
-    let (u_plane, v_plane) = rest.split_at(cw * ch);
-    for (row, out_row) in out.chunks_exact_mut(3 * width).enumerate().take(height) {
-        let ys = &y_plane[row * width..][..width];
-        match chroma {
-            Chroma::Mono => {
-                for (px, &y) in out_row.chunks_exact_mut(3).zip(ys) {
-                    px.copy_from_slice(&convert::<FULL>(y, 128, 128));
-                }
-            }
-            Chroma::C444 => {
-                let us = &u_plane[row * cw..][..cw];
-                let vs = &v_plane[row * cw..][..cw];
-                for (((px, &y), &u), &v) in out_row.chunks_exact_mut(3).zip(ys).zip(us).zip(vs) {
-                    px.copy_from_slice(&convert::<FULL>(y, u, v));
-                }
-            }
-            Chroma::C420 | Chroma::C422 => {
-                let crow = if chroma == Chroma::C420 { row / 2 } else { row };
-                let us = &u_plane[crow * cw..][..cw];
-                let vs = &v_plane[crow * cw..][..cw];
-                // Two pixels share one chroma pair: its three terms are computed once.
-                let pairs = width / 2;
-                let (y_pairs, out_pairs) = (&ys[..2 * pairs], &mut out_row[..6 * pairs]);
-                for (i, px) in out_pairs.chunks_exact_mut(6).enumerate() {
-                    let [r, g, b] = chroma_terms::<FULL>(us[i], vs[i]);
-                    let c0 = luma_term::<FULL>(y_pairs[2 * i]);
-                    let c1 = luma_term::<FULL>(y_pairs[2 * i + 1]);
-                    px[0] = clip(c0 + r);
-                    px[1] = clip(c0 + g);
-                    px[2] = clip(c0 + b);
-                    px[3] = clip(c1 + r);
-                    px[4] = clip(c1 + g);
-                    px[5] = clip(c1 + b);
-                }
-                if width % 2 == 1 {
-                    out_row[3 * (width - 1)..].copy_from_slice(&convert::<FULL>(
-                        ys[width - 1],
-                        us[pairs],
-                        vs[pairs],
-                    ));
-                }
-            }
+    let Some(subsampling) = chroma.subsampling() else {
+        let grey = GrayView::new(planes, width, height)?;
+        let convert = if full_range {
+            yuv_to_rgb_full
+        } else {
+            yuv_to_rgb
+        };
+        for (px, &y) in out.chunks_exact_mut(3).zip(&grey.data_packed()[..]) {
+            px.copy_from_slice(&convert(y, 128, 128));
         }
-    }
+        return Ok(());
+    };
+    let format = YuvFormat {
+        subsampling,
+        full_range,
+    };
+    let mut rgb = Vec::new();
+    YuvView::new(planes, width, height, format)?.to_rgb(&mut rgb);
+    out[..3 * n].copy_from_slice(&rgb);
+    Ok(())
 }
 
 impl<R: BufRead> FrameSource for Y4mReader<R> {
     fn next_into(&mut self, frame: &mut Frame) -> Result<bool, CameraError> {
-        let (w, hh) = (self.header.width, self.header.height);
-        if self.header.chroma == Chroma::Mono {
-            // Straight into the frame: a grey stream is copied once.
-            let mut data = std::mem::take(&mut frame.data);
-            data.resize(w * hh, 0);
-            let r = self.next_frame_into(&mut data);
-            let done = matches!(r, Ok(true));
-            if done {
-                frame.width = w;
-                frame.height = hh;
-                frame.format = PixelFormat::Grey;
-            } else {
-                // Left unchanged at the end, as the trait says.
-                data.resize(
-                    frame.width * frame.height * frame.format.bytes_per_pixel(),
-                    0,
-                );
-            }
-            frame.data = data;
-            return r;
-        }
-        if !self.next_planes()? {
-            return Ok(false);
-        }
         let h = &self.header;
-        {
-            frame.resize(h.width, h.height, PixelFormat::Rgb);
-            planes_to_rgb(
-                &self.planes,
-                h.width,
-                h.height,
-                h.chroma,
-                h.full_range,
-                &mut frame.data,
-            );
+        // Straight into the frame, as the stream lays it out: one copy a frame, and colour
+        // is converted only where the pipeline samples it.
+        let format = match h.chroma.subsampling() {
+            None => PixelFormat::Grey,
+            Some(subsampling) => PixelFormat::Yuv(YuvFormat {
+                subsampling,
+                full_range: h.full_range,
+            }),
+        };
+        let (w, hh) = (h.width, h.height);
+        let mut data = std::mem::take(&mut frame.data);
+        data.resize(format.frame_len(w, hh), 0);
+        let r = self.next_frame_into(&mut data);
+        if matches!(r, Ok(true)) {
+            frame.width = w;
+            frame.height = hh;
+            frame.format = format;
+        } else {
+            // Left unchanged at the end, as the trait says.
+            data.resize(frame.format.frame_len(frame.width, frame.height), 0);
         }
-        Ok(true)
+        frame.data = data;
+        r
     }
 
     fn frame_rate(&self) -> Option<f64> {
@@ -587,11 +495,15 @@ impl<W: Write> Y4mWriter<W> {
 
     /// Writes one frame (the header first, with the first frame).
     pub fn write_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
-        let chroma = match frame.format {
-            PixelFormat::Grey => Chroma::Mono,
-            PixelFormat::Rgb => Chroma::C444,
+        let (chroma, full_range) = match frame.format {
+            PixelFormat::Grey => (Chroma::Mono, false),
+            PixelFormat::Rgb => (Chroma::C444, false),
+            PixelFormat::Yuv(f) => (Chroma::of(f.subsampling), f.full_range),
         };
-        let header = Y4mHeader::new(frame.width, frame.height, chroma, self.rate);
+        let header = Y4mHeader {
+            full_range,
+            ..Y4mHeader::new(frame.width, frame.height, chroma, self.rate)
+        };
         match &self.header {
             None => {
                 if frame.width == 0 || frame.height == 0 {
@@ -615,8 +527,20 @@ impl<W: Write> Y4mWriter<W> {
             Some(_) => {}
         }
         self.out.write_all(b"FRAME\n")?;
+        if frame.data.len() != frame.format.frame_len(frame.width, frame.height) {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                format!(
+                    "a {}x{} {:?} frame of {} bytes",
+                    frame.width,
+                    frame.height,
+                    frame.format,
+                    frame.data.len()
+                ),
+            ));
+        }
         match frame.format {
-            PixelFormat::Grey => self.out.write_all(&frame.data),
+            PixelFormat::Grey | PixelFormat::Yuv(_) => self.out.write_all(&frame.data),
             PixelFormat::Rgb => {
                 let n = frame.width * frame.height;
                 self.planes.resize(3 * n, 0);
@@ -672,22 +596,6 @@ mod tests {
     }
 
     #[test]
-    fn the_dispatched_conversion_equals_the_portable_one() {
-        let (w, h) = (37, 9);
-        for chroma in [Chroma::C420, Chroma::C422, Chroma::C444, Chroma::Mono] {
-            for full in [false, true] {
-                let planes: Vec<u8> = (0..chroma.frame_len(w, h))
-                    .map(|i| (i * 97 % 256) as u8)
-                    .collect();
-                let (mut a, mut b) = (vec![0; 3 * w * h], vec![0; 3 * w * h]);
-                planes_to_rgb(&planes, w, h, chroma, full, &mut a);
-                planes_to_rgb_portable(&planes, w, h, chroma, full, &mut b);
-                assert_eq!(a, b, "{chroma:?} full {full}");
-            }
-        }
-    }
-
-    #[test]
     fn a_header_field_starting_with_a_multibyte_character_is_an_error() {
         // Found by fuzzing: the tag was cut at byte 1, inside the character.
         let err = Y4mHeader::parse("YUV4MPEG2 W4 H2 é44".as_bytes()).unwrap_err();
@@ -702,16 +610,60 @@ mod tests {
     }
 
     #[test]
-    fn colour_planes_become_rgb() {
+    fn colour_planes_stay_planar_and_read_as_rgb() {
         // 2×2, 4:2:0: one chroma pair (pure red in BT.601 studio range) for all four.
         let stream = b"YUV4MPEG2 W2 H2 C420jpeg\nFRAME\n\x51\x51\x51\x51\x5a\xf0";
         let mut r = Y4mReader::new(&stream[..], "t").unwrap();
         let mut f = Frame::default();
         assert!(r.next_into(&mut f).unwrap());
-        assert_eq!(f.format, PixelFormat::Rgb);
-        for px in f.data.chunks(3) {
+        assert_eq!(f.format, PixelFormat::Yuv(YuvFormat::I420));
+        assert_eq!(f.data, b"\x51\x51\x51\x51\x5a\xf0");
+        let rgb = f.to_interleaved().unwrap();
+        assert_eq!(rgb.format, PixelFormat::Rgb);
+        for px in rgb.data.chunks(3) {
             assert!(px[0] > 250 && px[1] < 5 && px[2] < 5, "{px:?}");
         }
+        let hlac::FrameView::Yuv(view) = f.view().unwrap() else {
+            panic!("a YUV view");
+        };
+        assert_eq!(
+            view.get(1, 1),
+            Some([rgb.data[9], rgb.data[10], rgb.data[11]])
+        );
         assert!(!r.next_into(&mut f).unwrap());
+        assert_eq!(
+            f.format,
+            PixelFormat::Yuv(YuvFormat::I420),
+            "unchanged at the end"
+        );
+    }
+
+    #[test]
+    fn yuv_frames_are_written_as_they_are_and_read_back() {
+        let format = YuvFormat {
+            subsampling: Subsampling::S422,
+            full_range: true,
+        };
+        let frame = Frame {
+            width: 3,
+            height: 2,
+            format: PixelFormat::Yuv(format),
+            data: (0..format.frame_len(3, 2).unwrap())
+                .map(|i| i as u8 * 9)
+                .collect(),
+        };
+        let mut w = Y4mWriter::new(Vec::new(), None);
+        w.write_frame(&frame).unwrap();
+        let short = Frame {
+            data: vec![0; 5],
+            ..frame.clone()
+        };
+        assert!(w.write_frame(&short).is_err(), "a short frame is refused");
+        let bytes = w.into_inner().unwrap();
+        assert!(bytes.starts_with(b"YUV4MPEG2 W3 H2 Ip A1:1 C422 XCOLORRANGE=FULL\n"));
+        let mut r = Y4mReader::new(&bytes[..], "t").unwrap();
+        let mut back = Frame::default();
+        assert!(r.next_into(&mut back).unwrap());
+        assert_eq!(back, frame);
     }
 }

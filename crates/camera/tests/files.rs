@@ -69,6 +69,34 @@ fn mirroring_swaps_whole_pixels() {
 }
 
 #[test]
+fn a_mirrored_yuv_frame_is_the_mirror_of_its_rgb() {
+    use camera::{Subsampling, YuvFormat};
+    for s in [Subsampling::S420, Subsampling::S422, Subsampling::S444] {
+        for (w, h) in [(6, 4), (5, 3), (1, 1), (8, 1)] {
+            let format = YuvFormat {
+                subsampling: s,
+                full_range: false,
+            };
+            let mut f = Frame::new(w, h, PixelFormat::Yuv(format));
+            for (i, v) in f.data.iter_mut().enumerate() {
+                *v = (i as u8).wrapping_mul(53).wrapping_add(17);
+            }
+            let mut want = f.to_interleaved().unwrap();
+            want.mirror();
+            f.mirror();
+            // Even widths (and 4:4:4) stay planar; odd subsampled ones become RGB.
+            let planar = w % 2 == 0 || s == Subsampling::S444;
+            assert_eq!(
+                matches!(f.format, PixelFormat::Yuv(_)),
+                planar,
+                "{s:?} {w}x{h}"
+            );
+            assert_eq!(f.to_interleaved().unwrap(), want, "{s:?} {w}x{h}");
+        }
+    }
+}
+
+#[test]
 fn cut_jpegs_and_pngs_are_errors_not_half_images() {
     let dir = tempfile::tempdir().unwrap();
     let img = RgbImage::from_fn(64, 48, |x, y| Rgb([(x * 4) as u8, (y * 5) as u8, 90]));

@@ -62,8 +62,11 @@ proptest! {
         let mut g = Frame::default();
         for _ in 0..2 {
             prop_assert!(r.next_into(&mut g).unwrap());
-            prop_assert_eq!((g.width, g.height, g.format), (w, h, format));
+            // Colour is written as 4:4:4 and read back planar, as the stream has it.
+            let read_as = if colour { PixelFormat::Yuv(camera::YuvFormat { subsampling: camera::Subsampling::S444, full_range: false }) } else { format };
+            prop_assert_eq!((g.width, g.height, g.format), (w, h, read_as));
             if colour {
+                let g = g.to_interleaved().unwrap();
                 for (a, b) in f.data.iter().zip(&g.data) {
                     prop_assert!(a.abs_diff(*b) <= 2, "{} vs {}", a, b);
                 }
@@ -153,7 +156,7 @@ fn four_two_zero_shares_chroma_over_two_by_two() {
     let v = [240u8, 110];
     let planes: Vec<u8> = y.iter().chain(&u).chain(&v).copied().collect();
     let mut rgb = vec![0; 4 * 2 * 3];
-    planes_to_rgb(&planes, 4, 2, Chroma::C420, false, &mut rgb);
+    planes_to_rgb(&planes, 4, 2, Chroma::C420, false, &mut rgb).unwrap();
     for row in rgb.chunks(12) {
         assert!(row[0] > 250 && row[2] < 5, "{row:?}");
         assert!(row[11] > 250 && row[9] < 5, "{row:?}");
@@ -303,7 +306,10 @@ fn video_files_are_decoded_by_ffmpeg_and_its_failures_reported() {
     let mut g = Frame::default();
     let mut n = 0;
     while src.next_into(&mut g).unwrap() {
-        assert_eq!((g.width, g.height, g.format), (32, 24, PixelFormat::Rgb));
+        assert_eq!(
+            (g.width, g.height, g.format),
+            (32, 24, PixelFormat::Yuv(camera::YuvFormat::I420))
+        );
         n += 1;
     }
     assert_eq!(n, 5);
@@ -330,7 +336,7 @@ proptest! {
         let mut x = seed | 1;
         let planes: Vec<u8> = (0..len).map(|_| { x ^= x << 13; x ^= x >> 7; x ^= x << 17; x as u8 }).collect();
         let mut rgb = vec![0; 3 * w * h];
-        planes_to_rgb(&planes, w, h, c, full, &mut rgb);
+        planes_to_rgb(&planes, w, h, c, full, &mut rgb).unwrap();
         let (cw, ch) = c.plane_size(w, h);
         let (ys, rest) = planes.split_at(w * h);
         let (us, vs) = rest.split_at(cw * ch);

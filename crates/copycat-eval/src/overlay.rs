@@ -290,14 +290,18 @@ impl Overlay {
     }
 }
 
-/// The frame as an RGB image at its own size.
+/// The frame as an RGB image at its own size (black if its buffer does not fit its size).
 fn frame_rgb(frame: &Frame) -> RgbImage {
     let (w, h) = (frame.width as u32, frame.height as u32);
-    match frame.format {
-        PixelFormat::Rgb => {
+    match (frame.format, frame.view()) {
+        (PixelFormat::Rgb, _) => {
             RgbImage::from_raw(w, h, frame.data.clone()).unwrap_or_else(|| RgbImage::new(w, h))
         }
-        PixelFormat::Grey => draw::grey_image(&frame.data, frame.width, frame.height, 1),
+        (PixelFormat::Grey, _) => draw::grey_image(&frame.data, frame.width, frame.height, 1),
+        (PixelFormat::Yuv(_), Ok(view)) => RgbImage::from_fn(w, h, |x, y| {
+            Rgb(view.get_rgb(x as usize, y as usize).unwrap_or_default())
+        }),
+        (PixelFormat::Yuv(_), Err(_)) => RgbImage::new(w, h),
     }
 }
 
@@ -334,21 +338,10 @@ fn finger_joints(f: usize) -> [Joint; 3] {
 fn fit_frame(frame: &Frame) -> (RgbImage, f32) {
     let (w, h) = (frame.width.max(1), frame.height.max(1));
     let k = PANEL as f32 / w.max(h) as f32;
+    let view = frame.view().ok();
     let img = RgbImage::from_fn(PANEL, PANEL, |x, y| {
         let (fx, fy) = ((x as f32 / k) as usize, (y as f32 / k) as usize);
-        if fx >= w || fy >= h {
-            return Rgb([0, 0, 0]);
-        }
-        match frame.format {
-            PixelFormat::Grey => {
-                let v = frame.data[fy * w + fx];
-                Rgb([v, v, v])
-            }
-            PixelFormat::Rgb => {
-                let i = 3 * (fy * w + fx);
-                Rgb([frame.data[i], frame.data[i + 1], frame.data[i + 2]])
-            }
-        }
+        Rgb(view.and_then(|v| v.get_rgb(fx, fy)).unwrap_or_default())
     });
     (img, k)
 }

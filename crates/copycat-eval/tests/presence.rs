@@ -147,6 +147,7 @@ fn a_hand_that_comes_in_after_an_empty_view_is_acquired() {
 /// The held-out frame moved sideways by `dx` pixels (the uncovered part filled from the
 /// frame's own left column, i.e. background).
 fn shifted(frame: &Frame, dx: usize) -> (Vec<u8>, usize, usize, bool) {
+    let frame = frame.to_interleaved().unwrap();
     let v = frame.view().unwrap();
     let (w, h) = (v.width(), v.height());
     let colour = v.is_colour();
@@ -154,6 +155,7 @@ fn shifted(frame: &Frame, dx: usize) -> (Vec<u8>, usize, usize, bool) {
     let src: Vec<u8> = match v {
         FrameView::Rgb(r) => (0..h).flat_map(|y| r.row(y)[..w * 3].to_vec()).collect(),
         FrameView::Grey(g) => (0..h).flat_map(|y| g.row(y)[..w].to_vec()).collect(),
+        FrameView::Yuv(_) => unreachable!("interleaved above"),
     };
     let mut out = vec![0u8; w * h * c];
     for y in 0..h {

@@ -7,7 +7,10 @@
 
 use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{BenchmarkId, Criterion, black_box, criterion_group, criterion_main};
-use hlac::{FeaturePipeline, GrayView, Hlac, HlacConfig, Kernel, PipelineConfig, reference};
+use hlac::{
+    FeaturePipeline, FrameView, GrayView, Hlac, HlacConfig, Kernel, PipelineConfig, RgbView,
+    YuvFormat, YuvView, reference,
+};
 
 /// Deterministic pseudo-random bytes (xorshift), so the bench needs no RNG crate.
 fn noise(n: usize, seed: u64) -> Vec<u8> {
@@ -214,6 +217,57 @@ fn bench_pipeline(c: &mut Criterion<ThreadTime>) {
     g.finish();
 }
 
+/// A colour video frame (4:2:0, studio range) of the bench hand: skin-toned where the grey
+/// frame is bright, a blue-grey backdrop elsewhere.
+fn yuv420_frame() -> Vec<u8> {
+    let (w, h) = (320usize, 240usize);
+    let grey = frame();
+    let (cw, ch) = (w / 2, h / 2);
+    let mut planes: Vec<u8> = grey
+        .iter()
+        .map(|&g| 16 + (g as u32 * 219 / 255) as u8)
+        .collect();
+    let skin = |x: usize, y: usize| grey[2 * y * w + 2 * x] > 100;
+    let cb: Vec<u8> = (0..cw * ch)
+        .map(|i| if skin(i % cw, i / cw) { 110 } else { 140 })
+        .collect();
+    let cr: Vec<u8> = (0..cw * ch)
+        .map(|i| if skin(i % cw, i / cw) { 155 } else { 120 })
+        .collect();
+    planes.extend(cb);
+    planes.extend(cr);
+    planes
+}
+
+/// The segmented pipeline on a colour video frame read planar (converted only where the mask
+/// samples it) against the same frame converted to RGB (the RGB case excludes the
+/// conversion, benched on its own).
+fn bench_yuv(c: &mut Criterion<ThreadTime>) {
+    let planes = yuv420_frame();
+    let yuv = YuvView::new(&planes, 320, 240, YuvFormat::I420).unwrap();
+    let mut rgb = Vec::new();
+    yuv.to_rgb(&mut rgb);
+    let rgb_view = RgbView::new(&rgb, 320, 240).unwrap();
+    let mut g = c.benchmark_group("yuv420_320x240");
+    let mut p = FeaturePipeline::new(PipelineConfig::segmented()).unwrap();
+    let mut out = vec![0f32; p.feature_len()];
+    g.bench_function("segmented_planar", |b| {
+        b.iter(|| {
+            p.features(black_box(FrameView::Yuv(yuv)), &mut out)
+                .unwrap()
+        })
+    });
+    g.bench_function("segmented_rgb", |b| {
+        b.iter(|| {
+            p.features(black_box(FrameView::Rgb(rgb_view)), &mut out)
+                .unwrap()
+        })
+    });
+    let mut buf = Vec::new();
+    g.bench_function("to_rgb", |b| b.iter(|| black_box(yuv).to_rgb(&mut buf)));
+    g.finish();
+}
+
 // The macros generate undocumented functions.
 #[allow(missing_docs)]
 mod group {
@@ -221,7 +275,7 @@ mod group {
     criterion_group! {
         name = benches;
         config = config();
-        targets = bench_hlac, bench_pipeline
+        targets = bench_hlac, bench_pipeline, bench_yuv
     }
 }
 criterion_main!(group::benches);

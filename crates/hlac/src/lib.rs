@@ -18,6 +18,7 @@ pub mod reduce;
 pub mod reference;
 mod thumbnail;
 mod view;
+pub mod yuv;
 
 pub use config::{HlacConfig, MAX_CELLS, MAX_DISTANCE};
 pub use contour::{ContourConfig, ContourExtractor, Segmentation};
@@ -36,3 +37,4 @@ pub use reduce::{
 };
 pub use thumbnail::{Thumbnail, ThumbnailConfig};
 pub use view::{FrameView, GrayView, RgbView, luma};
+pub use yuv::{Subsampling, YuvFormat, YuvView, rgb_to_yuv, yuv_to_rgb, yuv_to_rgb_full};

@@ -31,7 +31,7 @@
 
 use crate::HlacError;
 use crate::components::Components;
-use crate::view::{FrameView, GrayView, RgbView};
+use crate::view::{ColourPixels, FrameView, GrayView, YuvIn};
 
 /// Added to the brightness sum before dividing: dark pixels' chromaticity is mostly noise.
 pub const DARK_OFFSET: f32 = 30.0;
@@ -288,7 +288,15 @@ impl Masker {
                 1
             }
             FrameView::Rgb(v) => {
-                self.survey_rgb(v);
+                self.survey_colour(v);
+                3
+            }
+            FrameView::Yuv(v) if v.format().full_range => {
+                self.survey_colour(YuvIn::<true>(v));
+                3
+            }
+            FrameView::Yuv(v) => {
+                self.survey_colour(YuvIn::<false>(v));
                 3
             }
         };
@@ -380,8 +388,9 @@ impl Masker {
 
     /// Block means of a colour frame (over the taps): survey grey levels (luma) and the
     /// features a, b, l.
-    fn survey_rgb(&mut self, v: RgbView<'_>) {
+    fn survey_colour<V: ColourPixels>(&mut self, v: V) {
         let (w, h, b) = (self.width, self.height, self.block);
+        let (vw, vh) = v.size();
         self.grey.clear();
         self.grey.resize(w * h, 0);
         self.feat.clear();
@@ -391,22 +400,16 @@ impl Masker {
         for sy in 0..h {
             // Clamped: a frame shorter than one block in a direction (1×1, 320×1) has one
             // survey pixel there, whose taps would fall outside it.
-            let last = v.height() - 1;
             let rows = [
-                v.row((sy * b + offs[0]).min(last)),
-                v.row((sy * b + offs[1]).min(last)),
+                (sy * b + offs[0]).min(vh - 1),
+                (sy * b + offs[1]).min(vh - 1),
             ];
             for x in 0..w {
-                let mut sum = [0u32; 3];
-                for row in &rows[..n] {
-                    for &o in &offs[..n] {
-                        let c = (x * b + o).min(v.width() - 1);
-                        let p = &row[3 * c..3 * c + 3];
-                        sum[0] += u32::from(p[0]);
-                        sum[1] += u32::from(p[1]);
-                        sum[2] += u32::from(p[2]);
-                    }
+                let mut taps = [(0, 0); 4];
+                for (k, t) in taps.iter_mut().enumerate().take(n * n) {
+                    *t = ((x * b + offs[k % n]).min(vw - 1), rows[k / n]);
                 }
+                let sum = v.rgb_sum(&taps[..n * n]);
                 let [r, g, bl] = sum.map(|c| c as f32 * norm);
                 let i = sy * w + x;
                 self.grey[i] = ((77.0 * r + 150.0 * g + 29.0 * bl) / 256.0 + 0.5) as u8;
@@ -604,6 +607,17 @@ impl Masker {
             let gy = ((y >> 16) / blk).clamp(0, smy) as usize;
             guide[gy * sw + gx] != 0
         };
+        let classify = |r, g, b| {
+            let f = self.colour_features4(r, g, b);
+            u8::from(!(gate && not_skin(&f)) && m.distance3_sq(f) > t2)
+        };
+        let scan = FineScan {
+            size,
+            last_row,
+            step: (ex, ey),
+            taps,
+            weight,
+        };
         match frame {
             FrameView::Grey(f) => {
                 let (data, stride) = (f.data(), f.stride());
@@ -629,32 +643,11 @@ impl Masker {
                     }
                 }
             }
-            FrameView::Rgb(f) => {
-                let (data, stride) = (f.data(), f.stride());
-                for i in 0..last_row {
-                    let (mut x, mut y) = start(i);
-                    for o in &mut out[i * size..(i + 1) * size] {
-                        if !maybe(x, y) {
-                            x += ex;
-                            y += ey;
-                            continue;
-                        }
-                        let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
-                        for &(dx, dy) in taps {
-                            let (py, px) = at(x + dx, y + dy);
-                            let k = 3 * (py * stride + px);
-                            r += u32::from(data[k]);
-                            g += u32::from(data[k + 1]);
-                            b += u32::from(data[k + 2]);
-                        }
-                        let (r, g, b) = (r * weight, g * weight, b * weight);
-                        let f = self.colour_features4(r, g, b);
-                        *o = u8::from(!(gate && not_skin(&f)) && m.distance3_sq(f) > t2);
-                        x += ex;
-                        y += ey;
-                    }
-                }
+            FrameView::Rgb(f) => scan.colour(f, out, start, maybe, at, classify),
+            FrameView::Yuv(f) if f.format().full_range => {
+                scan.colour(YuvIn::<true>(f), out, start, maybe, at, classify)
             }
+            FrameView::Yuv(f) => scan.colour(YuvIn::<false>(f), out, start, maybe, at, classify),
         }
         let area = self.comps.keep_largest(out, size, size);
         let area = if area > 0 {
@@ -707,6 +700,52 @@ impl Masker {
     /// The survey mask, mutable (for stages that cut it).
     pub(crate) fn mask_mut(&mut self) -> &mut [u8] {
         &mut self.mask
+    }
+}
+
+/// The geometry of one fine-mask scan: `size` × `size` output pixels, rows below
+/// `last_row` left background, `step` the fixed-point frame offset of one pixel to the right,
+/// and the taps (fixed-point offsets around a pixel's centre) with their weight.
+struct FineScan<'t> {
+    size: usize,
+    last_row: usize,
+    step: (i64, i64),
+    taps: &'t [(i64, i64)],
+    weight: u32,
+}
+
+impl FineScan<'_> {
+    /// Classifies the pixels of a colour frame from the weighted channel sums of their taps:
+    /// one generic body for interleaved RGB and planar YUV, so both classify alike.
+    #[inline(always)]
+    fn colour<V: ColourPixels>(
+        &self,
+        v: V,
+        out: &mut [u8],
+        start: impl Fn(usize) -> (i64, i64),
+        maybe: impl Fn(i64, i64) -> bool,
+        at: impl Fn(i64, i64) -> (usize, usize),
+        classify: impl Fn(u32, u32, u32) -> u8,
+    ) {
+        let (ex, ey) = self.step;
+        let size = self.size;
+        for i in 0..self.last_row {
+            let (mut x, mut y) = start(i);
+            for o in &mut out[i * size..(i + 1) * size] {
+                if maybe(x, y) {
+                    let mut at_taps = [(0, 0); 4];
+                    for (t, &(dx, dy)) in at_taps.iter_mut().zip(self.taps) {
+                        let (py, px) = at(x + dx, y + dy);
+                        *t = (px, py);
+                    }
+                    let [r, g, b] = v.rgb_sum(&at_taps[..self.taps.len()]);
+                    let w = self.weight;
+                    *o = classify(r * w, g * w, b * w);
+                }
+                x += ex;
+                y += ey;
+            }
+        }
     }
 }
 
@@ -825,6 +864,7 @@ const SKIN_EDGE_MAX: (f32, f32) = (0.906_307_8, -0.422_618_26);
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::view::RgbView;
 
     #[test]
     fn the_skin_sector_edges_match_their_angles() {

@@ -259,6 +259,19 @@ impl FeaturePipeline {
                     }
                     GrayView::packed(&self.grey, v.width(), v.height())
                 }
+                FrameView::Yuv(v) => {
+                    // The luma of the RGB it converts to, as for an RGB frame (not the Y
+                    // plane, whose weights and range differ), so both give the same features.
+                    let mut rgb = std::mem::take(&mut self.grey);
+                    v.to_rgb(&mut rgb);
+                    let n = v.width() * v.height();
+                    for i in 0..n {
+                        rgb[i] = luma(rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2]);
+                    }
+                    rgb.truncate(n);
+                    self.grey = rgb;
+                    GrayView::packed(&self.grey, v.width(), v.height())
+                }
             };
             Self::place_by_localiser(
                 &self.config,

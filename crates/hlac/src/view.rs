@@ -1,6 +1,7 @@
-//! Borrowed 8-bit grey images.
+//! Borrowed 8-bit grey and colour images.
 
 use crate::HlacError;
+use crate::yuv::YuvView;
 
 /// A borrowed 8-bit grey image: row-major, `stride` bytes from one row to the next.
 ///
@@ -200,11 +201,6 @@ impl<'a> RgbView<'a> {
         self.width == 0 || self.height == 0
     }
 
-    /// The underlying bytes: pixel (x, y) starts at `3 · (y · stride + x)`.
-    pub(crate) fn data(&self) -> &'a [u8] {
-        self.data
-    }
-
     /// Row `y`: `3 · width` bytes. Panics if `y >= height`, like slice indexing.
     pub fn row(&self, y: usize) -> &'a [u8] {
         assert!(y < self.height, "row {y} out of {} rows", self.height);
@@ -229,6 +225,8 @@ pub enum FrameView<'a> {
     Grey(GrayView<'a>),
     /// Three bytes a pixel, R G B.
     Rgb(RgbView<'a>),
+    /// Planar YUV, read as the RGB it converts to (only where the pipeline samples it).
+    Yuv(YuvView<'a>),
 }
 
 impl<'a> FrameView<'a> {
@@ -237,6 +235,7 @@ impl<'a> FrameView<'a> {
         match self {
             FrameView::Grey(v) => v.width(),
             FrameView::Rgb(v) => v.width(),
+            FrameView::Yuv(v) => v.width(),
         }
     }
 
@@ -245,6 +244,7 @@ impl<'a> FrameView<'a> {
         match self {
             FrameView::Grey(v) => v.height(),
             FrameView::Rgb(v) => v.height(),
+            FrameView::Yuv(v) => v.height(),
         }
     }
 
@@ -253,9 +253,65 @@ impl<'a> FrameView<'a> {
         self.width() == 0 || self.height() == 0
     }
 
+    /// The pixel at column `x`, row `y` as RGB (grey repeated), or `None` outside the frame.
+    pub fn get_rgb(&self, x: usize, y: usize) -> Option<[u8; 3]> {
+        match self {
+            FrameView::Grey(v) => v.get(x, y).map(|g| [g, g, g]),
+            FrameView::Rgb(v) => v.get(x, y),
+            FrameView::Yuv(v) => v.get(x, y),
+        }
+    }
+
     /// Whether the frame has colour.
     pub fn is_colour(&self) -> bool {
-        matches!(self, FrameView::Rgb(_))
+        matches!(self, FrameView::Rgb(_) | FrameView::Yuv(_))
+    }
+}
+
+impl<'a> From<YuvView<'a>> for FrameView<'a> {
+    fn from(v: YuvView<'a>) -> Self {
+        FrameView::Yuv(v)
+    }
+}
+
+/// A colour frame the mask samples pixel by pixel: interleaved RGB or planar YUV. Monomorphised,
+/// so each layout's reads compile to its own indexing.
+pub(crate) trait ColourPixels: Copy {
+    /// Width and height in pixels.
+    fn size(&self) -> (usize, usize);
+    /// The R, G and B sums of the in-frame pixels at `taps` (column, row): what the mask
+    /// averages. Planar YUV converts the sums of its samples once rather than each pixel.
+    fn rgb_sum(&self, taps: &[(usize, usize)]) -> [u32; 3];
+}
+
+impl ColourPixels for RgbView<'_> {
+    fn size(&self) -> (usize, usize) {
+        (self.width, self.height)
+    }
+    #[inline(always)]
+    fn rgb_sum(&self, taps: &[(usize, usize)]) -> [u32; 3] {
+        let mut sum = [0u32; 3];
+        for &(x, y) in taps {
+            let i = 3 * (y * self.stride + x);
+            sum[0] += u32::from(self.data[i]);
+            sum[1] += u32::from(self.data[i + 1]);
+            sum[2] += u32::from(self.data[i + 2]);
+        }
+        sum
+    }
+}
+
+/// A YUV frame of a range known at compile time, as the mask reads it.
+#[derive(Clone, Copy)]
+pub(crate) struct YuvIn<'a, const FULL: bool>(pub(crate) YuvView<'a>);
+
+impl<const FULL: bool> ColourPixels for YuvIn<'_, FULL> {
+    fn size(&self) -> (usize, usize) {
+        (self.0.width(), self.0.height())
+    }
+    #[inline(always)]
+    fn rgb_sum(&self, taps: &[(usize, usize)]) -> [u32; 3] {
+        self.0.rgb_sum_in::<FULL>(taps)
     }
 }
 

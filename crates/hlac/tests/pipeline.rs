@@ -570,3 +570,103 @@ fn thumbnail_config_errors() {
         .to_string();
     assert!(e.contains("thumbnail"), "{e}");
 }
+
+/// The shape as a colour scene: a skin-coloured hand with a shaded edge on a blue-grey
+/// backdrop with a gradient, so the colour mask has something to find and every channel
+/// varies.
+fn colour_scene(w: usize, h: usize) -> Vec<u8> {
+    let cover = render(w, h, 0.5 * w as f32, 0.5 * h as f32, 0.3 * h as f32, 255, 0);
+    let mut rgb = Vec::with_capacity(3 * w * h);
+    for y in 0..h {
+        for x in 0..w {
+            let t = f32::from(cover[y * w + x]) / 255.0;
+            let bg = [90.0 + 40.0 * x as f32 / w as f32, 100.0, 120.0];
+            let skin = [205.0 - 30.0 * y as f32 / h as f32, 150.0, 120.0];
+            rgb.extend((0..3).map(|c| (bg[c] + t * (skin[c] - bg[c])).round() as u8));
+        }
+    }
+    rgb
+}
+
+/// Planar YUV of an RGB image: 4:4:4 samples averaged over each chroma sample's pixels.
+fn planes_of(rgb: &[u8], w: usize, h: usize, s: hlac::Subsampling) -> Vec<u8> {
+    let yuv: Vec<[u8; 3]> = rgb
+        .chunks_exact(3)
+        .map(|p| hlac::rgb_to_yuv(p[0], p[1], p[2]))
+        .collect();
+    let (cw, ch) = s.plane_size(w, h);
+    let (kx, ky) = (w.div_ceil(cw), h.div_ceil(ch));
+    let mut planes: Vec<u8> = yuv.iter().map(|p| p[0]).collect();
+    for c in [1, 2] {
+        for cy in 0..ch {
+            for cx in 0..cw {
+                let (mut sum, mut n) = (0u32, 0u32);
+                for y in cy * ky..((cy + 1) * ky).min(h) {
+                    for x in cx * kx..((cx + 1) * kx).min(w) {
+                        sum += u32::from(yuv[y * w + x][c]);
+                        n += 1;
+                    }
+                }
+                planes.push((sum / n) as u8);
+            }
+        }
+    }
+    planes
+}
+
+/// A YUV frame is read as its RGB conversion: exactly where the pipeline converts whole
+/// frames (the grey stages) or single pixels; where the mask averages several taps, it
+/// converts their mean once, which moves a channel by a level or two, so its mask may
+/// differ from the RGB frame's in a few edge pixels.
+#[test]
+fn a_yuv_frame_gives_the_features_of_its_rgb_conversion() {
+    use hlac::{FrameView, RgbView, Subsampling, YuvFormat, YuvView};
+    for (w, h) in [(320, 240), (161, 121), (64, 48)] {
+        let scene = colour_scene(w, h);
+        for s in [Subsampling::S420, Subsampling::S422, Subsampling::S444] {
+            for full_range in [false, true] {
+                let format = YuvFormat {
+                    subsampling: s,
+                    full_range,
+                };
+                let planes = planes_of(&scene, w, h, s);
+                let yuv = YuvView::new(&planes, w, h, format).unwrap();
+                let mut rgb = Vec::new();
+                yuv.to_rgb(&mut rgb);
+                let rgb = RgbView::new(&rgb, w, h).unwrap();
+                for cfg in [
+                    PipelineConfig::segmented(),
+                    PipelineConfig::localised(),
+                    PipelineConfig::default(),
+                ] {
+                    let exact = cfg.segment.is_none();
+                    let mut p = FeaturePipeline::new(cfg).unwrap();
+                    let mut from_yuv = vec![0f32; p.feature_len()];
+                    let mut from_rgb = vec![0f32; p.feature_len()];
+                    p.features(FrameView::Rgb(rgb), &mut from_rgb).unwrap();
+                    let mask_rgb = p.working_image().data_packed().to_vec();
+                    p.features(FrameView::Yuv(yuv), &mut from_yuv).unwrap();
+                    let mask_yuv = p.working_image().data_packed().to_vec();
+                    let what = format!("{w}x{h} {format:?} exact {exact}");
+                    assert!(from_yuv.iter().any(|&v| v != 0.0), "{what}: found");
+                    if exact {
+                        let same = from_yuv
+                            .iter()
+                            .zip(&from_rgb)
+                            .all(|(a, b)| a.to_bits() == b.to_bits());
+                        assert!(same, "{what}");
+                    } else {
+                        let differ = mask_yuv.iter().zip(&mask_rgb).filter(|(a, b)| a != b);
+                        let object = mask_rgb.iter().filter(|&&v| v != 0).count();
+                        let differ = differ.count();
+                        assert!(object > 200, "{what}: {object}");
+                        assert!(differ * 100 <= object, "{what}: {differ} of {object}");
+                        let d = dist(&from_yuv, &from_rgb);
+                        // A contour pixel or two moves a few HLAC counts.
+                        assert!(d < 0.06, "{what}: distance {d}");
+                    }
+                }
+            }
+        }
+    }
+}
