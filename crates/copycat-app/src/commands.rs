@@ -104,6 +104,18 @@ pub struct EvalArgs {
     /// Skip exhaustive search (for very large databases).
     #[arg(long)]
     pub no_exhaustive: bool,
+    /// The tracker's coarse-to-fine probe every this many frames (0: only on a detected
+    /// loss); the default is the tracker's.
+    #[arg(long, value_name = "N")]
+    pub probe_every: Option<usize>,
+    /// Most probe classes outside the neighbourhood read per frame (0: no bound); the
+    /// default is the tracker's.
+    #[arg(long, value_name = "N")]
+    pub probe_budget: Option<usize>,
+    /// Also probe a frame whose neighbourhood match is worse than this multiple of the
+    /// typical one (0: never); the default is the tracker's.
+    #[arg(long, value_name = "RATIO")]
+    pub probe_suspect: Option<f32>,
 }
 
 /// How `copycat estimate` writes its rows.
@@ -284,6 +296,15 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     opts.json = args.json.clone();
     opts.plot = args.plot.clone();
     opts.exhaustive = !args.no_exhaustive;
+    if let Some(n) = args.probe_every {
+        opts.tracker.probe_every = n;
+    }
+    if let Some(n) = args.probe_budget {
+        opts.tracker.probe_budget = n;
+    }
+    if let Some(r) = args.probe_suspect {
+        opts.tracker.probe_suspect = r;
+    }
     if !opts.db.exists() {
         anyhow::bail!(
             "no database at {}: build one with `copycat db build --out {}` or `cargo xtask train`",

@@ -37,6 +37,13 @@ pub struct TrackerConfig {
     /// docs/accuracy.md).
     #[serde(default = "default_probe_budget")]
     pub probe_budget: usize,
+    /// Between periodic probes, also probe a frame whose neighbourhood best distance exceeds
+    /// this multiple of the running typical distance (a loss suspected, well before
+    /// [`Self::loss_ratio`] declares one); 0 (the default) never does. With
+    /// `probe_every = 0` the probe then runs only on suspect frames, which saves its cost on
+    /// the frames the neighbourhood already matches well (measured in docs/accuracy.md).
+    #[serde(default)]
+    pub probe_suspect: f32,
     /// Weight of the newest frame's blended payload in the output (exponential smoothing
     /// over frames); 1 answers each frame on its own. The first frame and re-acquisitions
     /// restart it, so a jump is followed at once. The errors it removes are excursions to
@@ -83,6 +90,7 @@ impl Default for TrackerConfig {
             switch_ratio: 1.0,
             blend: 8,
             probe_budget: PROBE_BUDGET,
+            probe_suspect: 0.0,
             smoothing: default_smoothing(),
             direct_weight: default_direct_weight(),
         }
@@ -188,6 +196,11 @@ impl Tracker {
         {
             return Err(TrackerError::Config(
                 "switch_ratio must lie in (0, 1]".into(),
+            ));
+        }
+        if !(config.probe_suspect.is_finite() && config.probe_suspect >= 0.0) {
+            return Err(TrackerError::Config(
+                "probe_suspect must be finite and >= 0".into(),
             ));
         }
         let blender = Blender::new(config.blend, config.smoothing)?
@@ -304,12 +317,17 @@ impl Tracker {
                     .first()
                     .map(|h| h.distance)
                     .unwrap_or(f32::INFINITY);
-                let lost = self.frames >= self.config.warmup_frames
-                    && self.typical.is_some_and(|t| {
-                        local_best > self.config.loss_ratio * t.max(f32::MIN_POSITIVE)
-                    });
+                let warm = self.frames >= self.config.warmup_frames;
+                let beyond = |ratio: f32| {
+                    self.typical
+                        .is_some_and(|t| local_best > ratio * t.max(f32::MIN_POSITIVE))
+                };
+                let lost = warm && beyond(self.config.loss_ratio);
+                // While warming up the typical distance is not yet a scale: probe every frame.
+                let suspect =
+                    self.config.probe_suspect > 0.0 && (!warm || beyond(self.config.probe_suspect));
                 let mut mode = SearchMode::Neighbourhood;
-                if lost || periodic {
+                if lost || periodic || suspect {
                     let probe = match probe_hits {
                         Some(p) => p,
                         None => {

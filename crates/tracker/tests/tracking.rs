@@ -73,6 +73,48 @@ fn neighbourhood_only_tracker_detects_loss_and_reacquires() {
 }
 
 #[test]
+fn suspect_probes_run_on_some_frames_and_still_reacquire() {
+    let index = toy_index();
+    let jump = 60;
+    let walk = path(100, jump);
+    // Frames that compared coarse representatives (a probe ran), and the re-acquisition.
+    let run = |config: TrackerConfig| {
+        let mut tracker = Tracker::new(config).unwrap();
+        let mut f = [0f32; DIM];
+        let (mut probed, mut reacquired_at) = (0, None);
+        for (t, &(u, v)) in walk.iter().enumerate() {
+            embed(u, v, &mut f);
+            let est = tracker.step(&index, &f, None).unwrap();
+            probed += usize::from(t > 0 && tracker.last_work().representatives > 0);
+            if t >= jump && est.reacquired && reacquired_at.is_none() {
+                reacquired_at = Some(t);
+            }
+        }
+        (probed, reacquired_at)
+    };
+    let every = run(TrackerConfig::default());
+    let suspect = run(TrackerConfig {
+        probe_every: 0,
+        probe_suspect: 1.0,
+        ..TrackerConfig::default()
+    });
+    let never = run(TrackerConfig {
+        probe_every: 0,
+        ..TrackerConfig::default()
+    });
+    assert_eq!(every.0, walk.len() - 1, "the default probes every frame");
+    assert!(
+        never.0 < suspect.0 && suspect.0 < every.0,
+        "probed frames: loss only {}, suspect {}, every {}",
+        never.0,
+        suspect.0,
+        every.0
+    );
+    let at = suspect.1.expect("the jump is re-acquired");
+    assert!(at <= jump + 1, "re-acquired at {at}");
+}
+
+#[test]
 fn bad_queries_and_configs_are_errors() {
     let index = toy_index();
     let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
@@ -96,6 +138,14 @@ fn bad_queries_and_configs_are_errors() {
         },
         TrackerConfig {
             switch_ratio: f32::NAN,
+            ..TrackerConfig::default()
+        },
+        TrackerConfig {
+            probe_suspect: -1.0,
+            ..TrackerConfig::default()
+        },
+        TrackerConfig {
+            probe_suspect: f32::INFINITY,
             ..TrackerConfig::default()
         },
     ] {
