@@ -1,7 +1,8 @@
 //! Where the per-frame latency tail comes from: the evaluation's latency pass, frame by frame,
 //! with the features stage split into its parts (localise, reduce, contour, HLAC; localised
-//! pipelines only) and the
-//! search stage into the neighbourhood search and the coarse-to-fine probe.
+//! pipelines; the segmented one is split into mask, palm + fine mask + contour, and HLAC +
+//! thumbnail), the estimator's four stages (features, projection, direct estimate, tracker
+//! step), and the search stage into the neighbourhood search and the coarse-to-fine probe.
 //!
 //! `cargo run --release -p copycat-eval --example tail -- [DB] [PASSES] [CACHE]`
 //!
@@ -85,6 +86,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut all_t, mut all_f, mut all_s) = (Vec::new(), Vec::new(), Vec::new());
     let mut modes = [0usize; 4];
     let mut frame_work = vec![(0usize, 0usize, SearchMode::Initial); n];
+    // Per held-out frame, the fastest pass of each of the estimator's four stages.
+    let mut stage_min = vec![[f64::INFINITY; 4]; n];
     for i in 0..warm + passes * n {
         let f = &frames[i % n];
         let r = estimator.estimate(f.view()?)?;
@@ -95,6 +98,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             all_f.push(f_us);
             all_s.push(s_us);
             tot[i % n].push((f_us, s_us));
+            let t = r.times;
+            let us = |d: std::time::Duration| d.as_secs_f64() * 1e6;
+            for (m, v) in stage_min[i % n].iter_mut().zip([
+                us(t.features),
+                us(t.projection),
+                us(t.regressor),
+                us(t.search),
+            ]) {
+                *m = m.min(v);
+            }
             let w = estimator.tracker().last_work();
             frame_work[i % n] = (w.entries, w.representatives, est.mode);
             modes[match est.mode {
@@ -127,6 +140,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     stats("total (min)", &best_t);
     stats("features (min)", &best_f);
     stats("search (min)", &best_s);
+    for (k, name) in [
+        "  hlac features",
+        "  projection",
+        "  direct estimate",
+        "  tracker step",
+    ]
+    .iter()
+    .enumerate()
+    {
+        let v: Vec<f64> = stage_min.iter().map(|m| m[k]).collect();
+        stats(&format!("{name} (min)"), &v);
+    }
     let mut by_s: Vec<usize> = (0..n).collect();
     by_s.sort_by(|&a, &b| best_s[b].total_cmp(&best_s[a]));
     println!("slowest frames by search (frame, µs, entries, representatives, mode):");
@@ -168,12 +193,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // Pass 2: the features stage split into its parts (must reproduce the pipeline). The
     // split re-implements the localised pipeline only; the segment stage has its own timings
     // in hlac's criterion benches.
-    if cfg.segment.is_some() {
-        println!(
-            "(no stage split: the database's pipeline has the segment stage; \
-             see `cargo bench -p hlac`)"
-        );
-        return Ok(());
+    if let Some(seg) = cfg.segment {
+        return segment_split(&frames, cfg, seg, passes);
     }
     let mut localiser = cfg.localise.map(Localiser::new).transpose()?;
     let mut contour = cfg.contour.map(ContourExtractor::new).transpose()?;
@@ -397,5 +418,46 @@ fn search_cpu(
         (c3 - c2) / frames / 1e3,
         (c4 - c3) / frames / 1e3
     );
+    Ok(())
+}
+
+/// The segmented pipeline's features split by timing its public steps on each frame: the
+/// mask alone (a separate `Masker`), the preprocessing (mask, palm, fine mask, contour), and
+/// the whole features call; the differences give palm + fine mask + contour and HLAC +
+/// thumbnail. Fastest of `passes` per frame.
+fn segment_split(
+    frames: &[camera::Frame],
+    cfg: hlac::PipelineConfig,
+    seg: hlac::SegmentConfig,
+    passes: usize,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let mut masker = hlac::Masker::new(seg.mask)?;
+    let mut pipeline = hlac::FeaturePipeline::new(cfg)?;
+    let mut out = vec![0f32; pipeline.feature_len()];
+    let mut best = vec![[f64::INFINITY; 3]; frames.len()];
+    for _ in 0..passes {
+        for (k, frame) in frames.iter().enumerate() {
+            let view = frame.view()?;
+            let t0 = Instant::now();
+            masker.segment(view)?;
+            let t1 = Instant::now();
+            pipeline.prepare(view)?;
+            let t2 = Instant::now();
+            pipeline.features(view, &mut out)?;
+            let t3 = Instant::now();
+            for (m, v) in best[k].iter_mut().zip([us(t0, t1), us(t1, t2), us(t2, t3)]) {
+                *m = m.min(v);
+            }
+        }
+    }
+    println!("== the segmented features split, fastest of {passes} passes per frame (µs)");
+    let col = |k: usize| best.iter().map(|b| b[k]).collect::<Vec<f64>>();
+    let (mask, prepare, whole) = (col(0), col(1), col(2));
+    stats("mask (survey)", &mask);
+    let rest: Vec<f64> = prepare.iter().zip(&mask).map(|(p, m)| p - m).collect();
+    stats("palm+fine+contour", &rest);
+    let tail: Vec<f64> = whole.iter().zip(&prepare).map(|(w, p)| w - p).collect();
+    stats("hlac+thumbnail", &tail);
+    stats("features (whole)", &whole);
     Ok(())
 }
