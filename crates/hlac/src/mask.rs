@@ -170,8 +170,20 @@ pub struct Masker {
     width: usize,
     height: usize,
     block: usize,
-    /// Per survey pixel: the features (a, b, l interleaved; l alone for grey frames).
+    /// Per survey pixel of a colour frame: the features (a, b, l interleaved).
     feat: Vec<f32>,
+    /// Per survey pixel of a grey frame: the sum of its samples, which all its features
+    /// (grey level, `l`, score, class) are functions of.
+    sums: Vec<u16>,
+    /// Survey column offsets of the samples of a grey frame (clamped to the frame).
+    cols: Vec<[u32; 2]>,
+    /// The border pixels' features, gathered in border order.
+    border_feat: Vec<f32>,
+    /// Per sample sum of a grey frame, for one and for four samples a survey pixel.
+    sum_tables: [SumTable; 2],
+    /// Per sample sum of the last grey frame: Otsu's bin and the class.
+    sum_bin: Vec<u8>,
+    sum_class: Vec<u8>,
     /// Per survey pixel: its grey level (block mean luma).
     grey: Vec<u8>,
     /// Per survey pixel: 1 object, 0 background.
@@ -197,12 +209,18 @@ impl Masker {
     /// A validated mask stage.
     pub fn new(config: MaskConfig) -> Result<Self, HlacError> {
         config.validate()?;
-        Ok(Self {
+        let mut masker = Self {
             config,
             width: 0,
             height: 0,
             block: 1,
             feat: Vec::new(),
+            sums: Vec::new(),
+            cols: Vec::new(),
+            border_feat: Vec::new(),
+            sum_tables: [SumTable::default(), SumTable::default()],
+            sum_bin: Vec::new(),
+            sum_class: Vec::new(),
             grey: Vec::new(),
             mask: Vec::new(),
             score: Vec::new(),
@@ -216,7 +234,22 @@ impl Masker {
             log_lut: (0..LOG_STEPS)
                 .map(|i| libm::logf(i as f32 / 4.0 + DARK_OFFSET))
                 .collect(),
-        })
+        };
+        masker.sum_tables = [1, 2].map(|n| masker.sum_table(n));
+        Ok(masker)
+    }
+
+    /// The grey level and the feature `l` of every sum of `n`×`n` grey samples: the same
+    /// arithmetic as per pixel, done once per sum.
+    fn sum_table(&self, n: usize) -> SumTable {
+        let norm = 1.0 / (n * n) as f32;
+        let (grey, feat) = (0..=(n * n * 255) as u32)
+            .map(|s| {
+                let m = s as f32 * norm;
+                ((m + 0.5) as u8, self.log_brightness(3.0 * m))
+            })
+            .unzip();
+        SumTable { grey, feat }
     }
 
     /// ln(s + DARK_OFFSET) of a brightness sum `s` in 0 ..= 765 (quarter steps).
@@ -280,8 +313,6 @@ impl Masker {
         let n = self.width * self.height;
         self.mask.clear();
         self.mask.resize(n, 0);
-        self.score.clear();
-        self.score.resize(n, 0.0);
         let channels = match frame {
             FrameView::Grey(v) => {
                 self.survey_grey(v);
@@ -301,20 +332,32 @@ impl Masker {
         let Some(model) = self.background(channels) else {
             return Ok(0);
         };
-        self.score_pixels(&model, channels);
-        if self.config.skin_gate && channels == 3 {
-            // Colours no skin has are no candidates, so they do not raise the threshold.
-            for (s, f) in self.score.iter_mut().zip(self.feat.chunks_exact(3)) {
-                if not_skin(f) {
-                    *s = 0.0;
+        let threshold = if channels == 1 {
+            self.classify_grey(&model)
+        } else {
+            self.score.clear();
+            self.score.resize(n, 0.0);
+            self.score_pixels(&model);
+            if self.config.skin_gate {
+                // Colours no skin has are no candidates, so they do not raise the threshold.
+                for (s, f) in self.score.iter_mut().zip(self.feat.chunks_exact(3)) {
+                    if not_skin(f) {
+                        *s = 0.0;
+                    }
                 }
             }
-        }
-        let threshold = self.threshold();
+            let mut hist = [0u32; 256];
+            let k = self.score_bin_scale();
+            for &s in &self.score {
+                hist[score_bin(s, k)] += 1;
+            }
+            let threshold = self.threshold(&hist);
+            for (m, &s) in self.mask.iter_mut().zip(&self.score) {
+                *m = u8::from(s > threshold);
+            }
+            threshold
+        };
         self.stats.threshold = threshold;
-        for (m, &s) in self.mask.iter_mut().zip(&self.score) {
-            *m = u8::from(s > threshold);
-        }
         self.model = Some(model);
         let (w, h) = (self.width, self.height);
         let area = self.comps.keep_largest(&mut self.mask, w, h);
@@ -347,35 +390,108 @@ impl Masker {
         }
     }
 
-    /// Block means of a grey frame (over the taps): survey grey levels and the feature `l`.
+    /// Block sums of a grey frame (over the taps) and the survey grey levels. The feature `l`
+    /// of a pixel is a function of its sum alone ([`SumTable`]), so it is not stored.
     fn survey_grey(&mut self, v: GrayView<'_>) {
         let (w, h, b) = (self.width, self.height, self.block);
         self.grey.clear();
         self.grey.resize(w * h, 0);
-        self.feat.clear();
-        self.feat.resize(w * h, 0.0);
+        self.sums.clear();
+        self.sums.resize(w * h, 0);
         let (offs, n) = self.taps();
-        let norm = 1.0 / (n * n) as f32;
+        let last = v.height() - 1;
+        let last_col = v.width() - 1;
+        // Clamped: a frame shorter than one block in a direction (1×1, 320×1) has one survey
+        // pixel there, whose taps would fall outside it.
+        self.cols.clear();
+        self.cols.extend((0..w).map(|x| {
+            [
+                (x * b + offs[0]).min(last_col) as u32,
+                (x * b + offs[1]).min(last_col) as u32,
+            ]
+        }));
+        let grey_of = &self.sum_tables[n - 1].grey;
         for sy in 0..h {
-            // Clamped: a frame shorter than one block in a direction (1×1, 320×1) has one
-            // survey pixel there, whose taps would fall outside it.
-            let last = v.height() - 1;
             let rows = [
                 v.row((sy * b + offs[0]).min(last)),
                 v.row((sy * b + offs[1]).min(last)),
             ];
-            for x in 0..w {
-                let mut s = 0u32;
-                for row in &rows[..n] {
-                    for &o in &offs[..n] {
-                        s += u32::from(row[(x * b + o).min(v.width() - 1)]);
-                    }
+            let sums = &mut self.sums[sy * w..(sy + 1) * w];
+            let grey = &mut self.grey[sy * w..(sy + 1) * w];
+            if n == 1 {
+                for ((s, g), &[c, _]) in sums.iter_mut().zip(grey.iter_mut()).zip(&self.cols) {
+                    let v = rows[0][c as usize];
+                    *s = u16::from(v);
+                    *g = v;
                 }
-                let m = s as f32 * norm;
-                self.grey[sy * w + x] = (m + 0.5) as u8;
-                self.feat[sy * w + x] = self.log_brightness(3.0 * m);
+            } else if w * b <= v.width() {
+                // No tap clamped: each survey pixel reads its block's columns.
+                let [r0, r1] = rows.map(|r| &r[..w * b]);
+                let (o0, o1) = (offs[0], offs[1]);
+                assert!(o0 < b && o1 < b);
+                let blocks = r0.chunks_exact(b).zip(r1.chunks_exact(b));
+                for ((s, g), (a, c)) in sums.iter_mut().zip(grey.iter_mut()).zip(blocks) {
+                    let t =
+                        u16::from(a[o0]) + u16::from(a[o1]) + u16::from(c[o0]) + u16::from(c[o1]);
+                    *s = t;
+                    *g = grey_of[t as usize];
+                }
+            } else {
+                let [r0, r1] = rows;
+                for ((s, g), &[c0, c1]) in sums.iter_mut().zip(grey.iter_mut()).zip(&self.cols) {
+                    let (c0, c1) = (c0 as usize, c1 as usize);
+                    // The same order of addition as any: integers.
+                    let t = u16::from(r0[c0])
+                        + u16::from(r0[c1])
+                        + u16::from(r1[c0])
+                        + u16::from(r1[c1]);
+                    *s = t;
+                    *g = grey_of[t as usize];
+                }
             }
         }
+    }
+
+    /// Scores, threshold and classes of a grey frame's survey pixels: every pixel with the
+    /// same sum has the same score, so each sum is scored once and the pixels only count
+    /// and look up. Returns the threshold.
+    fn classify_grey(&mut self, model: &Model) -> f32 {
+        let n = self.taps().1;
+        let feat_of = &self.sum_tables[n - 1].feat;
+        let k = self.score_bin_scale();
+        self.sum_bin.clear();
+        self.sum_bin.extend(
+            feat_of
+                .iter()
+                .map(|&f| score_bin(model.distance1(f), k) as u8),
+        );
+        // Most pixels fall in the background's few bins: four partial histograms keep the
+        // increments of one bin from waiting on each other.
+        let mut part = [[0u32; 256]; 4];
+        let mut quads = self.sums.chunks_exact(4);
+        for q in &mut quads {
+            for (h, &s) in part.iter_mut().zip(q) {
+                h[self.sum_bin[s as usize] as usize] += 1;
+            }
+        }
+        for &s in quads.remainder() {
+            part[0][self.sum_bin[s as usize] as usize] += 1;
+        }
+        let mut hist = [0u32; 256];
+        for (b, v) in hist.iter_mut().enumerate() {
+            *v = part.iter().map(|h| h[b]).sum();
+        }
+        let threshold = self.threshold(&hist);
+        self.sum_class.clear();
+        self.sum_class.extend(
+            feat_of
+                .iter()
+                .map(|&f| u8::from(model.distance1(f) > threshold)),
+        );
+        for (m, &s) in self.mask.iter_mut().zip(&self.sums) {
+            *m = self.sum_class[s as usize];
+        }
+        threshold
     }
 
     /// Block means of a colour frame (over the taps): survey grey levels (luma) and the
@@ -435,6 +551,19 @@ impl Masker {
         if n < 4 {
             return None;
         }
+        // The border's features, in border order.
+        self.border_feat.clear();
+        if channels == 1 {
+            let feat_of = &self.sum_tables[self.taps().1 - 1].feat;
+            self.border_feat
+                .extend(self.border.iter().map(|&i| feat_of[self.sums[i] as usize]));
+        } else {
+            for &i in &self.border {
+                self.border_feat
+                    .extend_from_slice(&self.feat[channels * i..channels * i + channels]);
+            }
+        }
+        let feat = &self.border_feat;
         // Median per feature, then the trim share of border pixels nearest to it (L1 in
         // units of the floors).
         let floors = floors(&self.config, channels);
@@ -442,13 +571,12 @@ impl Masker {
         for (c, m) in median.iter_mut().enumerate().take(channels) {
             self.tmp.clear();
             self.tmp
-                .extend(self.border.iter().map(|&i| self.feat[channels * i + c]));
+                .extend(feat.iter().skip(c).step_by(channels).copied());
             let mid = self.tmp.len() / 2;
             *m = *self.tmp.select_nth_unstable_by(mid, f32::total_cmp).1;
         }
         self.tmp.clear();
-        for &i in &self.border {
-            let f = &self.feat[channels * i..channels * i + channels];
+        for f in feat.chunks_exact(channels) {
             let d: f32 = (0..channels)
                 .map(|c| (f[c] - median[c]).abs() / floors[c])
                 .sum();
@@ -463,9 +591,8 @@ impl Masker {
             .1;
         let mut mean = [0f64; 3];
         let mut count = 0usize;
-        for (k, &i) in self.border.iter().enumerate() {
+        for (k, f) in feat.chunks_exact(channels).enumerate() {
             if self.tmp[k] <= cut {
-                let f = &self.feat[channels * i..channels * i + channels];
                 for (m, &v) in mean.iter_mut().zip(f) {
                     *m += f64::from(v);
                 }
@@ -474,12 +601,12 @@ impl Masker {
         }
         mean.iter_mut().for_each(|m| *m /= count as f64);
         let mut cov = [[0f64; 3]; 3];
-        for (k, &i) in self.border.iter().enumerate() {
+        for (k, f) in feat.chunks_exact(channels).enumerate() {
             if self.tmp[k] <= cut {
                 for a in 0..channels {
-                    let da = self.feat[channels * i + a] as f64 - mean[a];
+                    let da = f[a] as f64 - mean[a];
                     for b in 0..channels {
-                        let db = self.feat[channels * i + b] as f64 - mean[b];
+                        let db = f[b] as f64 - mean[b];
                         cov[a][b] += da * db;
                     }
                 }
@@ -498,18 +625,10 @@ impl Masker {
         })
     }
 
-    fn score_pixels(&mut self, m: &Model, channels: usize) {
-        match channels {
-            1 => {
-                for (s, &f) in self.score.iter_mut().zip(&self.feat) {
-                    *s = m.distance1(f);
-                }
-            }
-            _ => {
-                for (s, f) in self.score.iter_mut().zip(self.feat.chunks_exact(3)) {
-                    *s = m.distance3([f[0], f[1], f[2]]);
-                }
-            }
+    /// The colour survey pixels' scores (grey frames: [`Self::classify_grey`]).
+    fn score_pixels(&mut self, m: &Model) {
+        for (s, f) in self.score.iter_mut().zip(self.feat.chunks_exact(3)) {
+            *s = m.distance3([f[0], f[1], f[2]]);
         }
     }
 
@@ -670,15 +789,15 @@ impl Masker {
         Ok(area)
     }
 
-    /// Otsu's threshold on the distances (256 bins over 0..4·max_score), clamped.
-    fn threshold(&self) -> f32 {
+    /// Bins of the distance histogram per unit distance: 256 bins over 0..4·max_score.
+    fn score_bin_scale(&self) -> f32 {
+        255.0 / (4.0 * self.config.max_score)
+    }
+
+    /// Otsu's threshold on the histogram of the distances ([`score_bin`]), clamped.
+    fn threshold(&self, hist: &[u32; 256]) -> f32 {
         let top = 4.0 * self.config.max_score;
-        let k = 255.0 / top;
-        let mut hist = [0u32; 256];
-        for &s in &self.score {
-            hist[((s * k) as i32).clamp(0, 255) as usize] += 1;
-        }
-        let t = crate::contour::otsu(&hist)
+        let t = crate::contour::otsu(hist)
             .map(|(t, _, _)| (t as f32 + 1.0) / 255.0 * top)
             .unwrap_or(self.config.min_score);
         t.clamp(self.config.min_score, self.config.max_score)
@@ -708,6 +827,21 @@ impl Masker {
     pub(crate) fn mask_mut(&mut self) -> &mut [u8] {
         &mut self.mask
     }
+}
+
+/// The histogram bin of distance `s` at `k` bins per unit.
+#[inline]
+fn score_bin(s: f32, k: f32) -> usize {
+    ((s * k) as i32).clamp(0, 255) as usize
+}
+
+/// What a grey survey pixel's sum of samples gives, per sum.
+#[derive(Debug, Clone, Default)]
+struct SumTable {
+    /// The block mean, rounded: the survey grey level.
+    grey: Vec<u8>,
+    /// The feature `l` of the block mean.
+    feat: Vec<f32>,
 }
 
 /// The background model: mean and inverse covariance of the features.
