@@ -194,6 +194,11 @@ pub struct Masker {
     sorted: Vec<f32>,
     /// The coarse mask dilated by one pixel: where the fine mask may hold object.
     guide: Vec<u8>,
+    /// The coarse mask dilated across its rows only (the guide's first pass).
+    guide_tmp: Vec<u8>,
+    /// Per frame column, its survey column; per frame row, its survey row's first index.
+    guide_cols: Vec<u32>,
+    guide_rows: Vec<u32>,
     comps: Components,
     stats: MaskStats,
     /// The last frame's background model, for the fine mask.
@@ -228,6 +233,9 @@ impl Masker {
             tmp: Vec::new(),
             sorted: Vec::new(),
             guide: Vec::new(),
+            guide_tmp: Vec::new(),
+            guide_cols: Vec::new(),
+            guide_rows: Vec::new(),
             comps: Components::default(),
             stats: MaskStats::default(),
             model: None,
@@ -702,49 +710,37 @@ impl Masker {
         };
         // Only pixels near the coarse mask can be object: the coarse mask dilated by one
         // survey pixel guides the sampling, and everything else is background unread.
-        let (sw, sh, blk) = (self.width, self.height, self.block as i64);
-        self.guide.clear();
-        self.guide.resize(sw * sh, 0);
-        for y in 0..sh {
-            for x in 0..sw {
-                if self.mask[y * sw + x] != 0 {
-                    for gy in y.saturating_sub(1)..(y + 2).min(sh) {
-                        for gx in x.saturating_sub(1)..(x + 2).min(sw) {
-                            self.guide[gy * sw + gx] = 1;
-                        }
-                    }
-                }
-            }
-        }
-        let guide = &self.guide;
-        let (smx, smy) = (sw as i64 - 1, sh as i64 - 1);
-        let maybe = |x: i64, y: i64| {
-            let gx = ((x >> 16) / blk).clamp(0, smx) as usize;
-            let gy = ((y >> 16) / blk).clamp(0, smy) as usize;
-            guide[gy * sw + gx] != 0
+        let (sw, sh, blk) = (self.width, self.height, self.block);
+        self.dilate_guide();
+        // Survey column and row (as its first pixel's index) of every frame column and row
+        // the survey covers: frame pixel p lies in survey pixel p / blk; positions beyond
+        // are clamped to the covered range, which clamps their survey pixel alike.
+        self.guide_cols.clear();
+        self.guide_cols
+            .extend((0..sw * blk).map(|p| (p / blk) as u32));
+        self.guide_rows.clear();
+        self.guide_rows
+            .extend((0..sh * blk).map(|p| ((p / blk) * sw) as u32));
+        let guide = Guide {
+            mask: &self.guide,
+            cols: &self.guide_cols,
+            rows: &self.guide_rows,
         };
+        let maybe = |x: i64, y: i64| guide.allows(x, y);
         match frame {
             FrameView::Grey(f) => {
-                let (data, stride) = (f.data(), f.stride());
-                for i in 0..last_row {
-                    let (mut x, mut y) = start(i);
-                    for o in &mut out[i * size..(i + 1) * size] {
-                        if !maybe(x, y) {
-                            x += ex;
-                            y += ey;
-                            continue;
-                        }
-                        let mut sum = 0u32;
-                        for &(dx, dy) in taps {
-                            let (py, px) = at(x + dx, y + dy);
-                            sum += u32::from(data[py * stride + px]);
-                        }
-                        sum *= weight;
-                        // Brightness sum 3 · mean grey = 3 · sum / 4, in quarters 3 · sum.
-                        let d = m.distance1_sq(self.log_quarters(3 * sum));
-                        *o = u8::from(d > t2);
-                        x += ex;
-                        y += ey;
+                // A pixel's class is a function of its weighted sum of samples (at most
+                // 4 · 255): classified once per sum. Brightness sum 3 · mean grey =
+                // 3 · sum / 4, in quarters 3 · sum.
+                let class: [u8; 4 * 255 + 1] = std::array::from_fn(|sum| {
+                    u8::from(m.distance1_sq(self.log_quarters(3 * sum as u32)) > t2)
+                });
+                for (i, row) in out.chunks_exact_mut(size).enumerate().take(last_row) {
+                    let (x, y) = start(i);
+                    if step <= 1.5 {
+                        grey_fine_row(f, [(0, 0)], 4, &class, &guide, (x, y, ex, ey), row);
+                    } else {
+                        grey_fine_row(f, four, 1, &class, &guide, (x, y, ex, ey), row);
                     }
                 }
             }
@@ -794,6 +790,41 @@ impl Masker {
         255.0 / (4.0 * self.config.max_score)
     }
 
+    /// The coarse mask dilated by one survey pixel (3×3) into the guide, by rows then
+    /// columns.
+    fn dilate_guide(&mut self) {
+        let (sw, sh) = (self.width, self.height);
+        // Rows dilated across, into `guide_tmp`.
+        self.guide_tmp.clear();
+        self.guide_tmp.resize(sw * sh, 0);
+        for (src, dst) in self
+            .mask
+            .chunks_exact(sw)
+            .zip(self.guide_tmp.chunks_exact_mut(sw))
+        {
+            dst[0] = src[0] | src.get(1).copied().unwrap_or(0);
+            if sw > 1 {
+                for (d, w) in dst[1..sw - 1].iter_mut().zip(src.windows(3)) {
+                    *d = w[0] | w[1] | w[2];
+                }
+                dst[sw - 1] = src[sw - 2] | src[sw - 1];
+            }
+        }
+        // Then down the columns.
+        self.guide.clear();
+        self.guide.resize(sw * sh, 0);
+        for y in 0..sh {
+            let lo = y.saturating_sub(1);
+            let hi = (y + 2).min(sh);
+            let dst = &mut self.guide[y * sw..(y + 1) * sw];
+            for r in lo..hi {
+                for (d, &v) in dst.iter_mut().zip(&self.guide_tmp[r * sw..(r + 1) * sw]) {
+                    *d |= v;
+                }
+            }
+        }
+    }
+
     /// Otsu's threshold on the histogram of the distances ([`score_bin`]), clamped.
     fn threshold(&self, hist: &[u32; 256]) -> f32 {
         let top = 4.0 * self.config.max_score;
@@ -826,6 +857,58 @@ impl Masker {
     /// The survey mask, mutable (for stages that cut it).
     pub(crate) fn mask_mut(&mut self) -> &mut [u8] {
         &mut self.mask
+    }
+}
+
+/// Where the coarse guide allows object, looked up from fixed-point frame positions.
+struct Guide<'a> {
+    /// The dilated coarse mask, survey pixels.
+    mask: &'a [u8],
+    /// Per frame column the survey covers, its survey column.
+    cols: &'a [u32],
+    /// Per frame row the survey covers, the index of its survey row's first pixel.
+    rows: &'a [u32],
+}
+
+impl Guide<'_> {
+    /// Whether the survey pixel under fixed-point position (x, y) (16 fractional bits) is
+    /// guided; positions outside the covered frame count as its nearest edge.
+    #[inline(always)]
+    fn allows(&self, x: i64, y: i64) -> bool {
+        let gx = self.cols[(x >> 16).clamp(0, self.cols.len() as i64 - 1) as usize];
+        let gy = self.rows[(y >> 16).clamp(0, self.rows.len() as i64 - 1) as usize];
+        self.mask[(gy + gx) as usize] != 0
+    }
+}
+
+/// One row of a grey frame's fine mask: pixel `k` centred at fixed-point `(x, y) + k·(ex,
+/// ey)` (`walk`), where the guide allows object, is the class of the weighted sum of its
+/// `N` taps (nearest pixel each, the frame's edge repeated outside); other pixels are left.
+#[inline(always)]
+fn grey_fine_row<const N: usize>(
+    f: GrayView<'_>,
+    taps: [(i64, i64); N],
+    weight: u32,
+    class: &[u8; 4 * 255 + 1],
+    guide: &Guide<'_>,
+    walk: (i64, i64, i64, i64),
+    out: &mut [u8],
+) {
+    let (data, stride) = (f.data(), f.stride());
+    let (maxx, maxy) = (f.width() as i64 - 1, f.height() as i64 - 1);
+    let (mut x, mut y, ex, ey) = walk;
+    for o in out {
+        if guide.allows(x, y) {
+            let mut sum = 0u32;
+            for (dx, dy) in taps {
+                let py = ((y + dy) >> 16).clamp(0, maxy) as usize;
+                let px = ((x + dx) >> 16).clamp(0, maxx) as usize;
+                sum += u32::from(data[py * stride + px]);
+            }
+            *o = class[(sum * weight) as usize];
+        }
+        x += ex;
+        y += ey;
     }
 }
 
