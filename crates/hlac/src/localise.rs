@@ -146,7 +146,7 @@ pub struct Localiser {
 /// features, `cargo bench -p copycat-eval --bench frame -- features_only`). A hint only:
 /// results do not depend on it.
 #[inline]
-fn prefetch_frame(frame: GrayView<'_>) {
+pub(crate) fn prefetch_frame(frame: GrayView<'_>) {
     #[cfg(target_arch = "x86_64")]
     for y in 0..frame.height() {
         let row = frame.row(y);

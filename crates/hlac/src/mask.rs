@@ -323,6 +323,9 @@ impl Masker {
         self.mask.resize(n, 0);
         let channels = match frame {
             FrameView::Grey(v) => {
+                // The survey reads two rows of every block and the fine mask most of the
+                // rest: asked for all at once, the frame's loads overlap.
+                crate::localise::prefetch_frame(v);
                 self.survey_grey(v);
                 1
             }
