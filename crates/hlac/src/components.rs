@@ -16,6 +16,41 @@ pub(crate) struct Components {
     runs: Vec<Run>,
     parent: Vec<u32>,
     area: Vec<u32>,
+    /// Per root: whether its component reaches the image border.
+    outside: Vec<bool>,
+}
+
+/// The high bit of every byte of a word.
+const HIGH: u64 = 0x8080_8080_8080_8080;
+
+/// The high bit of every byte of `w` that is an object pixel: non-zero, or with `invert`
+/// zero. Per byte, `(b & 0x7f) + 0x7f` sets the high bit for any non-zero low bits and
+/// never carries into the next byte.
+#[inline(always)]
+fn object_bytes(w: u64, invert: bool) -> u64 {
+    const LOW: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+    let nonzero = (((w & LOW) + LOW) | w) & HIGH;
+    if invert { !nonzero & HIGH } else { nonzero }
+}
+
+/// The first column from `x` on whose pixel is object (`want`) or not (`!want`), or the
+/// row's end: eight pixels a step.
+#[inline(always)]
+fn next_change(row: &[u8], mut x: usize, want: bool, invert: bool) -> usize {
+    while let Some(bytes) = row.get(x..x + 8) {
+        let w = u64::from_le_bytes(bytes.try_into().unwrap_or([0; 8]));
+        let on = object_bytes(w, invert);
+        let hits = if want { on } else { !on & HIGH };
+        if hits != 0 {
+            // Little-endian: the first pixel is the lowest byte.
+            return x + (hits.trailing_zeros() / 8) as usize;
+        }
+        x += 8;
+    }
+    while x < row.len() && ((row[x] != 0) != invert) != want {
+        x += 1;
+    }
+    x
 }
 
 fn find(parent: &mut [u32], mut i: u32) -> u32 {
@@ -46,24 +81,10 @@ impl Components {
         for y in 0..height {
             let row = &mask[y * stride + offset..][..width];
             let first = self.runs.len();
-            let mut x = 0;
+            let mut x = next_change(row, 0, true, false);
             while x < width {
-                // Eight background pixels at a time.
-                if x + 8 <= width && row[x..x + 8] == [0u8; 8] {
-                    x += 8;
-                    continue;
-                }
-                if row[x] == 0 {
-                    x += 1;
-                    continue;
-                }
                 let start = x;
-                while x + 8 <= width && row[x..x + 8] == [1u8; 8] {
-                    x += 8;
-                }
-                while x < width && row[x] != 0 {
-                    x += 1;
-                }
+                x = next_change(row, x, false, false);
                 let id = self.runs.len() as u32;
                 self.runs.push(Run {
                     row: y as u32,
@@ -82,6 +103,7 @@ impl Components {
                         }
                     }
                 }
+                x = next_change(row, x, true, false);
             }
             prev = first..self.runs.len();
         }
@@ -114,32 +136,14 @@ impl Components {
     fn label(&mut self, mask: &[u8], width: usize, height: usize, invert: bool) {
         self.runs.clear();
         self.parent.clear();
-        // Masks are 0/1: a run of the wanted value `want` is skipped eight bytes at a time
-        // where the row is uniform.
-        let want = u8::from(!invert);
-        let (all_on, all_off) = ([want; 8], [1 - want; 8]);
-        let on = |v: u8| (v != 0) != invert;
         let mut prev = 0..0;
         for y in 0..height {
             let row = &mask[y * width..][..width];
             let first = self.runs.len();
-            let mut x = 0;
+            let mut x = next_change(row, 0, true, invert);
             while x < width {
-                if x + 8 <= width && row[x..x + 8] == all_off {
-                    x += 8;
-                    continue;
-                }
-                if !on(row[x]) {
-                    x += 1;
-                    continue;
-                }
                 let start = x;
-                while x + 8 <= width && row[x..x + 8] == all_on {
-                    x += 8;
-                }
-                while x < width && on(row[x]) {
-                    x += 1;
-                }
+                x = next_change(row, x, false, invert);
                 let id = self.runs.len() as u32;
                 self.runs.push(Run {
                     row: y as u32,
@@ -157,6 +161,7 @@ impl Components {
                         }
                     }
                 }
+                x = next_change(row, x, true, invert);
             }
             prev = first..self.runs.len();
         }
@@ -199,7 +204,9 @@ impl Components {
     ) -> usize {
         self.label(mask, width, height, true);
         // Roots that reach the border are the outside, not holes.
-        let mut outside = vec![false; self.runs.len()];
+        let outside = &mut self.outside;
+        outside.clear();
+        outside.resize(self.runs.len(), false);
         for (i, r) in self.runs.iter().enumerate() {
             if r.row == 0 || r.row as usize + 1 == height || r.start == 0 || r.end as usize == width
             {

@@ -167,10 +167,53 @@ pub struct PalmFinder {
     config: PalmConfig,
     /// Chamfer 3-4 distances to the background (3 per pixel step).
     chamfer: Vec<u16>,
-    /// Boundary points around the disc.
-    edge: Vec<(f32, f32)>,
+    /// Boundary points around the disc: columns and rows.
+    edge_x: Vec<i32>,
+    edge_y: Vec<i32>,
     /// Pixels near the chamfer maximum with their exact squared distance.
     candidates: Vec<(i64, i64, f32)>,
+}
+
+/// The columns and rows holding object pixels of the packed `w`×`h` mask; `None` when it
+/// has none.
+fn object_bounds(
+    mask: &[u8],
+    w: usize,
+    h: usize,
+) -> Option<(std::ops::Range<usize>, std::ops::Range<usize>)> {
+    let rows = mask[..w * h].chunks_exact(w);
+    let y0 = rows.clone().position(|r| r.iter().any(|&v| v != 0))?;
+    let y1 = h - rows.rev().position(|r| r.iter().any(|&v| v != 0))?;
+    let (mut x0, mut x1) = (w, 0);
+    for r in mask[y0 * w..y1 * w].chunks_exact(w) {
+        if let Some(a) = r.iter().position(|&v| v != 0) {
+            x0 = x0.min(a);
+            x1 = x1.max(w - r.iter().rev().position(|&v| v != 0).unwrap_or(0));
+        }
+    }
+    Some((x0..x1, y0..y1))
+}
+
+/// The least squared distance from `(x, y)` to the points `(xs[k], ys[k])` (`i32::MAX`
+/// when there are none).
+#[inline]
+fn nearest_sq(xs: &[i32], ys: &[i32], x: i32, y: i32) -> i32 {
+    // Eight independent minima, so the loop vectorises.
+    let mut best = [i32::MAX; 8];
+    let (cx, cy) = (xs.chunks_exact(8), ys.chunks_exact(8));
+    let (rx, ry) = (cx.remainder(), cy.remainder());
+    for (a, b) in cx.zip(cy) {
+        for k in 0..8 {
+            let (dx, dy) = (a[k] - x, b[k] - y);
+            best[k] = best[k].min(dx * dx + dy * dy);
+        }
+    }
+    let mut m = best.into_iter().fold(i32::MAX, i32::min);
+    for (&a, &b) in rx.iter().zip(ry) {
+        let (dx, dy) = (a - x, b - y);
+        m = m.min(dx * dx + dy * dy);
+    }
+    m
 }
 
 impl PalmFinder {
@@ -267,9 +310,12 @@ impl PalmFinder {
         let d = &mut self.chamfer;
         d.clear();
         d.extend(mask[..w * h].iter().map(|&m| if m == 0 { 0 } else { FAR }));
+        // Only object pixels change, so the passes visit the object's bounding box alone
+        // (in the same order); everything outside it stays 0.
+        let (xs, ys) = object_bounds(mask, w, h)?;
         // Forward: left, upper left, up, upper right.
-        for y in 0..h {
-            for x in 0..w {
+        for y in ys.clone() {
+            for x in xs.clone() {
                 let i = y * w + x;
                 let mut v = d[i];
                 if v == 0 {
@@ -292,8 +338,8 @@ impl PalmFinder {
         }
         // Backward: right, lower right, down, lower left.
         let (mut best, mut at) = (0u16, 0usize);
-        for y in (0..h).rev() {
-            for x in (0..w).rev() {
+        for y in ys.rev() {
+            for x in xs.clone().rev() {
                 let i = y * w + x;
                 let mut v = d[i];
                 if v == 0 {
@@ -329,31 +375,28 @@ impl PalmFinder {
         let reach = near + (1.2 * approx).ceil() as i64 + 3;
         let (bx0, bx1) = ((ax - reach).max(0), (ax + reach + 1).min(w as i64));
         let (by0, by1) = ((ay - reach).max(0), (ay + reach + 1).min(h as i64));
-        self.edge.clear();
-        let object = |xx: i64, yy: i64| {
-            xx >= 0
-                && yy >= 0
-                && (xx as usize) < w
-                && (yy as usize) < h
-                && mask[yy as usize * w + xx as usize] != 0
-        };
-        for y in by0..by1 {
-            for x in bx0..bx1 {
-                let i = y as usize * w + x as usize;
-                if mask[i] != 0 {
+        self.edge_x.clear();
+        self.edge_y.clear();
+        for y in by0 as usize..by1 as usize {
+            let row = &mask[y * w..(y + 1) * w];
+            let above = (y > 0).then(|| &mask[(y - 1) * w..y * w]);
+            let below = (y + 1 < h).then(|| &mask[(y + 1) * w..(y + 2) * w]);
+            for x in bx0 as usize..bx1 as usize {
+                if row[x] != 0 {
                     continue;
                 }
-                // A background pixel next to the object.
-                for (nx, ny) in [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)] {
-                    if !object(nx, ny) {
-                        continue;
-                    }
-                    self.edge.push((x as f32, y as f32));
-                    break;
+                // A background pixel next to the object (4-neighbours in the frame).
+                let next = (x > 0 && row[x - 1] != 0)
+                    || (x + 1 < w && row[x + 1] != 0)
+                    || above.is_some_and(|r| r[x] != 0)
+                    || below.is_some_and(|r| r[x] != 0);
+                if next {
+                    self.edge_x.push(x as i32);
+                    self.edge_y.push(y as i32);
                 }
             }
         }
-        if self.edge.is_empty() {
+        if self.edge_x.is_empty() {
             return None;
         }
         let floor = (0.85 * best as f32) as u16;
@@ -363,13 +406,10 @@ impl PalmFinder {
                 if d[y as usize * w + x as usize] < floor {
                     continue;
                 }
-                let (xf, yf) = (x as f32, y as f32);
-                let d2 = self
-                    .edge
-                    .iter()
-                    .map(|&(ex, ey)| (ex - xf) * (ex - xf) + (ey - yf) * (ey - yf))
-                    .fold(f32::INFINITY, f32::min);
-                self.candidates.push((x, y, d2));
+                // Squared distances between pixels are whole numbers (exact in f32 up to
+                // 2^24, far beyond any mask), so the nearest is found in integers.
+                let d2 = nearest_sq(&self.edge_x, &self.edge_y, x as i32, y as i32);
+                self.candidates.push((x, y, d2 as f32));
             }
         }
         let &(bx, by, b2) = self
