@@ -239,13 +239,15 @@ impl PalmFinder {
             let (cx, cy) = palm.centre;
             let (ux, uy) = palm.axis;
             let limit = -self.config.cut * palm.radius;
-            for y in 0..height {
+            // Only object pixels can change: the object's bounding box.
+            let (xs, ys) = object_bounds(mask, width, height)?;
+            for y in ys {
                 let py = y as f32 + 0.5 - cy;
                 let row = &mut mask[y * width..(y + 1) * width];
-                for (x, v) in row.iter_mut().enumerate() {
+                for x in xs.clone() {
                     let px = x as f32 + 0.5 - cx;
                     if px * ux + py * uy < limit {
-                        *v = 0;
+                        row[x] = 0;
                     }
                 }
             }
