@@ -7,7 +7,10 @@
 
 use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{BenchmarkId, Criterion, black_box, criterion_group, criterion_main};
-use hlac::{FeaturePipeline, GrayView, Hlac, HlacConfig, Kernel, PipelineConfig, reference};
+use hlac::{
+    FeaturePipeline, FrameView, GrayView, Hlac, HlacConfig, Kernel, PipelineConfig, RgbView,
+    reference,
+};
 
 /// Deterministic pseudo-random bytes (xorshift), so the bench needs no RNG crate.
 fn noise(n: usize, seed: u64) -> Vec<u8> {
@@ -53,6 +56,21 @@ fn turned_frame(deg: f32) -> Vec<u8> {
         }
     }
     f
+}
+
+/// The hand of [`frame`] in colour: skin-toned on a cool grey background (the segment
+/// stage's colour features and skin gate at work).
+fn rgb_frame() -> Vec<u8> {
+    frame()
+        .iter()
+        .flat_map(|&v| {
+            if v > 100 {
+                [v, (f32::from(v) * 0.78) as u8, (f32::from(v) * 0.62) as u8]
+            } else {
+                [v, v, v.saturating_add(6)]
+            }
+        })
+        .collect()
 }
 
 /// CPU time consumed by the calling thread, in nanoseconds (wall time if `HLAC_BENCH_WALL`
@@ -211,6 +229,26 @@ fn bench_pipeline(c: &mut Criterion<ThreadTime>) {
     g.bench_function("localised_prepare_only", |b| {
         b.iter(|| p.prepare(black_box(view)).unwrap())
     });
+    // The default pipeline's placement: the object mask, the palm and the fine mask.
+    let rgb = rgb_frame();
+    for (name, frame) in [
+        ("segmented", FrameView::Grey(view)),
+        (
+            "segmented_rgb",
+            FrameView::Rgb(RgbView::new(&rgb, 320, 240).unwrap()),
+        ),
+    ] {
+        let mut p = FeaturePipeline::new(PipelineConfig::segmented()).unwrap();
+        let mut out = vec![0f32; p.feature_len()];
+        p.features(frame, &mut out).unwrap();
+        assert!(
+            p.last_placement().is_some(),
+            "{name}: the bench frame shows a hand"
+        );
+        g.bench_function(name, |b| {
+            b.iter(|| p.features(black_box(frame), &mut out).unwrap())
+        });
+    }
     g.finish();
 }
 

@@ -229,6 +229,27 @@ impl Components {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+        /// The word-at-a-time scan finds the same change as a pixel-at-a-time one, for any
+        /// byte values (non-zero is object) and either polarity.
+        #[test]
+        fn next_change_equals_the_plain_scan(
+            row in proptest::collection::vec(prop_oneof![Just(0u8), Just(1u8), any::<u8>()], 0..80),
+            from in 0usize..90,
+            want: bool,
+            invert: bool,
+        ) {
+            let from = from.min(row.len());
+            let plain = (from..row.len())
+                .find(|&x| ((row[x] != 0) != invert) == want)
+                .unwrap_or(row.len());
+            prop_assert_eq!(next_change(&row, from, want, invert), plain);
+        }
+    }
 
     #[test]
     fn small_blobs_go_large_ones_stay() {

@@ -622,6 +622,52 @@ impl PalmFinder {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+        /// The integer nearest-point search equals the f32 fold it replaced, bit for bit.
+        #[test]
+        fn nearest_sq_equals_the_float_fold(
+            points in proptest::collection::vec((0i32..1100, 0i32..1100), 1..60),
+            x in 0i32..1100,
+            y in 0i32..1100,
+        ) {
+            let (xs, ys): (Vec<i32>, Vec<i32>) = points.iter().copied().unzip();
+            let (xf, yf) = (x as f32, y as f32);
+            let fold = points
+                .iter()
+                .map(|&(ex, ey)| {
+                    let (ex, ey) = (ex as f32, ey as f32);
+                    (ex - xf) * (ex - xf) + (ey - yf) * (ey - yf)
+                })
+                .fold(f32::INFINITY, f32::min);
+            prop_assert_eq!((nearest_sq(&xs, &ys, x, y) as f32).to_bits(), fold.to_bits());
+        }
+
+        /// The object's bounding box is that of its pixels.
+        #[test]
+        fn object_bounds_bound_the_object(
+            w in 1usize..20,
+            h in 1usize..20,
+            cells in proptest::collection::vec(prop_oneof![4 => Just(0u8), 1 => any::<u8>()], 400),
+        ) {
+            let mask = &cells[..w * h];
+            let on: Vec<(usize, usize)> = (0..w * h)
+                .filter(|&i| mask[i] != 0)
+                .map(|i| (i % w, i / w))
+                .collect();
+            let want = (!on.is_empty()).then(|| {
+                let x0 = on.iter().map(|p| p.0).min().unwrap_or(0);
+                let x1 = on.iter().map(|p| p.0).max().unwrap_or(0) + 1;
+                let y0 = on.iter().map(|p| p.1).min().unwrap_or(0);
+                let y1 = on.iter().map(|p| p.1).max().unwrap_or(0) + 1;
+                (x0..x1, y0..y1)
+            });
+            prop_assert_eq!(object_bounds(mask, w, h), want);
+        }
+    }
 
     /// Brute-force squared distance to the nearest background pixel. The outside repeats
     /// the edge pixels, so its background is never nearer than the edge's own.
