@@ -784,6 +784,7 @@ unsafe fn readout_avx2<const G: usize>(
 }
 
 /// Outputs up to `8 ×` this keep their readout accumulators in registers.
+#[cfg(target_arch = "x86_64")]
 const READOUT_GROUPS: usize = 4;
 
 #[cfg(test)]

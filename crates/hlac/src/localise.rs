@@ -683,6 +683,7 @@ struct TurnedLine {
 }
 
 /// Below this magnitude, `t0 + k` equals `k` additions of 1 to `t0` (both exact).
+#[cfg(target_arch = "x86_64")]
 const EXACT_STEPS: f32 = 4_194_304.0;
 
 impl TurnedLine {

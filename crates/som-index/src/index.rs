@@ -272,6 +272,7 @@ fn push_pruned(
 }
 
 /// Bytes of an item (a representative, a class's rows) requested ahead of its scan.
+#[cfg(target_arch = "x86_64")]
 const PREFETCH_BYTES: usize = 1024;
 
 /// Asks the CPU to start loading the first [`PREFETCH_BYTES`] of `data` into cache, so the

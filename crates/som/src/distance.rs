@@ -347,6 +347,7 @@ type KernelBytes = fn(&[u8], &[u8], f32) -> f32;
 
 /// Bytes summed between two checks of the early-abandon bound by the byte kernels (the sum is
 /// exact in integers, so the block size changes only how early a row is abandoned).
+#[cfg(target_arch = "x86_64")]
 const BYTE_BLOCK: usize = 512;
 
 fn kernel_bytes() -> KernelBytes {
