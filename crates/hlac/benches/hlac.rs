@@ -126,11 +126,7 @@ fn bench_hlac(c: &mut Criterion<ThreadTime>) {
     let mut out = vec![0f32; cfg.feature_len()];
     let mut counts = vec![0u32; cfg.feature_len()];
     let mut g = c.benchmark_group("hlac_64x64");
-    let mut kernels = vec![Kernel::Portable];
-    if Kernel::Avx512.is_supported() {
-        kernels.push(Kernel::Avx512);
-    }
-    for &k in &kernels {
+    for k in Kernel::ALL.into_iter().filter(|k| k.is_supported()) {
         let mut h = Hlac::new(cfg).unwrap();
         h.set_kernel(k).unwrap();
         let bv = GrayView::new(&binary, 64, 64).unwrap();

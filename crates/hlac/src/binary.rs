@@ -46,6 +46,15 @@ impl BitImage {
             }
             return;
         }
+        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+        if kernel == Kernel::Avx2 && kernel.is_supported() {
+            for y in 0..img.height() {
+                let src = img.row(y);
+                // SAFETY: AVX2 was checked just above.
+                unsafe { avx2::pack_row(src, self.row_mut(y)) };
+            }
+            return;
+        }
         let _ = kernel;
         for y in 0..img.height() {
             let src = img.row(y);
@@ -337,8 +346,198 @@ pub(crate) fn counts_64x8_with(
         unsafe { avx512::counts_64x8(bits, distance, counts) };
         return;
     }
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    if kernel == Kernel::Avx2 && avx2::fits(cell_height) && kernel.is_supported() {
+        // SAFETY: AVX2 was checked just above.
+        unsafe { avx2::counts_64x8(bits, cell_height, distance, counts) };
+        return;
+    }
     let _ = kernel;
     counts_64x8(bits, cell_height, distance, counts);
+}
+
+// Written with intrinsics called as safe functions inside `#[target_feature]` functions,
+// which needs a newer compiler than the crate's rust-version; `hlac_avx512` (Rust ≥ 1.89)
+// marks one.
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
+#[allow(clippy::incompatible_msrv)]
+mod avx2 {
+    use super::{BitImage, PATTERN_NB};
+    use crate::masks::PATTERN_COUNT;
+    use std::arch::x86_64::*;
+
+    /// One row of bytes to bits (non-zero = 1): a 32-byte compare with zero and `vpmovmskb`
+    /// give 32 bits at once; a tail shorter than a word goes through the portable packer.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn pack_row(src: &[u8], dst: &mut [u64]) {
+        let full = (src.len() / 64).min(dst.len());
+        let zero = _mm256_setzero_si256();
+        for (k, word) in dst[..full].iter_mut().enumerate() {
+            let chunk = &src[k * 64..k * 64 + 64];
+            // SAFETY: `chunk` holds 64 bytes; loadu has no alignment need.
+            let (lo, hi) = unsafe {
+                (
+                    _mm256_loadu_si256(chunk.as_ptr().cast()),
+                    _mm256_loadu_si256(chunk.as_ptr().add(32).cast()),
+                )
+            };
+            // movemask gives the zero bytes; their complement is the pixels set.
+            let zlo = _mm256_movemask_epi8(_mm256_cmpeq_epi8(lo, zero)) as u32;
+            let zhi = _mm256_movemask_epi8(_mm256_cmpeq_epi8(hi, zero)) as u32;
+            *word = u64::from(!zlo) | (u64::from(!zhi) << 32);
+        }
+        // The tail starts on a word boundary, where the portable packer starts too.
+        super::pack_row(&src[full * 64..], &mut dst[full..]);
+    }
+
+    /// Cell heights the AVX2 counter takes: whole registers of 4 rows, and at most 28 rows
+    /// so that a cell's count (≤ 8 · height) fits the byte lanes it is summed in.
+    pub(super) fn fits(cell_height: usize) -> bool {
+        cell_height % 4 == 0 && (4..=28).contains(&cell_height)
+    }
+
+    /// Per-byte popcounts: the nibble table looked up by `vpshufb`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn popcnt8(v: __m256i) -> __m256i {
+        let table = _mm256_setr_epi8(
+            0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2,
+            3, 3, 4,
+        );
+        let low = _mm256_set1_epi8(0x0f);
+        let lo = _mm256_and_si256(v, low);
+        let hi = _mm256_and_si256(_mm256_srli_epi16::<4>(v), low);
+        _mm256_add_epi8(
+            _mm256_shuffle_epi8(table, lo),
+            _mm256_shuffle_epi8(table, hi),
+        )
+    }
+
+    /// Sums the four 64-bit lanes (rows) of four patterns' byte counts: lane j of the result
+    /// holds pattern j's eight byte sums (byte b = cell column b).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn reduce4(c0: __m256i, c1: __m256i, c2: __m256i, c3: __m256i) -> __m256i {
+        let t01 = _mm256_add_epi8(_mm256_unpacklo_epi64(c0, c1), _mm256_unpackhi_epi64(c0, c1));
+        let t23 = _mm256_add_epi8(_mm256_unpacklo_epi64(c2, c3), _mm256_unpackhi_epi64(c2, c3));
+        _mm256_add_epi8(
+            _mm256_permute2x128_si256::<0x20>(t01, t23),
+            _mm256_permute2x128_si256::<0x31>(t01, t23),
+        )
+    }
+
+    /// Transposes an 8×8 byte block, row j = pattern j's eight cell counts (`a` patterns
+    /// 0–3, `b` 4–7), into cell-major order: qword lanes of the results are cells 0, 1, 4, 5
+    /// (first) and 2, 3, 6, 7 (second), each holding patterns 0–7.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn transpose8x8(a: __m256i, b: __m256i) -> (__m256i, __m256i) {
+        // Within each 128-bit lane, interleave the two rows byte by byte.
+        let zip = _mm256_setr_epi8(
+            0, 8, 1, 9, 2, 10, 3, 11, 4, 12, 5, 13, 6, 14, 7, 15, 0, 8, 1, 9, 2, 10, 3, 11, 4, 12,
+            5, 13, 6, 14, 7, 15,
+        );
+        let (a, b) = (_mm256_shuffle_epi8(a, zip), _mm256_shuffle_epi8(b, zip));
+        // Word w of a 128-bit lane: cell w of two patterns. Pair rows 0/1 with 2/3, 4/5 with 6/7.
+        let c = _mm256_permute2x128_si256::<0x20>(a, b);
+        let d = _mm256_permute2x128_si256::<0x31>(a, b);
+        let e = _mm256_unpacklo_epi16(c, d);
+        let f = _mm256_unpackhi_epi16(c, d);
+        // Dword: cell of four patterns; low lanes patterns 0–3, high lanes 4–7.
+        let p = _mm256_permute2x128_si256::<0x20>(e, f);
+        let q = _mm256_permute2x128_si256::<0x31>(e, f);
+        (_mm256_unpacklo_epi32(p, q), _mm256_unpackhi_epi32(p, q))
+    }
+
+    /// The common geometry: 64-pixel rows, 8-pixel-wide cells, [`fits`] cell heights. A
+    /// register holds four rows; each pattern is an AND of three shifted registers whose
+    /// byte popcounts (one byte = one cell's 8 pixels) are summed in byte lanes over the
+    /// cell's rows, then across the four lanes, then transposed to cell-major order.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn counts_64x8(
+        bits: &BitImage,
+        cell_height: usize,
+        distance: usize,
+        counts: &mut [u32],
+    ) {
+        let (d, h) = (distance, cell_height);
+        let rows = &bits.data;
+        let cell_rows = bits.height / h;
+        assert!(fits(h) && bits.width == 64 && bits.words == 1 && bits.pad >= d);
+        assert!(rows.len() >= bits.height + 2 * bits.pad);
+        assert!(counts.len() >= cell_rows * 8 * PATTERN_COUNT);
+        // Shifts of 64 or more give 0, as the portable shl/shr.
+        let shift = _mm_set_epi64x(0, d as i64);
+        let zero = _mm256_setzero_si256();
+        for cy in 0..cell_rows {
+            // Padded to 28 patterns (7 registers of 4) with zeros.
+            let mut acc = [zero; PATTERN_COUNT + 3];
+            for r in 0..h / 4 {
+                let ry = cy * h + 4 * r + bits.pad;
+                // SAFETY: rows ry - d .. ry + d + 4 lie inside `rows`: ry + 3 < height + pad
+                // since h is a multiple of 4, and the image has pad >= d zero rows on each
+                // side (asserted above).
+                let (up, mid, down) = unsafe {
+                    (
+                        _mm256_loadu_si256(rows.as_ptr().add(ry - d).cast()),
+                        _mm256_loadu_si256(rows.as_ptr().add(ry).cast()),
+                        _mm256_loadu_si256(rows.as_ptr().add(ry + d).cast()),
+                    )
+                };
+                // Bit x of the neighbour at dx = -1 is pixel x - d: shift left; dx = +1 right.
+                let nb = [
+                    _mm256_sll_epi64(up, shift),
+                    up,
+                    _mm256_srl_epi64(up, shift),
+                    _mm256_sll_epi64(mid, shift),
+                    mid,
+                    _mm256_srl_epi64(mid, shift),
+                    _mm256_sll_epi64(down, shift),
+                    down,
+                    _mm256_srl_epi64(down, shift),
+                ];
+                macro_rules! step {
+                    ($p:literal) => {
+                        let [i, j, k] = PATTERN_NB[$p];
+                        let v = _mm256_and_si256(_mm256_and_si256(nb[i], nb[j]), nb[k]);
+                        acc[$p] = _mm256_add_epi8(acc[$p], popcnt8(v));
+                    };
+                }
+                super::for_each_pattern!(step);
+            }
+            let mut red = [zero; 7];
+            for (g, r) in red.iter_mut().enumerate() {
+                *r = reduce4(acc[4 * g], acc[4 * g + 1], acc[4 * g + 2], acc[4 * g + 3]);
+            }
+            let out = &mut counts[cy * 8 * PATTERN_COUNT..][..8 * PATTERN_COUNT];
+            // Patterns 8m..8m + 8 of the eight cells, widened to u32.
+            for m in 0..3 {
+                let (x, y) = transpose8x8(red[2 * m], red[2 * m + 1]);
+                let cells = [
+                    (0, _mm256_castsi256_si128(x)),
+                    (2, _mm256_castsi256_si128(y)),
+                    (4, _mm256_extracti128_si256::<1>(x)),
+                    (6, _mm256_extracti128_si256::<1>(y)),
+                ];
+                for (b, v) in cells {
+                    let lo = _mm256_cvtepu8_epi32(v);
+                    let hi = _mm256_cvtepu8_epi32(_mm_unpackhi_epi64(v, v));
+                    let (o0, o1) = (b * PATTERN_COUNT + 8 * m, (b + 1) * PATTERN_COUNT + 8 * m);
+                    // SAFETY: eight u32 at o0 and at o1, both within the cell row's 200
+                    // values (o1 + 8 <= 7 · 25 + 24 < 200).
+                    unsafe {
+                        _mm256_storeu_si256(out[o0..o0 + 8].as_mut_ptr().cast(), lo);
+                        _mm256_storeu_si256(out[o1..o1 + 8].as_mut_ptr().cast(), hi);
+                    }
+                }
+            }
+            // Pattern 24, the 25th: lane 0 of the last register.
+            let last = _mm_cvtsi128_si64(_mm256_castsi256_si128(red[6])) as u64;
+            for b in 0..8 {
+                out[b * PATTERN_COUNT + 24] = ((last >> (8 * b)) & 0xff) as u32;
+            }
+        }
+    }
 }
 
 // AVX-512 intrinsics are stable since Rust 1.89; build.rs sets `hlac_avx512` only there.

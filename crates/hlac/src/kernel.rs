@@ -1,18 +1,28 @@
-//! Choice of compute kernel: a portable one everywhere, AVX-512 where the CPU has it.
+//! Choice of compute kernel: a portable one everywhere, AVX2 or AVX-512 where the CPU has it.
 
 use std::sync::OnceLock;
 
 /// Which implementation of the fast kernels runs.
 ///
-/// [`Kernel::detect`] probes the CPU once (behind a `OnceLock`) and picks the best; a
-/// [`crate::Hlac`] uses it unless told otherwise. Every kernel gives the same binary counts
-/// and, for grey images, the same values up to float rounding (tested against the
-/// [reference](crate::reference)).
+/// [`Kernel::detect`] probes the CPU once (through the workspace's one probe,
+/// `copycat_base::CpuFeatures`) and picks the best; a [`crate::Hlac`] uses it unless told
+/// otherwise. Every kernel gives the same binary counts. For grey images
+/// [`Kernel::Avx2`] gives the same bits as [`Kernel::Portable`], and [`Kernel::Avx512`]
+/// the same values up to float rounding (it fuses multiply-adds); all are tested against
+/// the [reference](crate::reference).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Kernel {
     /// Plain Rust, written so the compiler vectorises it: bit-parallel rows for binary
     /// images, multi-accumulator column sums for grey ones. Runs on every CPU.
     Portable,
+    /// `std::arch` AVX2 (compiled with Rust ≥ 1.89, as the AVX-512 kernel): four 64-pixel
+    /// rows per register, byte popcounts by a nibble table (`vpshufb`) and a byte transpose
+    /// for binary images; eight pixels (one cell) per register for grey ones, with the
+    /// portable kernel's operations in its order, so grey values are bit-identical to
+    /// [`Kernel::Portable`] (no fused multiply-adds). Used for the common geometry (binary:
+    /// 64-pixel rows, 8-pixel-wide cells, cell height a multiple of 4 up to 28; grey:
+    /// 8-pixel-wide cells); other geometries fall back to [`Kernel::Portable`].
+    Avx2,
     /// `std::arch` AVX-512 (F, BW, BITALG, VBMI; compiled with Rust ≥ 1.89, where these
     /// intrinsics are stable): eight 64-pixel rows per register,
     /// byte popcounts and a byte transpose for binary images; sixteen pixels per register
@@ -23,30 +33,39 @@ pub enum Kernel {
 }
 
 impl Kernel {
-    /// The best kernel this CPU supports (probed once per process).
+    /// Every kernel, supported here or not, from the plainest to the widest.
+    pub const ALL: [Kernel; 3] = [Kernel::Portable, Kernel::Avx2, Kernel::Avx512];
+
+    /// The best kernel this CPU supports (probed once per process): AVX-512, else AVX2,
+    /// else portable.
     pub fn detect() -> Kernel {
         static DETECTED: OnceLock<Kernel> = OnceLock::new();
         *DETECTED.get_or_init(|| {
             if Kernel::Avx512.is_supported() {
                 Kernel::Avx512
+            } else if Kernel::Avx2.is_supported() {
+                Kernel::Avx2
             } else {
                 Kernel::Portable
             }
         })
     }
 
-    /// Whether this CPU can run the kernel.
+    /// Whether this CPU (and this build: the SIMD kernels need Rust ≥ 1.89 on x86-64) can
+    /// run the kernel.
     pub fn is_supported(self) -> bool {
         match self {
             Kernel::Portable => true,
+            Kernel::Avx2 => avx2_kernel_supported(),
             Kernel::Avx512 => avx512_supported(),
         }
     }
 
-    /// Short lowercase name (`portable`, `avx512`).
+    /// Short lowercase name (`portable`, `avx2`, `avx512`).
     pub fn name(self) -> &'static str {
         match self {
             Kernel::Portable => "portable",
+            Kernel::Avx2 => "avx2",
             Kernel::Avx512 => "avx512",
         }
     }
@@ -60,6 +79,19 @@ fn avx512_supported() -> bool {
 
 #[cfg(not(all(target_arch = "x86_64", hlac_avx512)))]
 fn avx512_supported() -> bool {
+    false
+}
+
+/// The AVX2 kernels are written with intrinsics called as safe functions inside
+/// `#[target_feature]` functions, which needs a newer compiler than the crate's
+/// rust-version; `hlac_avx512` (Rust ≥ 1.89) marks such a compiler.
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
+fn avx2_kernel_supported() -> bool {
+    avx2_supported()
+}
+
+#[cfg(not(all(target_arch = "x86_64", hlac_avx512)))]
+fn avx2_kernel_supported() -> bool {
     false
 }
 

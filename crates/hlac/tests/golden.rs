@@ -67,7 +67,7 @@ const BINARY: [&str; 4] = [
 const GREY: [&str; 2] = ["grey_gradient", "grey_random"];
 
 fn kernels() -> Vec<Kernel> {
-    [Kernel::Portable, Kernel::Avx512]
+    Kernel::ALL
         .into_iter()
         .filter(|k| k.is_supported())
         .collect()
