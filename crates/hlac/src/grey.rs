@@ -24,7 +24,20 @@ impl PaddedF32 {
             // SAFETY: the CPU features were checked just above.
             return unsafe { self.load_avx512(img, pad) };
         }
+        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+        if kernel == Kernel::Avx2 && kernel.is_supported() {
+            // SAFETY: AVX2 was checked just above.
+            return unsafe { self.load_avx2(img, pad) };
+        }
         let _ = kernel;
+        self.load_body(img, pad)
+    }
+
+    /// The same conversion compiled for AVX2 (eight pixels per instruction; the same
+    /// multiply, so the same bits).
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    #[target_feature(enable = "avx2")]
+    fn load_avx2(&mut self, img: &GrayView<'_>, pad: usize) {
         self.load_body(img, pad)
     }
 
@@ -167,7 +180,13 @@ pub(crate) fn avx512_fits(width: usize, cols: usize) -> bool {
     width % 16 == 0 && width == cols * 8
 }
 
-/// Dispatches to the chosen kernel (AVX-512 only where its geometry fits).
+/// True when the AVX2 grey kernel handles this geometry: 8-pixel-wide cells, one register
+/// per cell row.
+pub(crate) fn avx2_fits(width: usize, cols: usize) -> bool {
+    width == cols * 8
+}
+
+/// Dispatches to the chosen kernel (AVX2 and AVX-512 only where their geometry fits).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn grey_with(
     kernel: Kernel,
@@ -191,8 +210,204 @@ pub(crate) fn grey_with(
         }
         return;
     }
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    if kernel == Kernel::Avx2 && avx2_fits(img.width, cols) && kernel.is_supported() {
+        // SAFETY: AVX2 was checked just above.
+        unsafe {
+            if normalise {
+                avx2::cells8::<true>(img, cell_height, distance, out)
+            } else {
+                avx2::cells8::<false>(img, cell_height, distance, out)
+            }
+        }
+        return;
+    }
     let _ = kernel;
     portable(img, cols, cell_height, distance, normalise, scratch, out)
+}
+
+// Written with intrinsics called as safe functions inside `#[target_feature]` functions,
+// which needs a newer compiler than the crate's rust-version; `hlac_avx512` (Rust ≥ 1.89)
+// marks one.
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
+#[allow(clippy::incompatible_msrv)]
+mod avx2 {
+    use super::PaddedF32;
+    use crate::masks::PATTERN_COUNT;
+    use std::arch::x86_64::*;
+
+    /// Lane sum of one accumulator in [`super::sum8`]'s order:
+    /// `((p0 + p4) + (p1 + p5)) + ((p2 + p6) + (p3 + p7))`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn reduce1(a: __m256) -> f32 {
+        let q = _mm_add_ps(_mm256_castps256_ps128(a), _mm256_extractf128_ps::<1>(a));
+        let h = _mm_hadd_ps(q, q);
+        _mm_cvtss_f32(_mm_hadd_ps(h, h))
+    }
+
+    /// Lane sums of eight accumulators, each in [`reduce1`]'s order, as one register
+    /// (lane j = accumulator j).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn reduce8(a: &[__m256; 8]) -> __m256 {
+        // Low half + high half: [a.lo + a.hi | e.lo + e.hi] pairs a with a + 4.
+        let half = |x: __m256, y: __m256| {
+            _mm256_add_ps(
+                _mm256_permute2f128_ps::<0x20>(x, y),
+                _mm256_permute2f128_ps::<0x31>(x, y),
+            )
+        };
+        let (t04, t15, t26, t37) = (
+            half(a[0], a[4]),
+            half(a[1], a[5]),
+            half(a[2], a[6]),
+            half(a[3], a[7]),
+        );
+        // Pairwise sums twice: (p0 + p4) + (p1 + p5), then that + ((p2 + p6) + (p3 + p7)).
+        _mm256_hadd_ps(_mm256_hadd_ps(t04, t15), _mm256_hadd_ps(t26, t37))
+    }
+
+    /// A pixel's 3×3 neighbourhood at distance d, eight pixels (one cell row) per register.
+    #[derive(Clone, Copy)]
+    struct Nb {
+        ul: __m256,
+        uc: __m256,
+        ur: __m256,
+        ml: __m256,
+        c: __m256,
+        mr: __m256,
+        dl: __m256,
+        dc: __m256,
+        dr: __m256,
+    }
+
+    /// Cells 8 pixels wide: one register per cell row. Each lane is one column of the
+    /// portable kernel's accumulator row, fed the same products in the same order (no fused
+    /// multiply-add), and the cell sum is [`super::sum8`]'s tree, so the output is
+    /// bit-identical to the portable kernel's.
+    ///
+    /// The 25 accumulators and the nine neighbours do not fit the 16 registers, so the
+    /// cell's rows are run three times, each time for the patterns sharing a first product
+    /// `c · n1` (computed once per row, as the compiler does in the portable kernel): the
+    /// accumulators stay in registers, only the cheap loads repeat.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn cells8<const NORMALISE: bool>(
+        img: &PaddedF32,
+        cell_height: usize,
+        distance: usize,
+        out: &mut [f32],
+    ) {
+        let (w, h, s, pad) = (img.width, img.height, img.stride, img.pad);
+        let d = distance;
+        let cols = w / 8;
+        assert!(w % 8 == 0 && pad >= distance && s == w + 2 * pad);
+        assert!(img.data.len() >= s * (h + 2 * pad));
+        assert!(out.len() >= (h / cell_height) * cols * PATTERN_COUNT);
+        let data = img.data.as_ptr();
+        // `centre` is the index of pixel (x, y) with x a multiple of 8 and y < h.
+        let load = |centre: usize| -> Nb {
+            // SAFETY: every load starts within d rows and d columns of pixel (x, y) and
+            // reads 8 floats, ending at most d columns right of x + 7 < w; the buffer has
+            // pad >= d zero rows and columns on every side (asserted above), so every read
+            // is inside `img.data`.
+            unsafe {
+                let up = data.add(centre - d * s);
+                let mid = data.add(centre);
+                let down = data.add(centre + d * s);
+                Nb {
+                    ul: _mm256_loadu_ps(up.sub(d)),
+                    uc: _mm256_loadu_ps(up),
+                    ur: _mm256_loadu_ps(up.add(d)),
+                    ml: _mm256_loadu_ps(mid.sub(d)),
+                    c: _mm256_loadu_ps(mid),
+                    mr: _mm256_loadu_ps(mid.add(d)),
+                    dl: _mm256_loadu_ps(down.sub(d)),
+                    dc: _mm256_loadu_ps(down),
+                    dr: _mm256_loadu_ps(down.add(d)),
+                }
+            }
+        };
+        let add = |a: &mut __m256, v: __m256| *a = _mm256_add_ps(*a, v);
+        let mul = _mm256_mul_ps;
+        let zero = _mm256_setzero_ps();
+        for cy in 0..h / cell_height {
+            for cx in 0..cols {
+                let first = (cy * cell_height + pad) * s + pad + cx * 8;
+                let rows = (0..cell_height).map(|i| first + i * s);
+                let mut acc = [zero; PATTERN_COUNT];
+                // The portable kernel's expressions: r2 * c, r2 * n (or c, c * n), and
+                // (c * n1) * n2, grouped by n1.
+                // M1–M5 and the patterns through the pixel above (n1 = uc).
+                let mut a = [zero; 10];
+                for centre in rows.clone() {
+                    let n = load(centre);
+                    let c = n.c;
+                    if NORMALISE {
+                        let r2 = mul(c, c);
+                        add(&mut a[0], mul(r2, c));
+                        add(&mut a[1], mul(r2, n.mr));
+                        add(&mut a[2], mul(r2, n.ur));
+                        add(&mut a[3], mul(r2, n.uc));
+                        add(&mut a[4], mul(r2, n.ul));
+                    } else {
+                        add(&mut a[0], c);
+                        add(&mut a[1], mul(c, n.mr));
+                        add(&mut a[2], mul(c, n.ur));
+                        add(&mut a[3], mul(c, n.uc));
+                        add(&mut a[4], mul(c, n.ul));
+                    }
+                    let cuc = mul(c, n.uc);
+                    add(&mut a[5], mul(cuc, n.dc));
+                    add(&mut a[6], mul(cuc, n.dl));
+                    add(&mut a[7], mul(cuc, n.dr));
+                    add(&mut a[8], mul(cuc, n.ml));
+                    add(&mut a[9], mul(cuc, n.mr));
+                }
+                acc[..5].copy_from_slice(&a[..5]);
+                [acc[7], acc[10], acc[15], acc[17], acc[23]] = [a[5], a[6], a[7], a[8], a[9]];
+                // n1 = ul and n1 = ur.
+                let mut a = [zero; 9];
+                for centre in rows.clone() {
+                    let n = load(centre);
+                    let (cul, cur) = (mul(n.c, n.ul), mul(n.c, n.ur));
+                    add(&mut a[0], mul(cul, n.dr));
+                    add(&mut a[1], mul(cul, n.dc));
+                    add(&mut a[2], mul(cul, n.mr));
+                    add(&mut a[3], mul(cul, n.dl));
+                    add(&mut a[4], mul(cul, n.ur));
+                    add(&mut a[5], mul(cur, n.dl));
+                    add(&mut a[6], mul(cur, n.ml));
+                    add(&mut a[7], mul(cur, n.dc));
+                    add(&mut a[8], mul(cur, n.dr));
+                }
+                [acc[8], acc[11], acc[16], acc[18], acc[24]] = [a[0], a[1], a[2], a[3], a[4]];
+                [acc[6], acc[9], acc[14], acc[22]] = [a[5], a[6], a[7], a[8]];
+                // n1 = ml, mr and dl.
+                let mut a = [zero; 6];
+                for centre in rows {
+                    let n = load(centre);
+                    let (cml, cmr, cdl) = (mul(n.c, n.ml), mul(n.c, n.mr), mul(n.c, n.dl));
+                    add(&mut a[0], mul(cml, n.mr));
+                    add(&mut a[1], mul(cml, n.dr));
+                    add(&mut a[2], mul(cml, n.dc));
+                    add(&mut a[3], mul(cmr, n.dl));
+                    add(&mut a[4], mul(cmr, n.dc));
+                    add(&mut a[5], mul(cdl, n.dr));
+                }
+                [acc[5], acc[12], acc[19], acc[13], acc[21], acc[20]] =
+                    [a[0], a[1], a[2], a[3], a[4], a[5]];
+                let cell = &mut out[(cy * cols + cx) * PATTERN_COUNT..][..PATTERN_COUNT];
+                for g in 0..3 {
+                    let group: &[__m256; 8] = (&acc[8 * g..8 * g + 8]).try_into().unwrap();
+                    let sums = reduce8(group);
+                    // SAFETY: eight floats into the eight-float slice of the cell.
+                    unsafe { _mm256_storeu_ps(cell[8 * g..8 * g + 8].as_mut_ptr(), sums) };
+                }
+                cell[24] = reduce1(acc[24]);
+            }
+        }
+    }
 }
 
 // AVX-512 intrinsics are stable since Rust 1.89; build.rs sets `hlac_avx512` only there.

@@ -1,11 +1,12 @@
 //! Fast kernels equal the reference on random images of many sizes, grids and distances:
-//! binary exactly, grey to a tight relative tolerance.
+//! binary exactly, grey to a tight relative tolerance; and the AVX2 kernel equals the
+//! portable one bit for bit, grey included.
 
 use hlac::{GrayView, Hlac, HlacConfig, Kernel, reference};
 use proptest::prelude::*;
 
 fn kernels() -> Vec<Kernel> {
-    [Kernel::Portable, Kernel::Avx512]
+    Kernel::ALL
         .into_iter()
         .filter(|k| k.is_supported())
         .collect()
@@ -107,6 +108,24 @@ proptest! {
         check_grey(&image(w, h, seed, density), w, h, cfg);
     }
 
+    /// Binary 64-pixel rows with the AVX2 counter's cell heights (multiples of 4 up to 28).
+    #[test]
+    fn binary_64_wide_avx2_heights(rows in 1usize..5, quads in 1usize..8, d in prop_oneof![1usize..9, 60usize..65],
+                                   seed: u64, density: u8) {
+        let h = rows * 4 * quads;
+        let cfg = HlacConfig { cols: 8, rows, distance: d, normalise: true };
+        check_binary(&image(64, h, seed, density), 64, h, cfg);
+    }
+
+    /// Grey with 8-pixel cells, any number of them (the AVX2 path).
+    #[test]
+    fn grey_8_wide_cells_any_count(cols in 1usize..10, rows in 1usize..5, ch in 1usize..12,
+                                   d in 1usize..5, seed: u64, density: u8, normalise: bool) {
+        let (w, h) = (cols * 8, rows * ch);
+        let cfg = HlacConfig { cols, rows, distance: d, normalise };
+        check_grey(&image(w, h, seed, density), w, h, cfg);
+    }
+
     /// Grey with 8-pixel cells and widths a multiple of 16 (the AVX-512 path).
     #[test]
     fn grey_8_wide_cells(pairs in 1usize..6, rows in 1usize..5, ch in 1usize..12, d in 1usize..5,
@@ -137,6 +156,97 @@ proptest! {
         hl.binary(GrayView::with_stride(&padded, w, h, stride).unwrap(), &mut b).unwrap();
         prop_assert_eq!(&a, &b);
     }
+}
+
+/// The AVX2 kernel's features, bit for bit equal to the portable kernel's (`None` where
+/// this CPU or build has no AVX2 kernel).
+fn avx2_vs_portable(img: &[u8], w: usize, h: usize, cfg: HlacConfig) -> Option<()> {
+    if !Kernel::Avx2.is_supported() {
+        return None;
+    }
+    let view = GrayView::new(img, w, h).unwrap();
+    let run = |k: Kernel| {
+        let mut hl = Hlac::new(cfg).unwrap();
+        hl.set_kernel(k).unwrap();
+        let mut grey = vec![f32::NAN; cfg.feature_len()];
+        let mut counts = vec![u32::MAX; cfg.feature_len()];
+        // Twice, to catch state left behind in the reused buffers.
+        for _ in 0..2 {
+            hl.grey(view, &mut grey).unwrap();
+            hl.binary_counts(view, &mut counts).unwrap();
+        }
+        let bits: Vec<u32> = grey.iter().map(|v| v.to_bits()).collect();
+        (bits, counts)
+    };
+    let (grey_p, counts_p) = run(Kernel::Portable);
+    let (grey_a, counts_a) = run(Kernel::Avx2);
+    assert_eq!(counts_a, counts_p, "binary {w}x{h} {cfg:?}");
+    if let Some(i) = (0..grey_p.len()).find(|&i| grey_a[i] != grey_p[i]) {
+        panic!(
+            "grey {w}x{h} {cfg:?}: value {i} (cell {}, M{}): avx2 {} vs portable {}",
+            i / 25,
+            i % 25 + 1,
+            f32::from_bits(grey_a[i]),
+            f32::from_bits(grey_p[i])
+        );
+    }
+    Some(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
+
+    /// The AVX2 geometries: binary 64 wide with 8 cells of heights 4..=28 in steps of 4,
+    /// grey 8-pixel-wide cells of any height; any distance, dense or sparse, grey values
+    /// from the full 0..=255 range.
+    #[test]
+    fn avx2_bit_identical(cols in 1usize..10, rows in 1usize..5, quads in 1usize..8,
+                          d in prop_oneof![1usize..9, 60usize..65], seed: u64, density: u8,
+                          normalise: bool) {
+        let h = rows * 4 * quads;
+        let cfg = HlacConfig { cols: 8, rows, distance: d, normalise };
+        avx2_vs_portable(&image(64, h, seed, density), 64, h, cfg);
+        let cfg = HlacConfig { cols, rows, distance: d, normalise };
+        avx2_vs_portable(&image(cols * 8, h, seed ^ 7, density), cols * 8, h, cfg);
+    }
+
+    /// Geometries the AVX2 kernels hand to the portable one (cells not 8 pixels wide,
+    /// rows not 64 pixels, cell heights not a multiple of 4 or above 28), and the AVX2
+    /// packer on rows of any width.
+    #[test]
+    fn avx2_fallback_bit_identical(cols in 1usize..6, rows in 1usize..5, cw in 1usize..30,
+                                   ch in 1usize..40, d in 1usize..5, seed: u64, density: u8,
+                                   normalise: bool) {
+        let (w, h) = (cols * cw, rows * ch);
+        let cfg = HlacConfig { cols, rows, distance: d, normalise };
+        avx2_vs_portable(&image(w, h, seed, density), w, h, cfg);
+        let cfg = HlacConfig { cols: 8, rows, distance: d, normalise };
+        avx2_vs_portable(&image(64, h, seed ^ 3, density), 64, h, cfg);
+    }
+}
+
+/// Bit identity at the extremes: all zero, all 255 (the largest products), one value.
+#[test]
+fn avx2_bit_identical_constant_images() {
+    for v in [0u8, 1, 128, 254, 255] {
+        for normalise in [true, false] {
+            let cfg = HlacConfig {
+                normalise,
+                ..HlacConfig::default()
+            };
+            avx2_vs_portable(&vec![v; 64 * 64], 64, 64, cfg);
+        }
+    }
+}
+
+/// `detect` prefers AVX-512, then AVX2, then the portable kernel, among those supported.
+#[test]
+fn detect_picks_the_widest_supported() {
+    let best = Kernel::ALL.into_iter().rfind(|k| k.is_supported());
+    assert_eq!(Some(Kernel::detect()), best);
+    assert!(Kernel::Portable.is_supported());
+    let names: Vec<&str> = Kernel::ALL.iter().map(|k| k.name()).collect();
+    assert_eq!(names, ["portable", "avx2", "avx512"]);
 }
 
 /// Hand-checkable values: a single pixel, a full image, a horizontal pair.
