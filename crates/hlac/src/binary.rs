@@ -16,13 +16,19 @@ pub(crate) struct BitImage {
 }
 
 impl BitImage {
-    /// Sets the geometry, zeroing everything (allocates only when it grows).
+    /// Sets the geometry. The buffer is zeroed only when the geometry changes (allocating
+    /// only when it grows): the pad rows are never written, and every packer writes every
+    /// word of every image row.
     pub(crate) fn reset(&mut self, width: usize, height: usize, pad: usize) {
+        let words = width.div_ceil(64);
+        let len = words * (height + 2 * pad);
+        if (width, height, pad) == (self.width, self.height, self.pad) && self.data.len() == len {
+            return;
+        }
         self.width = width;
         self.height = height;
         self.pad = pad;
-        self.words = width.div_ceil(64);
-        let len = self.words * (height + 2 * pad);
+        self.words = words;
         self.data.clear();
         self.data.resize(len, 0);
     }
@@ -48,12 +54,8 @@ impl BitImage {
         }
         #[cfg(all(target_arch = "x86_64", hlac_avx512))]
         if kernel == Kernel::Avx2 && kernel.is_supported() {
-            for y in 0..img.height() {
-                let src = img.row(y);
-                // SAFETY: AVX2 was checked just above.
-                unsafe { avx2::pack_row(src, self.row_mut(y)) };
-            }
-            return;
+            // SAFETY: AVX2 was checked just above.
+            return unsafe { avx2::pack(self, img) };
         }
         let _ = kernel;
         for y in 0..img.height() {
@@ -332,6 +334,30 @@ fn spread(acc: &mut [u64; PATTERN_COUNT], cell_counts: &mut [u32]) {
     }
 }
 
+/// `out[i] = counts[i] as f32` (exact below 2^24, far above any cell's count), compiled for
+/// AVX2 where a SIMD kernel runs: eight conversions per instruction instead of four.
+pub(crate) fn counts_to_f32(kernel: Kernel, counts: &[u32], out: &mut [f32]) {
+    #[inline(always)]
+    fn body(counts: &[u32], out: &mut [f32]) {
+        for (o, &c) in out.iter_mut().zip(counts) {
+            *o = c as f32;
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn body_avx2(counts: &[u32], out: &mut [f32]) {
+            body(counts, out)
+        }
+        if kernel != Kernel::Portable && crate::kernel::avx2_supported() {
+            // SAFETY: AVX2 was checked just above.
+            return unsafe { body_avx2(counts, out) };
+        }
+    }
+    let _ = kernel;
+    body(counts, out)
+}
+
 /// Dispatches the common geometry to the chosen kernel.
 pub(crate) fn counts_64x8_with(
     kernel: Kernel,
@@ -363,13 +389,23 @@ pub(crate) fn counts_64x8_with(
 #[allow(clippy::incompatible_msrv)]
 mod avx2 {
     use super::{BitImage, PATTERN_NB};
+    use crate::GrayView;
     use crate::masks::PATTERN_COUNT;
     use std::arch::x86_64::*;
 
+    /// Packs every row of `img` into `bits` (already reset to its geometry).
+    #[target_feature(enable = "avx2")]
+    pub(super) fn pack(bits: &mut BitImage, img: &GrayView<'_>) {
+        for y in 0..img.height() {
+            pack_row(img.row(y), bits.row_mut(y));
+        }
+    }
+
     /// One row of bytes to bits (non-zero = 1): a 32-byte compare with zero and `vpmovmskb`
     /// give 32 bits at once; a tail shorter than a word goes through the portable packer.
+    #[inline]
     #[target_feature(enable = "avx2")]
-    pub(super) fn pack_row(src: &[u8], dst: &mut [u64]) {
+    fn pack_row(src: &[u8], dst: &mut [u64]) {
         let full = (src.len() / 64).min(dst.len());
         let zero = _mm256_setzero_si256();
         for (k, word) in dst[..full].iter_mut().enumerate() {
@@ -387,7 +423,9 @@ mod avx2 {
             *word = u64::from(!zlo) | (u64::from(!zhi) << 32);
         }
         // The tail starts on a word boundary, where the portable packer starts too.
-        super::pack_row(&src[full * 64..], &mut dst[full..]);
+        if full * 64 < src.len() || full < dst.len() {
+            super::pack_row(&src[full * 64..], &mut dst[full..]);
+        }
     }
 
     /// Cell heights the AVX2 counter takes: whole registers of 4 rows, and at most 28 rows

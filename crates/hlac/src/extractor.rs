@@ -153,9 +153,7 @@ impl Hlac {
     pub fn binary(&mut self, img: GrayView<'_>, out: &mut [f32]) -> Result<(), HlacError> {
         self.check_out(out.len())?;
         self.counts_into_scratch(img)?;
-        for (o, &c) in out.iter_mut().zip(&self.counts) {
-            *o = c as f32;
-        }
+        binary::counts_to_f32(self.kernel, &self.counts, out);
         Ok(())
     }
 

@@ -119,7 +119,7 @@ proptest! {
 
     /// Grey with 8-pixel cells, any number of them (the AVX2 path).
     #[test]
-    fn grey_8_wide_cells_any_count(cols in 1usize..10, rows in 1usize..5, ch in 1usize..12,
+    fn grey_8_wide_cells_any_count(cols in 1usize..20, rows in 1usize..5, ch in 1usize..12,
                                    d in 1usize..5, seed: u64, density: u8, normalise: bool) {
         let (w, h) = (cols * 8, rows * ch);
         let cfg = HlacConfig { cols, rows, distance: d, normalise };
@@ -200,7 +200,7 @@ proptest! {
     /// grey 8-pixel-wide cells of any height; any distance, dense or sparse, grey values
     /// from the full 0..=255 range.
     #[test]
-    fn avx2_bit_identical(cols in 1usize..10, rows in 1usize..5, quads in 1usize..8,
+    fn avx2_bit_identical(cols in 1usize..20, rows in 1usize..5, quads in 1usize..8,
                           d in prop_oneof![1usize..9, 60usize..65], seed: u64, density: u8,
                           normalise: bool) {
         let h = rows * 4 * quads;
