@@ -1,6 +1,7 @@
 //! Fast grey HLAC: `f = pixel / 255` in a zero-padded `f32` buffer, column sums with one
-//! accumulator row per pattern (portable, vectorised by the compiler), or sixteen pixels
-//! per AVX-512 register with fused multiply-adds.
+//! accumulator row per pattern (portable, vectorised by the compiler); or one cell row of
+//! eight pixels per AVX2 register, the same operations in the same order (bit-identical);
+//! or sixteen pixels per AVX-512 register with fused multiply-adds.
 
 use crate::masks::{MASKS, PATTERN_COUNT};
 use crate::{GrayView, Kernel};
