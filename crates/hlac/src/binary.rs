@@ -141,6 +141,8 @@ macro_rules! for_each_pattern {
         $m!(24);
     };
 }
+// For the SIMD modules; the portable kernel below uses the macro directly.
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
 pub(crate) use for_each_pattern;
 
 /// Index (0..9) of a neighbour `(dy, dx)` in the 3×3 table of shifted rows.

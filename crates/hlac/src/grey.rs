@@ -177,12 +177,14 @@ pub(crate) fn portable(
 }
 
 /// True when the AVX-512 grey kernel handles this geometry.
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
 pub(crate) fn avx512_fits(width: usize, cols: usize) -> bool {
     width % 16 == 0 && width == cols * 8
 }
 
 /// True when the AVX2 grey kernel handles this geometry: 8-pixel-wide cells, one register
 /// per cell row.
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
 pub(crate) fn avx2_fits(width: usize, cols: usize) -> bool {
     width == cols * 8
 }
