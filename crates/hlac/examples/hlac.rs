@@ -1,22 +1,24 @@
 //! Prints the HLAC features of an image as one comma-separated line.
 //!
 //! ```text
-//! cargo run --release -p hlac --example hlac -- [--binary] [--raw] IMAGE
+//! cargo run --release -p hlac --example hlac -- [--binary] [--raw] [--kernel NAME] IMAGE
 //! ```
 //!
 //! Without `--raw` the image (any size, PNG/JPEG/PGM, converted to grey) goes through the
 //! default pipeline: eq. (1) reduction to 64×64, contour, binary HLAC. `--raw` takes a 64×64
-//! image as it is: grey HLAC (`f = pixel / 255`), or with `--binary` non-zero = 1.
+//! image as it is: grey HLAC (`f = pixel / 255`), or with `--binary` non-zero = 1, with the
+//! kernel `--kernel` names (`portable`, `avx2`, `avx512`; default: the best this CPU has).
 
 use anyhow::{Context, bail};
-use hlac::{FeaturePipeline, GrayView, Hlac, HlacConfig, PipelineConfig};
+use hlac::{FeaturePipeline, GrayView, Hlac, HlacConfig, Kernel, PipelineConfig};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-const USAGE: &str = "usage: hlac [--binary] [--raw] IMAGE\n\
-  --raw     take a 64x64 image as it is (no reduction, no contour)\n\
-  --binary  with --raw: binary HLAC (non-zero = 1) instead of grey";
+const USAGE: &str = "usage: hlac [--binary] [--raw] [--kernel NAME] IMAGE\n\
+  --raw          take a 64x64 image as it is (no reduction, no contour)\n\
+  --binary       with --raw: binary HLAC (non-zero = 1) instead of grey\n\
+  --kernel NAME  with --raw: portable, avx2 or avx512 (default: the best this CPU has)";
 
 fn main() -> ExitCode {
     match run() {
@@ -32,11 +34,25 @@ fn main() -> ExitCode {
 fn run() -> anyhow::Result<()> {
     let mut binary = false;
     let mut raw = false;
+    let mut kernel: Option<Kernel> = None;
     let mut path: Option<PathBuf> = None;
-    for arg in std::env::args_os().skip(1) {
+    let mut args = std::env::args_os().skip(1);
+    while let Some(arg) = args.next() {
         match arg.to_str() {
             Some("--binary") => binary = true,
             Some("--raw") => raw = true,
+            Some("--kernel") => {
+                let name = args.next().unwrap_or_default();
+                let name = name.to_string_lossy();
+                let Some(k) = Kernel::ALL.into_iter().find(|k| k.name() == name) else {
+                    let names: Vec<&str> = Kernel::ALL.iter().map(|k| k.name()).collect();
+                    bail!(
+                        "unknown kernel {name:?} (one of {})\n{USAGE}",
+                        names.join(", ")
+                    );
+                };
+                kernel = Some(k);
+            }
             Some("-h" | "--help") => {
                 println!("{USAGE}");
                 return Ok(());
@@ -53,6 +69,9 @@ fn run() -> anyhow::Result<()> {
         bail!(
             "--binary applies to --raw images only (the pipeline's contour is always binary)\n{USAGE}"
         );
+    }
+    if kernel.is_some() && !raw {
+        bail!("--kernel applies to --raw images only\n{USAGE}");
     }
     let img = image::ImageReader::open(&path)
         .with_context(|| format!("cannot open {}", path.display()))?
@@ -72,6 +91,9 @@ fn run() -> anyhow::Result<()> {
             );
         }
         let mut hlac = Hlac::new(HlacConfig::default())?;
+        if let Some(k) = kernel {
+            hlac.set_kernel(k)?;
+        }
         features.resize(hlac.feature_len(), 0.0);
         if binary {
             hlac.binary(view, &mut features)?;
