@@ -336,8 +336,8 @@ fn spread(acc: &mut [u64; PATTERN_COUNT], cell_counts: &mut [u32]) {
     }
 }
 
-/// `out[i] = counts[i] as f32` (exact below 2^24, far above any cell's count), compiled for
-/// AVX2 where a SIMD kernel runs: eight conversions per instruction instead of four.
+/// `out[i] = counts[i] as f32`, the same conversion on every path, compiled for AVX2 where a
+/// SIMD kernel runs: eight conversions per instruction instead of four.
 pub(crate) fn counts_to_f32(kernel: Kernel, counts: &[u32], out: &mut [f32]) {
     #[inline(always)]
     fn body(counts: &[u32], out: &mut [f32]) {
@@ -345,7 +345,9 @@ pub(crate) fn counts_to_f32(kernel: Kernel, counts: &[u32], out: &mut [f32]) {
             *o = c as f32;
         }
     }
-    #[cfg(target_arch = "x86_64")]
+    // A safe `#[target_feature]` function needs a newer compiler than the crate's
+    // rust-version; `hlac_avx512` (Rust ≥ 1.89) marks one.
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
     {
         #[target_feature(enable = "avx2")]
         fn body_avx2(counts: &[u32], out: &mut [f32]) {
