@@ -205,6 +205,12 @@ pub struct Masker {
     model: Option<Model>,
     /// ln(s + DARK_OFFSET) for the brightness sum s in quarter steps, s = i / 4.
     log_lut: Vec<f32>,
+    /// Per channel sum S of a colour survey pixel of one and of four samples, the factor
+    /// `1 / (S / n + DARK_OFFSET)` of its chromaticities: the division once per sum.
+    survey_recip: [Vec<f32>; 2],
+    /// Per weighted channel sum S of a fine-mask pixel (four samples' worth), the factor
+    /// `1 / (S + 4 · DARK_OFFSET)` of its chromaticities.
+    fine_recip: Vec<f32>,
 }
 
 /// Entries of the brightness logarithm table: sums 0 ..= 765 in quarter steps.
@@ -242,6 +248,16 @@ impl Masker {
             log_lut: (0..LOG_STEPS)
                 .map(|i| libm::logf(i as f32 / 4.0 + DARK_OFFSET))
                 .collect(),
+            // The same f32 arithmetic as per pixel (sums of integers and quarters are exact).
+            survey_recip: [1usize, 4].map(|n| {
+                let norm = 1.0 / n as f32;
+                (0..=(n * 765) as u32)
+                    .map(|s| 1.0 / (s as f32 * norm + DARK_OFFSET))
+                    .collect()
+            }),
+            fine_recip: (0..=4 * 765u32)
+                .map(|s| 1.0 / (s as f32 + 4.0 * DARK_OFFSET))
+                .collect(),
         };
         masker.sum_tables = [1, 2].map(|n| masker.sum_table(n));
         Ok(masker)
@@ -275,27 +291,17 @@ impl Masker {
     }
 
     /// The features of the sums of four samples (channel sums `r`, `g`, `b`): the mean's
-    /// brightness in quarters is exactly the sum of the sums.
+    /// brightness in quarters is exactly the sum of the sums. `1 / (r + g + b + 4k)` comes
+    /// from [`Self::fine_recip`] (the float sum of the channels is exact).
     #[inline]
     fn colour_features4(&self, r: u32, g: u32, b: u32) -> [f32; 3] {
         let (rf, gf, bf) = (r as f32, g as f32, b as f32);
-        let k = 1.0 / (rf + gf + bf + 4.0 * DARK_OFFSET);
+        let s = ((r + g + b) as usize).min(self.fine_recip.len() - 1);
+        let k = self.fine_recip[s];
         [
             (rf - gf) * k,
             0.5 * (rf + gf - 2.0 * bf) * k,
             self.log_quarters(r + g + b),
-        ]
-    }
-
-    /// The features (a, b, l) of mean channel values r, g, b.
-    #[inline]
-    fn colour_features(&self, r: f32, g: f32, b: f32) -> [f32; 3] {
-        let s = r + g + b;
-        let k = 1.0 / (s + DARK_OFFSET);
-        [
-            (r - g) * k,
-            0.5 * (r + g - 2.0 * b) * k,
-            self.log_brightness(s),
         ]
     }
 
@@ -330,15 +336,20 @@ impl Masker {
                 1
             }
             FrameView::Rgb(v) => {
+                // As for grey frames: three bytes a pixel.
+                crate::localise::prefetch_frame(v.bytes());
                 self.survey_colour(v);
                 3
             }
-            FrameView::Yuv(v) if v.format().full_range => {
-                self.survey_colour(YuvIn::<true>(v));
-                3
-            }
             FrameView::Yuv(v) => {
-                self.survey_colour(YuvIn::<false>(v));
+                for plane in v.planes() {
+                    crate::localise::prefetch_frame(plane);
+                }
+                if v.format().full_range {
+                    self.survey_colour(YuvIn::<true>(v));
+                } else {
+                    self.survey_colour(YuvIn::<false>(v));
+                }
                 3
             }
         };
@@ -517,31 +528,64 @@ impl Masker {
     /// features a, b, l.
     fn survey_colour<V: ColourPixels>(&mut self, v: V) {
         let (w, h, b) = (self.width, self.height, self.block);
-        let (vw, vh) = v.size();
+        let vw = v.size().0;
         self.grey.clear();
         self.grey.resize(w * h, 0);
         self.feat.clear();
         self.feat.resize(3 * w * h, 0.0);
         let (offs, n) = self.taps();
-        let norm = 1.0 / (n * n) as f32;
+        // Clamped: a frame shorter than one block in a direction (1×1, 320×1) has one survey
+        // pixel there, whose taps would fall outside it.
+        self.cols.clear();
+        self.cols.extend((0..w).map(|x| {
+            [
+                (x * b + offs[0]).min(vw - 1) as u32,
+                (x * b + offs[1]).min(vw - 1) as u32,
+            ]
+        }));
+        if n == 1 {
+            self.survey_colour_taps::<V, 1>(v, offs);
+        } else {
+            self.survey_colour_taps::<V, 4>(v, offs);
+        }
+    }
+
+    /// [`Self::survey_colour`] for `N` (1 or 4) samples a survey pixel. The mean is the
+    /// channel sum over `N`, so the grey level (a sum of quarters, exact in f32, rounded) is
+    /// computed in integers, and the chromaticities' factor and `l` are per-sum lookups.
+    #[inline(always)]
+    fn survey_colour_taps<V: ColourPixels, const N: usize>(&mut self, v: V, offs: [usize; 2]) {
+        let (w, h, b) = (self.width, self.height, self.block);
+        let vh = v.size().1;
+        let norm = 1.0 / N as f32;
+        // floor(T / 256 / N + 0.5) of the integer T = 77 R + 150 G + 29 B.
+        let (round, shift) = if N == 1 { (128, 8) } else { (512, 10) };
+        let recip = &self.survey_recip[usize::from(N != 1)];
+        let log = &self.log_lut;
+        let quarters = 4 / N as u32;
         for sy in 0..h {
-            // Clamped: a frame shorter than one block in a direction (1×1, 320×1) has one
-            // survey pixel there, whose taps would fall outside it.
             let rows = [
                 (sy * b + offs[0]).min(vh - 1),
                 (sy * b + offs[1]).min(vh - 1),
             ];
-            for x in 0..w {
-                let mut taps = [(0, 0); 4];
-                for (k, t) in taps.iter_mut().enumerate().take(n * n) {
-                    *t = ((x * b + offs[k % n]).min(vw - 1), rows[k / n]);
-                }
-                let sum = v.rgb_sum(&taps[..n * n]);
-                let [r, g, bl] = sum.map(|c| c as f32 * norm);
-                let i = sy * w + x;
-                self.grey[i] = ((77.0 * r + 150.0 * g + 29.0 * bl) / 256.0 + 0.5) as u8;
-                let f = self.colour_features(r, g, bl);
-                self.feat[3 * i..3 * i + 3].copy_from_slice(&f);
+            let grey = &mut self.grey[sy * w..(sy + 1) * w];
+            let feat = &mut self.feat[3 * sy * w..3 * (sy + 1) * w];
+            for ((g, f), &[c0, c1]) in grey
+                .iter_mut()
+                .zip(feat.chunks_exact_mut(3))
+                .zip(&self.cols)
+            {
+                let taps: [(usize, usize); N] = std::array::from_fn(|k| {
+                    (if k % 2 == 0 { c0 } else { c1 } as usize, rows[k / 2])
+                });
+                let [rs, gs, bs] = v.rgb_sum(&taps);
+                let s = rs + gs + bs;
+                *g = ((77 * rs + 150 * gs + 29 * bs + round) >> shift) as u8;
+                let [r, gr, bl] = [rs, gs, bs].map(|c| c as f32 * norm);
+                let k = recip[(s as usize).min(recip.len() - 1)];
+                f[0] = (r - gr) * k;
+                f[1] = 0.5 * (r + gr - 2.0 * bl) * k;
+                f[2] = log[((s * quarters) as usize).min(LOG_STEPS - 1)];
             }
         }
     }

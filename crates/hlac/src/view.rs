@@ -208,6 +208,16 @@ impl<'a> RgbView<'a> {
         &self.data[start..start + 3 * self.width]
     }
 
+    /// The frame's bytes as a grey view `3 · width` wide (for memory hints).
+    pub(crate) fn bytes(&self) -> GrayView<'a> {
+        GrayView {
+            data: self.data,
+            width: 3 * self.width,
+            height: self.height,
+            stride: 3 * self.stride,
+        }
+    }
+
     /// The pixel at column `x`, row `y`, or `None` outside the image.
     pub fn get(&self, x: usize, y: usize) -> Option<[u8; 3]> {
         (x < self.width && y < self.height).then(|| {

@@ -217,6 +217,16 @@ impl<'a> YuvView<'a> {
         self.y
     }
 
+    /// The Y, Cb and Cr planes as grey views (for memory hints).
+    pub(crate) fn planes(&self) -> [crate::GrayView<'a>; 3] {
+        let (cw, ch) = self.format.subsampling.plane_size(self.width, self.height);
+        [
+            crate::GrayView::packed(self.y, self.width, self.height),
+            crate::GrayView::packed(self.u, cw, ch),
+            crate::GrayView::packed(self.v, cw, ch),
+        ]
+    }
+
     /// The RGB of the pixel at column `x`, row `y`, or `None` outside the frame.
     pub fn get(&self, x: usize, y: usize) -> Option<[u8; 3]> {
         (x < self.width && y < self.height).then(|| self.rgb(x, y))
