@@ -737,20 +737,6 @@ impl Masker {
         let (fx, fy) = (fixed(-sin * step), fixed(cos * step));
         let four = [(-1i64, -1i64), (1, -1), (-1, 1), (1, 1)]
             .map(|(du, dv)| ((du * ex + dv * fx) / 4, (du * ey + dv * fy) / 4));
-        // A pixel covering little more than one frame pixel reads one sample, weighted as
-        // four; a larger footprint is averaged over four.
-        let (taps, weight): (&[(i64, i64)], u32) = if step <= 1.5 {
-            (&[(0, 0)], 4)
-        } else {
-            (&four, 1)
-        };
-        let (maxx, maxy) = (w as i64 - 1, h as i64 - 1);
-        let at = |x: i64, y: i64| {
-            (
-                (y >> 16).clamp(0, maxy) as usize,
-                (x >> 16).clamp(0, maxx) as usize,
-            )
-        };
         let start = |i: usize| {
             let (u0, v0) = (0.5 * step - half, (i as f32 + 0.5) * step - half);
             (
@@ -780,14 +766,15 @@ impl Masker {
             let f = self.colour_features4(r, g, b);
             u8::from(!(gate && not_skin(&f)) && m.distance3_sq(f) > t2)
         };
+        // A pixel covering little more than one frame pixel reads one sample, weighted as
+        // four; a larger footprint is averaged over four.
         let scan = FineScan {
             size,
             last_row,
             step: (ex, ey),
-            taps,
-            weight,
+            one_tap: step <= 1.5,
+            four,
         };
-        let maybe = |x: i64, y: i64| guide.allows(x, y);
         match frame {
             FrameView::Grey(f) => {
                 // A pixel's class is a function of its weighted sum of samples (at most
@@ -805,11 +792,11 @@ impl Masker {
                     }
                 }
             }
-            FrameView::Rgb(f) => scan.colour(f, out, start, maybe, at, classify),
+            FrameView::Rgb(f) => scan.colour(f, out, &start, &guide, &classify),
             FrameView::Yuv(f) if f.format().full_range => {
-                scan.colour(YuvIn::<true>(f), out, start, maybe, at, classify)
+                scan.colour(YuvIn::<true>(f), out, &start, &guide, &classify)
             }
-            FrameView::Yuv(f) => scan.colour(YuvIn::<false>(f), out, start, maybe, at, classify),
+            FrameView::Yuv(f) => scan.colour(YuvIn::<false>(f), out, &start, &guide, &classify),
         }
         let area = self.comps.keep_largest(out, size, size);
         let area = if area > 0 {
@@ -902,16 +889,17 @@ impl Masker {
 
 /// The geometry of one fine-mask scan: `size` × `size` output pixels, rows below
 /// `last_row` left background, `step` the fixed-point frame offset of one pixel to the right,
-/// and the taps (fixed-point offsets around a pixel's centre) with their weight.
-struct FineScan<'t> {
+/// and the taps: one weighted as four (`one_tap`), or `four` (fixed-point offsets around a
+/// pixel's centre).
+struct FineScan {
     size: usize,
     last_row: usize,
     step: (i64, i64),
-    taps: &'t [(i64, i64)],
-    weight: u32,
+    one_tap: bool,
+    four: [(i64, i64); 4],
 }
 
-impl FineScan<'_> {
+impl FineScan {
     /// Classifies the pixels of a colour frame from the weighted channel sums of their taps:
     /// one generic body for interleaved RGB and planar YUV, so both classify alike.
     #[inline(always)]
@@ -919,25 +907,51 @@ impl FineScan<'_> {
         &self,
         v: V,
         out: &mut [u8],
-        start: impl Fn(usize) -> (i64, i64),
-        maybe: impl Fn(i64, i64) -> bool,
-        at: impl Fn(i64, i64) -> (usize, usize),
-        classify: impl Fn(u32, u32, u32) -> u8,
+        start: &impl Fn(usize) -> (i64, i64),
+        guide: &Guide<'_>,
+        classify: &impl Fn(u32, u32, u32) -> u8,
+    ) {
+        if self.one_tap {
+            self.colour_taps(v, [(0, 0)], 4, out, start, guide, classify);
+        } else {
+            self.colour_taps(v, self.four, 1, out, start, guide, classify);
+        }
+    }
+
+    /// [`Self::colour`] for `N` taps of weight `weight` (nearest pixel each, the frame's
+    /// edge repeated outside), compiled per tap count.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn colour_taps<V: ColourPixels, const N: usize>(
+        &self,
+        v: V,
+        taps: [(i64, i64); N],
+        weight: u32,
+        out: &mut [u8],
+        start: &impl Fn(usize) -> (i64, i64),
+        guide: &Guide<'_>,
+        classify: &impl Fn(u32, u32, u32) -> u8,
     ) {
         let (ex, ey) = self.step;
-        let size = self.size;
-        for i in 0..self.last_row {
+        let (w, h) = v.size();
+        let (maxx, maxy) = (w as i64 - 1, h as i64 - 1);
+        for (i, row) in out
+            .chunks_exact_mut(self.size)
+            .enumerate()
+            .take(self.last_row)
+        {
             let (mut x, mut y) = start(i);
-            for o in &mut out[i * size..(i + 1) * size] {
-                if maybe(x, y) {
-                    let mut at_taps = [(0, 0); 4];
-                    for (t, &(dx, dy)) in at_taps.iter_mut().zip(self.taps) {
-                        let (py, px) = at(x + dx, y + dy);
-                        *t = (px, py);
-                    }
-                    let [r, g, b] = v.rgb_sum(&at_taps[..self.taps.len()]);
-                    let w = self.weight;
-                    *o = classify(r * w, g * w, b * w);
+            for o in row {
+                if guide.allows(x, y) {
+                    let at: [(usize, usize); N] = std::array::from_fn(|k| {
+                        let (dx, dy) = taps[k];
+                        (
+                            ((x + dx) >> 16).clamp(0, maxx) as usize,
+                            ((y + dy) >> 16).clamp(0, maxy) as usize,
+                        )
+                    });
+                    let [r, g, b] = v.rgb_sum(&at);
+                    *o = classify(r * weight, g * weight, b * weight);
                 }
                 x += ex;
                 y += ey;
