@@ -751,12 +751,13 @@ impl Masker {
         // Survey column and row (as its first pixel's index) of every frame column and row
         // the survey covers: frame pixel p lies in survey pixel p / blk; positions beyond
         // are clamped to the covered range, which clamps their survey pixel alike.
+        // Each survey index repeated `blk` times: no division per frame column and row.
         self.guide_cols.clear();
         self.guide_cols
-            .extend((0..sw * blk).map(|p| (p / blk) as u32));
+            .extend((0..sw as u32).flat_map(|c| std::iter::repeat_n(c, blk)));
         self.guide_rows.clear();
         self.guide_rows
-            .extend((0..sh * blk).map(|p| ((p / blk) * sw) as u32));
+            .extend((0..sh as u32).flat_map(|r| std::iter::repeat_n(r * sw as u32, blk)));
         let guide = Guide {
             mask: &self.guide,
             cols: &self.guide_cols,
