@@ -205,6 +205,12 @@ pub struct Masker {
     model: Option<Model>,
     /// ln(s + DARK_OFFSET) for the brightness sum s in quarter steps, s = i / 4.
     log_lut: Vec<f32>,
+    /// Per channel sum S of a colour survey pixel of one and of four samples, the factor
+    /// `1 / (S / n + DARK_OFFSET)` of its chromaticities: the division once per sum.
+    survey_recip: [Vec<f32>; 2],
+    /// Per weighted channel sum S of a fine-mask pixel (four samples' worth), the factor
+    /// `1 / (S + 4 · DARK_OFFSET)` of its chromaticities.
+    fine_recip: Vec<f32>,
 }
 
 /// Entries of the brightness logarithm table: sums 0 ..= 765 in quarter steps.
@@ -242,6 +248,16 @@ impl Masker {
             log_lut: (0..LOG_STEPS)
                 .map(|i| libm::logf(i as f32 / 4.0 + DARK_OFFSET))
                 .collect(),
+            // The same f32 arithmetic as per pixel (sums of integers and quarters are exact).
+            survey_recip: [1usize, 4].map(|n| {
+                let norm = 1.0 / n as f32;
+                (0..=(n * 765) as u32)
+                    .map(|s| 1.0 / (s as f32 * norm + DARK_OFFSET))
+                    .collect()
+            }),
+            fine_recip: (0..=4 * 765u32)
+                .map(|s| 1.0 / (s as f32 + 4.0 * DARK_OFFSET))
+                .collect(),
         };
         masker.sum_tables = [1, 2].map(|n| masker.sum_table(n));
         Ok(masker)
@@ -275,27 +291,17 @@ impl Masker {
     }
 
     /// The features of the sums of four samples (channel sums `r`, `g`, `b`): the mean's
-    /// brightness in quarters is exactly the sum of the sums.
+    /// brightness in quarters is exactly the sum of the sums. `1 / (r + g + b + 4k)` comes
+    /// from [`Self::fine_recip`] (the float sum of the channels is exact).
     #[inline]
     fn colour_features4(&self, r: u32, g: u32, b: u32) -> [f32; 3] {
         let (rf, gf, bf) = (r as f32, g as f32, b as f32);
-        let k = 1.0 / (rf + gf + bf + 4.0 * DARK_OFFSET);
+        let s = ((r + g + b) as usize).min(self.fine_recip.len() - 1);
+        let k = self.fine_recip[s];
         [
             (rf - gf) * k,
             0.5 * (rf + gf - 2.0 * bf) * k,
             self.log_quarters(r + g + b),
-        ]
-    }
-
-    /// The features (a, b, l) of mean channel values r, g, b.
-    #[inline]
-    fn colour_features(&self, r: f32, g: f32, b: f32) -> [f32; 3] {
-        let s = r + g + b;
-        let k = 1.0 / (s + DARK_OFFSET);
-        [
-            (r - g) * k,
-            0.5 * (r + g - 2.0 * b) * k,
-            self.log_brightness(s),
         ]
     }
 
@@ -330,15 +336,20 @@ impl Masker {
                 1
             }
             FrameView::Rgb(v) => {
+                // As for grey frames: three bytes a pixel.
+                crate::localise::prefetch_frame(v.bytes());
                 self.survey_colour(v);
                 3
             }
-            FrameView::Yuv(v) if v.format().full_range => {
-                self.survey_colour(YuvIn::<true>(v));
-                3
-            }
             FrameView::Yuv(v) => {
-                self.survey_colour(YuvIn::<false>(v));
+                for plane in v.planes() {
+                    crate::localise::prefetch_frame(plane);
+                }
+                if v.format().full_range {
+                    self.survey_colour(YuvIn::<true>(v));
+                } else {
+                    self.survey_colour(YuvIn::<false>(v));
+                }
                 3
             }
         };
@@ -517,31 +528,64 @@ impl Masker {
     /// features a, b, l.
     fn survey_colour<V: ColourPixels>(&mut self, v: V) {
         let (w, h, b) = (self.width, self.height, self.block);
-        let (vw, vh) = v.size();
+        let vw = v.size().0;
         self.grey.clear();
         self.grey.resize(w * h, 0);
         self.feat.clear();
         self.feat.resize(3 * w * h, 0.0);
         let (offs, n) = self.taps();
-        let norm = 1.0 / (n * n) as f32;
+        // Clamped: a frame shorter than one block in a direction (1×1, 320×1) has one survey
+        // pixel there, whose taps would fall outside it.
+        self.cols.clear();
+        self.cols.extend((0..w).map(|x| {
+            [
+                (x * b + offs[0]).min(vw - 1) as u32,
+                (x * b + offs[1]).min(vw - 1) as u32,
+            ]
+        }));
+        if n == 1 {
+            self.survey_colour_taps::<V, 1>(v, offs);
+        } else {
+            self.survey_colour_taps::<V, 4>(v, offs);
+        }
+    }
+
+    /// [`Self::survey_colour`] for `N` (1 or 4) samples a survey pixel. The mean is the
+    /// channel sum over `N`, so the grey level (a sum of quarters, exact in f32, rounded) is
+    /// computed in integers, and the chromaticities' factor and `l` are per-sum lookups.
+    #[inline(always)]
+    fn survey_colour_taps<V: ColourPixels, const N: usize>(&mut self, v: V, offs: [usize; 2]) {
+        let (w, h, b) = (self.width, self.height, self.block);
+        let vh = v.size().1;
+        let norm = 1.0 / N as f32;
+        // floor(T / 256 / N + 0.5) of the integer T = 77 R + 150 G + 29 B.
+        let (round, shift) = if N == 1 { (128, 8) } else { (512, 10) };
+        let recip = &self.survey_recip[usize::from(N != 1)];
+        let log = &self.log_lut;
+        let quarters = 4 / N as u32;
         for sy in 0..h {
-            // Clamped: a frame shorter than one block in a direction (1×1, 320×1) has one
-            // survey pixel there, whose taps would fall outside it.
             let rows = [
                 (sy * b + offs[0]).min(vh - 1),
                 (sy * b + offs[1]).min(vh - 1),
             ];
-            for x in 0..w {
-                let mut taps = [(0, 0); 4];
-                for (k, t) in taps.iter_mut().enumerate().take(n * n) {
-                    *t = ((x * b + offs[k % n]).min(vw - 1), rows[k / n]);
-                }
-                let sum = v.rgb_sum(&taps[..n * n]);
-                let [r, g, bl] = sum.map(|c| c as f32 * norm);
-                let i = sy * w + x;
-                self.grey[i] = ((77.0 * r + 150.0 * g + 29.0 * bl) / 256.0 + 0.5) as u8;
-                let f = self.colour_features(r, g, bl);
-                self.feat[3 * i..3 * i + 3].copy_from_slice(&f);
+            let grey = &mut self.grey[sy * w..(sy + 1) * w];
+            let feat = &mut self.feat[3 * sy * w..3 * (sy + 1) * w];
+            for ((g, f), &[c0, c1]) in grey
+                .iter_mut()
+                .zip(feat.chunks_exact_mut(3))
+                .zip(&self.cols)
+            {
+                let taps: [(usize, usize); N] = std::array::from_fn(|k| {
+                    (if k % 2 == 0 { c0 } else { c1 } as usize, rows[k / 2])
+                });
+                let [rs, gs, bs] = v.rgb_sum(&taps);
+                let s = rs + gs + bs;
+                *g = ((77 * rs + 150 * gs + 29 * bs + round) >> shift) as u8;
+                let [r, gr, bl] = [rs, gs, bs].map(|c| c as f32 * norm);
+                let k = recip[(s as usize).min(recip.len() - 1)];
+                f[0] = (r - gr) * k;
+                f[1] = 0.5 * (r + gr - 2.0 * bl) * k;
+                f[2] = log[((s * quarters) as usize).min(LOG_STEPS - 1)];
             }
         }
     }
@@ -693,20 +737,6 @@ impl Masker {
         let (fx, fy) = (fixed(-sin * step), fixed(cos * step));
         let four = [(-1i64, -1i64), (1, -1), (-1, 1), (1, 1)]
             .map(|(du, dv)| ((du * ex + dv * fx) / 4, (du * ey + dv * fy) / 4));
-        // A pixel covering little more than one frame pixel reads one sample, weighted as
-        // four; a larger footprint is averaged over four.
-        let (taps, weight): (&[(i64, i64)], u32) = if step <= 1.5 {
-            (&[(0, 0)], 4)
-        } else {
-            (&four, 1)
-        };
-        let (maxx, maxy) = (w as i64 - 1, h as i64 - 1);
-        let at = |x: i64, y: i64| {
-            (
-                (y >> 16).clamp(0, maxy) as usize,
-                (x >> 16).clamp(0, maxx) as usize,
-            )
-        };
         let start = |i: usize| {
             let (u0, v0) = (0.5 * step - half, (i as f32 + 0.5) * step - half);
             (
@@ -721,12 +751,13 @@ impl Masker {
         // Survey column and row (as its first pixel's index) of every frame column and row
         // the survey covers: frame pixel p lies in survey pixel p / blk; positions beyond
         // are clamped to the covered range, which clamps their survey pixel alike.
+        // Each survey index repeated `blk` times: no division per frame column and row.
         self.guide_cols.clear();
         self.guide_cols
-            .extend((0..sw * blk).map(|p| (p / blk) as u32));
+            .extend((0..sw as u32).flat_map(|c| std::iter::repeat_n(c, blk)));
         self.guide_rows.clear();
         self.guide_rows
-            .extend((0..sh * blk).map(|p| ((p / blk) * sw) as u32));
+            .extend((0..sh as u32).flat_map(|r| std::iter::repeat_n(r * sw as u32, blk)));
         let guide = Guide {
             mask: &self.guide,
             cols: &self.guide_cols,
@@ -736,14 +767,15 @@ impl Masker {
             let f = self.colour_features4(r, g, b);
             u8::from(!(gate && not_skin(&f)) && m.distance3_sq(f) > t2)
         };
+        // A pixel covering little more than one frame pixel reads one sample, weighted as
+        // four; a larger footprint is averaged over four.
         let scan = FineScan {
             size,
             last_row,
             step: (ex, ey),
-            taps,
-            weight,
+            one_tap: step <= 1.5,
+            four,
         };
-        let maybe = |x: i64, y: i64| guide.allows(x, y);
         match frame {
             FrameView::Grey(f) => {
                 // A pixel's class is a function of its weighted sum of samples (at most
@@ -761,11 +793,11 @@ impl Masker {
                     }
                 }
             }
-            FrameView::Rgb(f) => scan.colour(f, out, start, maybe, at, classify),
+            FrameView::Rgb(f) => scan.colour(f, out, &start, &guide, &classify),
             FrameView::Yuv(f) if f.format().full_range => {
-                scan.colour(YuvIn::<true>(f), out, start, maybe, at, classify)
+                scan.colour(YuvIn::<true>(f), out, &start, &guide, &classify)
             }
-            FrameView::Yuv(f) => scan.colour(YuvIn::<false>(f), out, start, maybe, at, classify),
+            FrameView::Yuv(f) => scan.colour(YuvIn::<false>(f), out, &start, &guide, &classify),
         }
         let area = self.comps.keep_largest(out, size, size);
         let area = if area > 0 {
@@ -858,16 +890,17 @@ impl Masker {
 
 /// The geometry of one fine-mask scan: `size` × `size` output pixels, rows below
 /// `last_row` left background, `step` the fixed-point frame offset of one pixel to the right,
-/// and the taps (fixed-point offsets around a pixel's centre) with their weight.
-struct FineScan<'t> {
+/// and the taps: one weighted as four (`one_tap`), or `four` (fixed-point offsets around a
+/// pixel's centre).
+struct FineScan {
     size: usize,
     last_row: usize,
     step: (i64, i64),
-    taps: &'t [(i64, i64)],
-    weight: u32,
+    one_tap: bool,
+    four: [(i64, i64); 4],
 }
 
-impl FineScan<'_> {
+impl FineScan {
     /// Classifies the pixels of a colour frame from the weighted channel sums of their taps:
     /// one generic body for interleaved RGB and planar YUV, so both classify alike.
     #[inline(always)]
@@ -875,25 +908,51 @@ impl FineScan<'_> {
         &self,
         v: V,
         out: &mut [u8],
-        start: impl Fn(usize) -> (i64, i64),
-        maybe: impl Fn(i64, i64) -> bool,
-        at: impl Fn(i64, i64) -> (usize, usize),
-        classify: impl Fn(u32, u32, u32) -> u8,
+        start: &impl Fn(usize) -> (i64, i64),
+        guide: &Guide<'_>,
+        classify: &impl Fn(u32, u32, u32) -> u8,
+    ) {
+        if self.one_tap {
+            self.colour_taps(v, [(0, 0)], 4, out, start, guide, classify);
+        } else {
+            self.colour_taps(v, self.four, 1, out, start, guide, classify);
+        }
+    }
+
+    /// [`Self::colour`] for `N` taps of weight `weight` (nearest pixel each, the frame's
+    /// edge repeated outside), compiled per tap count.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn colour_taps<V: ColourPixels, const N: usize>(
+        &self,
+        v: V,
+        taps: [(i64, i64); N],
+        weight: u32,
+        out: &mut [u8],
+        start: &impl Fn(usize) -> (i64, i64),
+        guide: &Guide<'_>,
+        classify: &impl Fn(u32, u32, u32) -> u8,
     ) {
         let (ex, ey) = self.step;
-        let size = self.size;
-        for i in 0..self.last_row {
+        let (w, h) = v.size();
+        let (maxx, maxy) = (w as i64 - 1, h as i64 - 1);
+        for (i, row) in out
+            .chunks_exact_mut(self.size)
+            .enumerate()
+            .take(self.last_row)
+        {
             let (mut x, mut y) = start(i);
-            for o in &mut out[i * size..(i + 1) * size] {
-                if maybe(x, y) {
-                    let mut at_taps = [(0, 0); 4];
-                    for (t, &(dx, dy)) in at_taps.iter_mut().zip(self.taps) {
-                        let (py, px) = at(x + dx, y + dy);
-                        *t = (px, py);
-                    }
-                    let [r, g, b] = v.rgb_sum(&at_taps[..self.taps.len()]);
-                    let w = self.weight;
-                    *o = classify(r * w, g * w, b * w);
+            for o in row {
+                if guide.allows(x, y) {
+                    let at: [(usize, usize); N] = std::array::from_fn(|k| {
+                        let (dx, dy) = taps[k];
+                        (
+                            ((x + dx) >> 16).clamp(0, maxx) as usize,
+                            ((y + dy) >> 16).clamp(0, maxy) as usize,
+                        )
+                    });
+                    let [r, g, b] = v.rgb_sum(&at);
+                    *o = classify(r * weight, g * weight, b * weight);
                 }
                 x += ex;
                 y += ey;
