@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use camera::{Frame, FrameSource};
 use copycat_eval::{SyntheticConfig, SyntheticSource};
-use estimator::{FrameEstimate, Summary};
+use estimator::Summary;
 use hand_db::Database;
 use motor_bus::control::BusStats;
 use motor_bus::{Controller, HandEstimate, RobotHand, SimBus};
@@ -60,19 +60,6 @@ fn bus_errors(s: &BusStats) -> u64 {
         + s.io_errors
         + s.dropped_commands
         + s.protocol_errors
-}
-
-/// The estimate as the robot takes it (the same rule as copycat-app's `link::to_robot`: a
-/// frame without a hand is a lost hand; the match quality gates the robot).
-fn to_robot(e: &FrameEstimate) -> HandEstimate {
-    if !e.state.has_hand() {
-        return HandEstimate::lost();
-    }
-    HandEstimate {
-        angles_deg: e.angles,
-        confidence: e.match_quality,
-        tracking: motor_bus::TrackingState::Tracking,
-    }
 }
 
 /// Runs the soak.
@@ -181,7 +168,7 @@ pub fn run(args: &Args) -> Result<()> {
             break;
         }
         let r = estimator.estimate(frame.view()?)?;
-        let hand = to_robot(&r);
+        let hand = copycat_eval::to_robot(&r);
         if hand.tracking == motor_bus::TrackingState::Lost {
             lost += 1;
             win_lost += 1;

@@ -398,10 +398,7 @@ pub fn planes_to_rgb(
         subsampling,
         full_range,
     };
-    let mut rgb = Vec::new();
-    YuvView::new(planes, width, height, format)?.to_rgb(&mut rgb);
-    out[..3 * n].copy_from_slice(&rgb);
-    Ok(())
+    YuvView::new(planes, width, height, format)?.to_rgb_slice(out)
 }
 
 impl<R: BufRead> FrameSource for Y4mReader<R> {

@@ -83,7 +83,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             .angles;
         let r = estimator.estimate(frame.view()?)?;
         latencies.push(r.times.total_us());
-        let hand = link::to_robot(&r);
+        let hand = copycat_eval::to_robot(&r);
         for (est, tru) in hand.angles_deg.iter().zip(&truth).take(FINGER_JOINTS) {
             let e = f64::from((est - tru).abs());
             abs_err_sum += e;

@@ -465,7 +465,7 @@ fn drive<B: CanBus + Send + 'static>(
             .estimator
             .estimate(frame.view()?)
             .with_context(|| format!("estimating frame {n}"))?;
-        let hand = link::to_robot(&estimate);
+        let hand = copycat_eval::to_robot(&estimate);
         if !drive.feed(&hand)? {
             break Ending::Interrupted;
         }

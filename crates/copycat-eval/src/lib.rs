@@ -6,6 +6,7 @@ pub mod mask_check;
 pub mod metrics;
 pub mod overlay;
 pub mod plot;
+pub mod robot;
 pub mod sign_digits;
 pub mod synthetic;
 
@@ -20,6 +21,7 @@ use som_index::{EntryId, SearchScratch};
 use tracker::{Blender, TrackerConfig, payload_far};
 
 pub use metrics::{ErrorAccumulator, EstimatorStats, FINGER_JOINTS, JointStats, Mae, Pooled};
+pub use robot::to_robot;
 pub use synthetic::{SyntheticConfig, SyntheticSource, Truth};
 
 /// The joints of the paper's Fig. 9: thumb IP, middle–ring abduction, middle PIP.

@@ -240,7 +240,7 @@ impl Overlay {
                     }
                 }
             }
-            draw_square(&mut out, &pl.square, SQUARE);
+            draw_square(&mut out, &pl.square, 1.0, SQUARE);
         }
         // Labels on dark bands, so they read on any background.
         let width = out.width();
@@ -305,13 +305,14 @@ fn frame_rgb(frame: &Frame) -> RgbImage {
     }
 }
 
-fn draw_square(img: &mut RgbImage, sq: &hlac::TurnedSquare, colour: Rgb<u8>) {
+/// The turned square's outline, its frame coordinates scaled by `k`.
+fn draw_square(img: &mut RgbImage, sq: &hlac::TurnedSquare, k: f32, colour: Rgb<u8>) {
     let (s, c) = (libm::sinf(sq.angle), libm::cosf(sq.angle));
     let half = sq.side / 2.0;
     let corner = |u: f32, v: f32| {
         (
-            (sq.cx + c * u - s * v).round() as i64,
-            (sq.cy + s * u + c * v).round() as i64,
+            ((sq.cx + c * u - s * v) * k).round() as i64,
+            ((sq.cy + s * u + c * v) * k).round() as i64,
         )
     };
     let corners = [
@@ -369,19 +370,7 @@ fn draw_placement(img: &mut RgbImage, pl: &Placement, k: f32) {
         let (px, py) = (-uy * 2.0 * p.radius, ux * 2.0 * p.radius);
         draw::line(img, at((bx - px, by - py)), at((bx + px, by + py)), RED);
     }
-    let sq = pl.square;
-    let (s, c) = (libm::sinf(sq.angle), libm::cosf(sq.angle));
-    let half = sq.side / 2.0;
-    let corner = |u: f32, v: f32| at((sq.cx + c * u - s * v, sq.cy + s * u + c * v));
-    let corners = [
-        corner(-half, -half),
-        corner(half, -half),
-        corner(half, half),
-        corner(-half, half),
-    ];
-    for i in 0..4 {
-        draw::line(img, corners[i], corners[(i + 1) % 4], CYAN);
-    }
+    draw_square(img, &pl.square, k, CYAN);
     // The axis ahead of the palm, toward the fingers.
     let tip = (
         p.centre.0 + ux * p.radius * 2.0,

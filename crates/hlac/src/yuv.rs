@@ -235,20 +235,14 @@ impl<'a> YuvView<'a> {
     /// The RGB of an in-frame pixel (panics outside, like slice indexing).
     #[inline(always)]
     pub(crate) fn rgb(&self, x: usize, y: usize) -> [u8; 3] {
-        if self.format.full_range {
-            self.rgb_in::<true>(x, y)
-        } else {
-            self.rgb_in::<false>(x, y)
-        }
-    }
-
-    /// [`Self::rgb`] for a range known at compile time (the mask's loops are compiled once
-    /// per range, so no tap tests it).
-    #[inline(always)]
-    pub(crate) fn rgb_in<const FULL: bool>(&self, x: usize, y: usize) -> [u8; 3] {
         let luma = self.y[y * self.width + x];
         let c = (y >> self.shift.1) * self.chroma_width + (x >> self.shift.0);
-        convert::<FULL>(luma, self.u[c], self.v[c])
+        let (u, v) = (self.u[c], self.v[c]);
+        if self.format.full_range {
+            convert::<true>(luma, u, v)
+        } else {
+            convert::<false>(luma, u, v)
+        }
     }
 
     /// The channel sums of the pixels at `taps` (in frame), converted from the sums of
@@ -269,6 +263,25 @@ impl<'a> YuvView<'a> {
     /// Pixel for pixel what [`Self::get`] reads.
     pub fn to_rgb(&self, out: &mut Vec<u8>) {
         out.resize(3 * self.width * self.height, 0);
+        self.convert_rgb(out);
+    }
+
+    /// [`Self::to_rgb`] into a caller's buffer of at least `3 · width · height` bytes
+    /// (shorter is an error).
+    pub fn to_rgb_slice(&self, out: &mut [u8]) -> Result<(), HlacError> {
+        let n = 3 * self.width * self.height;
+        if out.len() < n {
+            return Err(HlacError::OutputLength {
+                expected: n,
+                got: out.len(),
+            });
+        }
+        self.convert_rgb(&mut out[..n]);
+        Ok(())
+    }
+
+    /// The conversion into exactly `3 · width · height` bytes, AVX2 where the CPU has it.
+    fn convert_rgb(&self, out: &mut [u8]) {
         #[cfg(target_arch = "x86_64")]
         if crate::kernel::avx2_supported() {
             // SAFETY: the CPU has AVX2 (the workspace's one run-time check).
