@@ -27,8 +27,8 @@ pub use net::{
     train_net,
 };
 pub use sampling::{
-    EntryLook, EntryRenderer, MAX_INDIVIDUALS, MAX_JITTER_DEG, Sampling, entry_look, entry_pose,
-    individual_shape, mix_seed,
+    EntryLook, EntryRenderer, MAX_INDIVIDUALS, MAX_JITTER_DEG, NET_WIDE_TURNS, Sampling,
+    entry_look, entry_pose, individual_shape, mix_seed,
 };
 pub use spec::{ContourSpec, LocaliseSpec, PipelineSpec};
 /// The default [`BuildConfig::sample`]: up to this many entries the index is self-organised

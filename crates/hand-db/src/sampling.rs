@@ -50,7 +50,20 @@ pub struct Sampling {
     /// had none: it defaults to 0 there.
     #[serde(default)]
     pub photo_look: f32,
+    /// Share of the photo-like entries whose view is turned beyond ±30° about the forearm
+    /// (`Appearance::photo_like_turned`: 30–80° either way, up to nearly side-on). The
+    /// default database has none (0); the network's training images have
+    /// [`NET_WIDE_TURNS`]. Files written before this field existed had none: it defaults
+    /// to 0 there.
+    #[serde(default)]
+    pub wide_turns: f32,
 }
+
+/// [`Sampling::wide_turns`] of the network's training images (`cargo xtask learn`): the
+/// network, trained with augmentation, learns what a turned hand looks like, while the
+/// nearest-neighbour search over HLAC features finds more look-alikes the more views the
+/// database spreads its entries over (docs/real-photos.md, "What each step bought").
+pub const NET_WIDE_TURNS: f32 = 0.4;
 
 impl Default for Sampling {
     fn default() -> Self {
@@ -62,6 +75,7 @@ impl Default for Sampling {
             varied_look: 1.0,
             varied_geometry: false,
             photo_look: 0.5,
+            wide_turns: 0.0,
         }
     }
 }
@@ -110,6 +124,9 @@ impl Sampling {
         }
         if !(0.0..=1.0).contains(&self.photo_look) {
             return bad("photo_look must lie in [0, 1]".into());
+        }
+        if !(0.0..=1.0).contains(&self.wide_turns) {
+            return bad("wide_turns must lie in [0, 1]".into());
         }
         Ok(())
     }
@@ -181,7 +198,11 @@ pub fn entry_look(seed: u64, index: u64, sampling: &Sampling) -> EntryLook {
     // Drawn only when the fraction is set, so databases without photos keep their looks.
     if sampling.photo_look > 0.0 && rng.random::<f32>() < sampling.photo_look {
         return EntryLook {
-            look: Appearance::photo_like(mix_seed(seed, TAG_PHOTO, 0), index),
+            look: Appearance::photo_like_turned(
+                mix_seed(seed, TAG_PHOTO, 0),
+                index,
+                sampling.wide_turns,
+            ),
             photo: true,
         };
     }

@@ -257,11 +257,48 @@ fn entry_looks_are_deterministic_varied_and_old_headers_mean_plain() {
     obj.remove("varied_look");
     obj.remove("varied_geometry");
     obj.remove("photo_look");
+    obj.remove("wide_turns");
     let old: Sampling = serde_json::from_value(json).unwrap();
     assert_eq!(
-        (old.varied_look, old.varied_geometry, old.photo_look),
-        (0.0, false, 0.0)
+        (
+            old.varied_look,
+            old.varied_geometry,
+            old.photo_look,
+            old.wide_turns
+        ),
+        (0.0, false, 0.0, 0.0)
     );
+    // Wide turns: only the photo-like entries' turn changes, beyond ±30° for a share.
+    let wide = Sampling {
+        wide_turns: 0.5,
+        ..default.clone()
+    };
+    let mut widened = 0;
+    for &i in &photos {
+        let (a, b) = (
+            entry_look(1, i, &default).look,
+            entry_look(1, i, &wide).look,
+        );
+        assert!(a.turn_deg.abs() <= 30.0, "{}", a.turn_deg);
+        assert!(b.turn_deg.abs() <= 80.0, "{}", b.turn_deg);
+        assert_eq!(
+            Appearance {
+                turn_deg: a.turn_deg,
+                ..b
+            },
+            a
+        );
+        widened += (b.turn_deg.abs() > 30.0) as usize;
+    }
+    let share = widened as f32 / photos.len() as f32;
+    assert!(
+        (0.35..0.65).contains(&share),
+        "{widened} of {} widened",
+        photos.len()
+    );
+    let mut c = small_config(10, 1);
+    c.sampling.wide_turns = 1.5;
+    assert!(matches!(hand_db::build(&c), Err(DbError::Config(_))));
     // Out-of-range fractions are refused by the build.
     let mut c = small_config(10, 1);
     c.sampling.varied_look = 1.5;

@@ -312,6 +312,16 @@ impl Appearance {
     /// Nothing guarantees contrast: a dark hand before a dark cloth is drawn as often as
     /// real life shows one.
     pub fn photo_like(seed: u64, index: u64) -> Appearance {
+        Self::photo_like_turned(seed, index, 0.0)
+    }
+
+    /// [`Appearance::photo_like`], with a `wide` share (in [0, 1], clamped) of the views
+    /// turned beyond ±30° about the forearm: 30–[`WIDE_TURN_DEG`]° either way, up to nearly
+    /// side-on, as people turn a hand they show to a camera. The rest keep the ±30° draw
+    /// (`wide` 0 gives [`Appearance::photo_like`] exactly). A turned hand's palm looks
+    /// narrower, so its fingers look longer against the palm radius that sets the working
+    /// image's scale.
+    pub fn photo_like_turned(seed: u64, index: u64, wide: f32) -> Appearance {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7068_6f74_6f6c_696b);
         rng.set_stream(index);
         let mut u = |lo: f32, hi: f32| lo + (hi - lo) * rng.random::<f32>();
@@ -362,7 +372,7 @@ impl Appearance {
         rng2.set_stream(index);
         let background_rgb = kind.sample(&mut rng2);
         let noise_seed = rng2.random::<u64>();
-        let turn_deg = -30.0 + 60.0 * rng2.random::<f32>();
+        let turn_deg = photo_turn_deg(rng2.random::<f32>(), wide);
         let tilt_deg = -12.0 + 24.0 * rng2.random::<f32>();
         let wrap = 0.2 + 0.4 * rng2.random::<f32>();
         let mut look = Appearance {
@@ -438,6 +448,29 @@ impl Appearance {
     /// grazes), for checking that hand and background stay separable.
     pub fn darkest_skin(&self) -> f32 {
         self.skin * self.light_intensity * self.ambient
+    }
+}
+
+/// Photo-like views are turned up to this about the forearm (uniformly in ±this), except
+/// the wide share of [`Appearance::photo_like_turned`].
+pub const NEAR_TURN_DEG: f32 = 30.0;
+/// The widest turn of a photo-like view: nearly side-on, the fingers still apart.
+pub const WIDE_TURN_DEG: f32 = 80.0;
+
+/// The turn about the forearm of a photo-like view, from one uniform draw `u` in [0, 1):
+/// a `wide` share turned [`NEAR_TURN_DEG`]–[`WIDE_TURN_DEG`] either way, the rest within
+/// ±[`NEAR_TURN_DEG`] (for `wide` 0 the very expression of the original ±30° draw, so
+/// renders and their hashes stay as they were).
+pub fn photo_turn_deg(u: f32, wide: f32) -> f32 {
+    let near = 1.0 - wide.clamp(0.0, 1.0);
+    if u < near || near >= 1.0 {
+        -NEAR_TURN_DEG + 2.0 * NEAR_TURN_DEG * (u / near)
+    } else {
+        // The rest of the draw, spread over [0, 2): its half gives the side, its fraction
+        // the size.
+        let v = 2.0 * (u - near) / (1.0 - near);
+        let side = if v < 1.0 { -1.0 } else { 1.0 };
+        side * (NEAR_TURN_DEG + (WIDE_TURN_DEG - NEAR_TURN_DEG) * v.fract())
     }
 }
 

@@ -588,6 +588,59 @@ fn photo_like_looks_stay_within_their_documented_ranges() {
 }
 
 #[test]
+fn wide_turned_photo_looks_turn_their_share_up_to_side_on_and_change_nothing_else() {
+    use hand_render::{NEAR_TURN_DEG, WIDE_TURN_DEG, photo_turn_deg};
+    // No wide share: the original ±30° draw, bit for bit.
+    for k in 0..=1000 {
+        let u = k as f32 / 1000.0 * 0.999_999;
+        assert_eq!(photo_turn_deg(u, 0.0), -30.0 + 60.0 * u);
+    }
+    for i in 0..50 {
+        assert_eq!(
+            Appearance::photo_like_turned(9, i, 0.0),
+            Appearance::photo_like(9, i)
+        );
+    }
+    let n = 2000;
+    let (mut wide, mut left) = (0, 0);
+    for i in 0..n {
+        let (a, b) = (
+            Appearance::photo_like(9, i),
+            Appearance::photo_like_turned(9, i, 0.4),
+        );
+        // Only the turn differs.
+        assert_eq!(
+            Appearance {
+                turn_deg: a.turn_deg,
+                ..b
+            },
+            a
+        );
+        assert!(b.turn_deg.abs() <= WIDE_TURN_DEG, "{}", b.turn_deg);
+        if b.turn_deg.abs() > NEAR_TURN_DEG {
+            wide += 1;
+            left += (b.turn_deg < 0.0) as usize;
+        }
+    }
+    assert!(
+        (wide as f32 / n as f32 - 0.4).abs() < 0.04,
+        "{wide} of {n} wide"
+    );
+    assert!(
+        (left as f32 / wide as f32 - 0.5).abs() < 0.06,
+        "{left} of {wide} left"
+    );
+    // The draw is monotonic within each part and covers both ends; shares clamp.
+    assert_eq!(photo_turn_deg(0.0, 0.4), -NEAR_TURN_DEG);
+    assert_eq!(photo_turn_deg(0.6, 0.4), -NEAR_TURN_DEG);
+    assert!((photo_turn_deg(0.799_99, 0.4) + WIDE_TURN_DEG).abs() < 0.01);
+    assert!((photo_turn_deg(0.999_99, 0.4) - WIDE_TURN_DEG).abs() < 0.01);
+    assert_eq!(photo_turn_deg(0.3, -1.0), photo_turn_deg(0.3, 0.0));
+    let all_wide = photo_turn_deg(0.3, 2.0);
+    assert!(all_wide.abs() >= NEAR_TURN_DEG && all_wide.abs() <= WIDE_TURN_DEG);
+}
+
+#[test]
 fn photo_framing_gives_hands_as_tall_as_in_small_photographs() {
     let r = photo();
     let sk = forward_kinematics(&pose("paper"), &HandShape::default());
