@@ -116,6 +116,11 @@ pub struct EvalArgs {
     /// typical one (0: never); the default is the tracker's.
     #[arg(long, value_name = "RATIO")]
     pub probe_suspect: Option<f32>,
+    /// How far (RMS, degrees) a candidate's angles may lie from the direct estimate before
+    /// the blend drops it (the tracker's `guide_rms`; 0: off); the default is the
+    /// tracker's.
+    #[arg(long, value_name = "DEGREES")]
+    pub guide: Option<f32>,
 }
 
 /// How `copycat estimate` writes its rows.
@@ -177,6 +182,10 @@ pub struct SignDigitsArgs {
     /// the tracker's).
     #[arg(long)]
     pub direct_weight: Option<f32>,
+    /// How far (RMS, degrees) a candidate's angles may lie from the direct estimate before
+    /// the blend drops it (the tracker's `guide_rms`; 0: off; default the tracker's).
+    #[arg(long, value_name = "DEGREES")]
+    pub guide: Option<f32>,
     /// The photos: folders 0..9 (the digit) of images, or images named `digitN-...`.
     #[arg(required_unless_present = "synthetic")]
     pub dir: Option<PathBuf>,
@@ -304,6 +313,9 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     }
     if let Some(r) = args.probe_suspect {
         opts.tracker.probe_suspect = r;
+    }
+    if let Some(g) = args.guide {
+        opts.tracker.guide_rms = g;
     }
     if !opts.db.exists() {
         anyhow::bail!(

@@ -296,6 +296,9 @@ pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
         if let Some(w) = args.direct_weight {
             tracker.direct_weight = w;
         }
+        if let Some(g) = args.guide {
+            tracker.guide_rms = g;
+        }
         let score = sign_digits::synthetic_digits(&db, n, args.synthetic_seed, tracker)?;
         print!("{}", score.report());
         return Ok(());
@@ -313,6 +316,9 @@ pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
     let mut tracker = TrackerConfig::default();
     if let Some(w) = args.direct_weight {
         tracker.direct_weight = w;
+    }
+    if let Some(g) = args.guide {
+        tracker.guide_rms = g;
     }
     let mut batch = Batch::new(db, args.overlay.as_deref(), args.sheet.is_some(), tracker)?;
     let mut csv = Vec::new();

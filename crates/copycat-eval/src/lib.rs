@@ -310,7 +310,8 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
     let mut acc_e = ErrorAccumulator::new();
     let mut acc_b = ErrorAccumulator::new();
     let mut blender = Blender::new(opts.tracker.blend, opts.tracker.smoothing)?
-        .with_direct_weight(opts.tracker.direct_weight)?;
+        .with_direct_weight(opts.tracker.direct_weight)?
+        .with_guide(opts.tracker.guide_rms)?;
     let mut previous_winner: Option<EntryId> = None;
     let mut diff_b_sq = 0f64;
     let mut acc_o = ErrorAccumulator::new();

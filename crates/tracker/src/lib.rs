@@ -58,6 +58,22 @@ pub struct TrackerConfig {
     /// interpolates), so their mean beats either (docs/accuracy.md). 0 ignores it.
     #[serde(default = "default_direct_weight")]
     pub direct_weight: f32,
+    /// With a direct estimate, the candidates the blend takes are chosen, and weighted, by
+    /// their feature distance and by how far their payload lies from the direct estimate:
+    /// a candidate's weight `1/distance` is multiplied by `exp(−m / (2 · guide_rms²))`,
+    /// where `m` is the mean squared difference of its payload from the direct estimate
+    /// (per component), and the `blend` heaviest of all candidates are blended. Look-alike
+    /// entries whose features match but whose angles disagree with the direct estimate
+    /// (one finger flexed instead of extended) then drop out. 0 turns it off (the `blend`
+    /// nearest, weighted by distance alone). Default 10 (the payload's units, degrees:
+    /// docs/accuracy.md).
+    #[serde(default = "default_guide_rms")]
+    pub guide_rms: f32,
+}
+
+/// [`TrackerConfig::guide_rms`]'s default.
+fn default_guide_rms() -> f32 {
+    10.0
 }
 
 /// [`TrackerConfig::direct_weight`]'s default.
@@ -93,6 +109,7 @@ impl Default for TrackerConfig {
             probe_suspect: 0.0,
             smoothing: default_smoothing(),
             direct_weight: default_direct_weight(),
+            guide_rms: default_guide_rms(),
         }
     }
 }
@@ -204,7 +221,8 @@ impl Tracker {
             ));
         }
         let blender = Blender::new(config.blend, config.smoothing)?
-            .with_direct_weight(config.direct_weight)?;
+            .with_direct_weight(config.direct_weight)?
+            .with_guide(config.guide_rms)?;
         let kept = Vec::with_capacity(2 * config.candidates);
         Ok(Self {
             config,
@@ -439,8 +457,11 @@ pub struct Blender {
     blend: usize,
     smoothing: f32,
     direct_weight: f32,
+    guide_rms: f32,
     blended: Vec<f32>,
     output: Vec<f32>,
+    /// (weight, hit) of the guided blend's candidates.
+    weighted: Vec<(f32, usize)>,
 }
 
 impl Blender {
@@ -457,8 +478,10 @@ impl Blender {
             blend,
             smoothing,
             direct_weight: 0.0,
+            guide_rms: 0.0,
             blended: Vec::new(),
             output: Vec::new(),
+            weighted: Vec::new(),
         })
     }
 
@@ -474,6 +497,18 @@ impl Blender {
         Ok(self)
     }
 
+    /// Sets [`TrackerConfig::guide_rms`] (finite, ≥ 0; 0, the default here, turns the
+    /// guidance off).
+    pub fn with_guide(mut self, rms: f32) -> Result<Self, TrackerError> {
+        if !(rms.is_finite() && rms >= 0.0) {
+            return Err(TrackerError::Config(
+                "guide_rms must be finite and >= 0".into(),
+            ));
+        }
+        self.guide_rms = rms;
+        Ok(self)
+    }
+
     /// Takes one frame's hits (sorted, best first; distances ≥ 0). `restart` drops the
     /// history (a first frame, a re-acquisition), so a jump is followed at once. `direct`, a
     /// direct estimate of the frame's payload, is mixed into the blend with the direct weight
@@ -486,11 +521,41 @@ impl Blender {
         let dim = index.payload_dim();
         // Sized once (the first frame): no allocation afterwards.
         self.blended.resize(dim, 0.0);
+        let direct = direct.filter(|d| d.len() == dim);
         let n = self.blend.min(hits.len());
-        if n <= 1 {
+        let floor = 1e-6 * (1.0 + first.distance);
+        if let Some(d) = direct.filter(|_| self.guide_rms > 0.0) {
+            // Guided: every hit weighted by its distance and its agreement with `d`.
+            let scale = -0.5 / (self.guide_rms * self.guide_rms * dim.max(1) as f32);
+            self.weighted.clear();
+            for (i, h) in hits.iter().enumerate() {
+                let m: f32 = index
+                    .payload(h.entry)
+                    .iter()
+                    .zip(d)
+                    .map(|(p, q)| (p - q) * (p - q))
+                    .sum();
+                // In logarithms, so far-off candidates compare instead of all underflowing.
+                self.weighted
+                    .push((scale * m - h.distance.max(floor).ln(), i));
+            }
+            // Heaviest first; ties (and NaN, which cannot arise from finite inputs) by rank.
+            self.weighted
+                .sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            let top = self.weighted[0].0;
+            self.blended.iter_mut().for_each(|v| *v = 0.0);
+            let mut total = 0.0f32;
+            for &(lw, i) in &self.weighted[..n.max(1)] {
+                let w = (lw - top).exp();
+                total += w;
+                for (o, p) in self.blended.iter_mut().zip(index.payload(hits[i].entry)) {
+                    *o += w * p;
+                }
+            }
+            self.blended.iter_mut().for_each(|v| *v /= total);
+        } else if n <= 1 {
             self.blended.copy_from_slice(index.payload(first.entry));
         } else {
-            let floor = 1e-6 * (1.0 + first.distance);
             self.blended.iter_mut().for_each(|v| *v = 0.0);
             let mut total = 0.0f32;
             for h in &hits[..n] {
@@ -503,7 +568,6 @@ impl Blender {
             self.blended.iter_mut().for_each(|v| *v /= total);
         }
         if let Some(d) = direct
-            && d.len() == dim
             && self.direct_weight > 0.0
         {
             let w = self.direct_weight;

@@ -387,8 +387,11 @@ fn blender_weights_by_inverse_distance_smooths_and_restarts() {
 fn a_direct_estimate_is_mixed_in_with_its_weight_and_checked() {
     let index = toy_index();
     let mut f = [0f32; DIM];
+    // Without the guide the direct estimate only mixes into the output (the guide's own
+    // test is below).
     let plain = TrackerConfig {
         smoothing: 1.0,
+        guide_rms: 0.0,
         ..TrackerConfig::default()
     };
     let dim = index.payload_dim();
@@ -424,5 +427,90 @@ fn a_direct_estimate_is_mixed_in_with_its_weight_and_checked() {
             ..TrackerConfig::default()
         };
         assert!(Tracker::new(cfg).is_err(), "direct_weight {bad}");
+    }
+}
+
+#[test]
+fn the_guide_prefers_candidates_that_agree_with_the_direct_estimate() {
+    let index = toy_index();
+    let hit = |entry: u32, distance: f32| som_index::Hit {
+        entry,
+        distance,
+        class: 0,
+    };
+    // Entry 3 matches the features best, entry 700 agrees with the direct estimate.
+    let (p, q) = (index.payload(3).to_vec(), index.payload(700).to_vec());
+    let hits = [hit(3, 1.0), hit(700, 2.0)];
+    let out = |guide: f32, blend: usize, direct: &[f32]| {
+        let mut b = Blender::new(blend, 1.0).unwrap().with_guide(guide).unwrap();
+        b.update(&index, &hits, true, Some(direct));
+        b.output().to_vec()
+    };
+    // Unguided, one candidate: the nearest. Guided: the one whose payload is the estimate.
+    assert_eq!(out(0.0, 1, &q), p);
+    assert_eq!(out(5.0, 1, &q), q);
+    // An estimate halfway between them leaves the feature distance to decide.
+    let mid: Vec<f32> = p.iter().zip(&q).map(|(a, b)| 0.5 * (a + b)).collect();
+    assert_eq!(out(5.0, 1, &mid), p);
+    // Two candidates: weights 1/distance times exp(−m / (2 σ²)), m the mean squared
+    // difference from the estimate (0 for entry 700).
+    let sigma = 40.0f32;
+    let m: f32 = p
+        .iter()
+        .zip(&q)
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum::<f32>()
+        / p.len() as f32;
+    let (wp, wq) = ((-m / (2.0 * sigma * sigma)).exp(), 0.5);
+    for ((o, a), b) in out(sigma, 2, &q).iter().zip(&p).zip(&q) {
+        let want = (wp * a + wq * b) / (wp + wq);
+        assert!((o - want).abs() < 1e-3, "{o} vs {want}");
+    }
+    // A very wide guide weighs by distance alone, as the unguided blend does.
+    for (o, w) in out(1e6, 2, &q).iter().zip(&out(0.0, 2, &q)) {
+        assert!((o - w).abs() < 1e-3, "{o} vs {w}");
+    }
+    // Far from every candidate (all weights underflow as plain exponentials), the guide
+    // still picks the nearest in payload.
+    let far: Vec<f32> = q.iter().map(|v| v + 1e4).collect();
+    assert_eq!(out(1.0, 1, &far), q);
+    // A wrongly sized estimate is ignored by the blender.
+    assert_eq!(out(5.0, 1, &q[..1]), p);
+    for bad in [-1.0, f32::NAN, f32::INFINITY] {
+        assert!(
+            Blender::new(2, 1.0).unwrap().with_guide(bad).is_err(),
+            "guide {bad}"
+        );
+        let cfg = TrackerConfig {
+            guide_rms: bad,
+            ..TrackerConfig::default()
+        };
+        assert!(Tracker::new(cfg).is_err(), "guide_rms {bad}");
+    }
+}
+
+proptest::proptest! {
+    /// Guided or not, the blend is a weighted mean of its candidates' payloads (the direct
+    /// estimate only chooses and weighs them while its own weight is 0).
+    #[test]
+    fn a_guided_blend_stays_within_its_candidates(
+        entries in proptest::collection::vec((0u32..1600, 0.0f32..50.0), 1..20),
+        guide in 0.0f32..100.0,
+        blend in 1usize..10,
+        direct in proptest::collection::vec(-50.0f32..150.0, 2),
+    ) {
+        let index = toy_index();
+        let mut hits: Vec<som_index::Hit> = entries
+            .iter()
+            .map(|&(entry, distance)| som_index::Hit { entry, distance, class: 0 })
+            .collect();
+        hits.sort_by(|a, b| a.distance.total_cmp(&b.distance));
+        let mut b = Blender::new(blend, 1.0).unwrap().with_guide(guide).unwrap();
+        b.update(&index, &hits, true, Some(&direct));
+        for (k, o) in b.output().iter().enumerate() {
+            let lo = hits.iter().map(|h| index.payload(h.entry)[k]).fold(f32::INFINITY, f32::min);
+            let hi = hits.iter().map(|h| index.payload(h.entry)[k]).fold(f32::NEG_INFINITY, f32::max);
+            proptest::prop_assert!(o.is_finite() && *o >= lo - 1e-3 && *o <= hi + 1e-3, "{o} not in [{lo}, {hi}]");
+        }
     }
 }
