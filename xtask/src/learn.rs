@@ -16,7 +16,7 @@ use crate::workspace_root;
 #[derive(clap::Args)]
 pub struct Args {
     /// Training images (rendered like database entries, from --data-seed).
-    #[arg(long, default_value_t = 60_000)]
+    #[arg(long, default_value_t = 150_000)]
     samples: usize,
     /// Passes over the training images.
     #[arg(long, default_value_t = NetConfig::default().epochs)]
@@ -36,6 +36,19 @@ pub struct Args {
     /// Units of the dense layer.
     #[arg(long, default_value_t = NetConfig::default().shape.hidden)]
     hidden: usize,
+    /// Largest relative scaling of an augmented working image.
+    #[arg(long, default_value_t = NetConfig::default().scale)]
+    scale: f32,
+    /// Largest turn of an augmented working image, degrees.
+    #[arg(long, default_value_t = NetConfig::default().turn_deg)]
+    turn: f32,
+    /// Largest shift of an augmented working image, pixels.
+    #[arg(long, default_value_t = NetConfig::default().shift)]
+    shift: f32,
+    /// Share of the photo-like training images turned 30–80° about the forearm (the
+    /// database's own entries stay within ±30°).
+    #[arg(long, default_value_t = hand_db::NET_WIDE_TURNS)]
+    wide_turns: f32,
     /// A short run (2,000 images, 2 epochs) written nowhere unless --out is given.
     #[arg(long)]
     quick: bool,
@@ -44,19 +57,37 @@ pub struct Args {
     check: bool,
 }
 
-/// The network trained on `samples` renders with the default build's pipeline, sampling
-/// and key postures.
-fn learn(samples: usize, data_seed: u64, config: &NetConfig) -> anyhow::Result<NetFile> {
-    let postures = hand_model::default_postures()?;
-    let build = BuildConfig::new(postures);
+/// The network trained on `samples` renders with the default build's pipeline, key
+/// postures and sampling, but `wide_turns` of its photo-like views turned wide.
+fn learn(
+    build: &BuildConfig,
+    samples: usize,
+    data_seed: u64,
+    wide_turns: f32,
+    config: &NetConfig,
+) -> anyhow::Result<NetFile> {
+    let sampling = hand_db::Sampling {
+        wide_turns,
+        ..build.sampling.clone()
+    };
     Ok(hand_db::train_net(
         &build.pipeline,
-        &build.sampling,
+        &sampling,
         &build.postures,
         samples,
         data_seed,
         config,
     )?)
+}
+
+/// Where the working image's palm centre lies (fractions of its side): the segment stage
+/// puts it `offset` radii below the middle of a square `side` radii wide. Augmentation
+/// turns and scales about it, as an error of the palm's radius or axis would.
+fn palm_centre(pipeline: &hlac::PipelineConfig) -> [f32; 2] {
+    match pipeline.segment {
+        Some(s) => [0.5, 0.5 + s.palm.offset / s.palm.side],
+        None => [0.5, 0.5],
+    }
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
@@ -68,9 +99,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let [c1, c2, c3] = args.channels[..] else {
         anyhow::bail!("--channels takes three numbers, not {:?}", args.channels);
     };
+    let build = BuildConfig::new(hand_model::default_postures()?);
     let mut config = NetConfig {
         epochs,
         seed: args.seed,
+        scale: args.scale,
+        turn_deg: args.turn,
+        shift: args.shift,
+        centre: palm_centre(&build.pipeline),
         ..NetConfig::default()
     };
     config.shape.channels = [c1, c2, c3];
@@ -81,7 +117,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 .num_threads(threads)
                 .build()?;
             Ok(pool
-                .install(|| learn(samples, args.data_seed, &config))?
+                .install(|| learn(&build, samples, args.data_seed, args.wide_turns, &config))?
                 .to_bytes())
         };
         let (one, two) = (on(1)?, on(2)?);
@@ -106,7 +142,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write {}", out.display()))?;
     }
     let t = Instant::now();
-    let file = learn(samples, args.data_seed, &config)?;
+    let file = learn(&build, samples, args.data_seed, args.wide_turns, &config)?;
     if let Some(out) = &out {
         file.save(out)
             .with_context(|| format!("writing {}", out.display()))?;

@@ -118,10 +118,23 @@ pub struct NetConfig {
     pub shift: f32,
     /// Largest turn of an augmented mask, degrees.
     pub turn_deg: f32,
-    /// Largest relative scaling of an augmented mask.
+    /// Largest relative scaling of an augmented mask. The working image's scale is the
+    /// palm's inscribed radius, which a hand turned about its forearm narrows (by the
+    /// cosine of the turn) and whose ratio to the fingers differs between people: ±20 %
+    /// covers a turn of about 35° and a tenth either way in proportions.
     pub scale: f32,
     /// Chance that a boundary pixel of an augmented mask flips.
     pub boundary_noise: f32,
+    /// The point augmentation turns and scales about, as fractions of the side (x, y):
+    /// where the working image's scale and axis come from (the palm centre for hlac's
+    /// segment stage), so an augmented sample errs as that measurement errs.
+    #[serde(default = "default_centre")]
+    pub centre: [f32; 2],
+}
+
+/// [`NetConfig::centre`]'s default: the middle of the image.
+fn default_centre() -> [f32; 2] {
+    [0.5, 0.5]
 }
 
 impl Default for NetConfig {
@@ -134,8 +147,9 @@ impl Default for NetConfig {
             seed: 1,
             shift: 2.0,
             turn_deg: 6.0,
-            scale: 0.05,
+            scale: 0.2,
             boundary_noise: 0.15,
+            centre: default_centre(),
         }
     }
 }
@@ -272,6 +286,12 @@ impl Net {
             return bad(format!(
                 "the learning rate must lie in (0, 1), not {}",
                 config.learning_rate
+            ));
+        }
+        if !config.centre.iter().all(|c| (0.0..=1.0).contains(c)) {
+            return bad(format!(
+                "the augmentation's centre must lie in the image ([0, 1] each), not {:?}",
+                config.centre
             ));
         }
         // Output normalisation: every sum in order, in f64.
@@ -522,13 +542,13 @@ fn augment(src: &[u8], side: usize, c: &NetConfig, seed: u64, out: &mut Vec<u8>)
     let zoom = 1.0 + (2.0 * u() - 1.0) * c.scale;
     let (dx, dy) = ((2.0 * u() - 1.0) * c.shift, (2.0 * u() - 1.0) * c.shift);
     let (s, co) = (libm::sinf(turn) / zoom, libm::cosf(turn) / zoom);
-    let h = side as f32 / 2.0;
+    let (hx, hy) = (side as f32 * c.centre[0], side as f32 * c.centre[1]);
     out.clear();
     out.resize(side * side, 0);
     for y in 0..side {
         for x in 0..side {
-            let (px, py) = (x as f32 + 0.5 - h - dx, y as f32 + 0.5 - h - dy);
-            let (sx, sy) = (co * px + s * py + h, -s * px + co * py + h);
+            let (px, py) = (x as f32 + 0.5 - hx - dx, y as f32 + 0.5 - hy - dy);
+            let (sx, sy) = (co * px + s * py + hx, -s * px + co * py + hy);
             if sx >= 0.0 && sy >= 0.0 && (sx as usize) < side && (sy as usize) < side {
                 out[y * side + x] = u8::from(src[sy as usize * side + sx as usize] != 0);
             }
@@ -982,6 +1002,56 @@ mod tests {
             .collect()
     }
 
+    #[test]
+    fn augmentation_scales_about_its_centre() {
+        let side = 64;
+        // A disc of radius 4 around (32, 48): the centre a palm-centred config names.
+        let disc: Vec<u8> = (0..side * side)
+            .map(|i| {
+                let (x, y) = (
+                    (i % side) as f32 + 0.5 - 32.0,
+                    (i / side) as f32 + 0.5 - 48.0,
+                );
+                u8::from(x * x + y * y <= 16.0)
+            })
+            .collect();
+        let centroid = |m: &[u8]| {
+            let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+            for (i, &v) in m.iter().enumerate() {
+                if v != 0 {
+                    sx += (i % side) as f32 + 0.5;
+                    sy += (i / side) as f32 + 0.5;
+                    n += 1.0;
+                }
+            }
+            (sx / n, sy / n)
+        };
+        let config = |centre: [f32; 2]| NetConfig {
+            shift: 0.0,
+            turn_deg: 30.0,
+            scale: 0.3,
+            boundary_noise: 0.0,
+            centre,
+            ..NetConfig::default()
+        };
+        let (palm, middle) = (config([0.5, 0.75]), config([0.5, 0.5]));
+        let mut out = Vec::new();
+        let mut moved = 0.0f32;
+        for seed in 0..20 {
+            augment(&disc, side, &palm, seed, &mut out);
+            let (x, y) = centroid(&out);
+            assert!((x - 32.0).abs() < 0.6 && (y - 48.0).abs() < 0.6, "{x} {y}");
+            augment(&disc, side, &middle, seed, &mut out);
+            let (x, y) = centroid(&out);
+            moved = moved.max((x - 32.0).hypot(y - 48.0));
+        }
+        // About the image's middle the same turns and zooms carry the disc away.
+        assert!(moved > 2.0, "{moved}");
+        let mut bad = palm.clone();
+        bad.centre = [0.5, f32::NAN];
+        assert!(Net::fit(&disc, &[0.0; 22], &bad).is_err());
+    }
+
     /// The loss on one sample for the parameter vector `p`.
     fn loss(shape: &NetShape, p: &[f32], mask: &[u8], goal: &[f32]) -> f64 {
         let mut s = NetScratch::default();
@@ -1048,6 +1118,7 @@ mod tests {
             scale: 0.0,
             boundary_noise: 0.0,
             seed: 5,
+            centre: [0.5, 0.5],
         };
         let fit = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
