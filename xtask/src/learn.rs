@@ -80,16 +80,6 @@ fn learn(
     )?)
 }
 
-/// Where the working image's palm centre lies (fractions of its side): the segment stage
-/// puts it `offset` radii below the middle of a square `side` radii wide. Augmentation
-/// turns and scales about it, as an error of the palm's radius or axis would.
-fn palm_centre(pipeline: &hlac::PipelineConfig) -> [f32; 2] {
-    match pipeline.segment {
-        Some(s) => [0.5, 0.5 + s.palm.offset / s.palm.side],
-        None => [0.5, 0.5],
-    }
-}
-
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let (samples, epochs) = if args.quick {
         (2_000, 2)
@@ -106,7 +96,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         scale: args.scale,
         turn_deg: args.turn,
         shift: args.shift,
-        centre: palm_centre(&build.pipeline),
+        // Augmentation errs about the point the working image is measured from.
+        centre: build
+            .pipeline
+            .segment
+            .map_or([0.5, 0.5], |s| s.palm.centre_in_square()),
         ..NetConfig::default()
     };
     config.shape.channels = [c1, c2, c3];

@@ -291,14 +291,14 @@ pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     let db = load(&args.db.db)?;
+    let mut tracker = TrackerConfig::default();
+    if let Some(w) = args.direct_weight {
+        tracker.direct_weight = w;
+    }
+    if let Some(g) = args.guide {
+        tracker.guide_rms = g;
+    }
     if let Some(n) = args.synthetic {
-        let mut tracker = TrackerConfig::default();
-        if let Some(w) = args.direct_weight {
-            tracker.direct_weight = w;
-        }
-        if let Some(g) = args.guide {
-            tracker.guide_rms = g;
-        }
         let score = sign_digits::synthetic_digits(&db, n, args.synthetic_seed, tracker)?;
         print!("{}", score.report());
         return Ok(());
@@ -312,13 +312,6 @@ pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
             "no digit photos under {} (folders 0..9, or files named digitN-...)",
             dir.display()
         );
-    }
-    let mut tracker = TrackerConfig::default();
-    if let Some(w) = args.direct_weight {
-        tracker.direct_weight = w;
-    }
-    if let Some(g) = args.guide {
-        tracker.guide_rms = g;
     }
     let mut batch = Batch::new(db, args.overlay.as_deref(), args.sheet.is_some(), tracker)?;
     let mut csv = Vec::new();

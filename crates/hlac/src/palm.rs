@@ -58,6 +58,14 @@ impl Default for PalmConfig {
 }
 
 impl PalmConfig {
+    /// Where the palm centre lies in the working square ([`Palm::square`]), as fractions
+    /// of its side (x right, y down): on the axis, `offset` radii behind the square's
+    /// centre. Whatever errs in the palm's radius or axis scales or turns the working
+    /// image about this point.
+    pub fn centre_in_square(&self) -> [f32; 2] {
+        [0.5, 0.5 + self.offset / self.side]
+    }
+
     /// Checks the ranges.
     pub fn validate(&self) -> Result<(), HlacError> {
         let bad = |field: &'static str, value: String, reason: &'static str| {
@@ -626,6 +634,32 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+        /// `centre_in_square` names the point of the working square that the palm's
+        /// centre maps to, for any palm and any square layout.
+        #[test]
+        fn the_palm_centre_lies_where_centre_in_square_says(
+            x in 0.0f32..300.0,
+            y in 0.0f32..300.0,
+            radius in 1.0f32..50.0,
+            turn in -3.1f32..3.1,
+            offset in -3.0f32..3.0,
+            side in 2.0f32..12.0,
+        ) {
+            let palm = Palm {
+                centre: (x, y),
+                radius,
+                axis: (libm::sinf(turn), -libm::cosf(turn)),
+                wrist: None,
+                cue: LimbCue::None,
+            };
+            let config = PalmConfig { offset, side, ..PalmConfig::default() };
+            let square = palm.square(&config);
+            let [u, v] = config.centre_in_square();
+            let (fx, fy) = square.to_frame((u - 0.5) * square.side, (v - 0.5) * square.side);
+            prop_assert!((fx - x).abs() < 1e-3 * (1.0 + radius) && (fy - y).abs() < 1e-3 * (1.0 + radius),
+                "({fx}, {fy}) vs ({x}, {y})");
+        }
 
         /// The integer nearest-point search equals the f32 fold it replaced, bit for bit.
         #[test]

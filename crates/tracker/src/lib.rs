@@ -529,12 +529,7 @@ impl Blender {
             let scale = -0.5 / (self.guide_rms * self.guide_rms * dim.max(1) as f32);
             self.weighted.clear();
             for (i, h) in hits.iter().enumerate() {
-                let m: f32 = index
-                    .payload(h.entry)
-                    .iter()
-                    .zip(d)
-                    .map(|(p, q)| (p - q) * (p - q))
-                    .sum();
+                let m = squared_difference(index.payload(h.entry), d);
                 // In logarithms, so far-off candidates compare instead of all underflowing.
                 self.weighted
                     .push((scale * m - h.distance.max(floor).ln(), i));
@@ -543,29 +538,15 @@ impl Blender {
             self.weighted
                 .sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
             let top = self.weighted[0].0;
-            self.blended.iter_mut().for_each(|v| *v = 0.0);
-            let mut total = 0.0f32;
-            for &(lw, i) in &self.weighted[..n.max(1)] {
-                let w = (lw - top).exp();
-                total += w;
-                for (o, p) in self.blended.iter_mut().zip(index.payload(hits[i].entry)) {
-                    *o += w * p;
-                }
-            }
-            self.blended.iter_mut().for_each(|v| *v /= total);
+            let chosen = self.weighted[..n]
+                .iter()
+                .map(|&(lw, i)| ((lw - top).exp(), &hits[i]));
+            weighted_mean(&mut self.blended, index, chosen);
         } else if n <= 1 {
             self.blended.copy_from_slice(index.payload(first.entry));
         } else {
-            self.blended.iter_mut().for_each(|v| *v = 0.0);
-            let mut total = 0.0f32;
-            for h in &hits[..n] {
-                let w = 1.0 / h.distance.max(floor);
-                total += w;
-                for (o, p) in self.blended.iter_mut().zip(index.payload(h.entry)) {
-                    *o += w * p;
-                }
-            }
-            self.blended.iter_mut().for_each(|v| *v /= total);
+            let nearest = hits[..n].iter().map(|h| (1.0 / h.distance.max(floor), h));
+            weighted_mean(&mut self.blended, index, nearest);
         }
         if let Some(d) = direct
             && self.direct_weight > 0.0
@@ -597,11 +578,28 @@ impl Blender {
     }
 }
 
+/// Writes into `out` the mean of the hits' payloads under their weights (all > 0).
+fn weighted_mean<'h>(out: &mut [f32], index: &Index, hits: impl Iterator<Item = (f32, &'h Hit)>) {
+    out.iter_mut().for_each(|v| *v = 0.0);
+    let mut total = 0.0f32;
+    for (w, h) in hits {
+        total += w;
+        for (o, p) in out.iter_mut().zip(index.payload(h.entry)) {
+            *o += w * p;
+        }
+    }
+    out.iter_mut().for_each(|v| *v /= total);
+}
+
 /// True when two payloads differ by more than `rms` per component (root mean square): the
 /// tracker's test of "clearly different" answers ([`TrackerConfig::different_payload_rms`]).
 pub fn payload_far(a: &[f32], b: &[f32], rms: f32) -> bool {
-    let d: f32 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
-    d > rms * rms * a.len().max(1) as f32
+    squared_difference(a, b) > rms * rms * a.len().max(1) as f32
+}
+
+/// The sum of the squared differences of two payloads.
+fn squared_difference(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
 }
 
 /// Merges `extra` (sorted) into `kept` (sorted), dropping duplicate entries, keeping at most

@@ -7,6 +7,15 @@ use common::{DIM, embed, path, toy_index};
 use som_index::SearchScratch;
 use tracker::{Blender, SearchMode, Tracker, TrackerConfig, TrackerError};
 
+/// A hit on `entry` at `distance` (the blender reads no class).
+fn hit(entry: u32, distance: f32) -> som_index::Hit {
+    som_index::Hit {
+        entry,
+        distance,
+        class: 0,
+    }
+}
+
 #[test]
 fn follows_a_smooth_path_like_exhaustive_search_and_reacquires_after_a_jump() {
     let index = toy_index();
@@ -345,11 +354,6 @@ fn smoothing_halves_each_step_and_restarts_on_a_jump() {
 #[test]
 fn blender_weights_by_inverse_distance_smooths_and_restarts() {
     let index = toy_index();
-    let hit = |entry: u32, distance: f32| som_index::Hit {
-        entry,
-        distance,
-        class: 0,
-    };
     let (p, q) = (index.payload(3).to_vec(), index.payload(700).to_vec());
     assert_ne!(p, q);
     let mut b = Blender::new(2, 0.25).unwrap();
@@ -433,11 +437,6 @@ fn a_direct_estimate_is_mixed_in_with_its_weight_and_checked() {
 #[test]
 fn the_guide_prefers_candidates_that_agree_with_the_direct_estimate() {
     let index = toy_index();
-    let hit = |entry: u32, distance: f32| som_index::Hit {
-        entry,
-        distance,
-        class: 0,
-    };
     // Entry 3 matches the features best, entry 700 agrees with the direct estimate.
     let (p, q) = (index.payload(3).to_vec(), index.payload(700).to_vec());
     let hits = [hit(3, 1.0), hit(700, 2.0)];
@@ -502,7 +501,7 @@ proptest::proptest! {
         let index = toy_index();
         let mut hits: Vec<som_index::Hit> = entries
             .iter()
-            .map(|&(entry, distance)| som_index::Hit { entry, distance, class: 0 })
+            .map(|&(entry, distance)| hit(entry, distance))
             .collect();
         hits.sort_by(|a, b| a.distance.total_cmp(&b.distance));
         let mut b = Blender::new(blend, 1.0).unwrap().with_guide(guide).unwrap();
