@@ -49,6 +49,9 @@ pub struct Args {
     /// database's own entries stay within ±30°).
     #[arg(long, default_value_t = hand_db::NET_WIDE_TURNS)]
     wide_turns: f32,
+    /// The network reads the hand's shading as well as its mask.
+    #[arg(long)]
+    shading: bool,
     /// A short run (2,000 images, 2 epochs) written nowhere unless --out is given.
     #[arg(long)]
     quick: bool,
@@ -105,6 +108,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     };
     config.shape.channels = [c1, c2, c3];
     config.shape.hidden = args.hidden;
+    config.shape.shading = args.shading;
     if args.check {
         let on = |threads: usize| -> anyhow::Result<Vec<u8>> {
             let pool = rayon::ThreadPoolBuilder::new()

@@ -73,6 +73,16 @@ impl Models {
                 self.pipeline.size
             ));
         }
+        if let Some(n) = &self.net
+            && n.shape().shading
+            && self.pipeline.segment.is_none()
+        {
+            return bad(
+                "the network reads the hand's shading, which only a pipeline with the segment \
+                 stage gives"
+                    .into(),
+            );
+        }
         if let Some(r) = &self.regressor
             && (r.dim_in() != query || r.dim_out() != JOINT_COUNT)
         {
@@ -211,7 +221,9 @@ impl Estimator {
     /// An estimator for frames matched against `models`, tracking with `config`.
     pub fn new(models: Models, config: TrackerConfig) -> Result<Self, EstimatorError> {
         models.check()?;
-        let hlac = FeaturePipeline::new(models.pipeline)?;
+        let mut hlac = FeaturePipeline::new(models.pipeline)?;
+        // A network of the shading reads the hand's shading as well as its mask.
+        hlac.set_shading(models.net.as_ref().is_some_and(|n| n.shape().shading));
         let raw = if models.projection.is_some() {
             vec![0.0; hlac.feature_len()]
         } else {
@@ -306,7 +318,14 @@ impl Estimator {
         let t2 = Instant::now();
         let direct = match (&self.models.net, &self.models.regressor) {
             (Some(net), regressor) if working => {
-                let w = self.hlac.working_image();
+                let w = if net.shape().shading {
+                    // `Models::check`: the pipeline has the segment stage, so it is there.
+                    self.hlac
+                        .shading_image()
+                        .unwrap_or_else(|| self.hlac.working_image())
+                } else {
+                    self.hlac.working_image()
+                };
                 let image = &w.data_packed();
                 net.predict(image, &mut self.direct, &mut self.net_scratch)?;
                 if let Some(r) = regressor {

@@ -1,6 +1,8 @@
 //! A small convolutional network from the working image (the hand's mask, as hlac's segment
 //! stage normalises it) to the 22 joint angles: the learnt direct estimate that the tracker
-//! mixes with its neighbours' blend.
+//! mixes with its neighbours' blend. A network of the shading (`NetShape::shading`) also
+//! reads the hand's shading inside the mask (hlac's `FeaturePipeline::shading_image`) as a
+//! second channel.
 //!
 //! The mask is pooled 2×2 to `side`×`side` (32), then three convolutions with ReLU
 //! (4×4 stride 2, 3×3 stride 2, 3×3 stride 2; zero padding 1) halve it three times to 4×4,
@@ -29,6 +31,13 @@ pub struct NetShape {
     pub hidden: usize,
     /// Outputs (22 angles).
     pub outputs: usize,
+    /// Whether it also reads the hand's shading (hlac's `FeaturePipeline::shading_image`):
+    /// the image it reads is then that shading (0 off the hand, 1–255 on it, 128 at the
+    /// hand's mean), and its first layer sees two channels, the coverage and the shading.
+    /// Networks written before it existed read the mask alone (left out of the training
+    /// record when off, so their records read as before).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub shading: bool,
 }
 
 impl Default for NetShape {
@@ -38,6 +47,7 @@ impl Default for NetShape {
             channels: [8, 16, 24],
             hidden: 48,
             outputs: 22,
+            shading: false,
         }
     }
 }
@@ -48,13 +58,23 @@ impl NetShape {
         self.input / 2
     }
 
+    /// Channels of the pooled input: the coverage, and the shading if read.
+    pub fn input_channels(&self) -> usize {
+        1 + usize::from(self.shading)
+    }
+
     /// The three convolutions: (kernel, input side, output side, input channels, output
     /// channels).
     fn convs(&self) -> [(usize, usize, usize, usize, usize); 3] {
         let s0 = self.pooled();
         let (s1, s2, s3) = (s0 / 2, s0 / 4, s0 / 8);
         let [c1, c2, c3] = self.channels;
-        [(4, s0, s1, 1, c1), (3, s1, s2, c1, c2), (3, s2, s3, c2, c3)]
+        let c0 = self.input_channels();
+        [
+            (4, s0, s1, c0, c1),
+            (3, s1, s2, c1, c2),
+            (3, s2, s3, c2, c3),
+        ]
     }
 
     /// Values into the dense layer.
@@ -400,19 +420,29 @@ impl Net {
     }
 
     /// Little-endian image: magic, the shape (u32s), the output mean and spread, the
-    /// parameters (f32).
+    /// parameters (f32). A network of the mask alone is written as before ([`NET_MAGIC`],
+    /// six words of shape); one that reads the shading too under [`NET_MAGIC_SHADING`],
+    /// with a seventh word, its input channels.
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut out = Vec::with_capacity(64 + 4 * (self.params.len() + 2 * self.mean.len()));
-        out.extend_from_slice(NET_MAGIC);
         let s = &self.shape;
-        for v in [
+        out.extend_from_slice(if s.shading {
+            NET_MAGIC_SHADING
+        } else {
+            NET_MAGIC
+        });
+        let mut words = vec![
             s.input,
             s.channels[0],
             s.channels[1],
             s.channels[2],
             s.hidden,
             s.outputs,
-        ] {
+        ];
+        if s.shading {
+            words.push(s.input_channels());
+        }
+        for v in words {
             out.extend_from_slice(&(v as u32).to_le_bytes());
         }
         for v in self.mean.iter().chain(&self.spread).chain(&self.params) {
@@ -424,7 +454,10 @@ impl Net {
     /// Decodes [`Net::to_bytes`], checking the shape, the length and the values.
     pub fn from_bytes(bytes: &[u8]) -> Result<Net, ModelError> {
         let bad = |m: String| ModelError::Invalid(format!("network section: {m}"));
-        if bytes.len() < NET_MAGIC.len() + 24 || &bytes[..NET_MAGIC.len()] != NET_MAGIC {
+        let magic = bytes.get(..NET_MAGIC.len());
+        let shading = magic == Some(NET_MAGIC_SHADING);
+        let words = if shading { 7 } else { 6 };
+        if bytes.len() < NET_MAGIC.len() + 4 * words || !(shading || magic == Some(NET_MAGIC)) {
             return Err(bad("not a copycat network (bad magic or too short)".into()));
         }
         let word = |i: usize| {
@@ -436,10 +469,18 @@ impl Net {
             channels: [word(1), word(2), word(3)],
             hidden: word(4),
             outputs: word(5),
+            shading,
         };
+        if shading && word(6) != shape.input_channels() {
+            return Err(bad(format!(
+                "a network of the shading reads {} input channels, not {}",
+                shape.input_channels(),
+                word(6)
+            )));
+        }
         shape.validate().map_err(|e| bad(e.to_string()))?;
         let floats = 2 * shape.outputs + shape.parameters();
-        let body = &bytes[NET_MAGIC.len() + 24..];
+        let body = &bytes[NET_MAGIC.len() + 4 * words..];
         if body.len() != 4 * floats {
             return Err(bad(format!(
                 "the shape needs {} bytes of values, found {}",
@@ -469,8 +510,10 @@ impl Net {
     }
 }
 
-/// The first bytes of a network image.
+/// The first bytes of a network image (of the mask alone).
 pub const NET_MAGIC: &[u8; 8] = b"CCNET001";
+/// The first bytes of a network image that reads the shading as well.
+pub const NET_MAGIC_SHADING: &[u8; 8] = b"CCNET002";
 
 /// He-initialised weights (uniform with the variance 2 / fan-in), zero biases.
 fn init_params(shape: &NetShape, lay: &Layout, seed: u64) -> Vec<f32> {
@@ -530,8 +573,10 @@ fn adam(
     }
 }
 
-/// The augmented copy of a mask: turned, scaled and shifted about the centre (nearest
-/// pixel, outside is background), then boundary pixels flipped at random.
+/// The augmented copy of a working image: turned, scaled and shifted about the centre
+/// (nearest pixel, values kept, outside is background), then boundary pixels flipped at
+/// random (to background 0, or to the hand at 128). With the shading, its contrast and a
+/// light gradient across the hand are then varied and noise added ([`SHADING_JITTER`]).
 fn augment(src: &[u8], side: usize, c: &NetConfig, seed: u64, out: &mut Vec<u8>) {
     let mut state = seed;
     let mut u = || {
@@ -550,12 +595,12 @@ fn augment(src: &[u8], side: usize, c: &NetConfig, seed: u64, out: &mut Vec<u8>)
             let (px, py) = (x as f32 + 0.5 - hx - dx, y as f32 + 0.5 - hy - dy);
             let (sx, sy) = (co * px + s * py + hx, -s * px + co * py + hy);
             if sx >= 0.0 && sy >= 0.0 && (sx as usize) < side && (sy as usize) < side {
-                out[y * side + x] = u8::from(src[sy as usize * side + sx as usize] != 0);
+                out[y * side + x] = src[sy as usize * side + sx as usize];
             }
         }
     }
     if c.boundary_noise > 0.0 {
-        let orig = out.clone();
+        let orig: Vec<bool> = out.iter().map(|&v| v != 0).collect();
         for y in 1..side - 1 {
             for x in 1..side - 1 {
                 let i = y * side + x;
@@ -565,12 +610,39 @@ fn augment(src: &[u8], side: usize, c: &NetConfig, seed: u64, out: &mut Vec<u8>)
                     || orig[i - side] != v
                     || orig[i + side] != v;
                 if edge && u() < c.boundary_noise {
-                    out[i] = 1 - v;
+                    out[i] = if v { 0 } else { 128 };
+                }
+            }
+        }
+    }
+    if c.shape.shading {
+        let [gain, ramp, noise] = SHADING_JITTER;
+        let g = 1.0 + (2.0 * u() - 1.0) * gain;
+        // A gradient of up to `ramp` levels across the side, in a random direction.
+        let dir = u() * std::f32::consts::TAU;
+        let (gx, gy) = (
+            libm::cosf(dir) * ramp / side as f32,
+            libm::sinf(dir) * ramp / side as f32,
+        );
+        let mid = side as f32 / 2.0;
+        for y in 0..side {
+            for x in 0..side {
+                let o = &mut out[y * side + x];
+                if *o != 0 {
+                    let light = gx * (x as f32 - mid) + gy * (y as f32 - mid);
+                    let v = 128.0 + g * (f32::from(*o) - 128.0) + light + (2.0 * u() - 1.0) * noise;
+                    *o = v.round().clamp(1.0, 255.0) as u8;
                 }
             }
         }
     }
 }
+
+/// How much augmentation varies the shading: its contrast (± share), a light gradient
+/// across the image (levels) and per-pixel noise (± levels). Real light differs from the
+/// renderer's in ways no render draws: the hand's own normalisation removes tone and
+/// exposure, and these cover what is left of contrast, gradient and sensor noise.
+const SHADING_JITTER: [f32; 3] = [0.3, 24.0, 6.0];
 
 /// The forward pass: activations into `s.act`. On CPUs with AVX2 and FMA the whole pass is
 /// compiled for them and the multiply-adds run in AVX2 registers; every one is fused on
@@ -597,18 +669,37 @@ fn forward_body<const SIMD: bool>(shape: &NetShape, p: &[f32], mask: &[u8], s: &
     let lay = layout(shape);
     let side = shape.input;
     let s0 = shape.pooled();
-    // 2×2 pooling of the mask to [-0.5, 0.5].
+    // 2×2 pooling of the mask to [-0.5, 0.5]; with the shading, channels last, the mean
+    // over the block of (v − 128) / 128 on the hand and 0 off it.
     let a0 = &mut s.act[0];
     a0.clear();
-    a0.resize(s0 * s0, 0.0);
-    for y in 0..s0 {
-        for x in 0..s0 {
-            let i = 2 * y * side + 2 * x;
-            let on = u32::from(mask[i] != 0)
-                + u32::from(mask[i + 1] != 0)
-                + u32::from(mask[i + side] != 0)
-                + u32::from(mask[i + side + 1] != 0);
-            a0[y * s0 + x] = on as f32 * 0.25 - 0.5;
+    if shape.shading {
+        a0.resize(2 * s0 * s0, 0.0);
+        for y in 0..s0 {
+            for x in 0..s0 {
+                let i = 2 * y * side + 2 * x;
+                let (mut on, mut shade) = (0i32, 0i32);
+                for v in [mask[i], mask[i + 1], mask[i + side], mask[i + side + 1]] {
+                    if v != 0 {
+                        on += 1;
+                        shade += i32::from(v) - 128;
+                    }
+                }
+                a0[2 * (y * s0 + x)] = on as f32 * 0.25 - 0.5;
+                a0[2 * (y * s0 + x) + 1] = shade as f32 * (0.25 / 128.0);
+            }
+        }
+    } else {
+        a0.resize(s0 * s0, 0.0);
+        for y in 0..s0 {
+            for x in 0..s0 {
+                let i = 2 * y * side + 2 * x;
+                let on = u32::from(mask[i] != 0)
+                    + u32::from(mask[i + 1] != 0)
+                    + u32::from(mask[i + side] != 0)
+                    + u32::from(mask[i + side + 1] != 0);
+                a0[y * s0 + x] = on as f32 * 0.25 - 0.5;
+            }
         }
     }
     for (l, (&(k, si, so, ci, co), &(w0, b0))) in shape.convs().iter().zip(&lay.conv).enumerate() {
@@ -989,6 +1080,7 @@ mod tests {
             channels: [8, 8, 8],
             hidden: 8,
             outputs: 2,
+            shading: false,
         }
     }
 
@@ -1065,11 +1157,21 @@ mod tests {
 
     #[test]
     fn gradients_match_finite_differences() {
-        let shape = tiny();
+        for shading in [false, true] {
+            gradients_match_finite_differences_for(shading);
+        }
+    }
+
+    fn gradients_match_finite_differences_for(shading: bool) {
+        let shape = NetShape { shading, ..tiny() };
         let lay = layout(&shape);
         assert_eq!(lay.total, shape.parameters());
         let p = init_params(&shape, &lay, 3);
-        let mask = blob(16, 5.0);
+        let mask = if shading {
+            lit_blob(16, 5.0, false)
+        } else {
+            blob(16, 5.0)
+        };
         let goal = [0.7f32, -0.3];
         let mut s = NetScratch::default();
         forward(&shape, &p, &mask, &mut s);
@@ -1155,6 +1257,120 @@ mod tests {
         assert!(net.predict(&masks[..256], &mut out, &mut s).is_err());
     }
 
+    /// A disc of radius `r` lit from the left (shading 60 at its left edge to 200 at its
+    /// right), or flat when `flat`.
+    fn lit_blob(side: usize, r: f32, flat: bool) -> Vec<u8> {
+        let h = side as f32 / 2.0;
+        (0..side * side)
+            .map(|i| {
+                let (x, y) = ((i % side) as f32 + 0.5 - h, (i / side) as f32 + 0.5 - h);
+                if x * x + y * y > r * r {
+                    0
+                } else if flat {
+                    128
+                } else {
+                    (130.0 + 70.0 * x / r) as u8
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_network_of_the_shading_learns_what_the_mask_does_not_show() {
+        // Same discs, lit from the left or not at all: the target is the light, which
+        // the mask alone cannot tell.
+        let images: Vec<u8> = (0..48)
+            .flat_map(|i| lit_blob(16, 5.0, i % 2 == 0))
+            .collect();
+        let targets: Vec<f32> = (0..48)
+            .map(|i| if i % 2 == 0 { 0.0 } else { 10.0 })
+            .collect();
+        let config = |shading| NetConfig {
+            shape: NetShape {
+                outputs: 1,
+                shading,
+                ..tiny()
+            },
+            epochs: 40,
+            batch: 16,
+            learning_rate: 1e-2,
+            shift: 0.0,
+            turn_deg: 0.0,
+            scale: 0.0,
+            boundary_noise: 0.1,
+            seed: 5,
+            centre: [0.5, 0.5],
+        };
+        let mae = |net: &Net| {
+            let mut s = NetScratch::default();
+            let mut err = 0f32;
+            for (i, &t) in targets.iter().enumerate() {
+                let mut out = [0f32];
+                net.predict(&images[i * 256..(i + 1) * 256], &mut out, &mut s)
+                    .unwrap();
+                err += (out[0] - t).abs();
+            }
+            err / targets.len() as f32
+        };
+        let fit = |shading: bool, threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| Net::fit(&images, &targets, &config(shading)).unwrap())
+        };
+        let (shaded, blind) = (fit(true, 1), fit(false, 1));
+        assert_eq!(shaded.to_bytes(), fit(true, 2).to_bytes());
+        assert_eq!(shaded.shape().input_channels(), 2);
+        // The mask alone can only answer the mean (error 5).
+        assert!(
+            mae(&shaded) < 1.5 && mae(&blind) > 4.0,
+            "{} {}",
+            mae(&shaded),
+            mae(&blind)
+        );
+        // Its file says it reads the shading, and round-trips.
+        let bytes = shaded.to_bytes();
+        assert_eq!(&bytes[..8], NET_MAGIC_SHADING);
+        assert_eq!(Net::from_bytes(&bytes).unwrap(), shaded);
+        assert_eq!(&blind.to_bytes()[..8], NET_MAGIC);
+        // A damaged channel count is refused.
+        let mut bad = bytes.clone();
+        bad[8 + 24] = 3;
+        assert!(Net::from_bytes(&bad).is_err());
+    }
+
+    #[test]
+    fn augmentation_keeps_shading_on_the_hand_and_varies_it_only_for_shading_networks() {
+        let img = lit_blob(32, 9.0, false);
+        let config = |shading| NetConfig {
+            shape: NetShape {
+                input: 32,
+                shading,
+                ..tiny()
+            },
+            shift: 0.0,
+            turn_deg: 0.0,
+            scale: 0.0,
+            boundary_noise: 0.0,
+            ..NetConfig::default()
+        };
+        let mut out = Vec::new();
+        // Without turns or noise a mask network's copy is the image itself.
+        augment(&img, 32, &config(false), 7, &mut out);
+        assert_eq!(out, img);
+        // A shading network's copy has the same hand, its values jittered but kept on it.
+        let mut changed = 0;
+        for seed in 0..10 {
+            augment(&img, 32, &config(true), seed, &mut out);
+            for (&a, &b) in out.iter().zip(&img) {
+                assert_eq!(a != 0, b != 0);
+                changed += usize::from(a != b);
+            }
+        }
+        assert!(changed > 1000, "{changed}");
+    }
+
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
         /// The AVX2 pass gives the portable pass's bits, on any weights and any image.
@@ -1164,14 +1380,19 @@ mod tests {
             hidden in 1usize..40,
             outputs in 1usize..30,
             c in 1usize..4,
+            shading: bool,
         ) {
-            let shape = NetShape { input: 32, channels: [8 * c, 8, 16], hidden, outputs };
+            let shape = NetShape { input: 32, channels: [8 * c, 8, 16], hidden, outputs, shading };
             let lay = layout(&shape);
             let p: Vec<f32> = (0..lay.total)
                 .map(|i| (copycat_base::splitmix64(seed ^ i as u64) >> 40) as f32 / 8e6 - 1.0)
                 .collect();
+            // Half background, the rest any shading.
             let mask: Vec<u8> = (0..32 * 32)
-                .map(|i| (copycat_base::splitmix64(!seed ^ i as u64) & 1) as u8)
+                .map(|i| {
+                    let r = copycat_base::splitmix64(!seed ^ i as u64);
+                    if r & 1 == 0 { 0 } else { (r >> 8) as u8 }
+                })
                 .collect();
             let mut a = NetScratch::default();
             let mut b = NetScratch::default();

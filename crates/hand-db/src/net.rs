@@ -129,7 +129,8 @@ pub const MAX_NET_FILE: u64 = 64 << 20;
 
 /// Renders `samples` training images as database entries `0..samples` of a build from
 /// `seed` would be (its sampling, key postures and pipeline), keeping each image's working
-/// image (`pipeline.size`² bytes) and 22 angles. In parallel; every image depends only on
+/// image (`pipeline.size`² bytes; with `shading`, the hand's shading over it instead) and
+/// 22 angles. In parallel; every image depends only on
 /// its index, so the data is the same whatever the thread count.
 pub fn net_samples(
     pipeline: &hlac::PipelineConfig,
@@ -137,8 +138,14 @@ pub fn net_samples(
     postures: &[KeyPosture],
     samples: usize,
     seed: u64,
+    shading: bool,
 ) -> Result<(Vec<u8>, Vec<f32>), DbError> {
     sampling.validate(postures.len())?;
+    if shading && pipeline.segment.is_none() {
+        return Err(DbError::Config(
+            "the hand's shading needs a pipeline with the segment stage".into(),
+        ));
+    }
     let side = pipeline.size;
     let shapes: Vec<_> = (0..sampling.individuals as u32)
         .map(|k| individual_shape(seed, k))
@@ -151,11 +158,11 @@ pub fn net_samples(
         .enumerate()
         .try_for_each_init(
             || -> Result<(EntryRenderer, Frame, FeaturePipeline), DbError> {
-                Ok((
-                    EntryRenderer::default(),
-                    Frame::new(0, 0),
-                    FeaturePipeline::new(*pipeline)?,
-                ))
+                Ok((EntryRenderer::default(), Frame::new(0, 0), {
+                    let mut p = FeaturePipeline::new(*pipeline)?;
+                    p.set_shading(shading);
+                    p
+                }))
             },
             |state, (i, (m, a))| -> Result<(), DbError> {
                 let (renderer, frame, p) =
@@ -166,7 +173,10 @@ pub fn net_samples(
                 let look = entry_look(seed, i as u64, sampling);
                 let view = renderer.render(&pose, &shapes[individual as usize], &look, frame)?;
                 p.prepare(view)?;
-                let w = p.working_image();
+                let w = match p.shading_image() {
+                    Some(s) if shading => s,
+                    _ => p.working_image(),
+                };
                 m.copy_from_slice(&w.data_packed());
                 a.copy_from_slice(pose.angles());
                 Ok(())
@@ -195,7 +205,14 @@ pub fn train_net(
             config.shape.input, pipeline.size
         )));
     }
-    let (masks, angles) = net_samples(pipeline, sampling, postures, samples, data_seed)?;
+    let (masks, angles) = net_samples(
+        pipeline,
+        sampling,
+        postures,
+        samples,
+        data_seed,
+        config.shape.shading,
+    )?;
     let net = Net::fit(&masks, &angles, config)?;
     Ok(NetFile {
         training: NetTraining {

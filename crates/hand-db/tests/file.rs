@@ -683,3 +683,72 @@ fn the_network_is_stored_checked_against_the_pipeline_and_mixed_with_the_regress
     let err = Database::from_bytes(&bad).unwrap_err().to_string();
     assert!(err.contains("network"), "{err}");
 }
+
+/// A network of the shading trains on the hand's shading, is stored as one, and reads the
+/// frame's shading (not its mask) when the estimator runs it.
+#[test]
+fn a_network_of_the_shading_reads_the_shading_image() {
+    let c = small_config(60, 5);
+    let mut config = estimator::NetConfig {
+        epochs: 1,
+        ..estimator::NetConfig::default()
+    };
+    config.shape.channels = [8, 8, 8];
+    config.shape.hidden = 8;
+    config.shape.shading = true;
+    // Its training images are shading: values between 0 and 255, not a 0/255 mask.
+    let (images, _) =
+        hand_db::net_samples(&c.pipeline, &c.sampling, &c.postures, 4, 9, true).unwrap();
+    assert!(images.iter().any(|&v| v != 0 && v != 255));
+    let (masks, _) =
+        hand_db::net_samples(&c.pipeline, &c.sampling, &c.postures, 4, 9, false).unwrap();
+    assert!(masks.iter().all(|&v| v == 0 || v == 255));
+    for (i, m) in images.iter().zip(&masks) {
+        assert_eq!(*i != 0, *m != 0);
+    }
+    let mut no_segment = c.pipeline;
+    no_segment.segment = None;
+    assert!(hand_db::net_samples(&no_segment, &c.sampling, &c.postures, 4, 9, true).is_err());
+    let file = hand_db::train_net(&c.pipeline, &c.sampling, &c.postures, 16, 9, &config).unwrap();
+    assert!(file.net.shape().shading);
+    let mut with = c.clone();
+    with.net = Some(file.clone());
+    let (db, _) = hand_db::build(&with).unwrap();
+    let back = Database::from_bytes(&db.to_bytes()).unwrap();
+    assert_eq!(back.net(), Some(&file.net));
+    let (pose, ind, _) = hand_db::entry_pose(5, 3, &c.sampling, &c.postures, |k| {
+        hand_db::individual_shape(5, k)
+    })
+    .unwrap();
+    let mut frame = hand_render::Frame::new(0, 0);
+    let view = hand_db::EntryRenderer::default()
+        .render(
+            &pose,
+            &hand_db::individual_shape(5, ind),
+            &hand_db::entry_look(5, 3, &c.sampling),
+            &mut frame,
+        )
+        .unwrap();
+    let mut est = back.estimator(tracker::TrackerConfig::default()).unwrap();
+    est.estimate(view).unwrap();
+    let direct = est.direct().unwrap().to_vec();
+    let mut p = hlac::FeaturePipeline::new(back.models().pipeline).unwrap();
+    p.set_shading(true);
+    p.prepare(view).unwrap();
+    let mut from_net = vec![0f32; 22];
+    let mut from_regressor = vec![0f32; 22];
+    file.net
+        .predict(
+            &p.shading_image().unwrap().data_packed(),
+            &mut from_net,
+            &mut Default::default(),
+        )
+        .unwrap();
+    back.regressor()
+        .unwrap()
+        .predict(est.query(), &mut from_regressor)
+        .unwrap();
+    for ((d, n), r) in direct.iter().zip(&from_net).zip(&from_regressor) {
+        assert_eq!(*d, 0.5 * (n + r));
+    }
+}

@@ -16,6 +16,7 @@ pub mod palm;
 mod pipeline;
 pub mod reduce;
 pub mod reference;
+pub mod shading;
 mod thumbnail;
 mod view;
 pub mod yuv;
@@ -35,6 +36,7 @@ pub use pipeline::{
 pub use reduce::{
     ReduceScratch, SquareRegion, TurnedScratch, TurnedSquare, reduce_into, reduce_turned_into,
 };
+pub use shading::Shading;
 pub use thumbnail::{Thumbnail, ThumbnailConfig};
 pub use view::{FrameView, GrayView, RgbView, luma};
 pub use yuv::{Subsampling, YuvFormat, YuvView, rgb_to_yuv, yuv_to_rgb, yuv_to_rgb_full};

@@ -9,6 +9,7 @@ use crate::palm::{Palm, PalmConfig, PalmFinder};
 use crate::reduce::{
     ReduceScratch, SquareRegion, TurnedScratch, TurnedSquare, reduce_into, reduce_turned_into,
 };
+use crate::shading::Shading;
 use crate::thumbnail::{Thumbnail, ThumbnailConfig};
 use crate::view::{FrameView, luma};
 use crate::{GrayView, HlacError};
@@ -161,6 +162,8 @@ pub struct FeaturePipeline {
     segment: Option<Segmenter>,
     /// A colour frame's luma, for the grey stages.
     grey: Vec<u8>,
+    /// The hand's shading in the working square, when asked for ([`Self::set_shading`]).
+    shading: Option<(Shading, Vec<u8>)>,
 }
 
 /// The segment stage's parts and buffers.
@@ -211,7 +214,29 @@ impl FeaturePipeline {
                 None => None,
             },
             grey: Vec::new(),
+            shading: None,
         })
+    }
+
+    /// Also samples the hand's shading over the working square in every frame
+    /// ([`Self::shading_image`]; the segment stage only). Off by default: it costs a pass
+    /// over the hand that only readers of the shading need.
+    pub fn set_shading(&mut self, on: bool) {
+        if on != self.shading.is_some() {
+            let n = self.config.size * self.config.size;
+            self.shading = on.then(|| (Shading::default(), vec![0; n]));
+        }
+    }
+
+    /// The hand's shading in the last frame's working square ([`crate::shading`]): 0 off
+    /// the hand, 1–255 on it, 128 at its mean luma. `None` unless [`Self::set_shading`] is
+    /// on and the segment stage places the square.
+    pub fn shading_image(&self) -> Option<GrayView<'_>> {
+        let s = self.config.size;
+        match (&self.shading, self.segment.is_some()) {
+            (Some((_, img)), true) => Some(GrayView::packed(img, s, s)),
+            _ => None,
+        }
     }
 
     /// The configuration.
@@ -334,6 +359,9 @@ impl FeaturePipeline {
         let Some(palm) = palm else {
             // Nothing in view: an empty working image, so empty features.
             self.working.fill(0);
+            if let Some((_, img)) = self.shading.as_mut() {
+                img.fill(0);
+            }
             self.last_region = None;
             return Ok(());
         };
@@ -355,6 +383,9 @@ impl FeaturePipeline {
         });
         seg.masker
             .sample_square(frame, square, size, cut_row, &mut self.working)?;
+        if let Some((shading, img)) = self.shading.as_mut() {
+            shading.sample(frame, square, size, &self.working, img)?;
+        }
         let scale = |(x, y): (f32, f32)| (x * b, y * b);
         let placement = Placement {
             palm: Palm {

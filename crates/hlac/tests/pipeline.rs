@@ -670,3 +670,68 @@ fn a_yuv_frame_gives_the_features_of_its_rgb_conversion() {
         }
     }
 }
+
+/// The shading image covers exactly the working mask, centres on 128, follows the light
+/// across the hand, and leaves the features as they were.
+#[test]
+fn the_shading_image_lies_on_the_mask_and_changes_nothing_else() {
+    use hlac::{FrameView, RgbView};
+    let (w, h) = (160, 120);
+    let scene = colour_scene(w, h);
+    let rgb = RgbView::new(&scene, w, h).unwrap();
+    let mut p = FeaturePipeline::new(PipelineConfig::segmented()).unwrap();
+    let mut plain = vec![0f32; p.feature_len()];
+    p.features(FrameView::Rgb(rgb), &mut plain).unwrap();
+    assert!(p.shading_image().is_none(), "off by default");
+    p.set_shading(true);
+    let mut shaded = vec![0f32; p.feature_len()];
+    p.features(FrameView::Rgb(rgb), &mut shaded).unwrap();
+    assert_eq!(plain, shaded);
+    let mask = p.working_image().data_packed().to_vec();
+    let shade = p.shading_image().unwrap().data_packed().to_vec();
+    let on: Vec<f64> = mask
+        .iter()
+        .zip(&shade)
+        .map(|(&m, &s)| {
+            assert_eq!(m != 0, s != 0);
+            f64::from(s)
+        })
+        .filter(|&s| s != 0.0)
+        .collect();
+    assert!(on.len() > 200, "{}", on.len());
+    let mean = on.iter().sum::<f64>() / on.len() as f64;
+    assert!((mean - 128.0).abs() < 2.0, "{mean}");
+    // The light varies over the hand (the skin darkens down the frame) and the shading
+    // shows it; the same scene a fifth darker gives the same shading, within a level or
+    // two, where both masks agree.
+    let spread = on.iter().map(|s| (s - mean).abs()).sum::<f64>() / on.len() as f64;
+    assert!(spread > 10.0, "{spread}");
+    let dim: Vec<u8> = scene
+        .iter()
+        .map(|&v| (f32::from(v) * 0.8).round() as u8)
+        .collect();
+    p.prepare(FrameView::Rgb(RgbView::new(&dim, w, h).unwrap()))
+        .unwrap();
+    let dim_shade = p.shading_image().unwrap().data_packed().to_vec();
+    let both: Vec<(u8, u8)> = shade
+        .iter()
+        .zip(&dim_shade)
+        .filter(|(a, b)| **a != 0 && **b != 0)
+        .map(|(&a, &b)| (a, b))
+        .collect();
+    assert!(
+        both.len() * 10 >= on.len() * 9,
+        "{} of {}",
+        both.len(),
+        on.len()
+    );
+    let close = both.iter().filter(|(a, b)| a.abs_diff(*b) <= 3).count();
+    assert!(close * 100 >= both.len() * 95, "{close} of {}", both.len());
+    // Turning it off again, or a pipeline without the segment stage, gives none.
+    p.set_shading(false);
+    assert!(p.shading_image().is_none());
+    let mut q = FeaturePipeline::new(PipelineConfig::localised()).unwrap();
+    q.set_shading(true);
+    q.prepare(FrameView::Rgb(rgb)).unwrap();
+    assert!(q.shading_image().is_none());
+}
