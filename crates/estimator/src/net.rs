@@ -208,8 +208,9 @@ pub struct NetScratch {
     grad: [Vec<f32>; 6],
     /// The augmented mask (training).
     mask: Vec<u8>,
-    /// A convolution's input with its zero border.
-    pad: Vec<f32>,
+    /// Each convolution's input with its zero border, and the (side, channels) it was laid
+    /// out for: the border is zeroed only when that changes.
+    pad: [(usize, usize, Vec<f32>); 3],
 }
 
 /// Offsets of each layer's weights and biases in the parameter vector.
@@ -691,14 +692,15 @@ fn forward_body<const SIMD: bool>(shape: &NetShape, p: &[f32], mask: &[u8], s: &
         }
     } else {
         a0.resize(s0 * s0, 0.0);
-        for y in 0..s0 {
-            for x in 0..s0 {
-                let i = 2 * y * side + 2 * x;
-                let on = u32::from(mask[i] != 0)
-                    + u32::from(mask[i + 1] != 0)
-                    + u32::from(mask[i + side] != 0)
-                    + u32::from(mask[i + side + 1] != 0);
-                a0[y * s0 + x] = on as f32 * 0.25 - 0.5;
+        // Row pairs as pairs of bytes: no index arithmetic per pixel, so it vectorises.
+        for (o, rows) in a0.chunks_exact_mut(s0).zip(mask.chunks_exact(2 * side)) {
+            let (r0, r1) = rows.split_at(side);
+            for ((o, a), b) in o.iter_mut().zip(r0.chunks_exact(2)).zip(r1.chunks_exact(2)) {
+                let on = u32::from(a[0] != 0)
+                    + u32::from(a[1] != 0)
+                    + u32::from(b[0] != 0)
+                    + u32::from(b[1] != 0);
+                *o = on as f32 * 0.25 - 0.5;
             }
         }
     }
@@ -706,7 +708,7 @@ fn forward_body<const SIMD: bool>(shape: &NetShape, p: &[f32], mask: &[u8], s: &
         let (input, output) = split_pair(&mut s.act, l);
         conv_forward::<SIMD>(
             input,
-            &mut s.pad,
+            &mut s.pad[l],
             output,
             &p[w0..b0],
             &p[b0..b0 + co],
@@ -715,8 +717,8 @@ fn forward_body<const SIMD: bool>(shape: &NetShape, p: &[f32], mask: &[u8], s: &
             so,
             ci,
             co,
+            true,
         );
-        output.iter_mut().for_each(|v| *v = v.max(0.0));
     }
     let (input, output) = split_pair(&mut s.act, 3);
     dense_forward::<SIMD>(
@@ -726,8 +728,8 @@ fn forward_body<const SIMD: bool>(shape: &NetShape, p: &[f32], mask: &[u8], s: &
         &p[lay.dense.1..lay.dense.1 + shape.hidden],
         shape.flat(),
         shape.hidden,
+        true,
     );
-    output.iter_mut().for_each(|v| *v = v.max(0.0));
     let (input, output) = split_pair(&mut s.act, 4);
     dense_forward::<SIMD>(
         input,
@@ -736,9 +738,11 @@ fn forward_body<const SIMD: bool>(shape: &NetShape, p: &[f32], mask: &[u8], s: &
         &p[lay.out.1..lay.out.1 + shape.outputs],
         shape.hidden,
         shape.outputs,
+        false,
     );
 }
 
+#[inline(always)]
 /// Layer `l`'s input and output activations.
 fn split_pair(act: &mut [Vec<f32>; 6], l: usize) -> (&[f32], &mut Vec<f32>) {
     let (a, b) = act.split_at_mut(l + 1);
@@ -751,8 +755,10 @@ fn split_pair(act: &mut [Vec<f32>; 6], l: usize) -> (&[f32], &mut Vec<f32>) {
 const PARTS: usize = 4;
 
 /// Adds `Σ_j src[j] · rows[j][blk..blk + LANES]` into `acc`, term `j` into partial sum
-/// `j % PARTS`; `rows` holds one row of `stride` weights per term. Every multiply-add is
+/// `j % PARTS`; `rows` holds one row of `stride` weights per term. The one-block,
+/// one-output form the layers once called per segment: [`fma_finish`] is tested against it. Every multiply-add is
 /// fused, in the same order on every path, so all paths give the same bits.
+#[cfg(test)]
 #[inline(always)]
 fn fma_run<const SIMD: bool>(
     acc: &mut [[f32; LANES]; PARTS],
@@ -779,7 +785,7 @@ fn fma_run<const SIMD: bool>(
 
 /// [`fma_run`] in AVX2 registers. The caller checks that every row read lies in `rows`,
 /// and calls it only from code compiled for AVX2 and FMA (into which it is inlined).
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(test, target_arch = "x86_64"))]
 #[inline(always)]
 unsafe fn fma_run_avx2(
     acc: &mut [[f32; LANES]; PARTS],
@@ -830,11 +836,196 @@ unsafe fn fma_run_avx2(
     }
 }
 
+/// The terms of [`fma_finish`]: `segs` segments of `run` source values each, segment `g`
+/// of output `p` at `src[p][g * seg_stride..][..run]`; term `j` of segment `g` meets weight
+/// row `g * run + j` and goes into partial sum `j % PARTS` (as [`fma_run`] called once per
+/// segment, on accumulators it keeps).
+#[derive(Clone, Copy)]
+struct Terms {
+    run: usize,
+    segs: usize,
+    seg_stride: usize,
+}
+
+/// `P` outputs (pixels, each with its own source) × `B` blocks of channels (`blk`,
+/// `blk + LANES`, …), from zero over all segments of `terms`, then finished as [`finish`]
+/// does into `out[p][b · LANES..]` (each `out[p]` starting at channel `blk`, `bias` too).
+/// The accumulators stay in registers: each source value is broadcast once for all blocks,
+/// and the `P · B · PARTS` chains are independent, so the fused multiply-adds overlap
+/// instead of waiting on each other. Every partial sum receives exactly the terms
+/// [`fma_run`] gives it, in the same order: the same bits.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn fma_finish<const SIMD: bool, const P: usize, const B: usize>(
+    src: [&[f32]; P],
+    terms: Terms,
+    rows: &[f32],
+    stride: usize,
+    blk: usize,
+    bias: &[f32],
+    out: [&mut [f32]; P],
+    relu: bool,
+) {
+    let Terms {
+        run,
+        segs,
+        seg_stride,
+    } = terms;
+    assert!(run > 0 && segs > 0);
+    assert!(src.iter().all(|s| (segs - 1) * seg_stride + run <= s.len()));
+    assert!((segs * run - 1) * stride + blk + B * LANES <= rows.len());
+    assert!(bias.len() >= B * LANES && out.iter().all(|o| o.len() >= B * LANES));
+    #[cfg(target_arch = "x86_64")]
+    if SIMD {
+        // SAFETY: SIMD is set only inside `forward_avx2`, on a CPU with AVX2 and FMA; the
+        // bounds are checked above.
+        unsafe { fma_finish_avx2::<P, B>(src, terms, rows, stride, blk, bias, out, relu) };
+        return;
+    }
+    for (s, o) in src.iter().zip(out) {
+        let mut acc = [[[0f32; LANES]; PARTS]; B];
+        for g in 0..segs {
+            for j in 0..run {
+                let v = s[g * seg_stride + j];
+                let t = g * run + j;
+                for (b, a) in acc.iter_mut().enumerate() {
+                    let row = &rows[t * stride + blk + b * LANES..][..LANES];
+                    for (x, &w) in a[j % PARTS].iter_mut().zip(row) {
+                        *x = v.mul_add(w, *x);
+                    }
+                }
+            }
+        }
+        for (b, a) in acc.iter().enumerate() {
+            finish(a, &bias[b * LANES..], &mut o[b * LANES..], relu);
+        }
+    }
+}
+
+/// [`fma_finish`] in AVX2 registers. The caller checks every bound, and calls it only from
+/// code compiled for AVX2 and FMA (into which it is inlined).
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn fma_finish_avx2<const P: usize, const B: usize>(
+    src: [&[f32]; P],
+    terms: Terms,
+    rows: &[f32],
+    stride: usize,
+    blk: usize,
+    bias: &[f32],
+    out: [&mut [f32]; P],
+    relu: bool,
+) {
+    use std::arch::x86_64::{
+        __m256, _mm256_add_ps, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_max_ps, _mm256_set1_ps,
+        _mm256_setzero_ps, _mm256_storeu_ps,
+    };
+    let Terms {
+        run,
+        segs,
+        seg_stride,
+    } = terms;
+    // SAFETY: the caller checked that every segment of every source, every weight row read
+    // (from `blk`, B · LANES wide), the biases and the outputs lie in their slices.
+    unsafe {
+        let zero = _mm256_setzero_ps();
+        let mut a = [[[zero; PARTS]; B]; P];
+        for g in 0..segs {
+            let w = rows.as_ptr().add(g * run * stride + blk);
+            let base: [*const f32; P] =
+                std::array::from_fn(|p| src[p].as_ptr().add(g * seg_stride));
+            // Term j into partial sum j % PARTS: whole quads with the partial sums named
+            // at compile time (so they stay in registers), then the rest.
+            let term = |a: &mut [[[__m256; PARTS]; B]; P], j: usize, q: usize| {
+                let row = w.add(j * stride);
+                let wb: [__m256; B] = std::array::from_fn(|b| _mm256_loadu_ps(row.add(b * LANES)));
+                for p in 0..P {
+                    let v = _mm256_set1_ps(*base[p].add(j));
+                    for b in 0..B {
+                        a[p][b][q] = _mm256_fmadd_ps(v, wb[b], a[p][b][q]);
+                    }
+                }
+            };
+            let quads = run / PARTS;
+            for qd in 0..quads {
+                let j = qd * PARTS;
+                term(&mut a, j, 0);
+                term(&mut a, j + 1, 1);
+                term(&mut a, j + 2, 2);
+                term(&mut a, j + 3, 3);
+            }
+            for j in quads * PARTS..run {
+                match j % PARTS {
+                    0 => term(&mut a, j, 0),
+                    1 => term(&mut a, j, 1),
+                    _ => term(&mut a, j, 2),
+                }
+            }
+        }
+        for (a, o) in a.iter().zip(out) {
+            for (b, &[p0, p1, p2, p3]) in a.iter().enumerate() {
+                let sum = _mm256_add_ps(_mm256_add_ps(p0, p1), _mm256_add_ps(p2, p3));
+                let mut v = _mm256_add_ps(_mm256_loadu_ps(bias.as_ptr().add(b * LANES)), sum);
+                if relu {
+                    // max(v, 0) gives 0 for NaN and for −0, as `finish` does.
+                    v = _mm256_max_ps(v, zero);
+                }
+                _mm256_storeu_ps(o.as_mut_ptr().add(b * LANES), v);
+            }
+        }
+    }
+}
+
 /// `b + ((p0 + p1) + (p2 + p3))` per lane.
 #[inline(always)]
-fn finish(acc: &[[f32; LANES]; PARTS], b: &[f32], out: &mut [f32]) {
-    for (l, v) in out.iter_mut().enumerate() {
-        *v = b[l] + ((acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]));
+fn finish(acc: &[[f32; LANES]; PARTS], b: &[f32], out: &mut [f32], relu: bool) {
+    // Fixed sizes, so the lanes compile to vector instructions.
+    let b: &[f32; LANES] = b[..LANES].try_into().expect("a block of biases");
+    let out: &mut [f32; LANES] = (&mut out[..LANES]).try_into().expect("a block of outputs");
+    for l in 0..LANES {
+        let v = b[l] + ((acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]));
+        out[l] = if relu { relu_of(v) } else { v };
+    }
+}
+
+/// max(v, 0), and 0 for NaN and −0 (as the AVX2 `max` with 0 second gives).
+#[inline(always)]
+fn relu_of(v: f32) -> f32 {
+    if v > 0.0 { v } else { 0.0 }
+}
+
+/// One output's next blocks of channels from `blk` (up to three of the `n / LANES`, `n` a
+/// multiple of [`LANES`]): [`fma_finish`] from `src` into `out[blk..]`; returns the channels
+/// done.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn next_blocks<const SIMD: bool>(
+    src: &[f32],
+    terms: Terms,
+    w: &[f32],
+    stride: usize,
+    blk: usize,
+    n: usize,
+    bias: &[f32],
+    out: &mut [f32],
+    relu: bool,
+) -> usize {
+    let (o, bias) = (&mut out[blk..], &bias[blk..]);
+    match (n - blk) / LANES {
+        1 => {
+            fma_finish::<SIMD, 1, 1>([src], terms, w, stride, blk, bias, [o], relu);
+            LANES
+        }
+        // Four as two and two: no block left alone.
+        2 | 4 => {
+            fma_finish::<SIMD, 1, 2>([src], terms, w, stride, blk, bias, [o], relu);
+            2 * LANES
+        }
+        _ => {
+            fma_finish::<SIMD, 1, 3>([src], terms, w, stride, blk, bias, [o], relu);
+            3 * LANES
+        }
     }
 }
 
@@ -842,11 +1033,12 @@ fn finish(acc: &[[f32; LANES]; PARTS], b: &[f32], out: &mut [f32]) {
 /// `co` a multiple of [`LANES`]. The input is first copied into `pad` with its zero border,
 /// so every output has all `k·k·ci` taps; per output, row of taps `ky` and block of
 /// channels, tap `j` of the row (in (kx, ci) order) goes into partial sum `j % PARTS`.
+/// With `relu`, every output is `max(·, 0)`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn conv_forward<const SIMD: bool>(
     input: &[f32],
-    pad: &mut Vec<f32>,
+    pad: &mut (usize, usize, Vec<f32>),
     out: &mut Vec<f32>,
     w: &[f32],
     b: &[f32],
@@ -855,35 +1047,57 @@ fn conv_forward<const SIMD: bool>(
     so: usize,
     ci: usize,
     co: usize,
+    relu: bool,
 ) {
     let ps = si + 2;
-    pad.clear();
-    pad.resize(ps * ps * ci, 0.0);
+    if (pad.0, pad.1) != (ps, ci) {
+        *pad = (ps, ci, vec![0.0; ps * ps * ci]);
+    }
+    // Only the interior is written: the border stays zero.
+    let pad = &mut pad.2;
     for y in 0..si {
         pad[((y + 1) * ps + 1) * ci..((y + 1) * ps + 1 + si) * ci]
             .copy_from_slice(&input[y * si * ci..(y + 1) * si * ci]);
     }
-    out.clear();
+    // Every output is written below: no clearing.
     out.resize(so * so * co, 0.0);
-    let run = k * ci;
+    // Row ky of a pixel's taps: its k taps, all channels, contiguous in `pad` (one
+    // segment each) and in `w`.
+    let terms = Terms {
+        run: k * ci,
+        segs: k,
+        seg_stride: ps * ci,
+    };
+    let w = &w[..k * k * ci * co];
+    let blocks = co / LANES;
     for oy in 0..so {
-        for ox in 0..so {
-            let o = &mut out[(oy * so + ox) * co..(oy * so + ox + 1) * co];
-            for blk in (0..co).step_by(LANES) {
-                let mut acc = [[0f32; LANES]; PARTS];
-                for ky in 0..k {
-                    // The k taps of row ky, all channels: contiguous in `pad` and in `w`.
-                    let src = &pad[((2 * oy + ky) * ps + 2 * ox) * ci..][..run];
-                    fma_run::<SIMD>(&mut acc, src, &w[ky * run * co..][..run * co], co, blk);
-                }
-                finish(&acc, &b[blk..blk + LANES], &mut o[blk..blk + LANES]);
+        let at = |ox: usize| &pad[(2 * oy * ps + 2 * ox) * ci..];
+        let row = &mut out[oy * so * co..(oy + 1) * so * co];
+        let mut ox = 0;
+        while ox < so {
+            let pixels = &mut row[ox * co..];
+            if blocks == 1 && ox + 2 < so {
+                // One block a pixel: three pixels at a time, for twelve chains.
+                let mut o = pixels.chunks_exact_mut(co);
+                let outs = std::array::from_fn(|_| o.next().expect("three pixels"));
+                let src = [at(ox), at(ox + 1), at(ox + 2)];
+                fma_finish::<SIMD, 3, 1>(src, terms, w, co, 0, b, outs, relu);
+                ox += 3;
+                continue;
             }
+            // Up to three blocks at a time, for up to twelve chains.
+            let pixel = &mut pixels[..co];
+            let mut blk = 0;
+            while blk < co {
+                blk += next_blocks::<SIMD>(at(ox), terms, w, co, blk, co, b, pixel, relu);
+            }
+            ox += 1;
         }
     }
 }
 
 /// A dense layer: `out[j] = b[j] + Σ_i in[i] · w[i][j]`, input `i` into partial sum
-/// `i % PARTS`, the partial sums added in a fixed order.
+/// `i % PARTS`, the partial sums added in a fixed order; with `relu`, `max(out[j], 0)`.
 #[inline(always)]
 fn dense_forward<const SIMD: bool>(
     input: &[f32],
@@ -892,23 +1106,30 @@ fn dense_forward<const SIMD: bool>(
     b: &[f32],
     n_in: usize,
     n_out: usize,
+    relu: bool,
 ) {
-    out.clear();
+    // Every output is written below: no clearing.
     out.resize(n_out, 0.0);
     let full = n_out - n_out % LANES;
     let input = &input[..n_in];
     let w = &w[..n_in * n_out];
-    for blk in (0..full).step_by(LANES) {
-        let mut acc = [[0f32; LANES]; PARTS];
-        fma_run::<SIMD>(&mut acc, input, w, n_out, blk);
-        finish(&acc, &b[blk..blk + LANES], &mut out[blk..blk + LANES]);
+    let terms = Terms {
+        run: n_in,
+        segs: 1,
+        seg_stride: 0,
+    };
+    // Up to three blocks at a time: every input broadcast once for them.
+    let mut blk = 0;
+    while blk < full {
+        blk += next_blocks::<SIMD>(input, terms, w, n_out, blk, full, b, out, relu);
     }
     for j in full..n_out {
         let mut acc = [0f32; PARTS];
         for (i, (&v, row)) in input.iter().zip(w.chunks_exact(n_out)).enumerate() {
             acc[i % PARTS] = v.mul_add(row[j], acc[i % PARTS]);
         }
-        out[j] = b[j] + ((acc[0] + acc[1]) + (acc[2] + acc[3]));
+        let v = b[j] + ((acc[0] + acc[1]) + (acc[2] + acc[3]));
+        out[j] = if relu { relu_of(v) } else { v };
     }
 }
 
@@ -1369,6 +1590,95 @@ mod tests {
             }
         }
         assert!(changed > 1000, "{changed}");
+    }
+
+    /// `fma_finish` with `P` outputs and `B` blocks against `fma_run` called per output,
+    /// block and segment on kept accumulators, then `finish`, on both paths.
+    fn check_runs<const P: usize, const B: usize>(seed: u64, run: usize, segs: usize) {
+        let seg_stride = run + 3;
+        let stride = B * LANES + 5;
+        let val = |i: u64| (copycat_base::splitmix64(seed ^ i) >> 40) as f32 / 8e6 - 1.0;
+        let src_len = (segs - 1) * seg_stride + run;
+        let srcs: Vec<Vec<f32>> = (0..P)
+            .map(|p| (0..src_len).map(|i| val((p * 1000 + i) as u64)).collect())
+            .collect();
+        let rows: Vec<f32> = (0..segs * run * stride + 8)
+            .map(|i| val(1 << 30 | i as u64))
+            .collect();
+        let bias: Vec<f32> = (0..B * LANES).map(|i| val(1 << 31 | i as u64)).collect();
+        let (blk, terms) = (
+            2,
+            Terms {
+                run,
+                segs,
+                seg_stride,
+            },
+        );
+        let src: [&[f32]; P] = std::array::from_fn(|p| &srcs[p][..]);
+        for relu in [false, true] {
+            let mut want = vec![0f32; P * B * LANES];
+            for (p, o) in want.chunks_exact_mut(B * LANES).enumerate() {
+                for b in 0..B {
+                    let mut a = [[0f32; LANES]; PARTS];
+                    for g in 0..segs {
+                        let s = &srcs[p][g * seg_stride..][..run];
+                        fma_run::<false>(
+                            &mut a,
+                            s,
+                            &rows[g * run * stride..],
+                            stride,
+                            blk + b * LANES,
+                        );
+                    }
+                    finish(&a, &bias[b * LANES..], &mut o[b * LANES..], relu);
+                }
+            }
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            let mut got = vec![0f32; P * B * LANES];
+            let mut o = got.chunks_exact_mut(B * LANES);
+            let outs = std::array::from_fn(|_| o.next().unwrap());
+            fma_finish::<false, P, B>(src, terms, &rows, stride, blk, &bias, outs, relu);
+            assert_eq!(bits(&got), bits(&want));
+            #[cfg(target_arch = "x86_64")]
+            if copycat_base::CpuFeatures::get().avx2_fma() {
+                #[target_feature(enable = "avx2,fma")]
+                #[allow(clippy::too_many_arguments)]
+                unsafe fn simd<const P: usize, const B: usize>(
+                    src: [&[f32]; P],
+                    terms: Terms,
+                    rows: &[f32],
+                    stride: usize,
+                    blk: usize,
+                    bias: &[f32],
+                    out: [&mut [f32]; P],
+                    relu: bool,
+                ) {
+                    fma_finish::<true, P, B>(src, terms, rows, stride, blk, bias, out, relu);
+                }
+                let mut fast = vec![0f32; P * B * LANES];
+                let mut o = fast.chunks_exact_mut(B * LANES);
+                let outs = std::array::from_fn(|_| o.next().unwrap());
+                // SAFETY: the CPU has AVX2 and FMA (checked just above).
+                unsafe { simd::<P, B>(src, terms, &rows, stride, blk, &bias, outs, relu) };
+                assert_eq!(bits(&fast), bits(&want));
+            }
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// The layers' many-output, many-block runs give the one-block runs' bits.
+        #[test]
+        fn many_outputs_and_blocks_add_what_one_at_a_time_adds(
+            seed in 0u64..1 << 40,
+            run in 1usize..50,
+            segs in 1usize..5,
+        ) {
+            check_runs::<1, 1>(seed, run, segs);
+            check_runs::<3, 1>(seed, run, segs);
+            check_runs::<1, 2>(seed, run, segs);
+            check_runs::<1, 3>(seed, run, segs);
+        }
     }
 
     proptest::proptest! {
