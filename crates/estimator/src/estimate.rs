@@ -460,3 +460,71 @@ impl Estimator {
         &self.tracker
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{NetConfig, NetShape};
+    use som_index::IndexConfig;
+
+    /// A small index of rectangles (the crate README's), on `pipeline`.
+    fn index_on(pipeline: PipelineConfig) -> Index {
+        let mut hlac = FeaturePipeline::new(pipeline).unwrap();
+        let (mut features, mut angles) = (Vec::new(), Vec::new());
+        for width in (20..220).step_by(8) {
+            let mut frame = vec![10u8; 320 * 240];
+            for y in 60..180 {
+                for x in 160 - width / 2..160 + width / 2 {
+                    frame[y * 320 + x] = 220;
+                }
+            }
+            let mut f = vec![0f32; hlac.feature_len()];
+            hlac.features(hlac::GrayView::new(&frame, 320, 240).unwrap(), &mut f)
+                .unwrap();
+            features.extend(f);
+            angles.extend([width as f32 / 4.0; JOINT_COUNT]);
+        }
+        let dim = hlac.feature_len();
+        Index::build(
+            &features,
+            dim,
+            &angles,
+            JOINT_COUNT,
+            &IndexConfig::default(),
+        )
+        .unwrap()
+    }
+
+    /// A network (of the shading or not) fitted for one epoch on two blank images.
+    fn net(shading: bool) -> Arc<Net> {
+        let config = NetConfig {
+            shape: NetShape {
+                shading,
+                ..NetShape::default()
+            },
+            epochs: 1,
+            ..NetConfig::default()
+        };
+        let images = vec![0u8; 2 * 64 * 64];
+        Arc::new(Net::fit(&images, &[10.0; 2 * JOINT_COUNT], &config).unwrap())
+    }
+
+    #[test]
+    fn a_network_of_the_shading_needs_the_segment_stage() {
+        let pipeline = PipelineConfig::default();
+        assert!(pipeline.segment.is_none());
+        let models = |net| Models {
+            index: Arc::new(index_on(pipeline)),
+            pipeline,
+            projection: None,
+            regressor: None,
+            net: Some(net),
+        };
+        // A mask network reads this pipeline's working image; a shading network cannot.
+        assert!(Estimator::new(models(net(false)), TrackerConfig::default()).is_ok());
+        let err = Estimator::new(models(net(true)), TrackerConfig::default())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("shading"), "{err}");
+    }
+}
