@@ -754,92 +754,10 @@ fn split_pair(act: &mut [Vec<f32>; 6], l: usize) -> (&[f32], &mut Vec<f32>) {
 /// dependent instructions.
 const PARTS: usize = 4;
 
-/// Adds `Σ_j src[j] · rows[j][blk..blk + LANES]` into `acc`, term `j` into partial sum
-/// `j % PARTS`; `rows` holds one row of `stride` weights per term. The one-block,
-/// one-output form the layers once called per segment: [`fma_finish`] is tested against it. Every multiply-add is
-/// fused, in the same order on every path, so all paths give the same bits.
-#[cfg(test)]
-#[inline(always)]
-fn fma_run<const SIMD: bool>(
-    acc: &mut [[f32; LANES]; PARTS],
-    src: &[f32],
-    rows: &[f32],
-    stride: usize,
-    blk: usize,
-) {
-    assert!(src.is_empty() || (src.len() - 1) * stride + blk + LANES <= rows.len());
-    #[cfg(target_arch = "x86_64")]
-    if SIMD {
-        // SAFETY: SIMD is set only inside `forward_avx2`, on a CPU with AVX2 and FMA; the
-        // bounds are checked above.
-        unsafe { fma_run_avx2(acc, src, rows, stride, blk) };
-        return;
-    }
-    for (j, &v) in src.iter().enumerate() {
-        let row = &rows[j * stride + blk..j * stride + blk + LANES];
-        for (x, &w) in acc[j % PARTS].iter_mut().zip(row) {
-            *x = v.mul_add(w, *x);
-        }
-    }
-}
-
-/// [`fma_run`] in AVX2 registers. The caller checks that every row read lies in `rows`,
-/// and calls it only from code compiled for AVX2 and FMA (into which it is inlined).
-#[cfg(all(test, target_arch = "x86_64"))]
-#[inline(always)]
-unsafe fn fma_run_avx2(
-    acc: &mut [[f32; LANES]; PARTS],
-    src: &[f32],
-    rows: &[f32],
-    stride: usize,
-    blk: usize,
-) {
-    use std::arch::x86_64::{_mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_storeu_ps};
-    // SAFETY: the caller checked that row `j` (from `blk`, LANES wide) lies in `rows`.
-    unsafe {
-        let p = rows.as_ptr().add(blk);
-        macro_rules! term {
-            ($a:expr, $j:expr) => {
-                _mm256_fmadd_ps(
-                    _mm256_set1_ps(src[$j]),
-                    _mm256_loadu_ps(p.add($j * stride)),
-                    $a,
-                )
-            };
-        }
-        let mut a0 = _mm256_loadu_ps(acc[0].as_ptr());
-        let mut a1 = _mm256_loadu_ps(acc[1].as_ptr());
-        let mut a2 = _mm256_loadu_ps(acc[2].as_ptr());
-        let mut a3 = _mm256_loadu_ps(acc[3].as_ptr());
-        let quads = src.len() / PARTS;
-        for q in 0..quads {
-            let j = q * PARTS;
-            a0 = term!(a0, j);
-            a1 = term!(a1, j + 1);
-            a2 = term!(a2, j + 2);
-            a3 = term!(a3, j + 3);
-        }
-        let rest = quads * PARTS;
-        // `j` indexes the weights' rows as well as `src` (inside `term!`).
-        #[allow(clippy::needless_range_loop)]
-        for j in rest..src.len() {
-            match j - rest {
-                0 => a0 = term!(a0, j),
-                1 => a1 = term!(a1, j),
-                _ => a2 = term!(a2, j),
-            }
-        }
-        _mm256_storeu_ps(acc[0].as_mut_ptr(), a0);
-        _mm256_storeu_ps(acc[1].as_mut_ptr(), a1);
-        _mm256_storeu_ps(acc[2].as_mut_ptr(), a2);
-        _mm256_storeu_ps(acc[3].as_mut_ptr(), a3);
-    }
-}
-
 /// The terms of [`fma_finish`]: `segs` segments of `run` source values each, segment `g`
 /// of output `p` at `src[p][g * seg_stride..][..run]`; term `j` of segment `g` meets weight
-/// row `g * run + j` and goes into partial sum `j % PARTS` (as [`fma_run`] called once per
-/// segment, on accumulators it keeps).
+/// row `g * run + j` and goes into partial sum `j % PARTS` (as one run of one output's
+/// block over each segment in turn, on accumulators it keeps, would add them).
 #[derive(Clone, Copy)]
 struct Terms {
     run: usize,
@@ -853,7 +771,7 @@ struct Terms {
 /// The accumulators stay in registers: each source value is broadcast once for all blocks,
 /// and the `P · B · PARTS` chains are independent, so the fused multiply-adds overlap
 /// instead of waiting on each other. Every partial sum receives exactly the terms
-/// [`fma_run`] gives it, in the same order: the same bits.
+/// that run gives it, in the same order: the same bits (tested against it).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn fma_finish<const SIMD: bool, const P: usize, const B: usize>(
@@ -1592,6 +1510,24 @@ mod tests {
         assert!(changed > 1000, "{changed}");
     }
 
+    /// The reference `fma_finish` is tested against: adds `Σ_j src[j] · rows[j][blk..]`
+    /// (one block of LANES) into `acc`, term `j` into partial sum `j % PARTS`, fused, one
+    /// output and one block at a time, as the layers once did.
+    fn fma_run(
+        acc: &mut [[f32; LANES]; PARTS],
+        src: &[f32],
+        rows: &[f32],
+        stride: usize,
+        blk: usize,
+    ) {
+        for (j, &v) in src.iter().enumerate() {
+            let row = &rows[j * stride + blk..j * stride + blk + LANES];
+            for (x, &w) in acc[j % PARTS].iter_mut().zip(row) {
+                *x = v.mul_add(w, *x);
+            }
+        }
+    }
+
     /// `fma_finish` with `P` outputs and `B` blocks against `fma_run` called per output,
     /// block and segment on kept accumulators, then `finish`, on both paths.
     fn check_runs<const P: usize, const B: usize>(seed: u64, run: usize, segs: usize) {
@@ -1622,7 +1558,7 @@ mod tests {
                     let mut a = [[0f32; LANES]; PARTS];
                     for g in 0..segs {
                         let s = &srcs[p][g * seg_stride..][..run];
-                        fma_run::<false>(
+                        fma_run(
                             &mut a,
                             s,
                             &rows[g * run * stride..],

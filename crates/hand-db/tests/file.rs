@@ -597,6 +597,26 @@ fn parts_that_disagree_with_a_hand_database_are_refused() {
     assert!(e.to_string().contains("3 angles"), "{e}");
 }
 
+/// Entry 3 of a seed-5 build with `sampling` and `postures`, rendered into `frame`.
+fn entry_3_of_seed_5<'f>(
+    sampling: &hand_db::Sampling,
+    postures: &[hand_model::KeyPosture],
+    frame: &'f mut hand_render::Frame,
+) -> hlac::FrameView<'f> {
+    let (pose, ind, _) = hand_db::entry_pose(5, 3, sampling, postures, |k| {
+        hand_db::individual_shape(5, k)
+    })
+    .unwrap();
+    hand_db::EntryRenderer::default()
+        .render(
+            &pose,
+            &hand_db::individual_shape(5, ind),
+            &hand_db::entry_look(5, 3, sampling),
+            frame,
+        )
+        .unwrap()
+}
+
 #[test]
 fn the_network_is_stored_checked_against_the_pipeline_and_mixed_with_the_regressor() {
     let c = small_config(60, 5);
@@ -638,20 +658,8 @@ fn the_network_is_stored_checked_against_the_pipeline_and_mixed_with_the_regress
     assert_eq!(without.index().to_bytes(), db.index().to_bytes());
     // On a frame, the direct estimate is the mean of the network's and the regressor's.
     let h = back.header();
-    let (pose, ind, _) = hand_db::entry_pose(5, 3, &h.sampling, &c.postures, |k| {
-        hand_db::individual_shape(5, k)
-    })
-    .unwrap();
     let mut frame = hand_render::Frame::new(0, 0);
-    let renderer = hand_db::EntryRenderer::default();
-    let view = renderer
-        .render(
-            &pose,
-            &hand_db::individual_shape(5, ind),
-            &hand_db::entry_look(5, 3, &h.sampling),
-            &mut frame,
-        )
-        .unwrap();
+    let view = entry_3_of_seed_5(&h.sampling, &c.postures, &mut frame);
     let mut est = back.estimator(tracker::TrackerConfig::default()).unwrap();
     est.estimate(view).unwrap();
     let direct = est.direct().unwrap().to_vec();
@@ -716,19 +724,8 @@ fn a_network_of_the_shading_reads_the_shading_image() {
     let (db, _) = hand_db::build(&with).unwrap();
     let back = Database::from_bytes(&db.to_bytes()).unwrap();
     assert_eq!(back.net(), Some(&file.net));
-    let (pose, ind, _) = hand_db::entry_pose(5, 3, &c.sampling, &c.postures, |k| {
-        hand_db::individual_shape(5, k)
-    })
-    .unwrap();
     let mut frame = hand_render::Frame::new(0, 0);
-    let view = hand_db::EntryRenderer::default()
-        .render(
-            &pose,
-            &hand_db::individual_shape(5, ind),
-            &hand_db::entry_look(5, 3, &c.sampling),
-            &mut frame,
-        )
-        .unwrap();
+    let view = entry_3_of_seed_5(&c.sampling, &c.postures, &mut frame);
     let mut est = back.estimator(tracker::TrackerConfig::default()).unwrap();
     est.estimate(view).unwrap();
     let direct = est.direct().unwrap().to_vec();

@@ -720,30 +720,13 @@ impl Masker {
         if w == 0 || h == 0 {
             return Ok(0);
         }
-        let (sin, cos) = (libm::sinf(square.angle), libm::cosf(square.angle));
-        let step = square.side / size as f32;
-        let half = square.side / 2.0;
         let gate = self.config.skin_gate;
         // Compared squared: no square root per pixel.
         let t2 = self.stats.threshold * self.stats.threshold;
         let last_row = cut_row.map_or(size, |c| (c.max(0.0).ceil() as usize).min(size));
-        // The frame position is affine in the square's (column, row): one step right moves
-        // (cos, sin)·step, one step down (−sin, cos)·step. The four taps sit ±¼ of a step
-        // around each pixel's centre. Positions are fixed-point (16 fractional bits), so a
-        // tap is an add, a shift and an integer clamp (the frame's edge repeated outside).
-        const ONE: f32 = 65536.0;
-        let fixed = |v: f32| (v * ONE) as i64;
-        let (ex, ey) = (fixed(cos * step), fixed(sin * step));
-        let (fx, fy) = (fixed(-sin * step), fixed(cos * step));
-        let four = [(-1i64, -1i64), (1, -1), (-1, 1), (1, 1)]
-            .map(|(du, dv)| ((du * ex + dv * fx) / 4, (du * ey + dv * fy) / 4));
-        let start = |i: usize| {
-            let (u0, v0) = (0.5 * step - half, (i as f32 + 0.5) * step - half);
-            (
-                fixed(square.cx + cos * u0 - sin * v0),
-                fixed(square.cy + sin * u0 + cos * v0),
-            )
-        };
+        let grid = FineGrid::new(square, size);
+        let (ex, ey, four) = (grid.step.0, grid.step.1, grid.four);
+        let start = |i: usize| grid.row_start(i);
         // Only pixels near the coarse mask can be object: the coarse mask dilated by one
         // survey pixel guides the sampling, and everything else is background unread.
         let (sw, sh, blk) = (self.width, self.height, self.block);
@@ -773,7 +756,7 @@ impl Masker {
             size,
             last_row,
             step: (ex, ey),
-            one_tap: step <= 1.5,
+            one_tap: grid.one_tap,
             four,
         };
         match frame {
@@ -786,7 +769,7 @@ impl Masker {
                 });
                 for (i, row) in out.chunks_exact_mut(size).enumerate().take(last_row) {
                     let (x, y) = start(i);
-                    if step <= 1.5 {
+                    if grid.one_tap {
                         grey_fine_row(f, [(0, 0)], 4, &class, &guide, (x, y, ex, ey), row);
                     } else {
                         grey_fine_row(f, four, 1, &class, &guide, (x, y, ex, ey), row);
@@ -886,6 +869,64 @@ impl Masker {
     pub(crate) fn mask_mut(&mut self) -> &mut [u8] {
         &mut self.mask
     }
+}
+
+/// Where the fine mask's pixels sample the frame: the `size`×`size` square (frame
+/// coordinates) as a fixed-point grid. The frame position is affine in the square's
+/// (column, row): one step right moves (cos, sin)·step, one step down (−sin, cos)·step. The
+/// four taps sit ±¼ of a step around each pixel's centre (one tap, weighted as four, when
+/// the step is at most 1.5 frame pixels). Positions have 16 fractional bits, so a tap is an
+/// add, a shift and an integer clamp (the frame's edge repeated outside). The mask and the
+/// shading ([`crate::shading`]) both read the frame through it, so they see the same pixels.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct FineGrid {
+    /// One column to the right, fixed point (x, y).
+    pub(crate) step: (i64, i64),
+    /// The four taps' offsets from a pixel's centre, fixed point.
+    pub(crate) four: [(i64, i64); 4],
+    /// One tap per pixel instead of four.
+    pub(crate) one_tap: bool,
+    square: crate::reduce::TurnedSquare,
+    sin: f32,
+    cos: f32,
+    /// Square side per pixel, frame pixels.
+    pixel: f32,
+}
+
+impl FineGrid {
+    /// The grid of `square` sampled at `size`×`size`.
+    pub(crate) fn new(square: crate::reduce::TurnedSquare, size: usize) -> Self {
+        let (sin, cos) = (libm::sinf(square.angle), libm::cosf(square.angle));
+        let pixel = square.side / size as f32;
+        let (ex, ey) = (fixed(cos * pixel), fixed(sin * pixel));
+        let (fx, fy) = (fixed(-sin * pixel), fixed(cos * pixel));
+        let four = [(-1i64, -1i64), (1, -1), (-1, 1), (1, 1)]
+            .map(|(du, dv)| ((du * ex + dv * fx) / 4, (du * ey + dv * fy) / 4));
+        Self {
+            step: (ex, ey),
+            four,
+            one_tap: pixel <= 1.5,
+            square,
+            sin,
+            cos,
+            pixel,
+        }
+    }
+
+    /// The centre of row `i`'s first pixel, fixed point (x, y).
+    pub(crate) fn row_start(&self, i: usize) -> (i64, i64) {
+        let (sin, cos, step, half) = (self.sin, self.cos, self.pixel, self.square.side / 2.0);
+        let (u0, v0) = (0.5 * step - half, (i as f32 + 0.5) * step - half);
+        (
+            fixed(self.square.cx + cos * u0 - sin * v0),
+            fixed(self.square.cy + sin * u0 + cos * v0),
+        )
+    }
+}
+
+/// A frame position in [`FineGrid`]'s fixed point (16 fractional bits).
+fn fixed(v: f32) -> i64 {
+    (v * 65536.0) as i64
 }
 
 /// The geometry of one fine-mask scan: `size` × `size` output pixels, rows below

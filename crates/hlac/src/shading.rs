@@ -8,6 +8,7 @@
 //! is left. Background stays 0; object pixels get 1–255, 128 at the hand's mean.
 
 use crate::HlacError;
+use crate::mask::FineGrid;
 use crate::reduce::TurnedSquare;
 use crate::view::{ColourPixels, FrameView, YuvIn};
 
@@ -57,17 +58,10 @@ impl Shading {
         if w == 0 || h == 0 || size == 0 || square.side.is_nan() || square.side <= 0.0 {
             return Ok(());
         }
-        // The taps, as the fine mask places them: fixed point, 16 fractional bits.
-        let (sin, cos) = (libm::sinf(square.angle), libm::cosf(square.angle));
-        let step = square.side / size as f32;
-        let half = square.side / 2.0;
-        const ONE: f32 = 65536.0;
-        let fixed = |v: f32| (v * ONE) as i64;
-        let (ex, ey) = (fixed(cos * step), fixed(sin * step));
-        let (fx, fy) = (fixed(-sin * step), fixed(cos * step));
-        let four = [(-1i64, -1i64), (1, -1), (-1, 1), (1, 1)]
-            .map(|(du, dv)| ((du * ex + dv * fx) / 4, (du * ey + dv * fy) / 4));
-        let taps: &[(i64, i64)] = if step <= 1.5 { &[(0, 0)] } else { &four };
+        // The taps, as the fine mask places them.
+        let grid = FineGrid::new(square, size);
+        let (ex, ey) = grid.step;
+        let taps: &[(i64, i64)] = if grid.one_tap { &[(0, 0)] } else { &grid.four };
         let (maxx, maxy) = (w as i64 - 1, h as i64 - 1);
         // Luma ×4 per object pixel (four samples summed, or one times four), kept in `out`'s
         // place until the statistics are known: u16 fits 4 · 255.
@@ -76,9 +70,7 @@ impl Shading {
         sums.resize(n, 0);
         let (mut total, mut squares, mut count) = (0u64, 0u64, 0u64);
         for row in 0..size {
-            let (u0, v0) = (0.5 * step - half, (row as f32 + 0.5) * step - half);
-            let mut x = fixed(square.cx + cos * u0 - sin * v0);
-            let mut y = fixed(square.cy + sin * u0 + cos * v0);
+            let (mut x, mut y) = grid.row_start(row);
             for col in 0..size {
                 let i = row * size + col;
                 if mask[i] != 0 {
