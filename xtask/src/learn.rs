@@ -42,6 +42,9 @@ pub struct Args {
     /// Largest turn of an augmented working image, degrees.
     #[arg(long, default_value_t = NetConfig::default().turn_deg)]
     turn: f32,
+    /// Largest lengthening of an augmented working image along the hand's axis (0: none).
+    #[arg(long, default_value_t = NetConfig::default().stretch)]
+    stretch: f32,
     /// Largest shift of an augmented working image, pixels.
     #[arg(long, default_value_t = NetConfig::default().shift)]
     shift: f32,
@@ -99,6 +102,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         scale: args.scale,
         turn_deg: args.turn,
         shift: args.shift,
+        stretch: args.stretch,
         // Augmentation errs about the point the working image is measured from.
         centre: build
             .pipeline

@@ -150,6 +150,18 @@ pub struct NetConfig {
     /// segment stage), so an augmented sample errs as that measurement errs.
     #[serde(default = "default_centre")]
     pub centre: [f32; 2],
+    /// Largest lengthening of an augmented mask along the hand's axis (the working image's
+    /// vertical) against across it: the factor is drawn in `[1, 1 + stretch]`. The scale
+    /// comes from the palm's width, so a hand turned by θ about its forearm arrives
+    /// lengthened by 1/cos θ, which an even scaling does not draw. 0 (the default) draws
+    /// nothing, so older recipes train as before.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub stretch: f32,
+}
+
+/// Whether a stretch is the default (none): such configs serialise as before the field.
+fn is_zero(v: &f32) -> bool {
+    *v == 0.0
 }
 
 /// [`NetConfig::centre`]'s default: the middle of the image.
@@ -170,6 +182,7 @@ impl Default for NetConfig {
             scale: 0.2,
             boundary_noise: 0.15,
             centre: default_centre(),
+            stretch: 0.0,
         }
     }
 }
@@ -313,6 +326,12 @@ impl Net {
             return bad(format!(
                 "the augmentation's centre must lie in the image ([0, 1] each), not {:?}",
                 config.centre
+            ));
+        }
+        if !(0.0..=1.0).contains(&config.stretch) {
+            return bad(format!(
+                "the augmentation's stretch must lie in [0, 1], not {}",
+                config.stretch
             ));
         }
         // Output normalisation: every sum in order, in f64.
@@ -587,6 +606,13 @@ fn augment(src: &[u8], side: usize, c: &NetConfig, seed: u64, out: &mut Vec<u8>)
     let turn = (2.0 * u() - 1.0) * c.turn_deg.to_radians();
     let zoom = 1.0 + (2.0 * u() - 1.0) * c.scale;
     let (dx, dy) = ((2.0 * u() - 1.0) * c.shift, (2.0 * u() - 1.0) * c.shift);
+    // Drawn only when asked for, so recipes without it keep their random stream. Half the
+    // samples keep their proportions: most views face the camera.
+    let stretch = if c.stretch > 0.0 {
+        1.0 + (2.0 * u() - 1.0).max(0.0) * c.stretch
+    } else {
+        1.0
+    };
     let (s, co) = (libm::sinf(turn) / zoom, libm::cosf(turn) / zoom);
     let (hx, hy) = (side as f32 * c.centre[0], side as f32 * c.centre[1]);
     out.clear();
@@ -594,7 +620,7 @@ fn augment(src: &[u8], side: usize, c: &NetConfig, seed: u64, out: &mut Vec<u8>)
     for y in 0..side {
         for x in 0..side {
             let (px, py) = (x as f32 + 0.5 - hx - dx, y as f32 + 0.5 - hy - dy);
-            let (sx, sy) = (co * px + s * py + hx, -s * px + co * py + hy);
+            let (sx, sy) = (co * px + s * py + hx, (-s * px + co * py) / stretch + hy);
             if sx >= 0.0 && sy >= 0.0 && (sx as usize) < side && (sy as usize) < side {
                 out[y * side + x] = src[sy as usize * side + sx as usize];
             }
@@ -1283,6 +1309,94 @@ mod tests {
         assert!(Net::fit(&disc, &[0.0; 22], &bad).is_err());
     }
 
+    #[test]
+    fn stretch_lengthens_along_the_axis_only_and_half_the_time() {
+        let side = 64;
+        // A disc of radius 8 around the palm-centred point (32, 40).
+        let disc: Vec<u8> = (0..side * side)
+            .map(|i| {
+                let (x, y) = (
+                    (i % side) as f32 + 0.5 - 32.0,
+                    (i / side) as f32 + 0.5 - 40.0,
+                );
+                u8::from(x * x + y * y <= 64.0)
+            })
+            .collect();
+        // Extent across (x) and along (y) the axis.
+        let extent = |m: &[u8]| {
+            let (mut xs, mut ys) = (vec![], vec![]);
+            for (i, &v) in m.iter().enumerate() {
+                if v != 0 {
+                    xs.push(i % side);
+                    ys.push(i / side);
+                }
+            }
+            let span = |v: &[usize]| (v.iter().max().unwrap() - v.iter().min().unwrap() + 1) as f32;
+            (span(&xs), span(&ys))
+        };
+        let plain = NetConfig {
+            shift: 0.0,
+            turn_deg: 0.0,
+            scale: 0.0,
+            boundary_noise: 0.0,
+            centre: [0.5, 40.0 / 64.0],
+            ..NetConfig::default()
+        };
+        let stretched = NetConfig {
+            stretch: 0.4,
+            ..plain.clone()
+        };
+        let (mut out, mut kept, mut longest) = (Vec::new(), 0, 0.0f32);
+        for seed in 0..200 {
+            augment(&disc, side, &stretched, seed, &mut out);
+            let (w, h) = extent(&out);
+            assert_eq!(w, 16.0, "the width is kept (seed {seed})");
+            assert!((16.0..=16.0 * 1.4 + 1.0).contains(&h), "{h} (seed {seed})");
+            kept += usize::from(h == 16.0);
+            longest = longest.max(h);
+        }
+        // Half the draws keep the proportions; the rest reach towards 1.4.
+        assert!((70..=130).contains(&kept), "{kept} of 200 unstretched");
+        assert!(longest >= 21.0, "{longest}");
+        // Without a stretch nothing changes, and no draw is spent: the shift that follows
+        // it in the stream is the one a config without the field makes.
+        let shifted = NetConfig {
+            shift: 2.0,
+            ..plain.clone()
+        };
+        let mut a = Vec::new();
+        for seed in 0..20 {
+            augment(&disc, side, &shifted, seed, &mut a);
+            augment(
+                &disc,
+                side,
+                &NetConfig {
+                    stretch: 0.0,
+                    ..shifted.clone()
+                },
+                seed,
+                &mut out,
+            );
+            assert_eq!(a, out);
+        }
+        // Out of range: refused.
+        for bad in [-0.1, 1.5, f32::NAN] {
+            let config = NetConfig {
+                stretch: bad,
+                ..plain.clone()
+            };
+            // A valid sample of the default shape, so the stretch is what is refused.
+            let sample = vec![0u8; config.shape.input * config.shape.input];
+            let err = Net::fit(&sample, &[0.0; 22], &config).unwrap_err();
+            assert!(err.to_string().contains("stretch"), "{bad}: {err}");
+        }
+        // A recipe without it writes the JSON it wrote before the field existed.
+        let json = serde_json::to_string(&NetConfig::default()).unwrap();
+        assert!(!json.contains("stretch"), "{json}");
+        let back: NetConfig = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, NetConfig::default());
+    }
+
     /// The loss on one sample for the parameter vector `p`.
     fn loss(shape: &NetShape, p: &[f32], mask: &[u8], goal: &[f32]) -> f64 {
         let mut s = NetScratch::default();
@@ -1360,6 +1474,7 @@ mod tests {
             boundary_noise: 0.0,
             seed: 5,
             centre: [0.5, 0.5],
+            stretch: 0.0,
         };
         let fit = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
@@ -1439,6 +1554,7 @@ mod tests {
             boundary_noise: 0.1,
             seed: 5,
             centre: [0.5, 0.5],
+            stretch: 0.0,
         };
         let mae = |net: &Net| {
             let mut s = NetScratch::default();
