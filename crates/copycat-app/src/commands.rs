@@ -149,6 +149,10 @@ pub struct EstimateArgs {
     /// input, the hand mask, the working image and contour, the matched entry re-rendered.
     #[arg(long)]
     pub overlay: Option<PathBuf>,
+    /// The axial scales a photo is read at (comma-separated; the nearest match's is kept:
+    /// `Estimator::set_axial_scales`); `1` reads it as measured. Default: the estimator's.
+    #[arg(long, value_delimiter = ',', value_name = "SCALES")]
+    pub axial_scales: Option<Vec<f32>>,
     /// Image files, or directories searched recursively (in path order); `-` reads one
     /// image from standard input.
     #[arg(required = true)]
@@ -186,6 +190,10 @@ pub struct SignDigitsArgs {
     /// the blend drops it (the tracker's `guide_rms`; 0: off; default the tracker's).
     #[arg(long, value_name = "DEGREES")]
     pub guide: Option<f32>,
+    /// The axial scales a photo is read at (comma-separated; the nearest match's is kept:
+    /// `Estimator::set_axial_scales`); `1` reads it as measured. Default: the estimator's.
+    #[arg(long, value_delimiter = ',', value_name = "SCALES")]
+    pub axial_scales: Option<Vec<f32>>,
     /// The photos: folders 0..9 (the digit) of images, or images named `digitN-...`.
     #[arg(required_unless_present = "synthetic")]
     pub dir: Option<PathBuf>,

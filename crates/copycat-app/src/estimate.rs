@@ -49,8 +49,12 @@ impl Batch {
         overlay: Option<&Path>,
         strips: bool,
         tracker: TrackerConfig,
+        axial: Option<&[f32]>,
     ) -> Result<Self> {
-        let estimator = db.estimator(tracker)?;
+        let mut estimator = db.estimator(tracker)?;
+        if let Some(a) = axial {
+            estimator.set_axial_scales(a)?;
+        }
         if let Some(dir) = overlay {
             if !dir.is_dir() {
                 anyhow::bail!("overlay directory {} does not exist", dir.display());
@@ -251,7 +255,13 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
     if paths.iter().filter(|p| *p == Path::new("-")).count() > 1 {
         anyhow::bail!("`-` (an image on standard input) may be given once");
     }
-    let mut batch = Batch::new(db, args.overlay.as_deref(), false, TrackerConfig::default())?;
+    let mut batch = Batch::new(
+        db,
+        args.overlay.as_deref(),
+        false,
+        TrackerConfig::default(),
+        args.axial_scales.as_deref(),
+    )?;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     if args.format == EstimateFormat::Csv {
@@ -299,7 +309,13 @@ pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
         tracker.guide_rms = g;
     }
     if let Some(n) = args.synthetic {
-        let score = sign_digits::synthetic_digits(&db, n, args.synthetic_seed, tracker)?;
+        let score = sign_digits::synthetic_digits(
+            &db,
+            n,
+            args.synthetic_seed,
+            tracker,
+            args.axial_scales.as_deref(),
+        )?;
         print!("{}", score.report());
         return Ok(());
     }
@@ -313,7 +329,13 @@ pub fn sign_digits(args: &SignDigitsArgs) -> Result<()> {
             dir.display()
         );
     }
-    let mut batch = Batch::new(db, args.overlay.as_deref(), args.sheet.is_some(), tracker)?;
+    let mut batch = Batch::new(
+        db,
+        args.overlay.as_deref(),
+        args.sheet.is_some(),
+        tracker,
+        args.axial_scales.as_deref(),
+    )?;
     let mut csv = Vec::new();
     Batch::header(&mut csv)?;
     let mut score = Score::default();

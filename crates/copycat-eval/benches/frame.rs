@@ -1,6 +1,6 @@
 //! The per-frame path, frame → 22 angles (`estimator::Estimator`: features, projection, the
-//! database's angle regressor, the tracker's step), and its parts, on held-out frames against
-//! the fixture database (or $COPYCAT_DB).
+//! database's angle regressor, the tracker's step), a first frame's (every axial scale
+//! tried), and its parts, on held-out frames against the fixture database (or $COPYCAT_DB).
 #![allow(missing_docs)] // criterion_group! generates undocumented functions
 
 use std::path::PathBuf;
@@ -37,6 +37,26 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             i += 1;
             let r = estimator.estimate(view(i)).expect("estimate");
+            std::hint::black_box(r.angles);
+        })
+    });
+    // A first frame (after a reset, or after a frame without a hand): read at every axial
+    // scale and searched coarse-to-fine; then the same with the one scale.
+    c.bench_function("first_frame", |b| {
+        b.iter(|| {
+            i += 1;
+            estimator.reset();
+            let r = estimator.estimate(view(i)).expect("estimate");
+            std::hint::black_box(r.angles);
+        })
+    });
+    let mut one = db.estimator(TrackerConfig::default()).expect("estimator");
+    one.set_axial_scales(&[1.0]).expect("one scale");
+    c.bench_function("first_frame_one_scale", |b| {
+        b.iter(|| {
+            i += 1;
+            one.reset();
+            let r = one.estimate(view(i)).expect("estimate");
             std::hint::black_box(r.angles);
         })
     });

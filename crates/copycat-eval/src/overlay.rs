@@ -129,7 +129,11 @@ impl Overlay {
             &mut out,
             x6,
             86,
-            &format!("DIST {:.0}", estimate.search.distance),
+            &format!(
+                "DIST {:.0} AXIAL {:.2}",
+                estimate.search.distance,
+                estimator.axial_scale()
+            ),
             WHITE,
             1,
         );
@@ -214,6 +218,8 @@ impl Overlay {
                 let k = b.side / a.side.max(1e-3);
                 let turn = b.angle - a.angle;
                 let (s, c) = (libm::sinf(turn), libm::cosf(turn));
+                let (sa, ca) = (libm::sinf(a.angle), libm::cosf(a.angle));
+                let (sb, cb) = (libm::sinf(b.angle), libm::cosf(b.angle));
                 let (w, h) = (render.width, render.height);
                 let inside = |x: usize, y: usize| render.prim[y * w + x] != NO_PRIMITIVE;
                 for y in 0..h {
@@ -231,8 +237,15 @@ impl Overlay {
                             || !inside(x, y + 1);
                         if edge {
                             let (dx, dy) = (x as f32 - a.cx, y as f32 - a.cy);
-                            let px = b.cx + k * (c * dx - s * dy);
-                            let py = b.cy + k * (s * dx + c * dy);
+                            let (px, py) = if pl.axial.is_same() {
+                                (b.cx + k * (c * dx - s * dy), b.cy + k * (s * dx + c * dy))
+                            } else {
+                                // Into the render's square, scaled, its rows spaced as the
+                                // input's were read, then out of the input's square.
+                                let (u, v) = (ca * dx + sa * dy, ca * dy - sa * dx);
+                                let (u, v) = (k * u, pl.axial.apply(k * v));
+                                (b.cx + cb * u - sb * v, b.cy + sb * u + cb * v)
+                            };
                             let (px, py) = (px.round() as i64, py.round() as i64);
                             draw::put(&mut out, px, py, CONTOUR);
                             draw::put(&mut out, px + 1, py, CONTOUR);
@@ -240,7 +253,7 @@ impl Overlay {
                     }
                 }
             }
-            draw_square(&mut out, &pl.square, 1.0, SQUARE);
+            draw_square(&mut out, &pl.square, pl.axial, 1.0, SQUARE);
         }
         // Labels on dark bands, so they read on any background.
         let width = out.width();
@@ -306,9 +319,17 @@ fn frame_rgb(frame: &Frame) -> RgbImage {
 }
 
 /// The turned square's outline, its frame coordinates scaled by `k`.
-fn draw_square(img: &mut RgbImage, sq: &hlac::TurnedSquare, k: f32, colour: Rgb<u8>) {
+fn draw_square(
+    img: &mut RgbImage,
+    sq: &hlac::TurnedSquare,
+    axial: hlac::Axial,
+    k: f32,
+    colour: Rgb<u8>,
+) {
     let (s, c) = (libm::sinf(sq.angle), libm::cosf(sq.angle));
     let half = sq.side / 2.0;
+    // The region read: rows spaced along the axis as the axial scale says.
+    let (top, bottom) = (axial.apply(-half), axial.apply(half));
     let corner = |u: f32, v: f32| {
         (
             ((sq.cx + c * u - s * v) * k).round() as i64,
@@ -316,10 +337,10 @@ fn draw_square(img: &mut RgbImage, sq: &hlac::TurnedSquare, k: f32, colour: Rgb<
         )
     };
     let corners = [
-        corner(-half, -half),
-        corner(half, -half),
-        corner(half, half),
-        corner(-half, half),
+        corner(-half, top),
+        corner(half, top),
+        corner(half, bottom),
+        corner(-half, bottom),
     ];
     for i in 0..4 {
         draw::line(img, corners[i], corners[(i + 1) % 4], colour);
@@ -370,7 +391,7 @@ fn draw_placement(img: &mut RgbImage, pl: &Placement, k: f32) {
         let (px, py) = (-uy * 2.0 * p.radius, ux * 2.0 * p.radius);
         draw::line(img, at((bx - px, by - py)), at((bx + px, by + py)), RED);
     }
-    draw_square(img, &pl.square, k, CYAN);
+    draw_square(img, &pl.square, pl.axial, k, CYAN);
     // The axis ahead of the palm, toward the fingers.
     let tip = (
         p.centre.0 + ux * p.radius * 2.0,

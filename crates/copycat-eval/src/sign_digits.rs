@@ -208,12 +208,14 @@ pub const DIGIT_JITTER_DEG: f32 = 8.0;
 /// digit's photos show its key postures (`asl_N` and its variants `asl_N_*`; `o` too for 0)
 /// with every joint offset by up to [`DIGIT_JITTER_DEG`], on individuals and in photo-like
 /// looks (`Appearance::photo_like`, `RenderConfig::photo`) that no database draws; a photo
-/// is right when the estimate's four-finger pattern is the truth's own.
+/// is right when the estimate's four-finger pattern is the truth's own. `axial`: the axial
+/// scales each photo is read at (`Estimator::set_axial_scales`; `None`: the estimator's).
 pub fn synthetic_digits(
     db: &hand_db::Database,
     per_digit: usize,
     seed: u64,
     tracker: tracker::TrackerConfig,
+    axial: Option<&[f32]>,
 ) -> Result<Score, crate::EvalError> {
     use hand_model::{HandPose, HandShape, mix_seed};
     use hand_render::{Appearance, RenderConfig, Renderer};
@@ -223,6 +225,9 @@ pub fn synthetic_digits(
         .map_err(|e| crate::EvalError::Options(format!("key postures: {e}")))?;
     let renderer = Renderer::new(RenderConfig::photo());
     let mut estimator = db.estimator(tracker)?;
+    if let Some(a) = axial {
+        estimator.set_axial_scales(a)?;
+    }
     let mut score = Score::default();
     for digit in 0..10usize {
         let base = format!("asl_{digit}");

@@ -12,6 +12,12 @@ use tracker::{Estimate, SearchMode, Tracker, TrackerConfig};
 use crate::presence::{DistanceScale, Presence, PresenceConfig};
 use crate::{EstimatorError, Net, NetScratch, Projection, Regressor, RegressorScratch};
 
+/// The axial scales a first frame tries by default ([`Estimator::set_axial_scales`]): the
+/// hand as measured, squashed along its axis to 0.9–0.7 of its length (a turn about the
+/// forearm of up to about 45°, or a narrow hand, lengthens it by up to 1/cos 45° ≈ 1.4),
+/// and lengthened by 1.1–1.2 (a hand tilted back shortens it).
+pub const DEFAULT_AXIAL_SCALES: [f32; 6] = [1.0, 0.9, 0.8, 0.7, 1.1, 1.2];
+
 /// What the per-frame path needs from a database: its index (features of every entry, their
 /// 22 angles, the classes), the pipeline configuration its images went through, and the
 /// models fitted when it was built. Cheap to clone (shared parts).
@@ -212,6 +218,10 @@ pub struct Estimator {
     /// The regressor's estimate when the network's is in `direct`.
     second: Vec<f32>,
     presence: PresenceConfig,
+    /// The axial scales a first frame tries ([`Self::set_axial_scales`]).
+    axial: Vec<f32>,
+    /// The coarse search that scores them.
+    axial_probe: som_index::SearchScratch,
     /// The index's own distances, measured once (`None` for a degenerate index).
     scale: Option<DistanceScale>,
     limits: hand_model::JointLimits,
@@ -245,6 +255,8 @@ impl Estimator {
             net_scratch: NetScratch::default(),
             second: Vec::new(),
             presence: PresenceConfig::default(),
+            axial: DEFAULT_AXIAL_SCALES.to_vec(),
+            axial_probe: som_index::SearchScratch::default(),
             scale: DistanceScale::measure(&models.index),
             limits: hand_model::JointLimits::default(),
             models,
@@ -256,6 +268,94 @@ impl Estimator {
         self.tracker.reset();
     }
 
+    /// Sets the axial scales ([`hlac::FeaturePipeline::set_axial_scale`]) a first frame
+    /// tries: the working image's scale comes from the palm's width, which a hand turned
+    /// about its forearm, a narrow hand or fingers pressed together make small against the
+    /// hand's length, and a tilted one large. A first frame (after [`Self::reset`], or after
+    /// a frame without a hand) is read at each scale and searched coarse-to-fine; the scale
+    /// whose best match lies nearest is kept for it and for the frames tracked after it.
+    /// One scale (or none: `[1]`) reads every frame as measured. With the segment stage
+    /// only (other pipelines read one scale). Refused unless every scale is allowed by
+    /// [`hlac::FeaturePipeline::set_axial_scale`].
+    pub fn set_axial_scales(&mut self, scales: &[f32]) -> Result<(), EstimatorError> {
+        let mut probe = FeaturePipeline::new(self.models.pipeline)?;
+        for &s in scales {
+            probe.set_axial_scale(s)?;
+        }
+        self.axial = if scales.is_empty() {
+            vec![1.0]
+        } else {
+            scales.to_vec()
+        };
+        if !self.axial.contains(&self.hlac.axial_scale()) {
+            self.hlac.set_axial_scale(self.axial[0])?;
+        }
+        Ok(())
+    }
+
+    /// The axial scales a first frame tries.
+    pub fn axial_scales(&self) -> &[f32] {
+        &self.axial
+    }
+
+    /// The axial scale the last frame was read at.
+    pub fn axial_scale(&self) -> f32 {
+        self.hlac.axial_scale()
+    }
+
+    /// On a first frame, reads `frame` at every axial scale and keeps the one whose
+    /// coarse-to-fine match is nearest (ties: the earlier); hlac's features (or the raw
+    /// features a projection reads) are then that scale's. The mask and the palm are found
+    /// once; each further scale only reads the working square again. A frame without a
+    /// hand keeps the first scale.
+    fn choose_axial(&mut self, frame: FrameView<'_>) -> Result<(), EstimatorError> {
+        let mut best: Option<(f32, f32)> = None;
+        let mut last = None;
+        for i in 0..self.axial.len() {
+            let scale = self.axial[i];
+            self.hlac.set_axial_scale(scale)?;
+            let out = if self.models.projection.is_some() {
+                &mut self.raw
+            } else {
+                &mut self.query
+            };
+            if i == 0 {
+                self.hlac.features(frame, out)?;
+            } else {
+                self.hlac.features_again(frame, out)?;
+            }
+            last = Some(scale);
+            if out.iter().all(|&v| v == 0.0) {
+                // No hand at this scale: nothing to compare.
+                continue;
+            }
+            if let Some(p) = &self.models.projection {
+                p.project_into(&self.raw, &mut self.query);
+            }
+            let hits = self
+                .models
+                .index
+                .search_coarse(&self.query, 1, &mut self.axial_probe)
+                .map_err(tracker::TrackerError::from)?;
+            if let Some(h) = hits.first()
+                && best.is_none_or(|(d, _)| h.distance < d)
+            {
+                best = Some((h.distance, scale));
+            }
+        }
+        let chosen = best.map_or(self.axial[0], |(_, s)| s);
+        if last != Some(chosen) {
+            self.hlac.set_axial_scale(chosen)?;
+            let out = if self.models.projection.is_some() {
+                &mut self.raw
+            } else {
+                &mut self.query
+            };
+            self.hlac.features_again(frame, out)?;
+        }
+        Ok(())
+    }
+
     /// Estimates the hand in one frame (any size; grey or colour).
     pub fn estimate<'f>(
         &mut self,
@@ -263,12 +363,20 @@ impl Estimator {
     ) -> Result<FrameEstimate, EstimatorError> {
         let frame = frame.into();
         let t0 = Instant::now();
+        let first = self.tracker.frames() == 0
+            && self.axial.len() > 1
+            && self.models.pipeline.segment.is_some();
+        if first {
+            self.choose_axial(frame)?;
+        }
         let out = if self.models.projection.is_some() {
             &mut self.raw
         } else {
             &mut self.query
         };
-        self.hlac.features(frame, out)?;
+        if !first {
+            self.hlac.features(frame, out)?;
+        }
         let t1 = Instant::now();
         let seen = Presence::of(
             &self.hlac,

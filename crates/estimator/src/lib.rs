@@ -10,7 +10,9 @@ pub mod regressor;
 pub mod summary;
 
 pub use error::{EstimatorError, ModelError};
-pub use estimate::{Estimator, FrameEstimate, Models, StageTimes, TrackingState};
+pub use estimate::{
+    DEFAULT_AXIAL_SCALES, Estimator, FrameEstimate, Models, StageTimes, TrackingState,
+};
 pub use net::{Net, NetConfig, NetScratch, NetShape};
 pub use presence::{DistanceScale, Presence, PresenceConfig};
 pub use projection::{FIT_ROWS, MAX_COORDINATE, Projection};

@@ -34,7 +34,8 @@ pub use pipeline::{
     FeaturePipeline, MAX_FRAME_SIDE, PipelineConfig, Placement, SegmentConfig, frame_features,
 };
 pub use reduce::{
-    ReduceScratch, SquareRegion, TurnedScratch, TurnedSquare, reduce_into, reduce_turned_into,
+    Axial, ReduceScratch, SquareRegion, TurnedScratch, TurnedSquare, reduce_into,
+    reduce_turned_into,
 };
 pub use shading::Shading;
 pub use thumbnail::{Thumbnail, ThumbnailConfig};

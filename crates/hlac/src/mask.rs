@@ -690,8 +690,9 @@ impl Masker {
         }
     }
 
-    /// The fine mask: every pixel of the `size`×`size` square `square` (frame coordinates)
-    /// classified with the last frame's background model and threshold, from the mean of
+    /// The fine mask: every pixel of the `size`×`size` square `square` (frame coordinates;
+    /// its rows spaced along its up as `axial` says, [`crate::reduce::Axial::SAME`] for the
+    /// plain square) classified with the last frame's background model and threshold, from the mean of
     /// four samples of the frame spread over the pixel's footprint (one when the footprint
     /// is at most 1.5 frame pixels; nearest pixel each, the frame's edge repeated outside),
     /// where the last coarse mask (as cut) dilated by one survey pixel allows object; rows
@@ -702,6 +703,7 @@ impl Masker {
         &mut self,
         frame: FrameView<'_>,
         square: crate::reduce::TurnedSquare,
+        axial: crate::reduce::Axial,
         size: usize,
         cut_row: Option<f32>,
         out: &mut [u8],
@@ -724,7 +726,7 @@ impl Masker {
         // Compared squared: no square root per pixel.
         let t2 = self.stats.threshold * self.stats.threshold;
         let last_row = cut_row.map_or(size, |c| (c.max(0.0).ceil() as usize).min(size));
-        let grid = FineGrid::new(square, size);
+        let grid = FineGrid::new(square, axial, size);
         let (ex, ey, four) = (grid.step.0, grid.step.1, grid.four);
         let start = |i: usize| grid.row_start(i);
         // Only pixels near the coarse mask can be object: the coarse mask dilated by one
@@ -887,6 +889,7 @@ pub(crate) struct FineGrid {
     /// One tap per pixel instead of four.
     pub(crate) one_tap: bool,
     square: crate::reduce::TurnedSquare,
+    axial: crate::reduce::Axial,
     sin: f32,
     cos: f32,
     /// Square side per pixel, frame pixels.
@@ -894,12 +897,22 @@ pub(crate) struct FineGrid {
 }
 
 impl FineGrid {
-    /// The grid of `square` sampled at `size`×`size`.
-    pub(crate) fn new(square: crate::reduce::TurnedSquare, size: usize) -> Self {
+    /// The grid of `square` sampled at `size`×`size`, its rows spaced as `axial` says.
+    pub(crate) fn new(
+        square: crate::reduce::TurnedSquare,
+        axial: crate::reduce::Axial,
+        size: usize,
+    ) -> Self {
         let (sin, cos) = (libm::sinf(square.angle), libm::cosf(square.angle));
         let pixel = square.side / size as f32;
         let (ex, ey) = (fixed(cos * pixel), fixed(sin * pixel));
-        let (fx, fy) = (fixed(-sin * pixel), fixed(cos * pixel));
+        // A pixel's footprint along the axis follows its rows.
+        let along = if axial.is_same() {
+            pixel
+        } else {
+            pixel * axial.pitch
+        };
+        let (fx, fy) = (fixed(-sin * along), fixed(cos * along));
         let four = [(-1i64, -1i64), (1, -1), (-1, 1), (1, 1)]
             .map(|(du, dv)| ((du * ex + dv * fx) / 4, (du * ey + dv * fy) / 4));
         Self {
@@ -907,6 +920,7 @@ impl FineGrid {
             four,
             one_tap: pixel <= 1.5,
             square,
+            axial,
             sin,
             cos,
             pixel,
@@ -916,7 +930,10 @@ impl FineGrid {
     /// The centre of row `i`'s first pixel, fixed point (x, y).
     pub(crate) fn row_start(&self, i: usize) -> (i64, i64) {
         let (sin, cos, step, half) = (self.sin, self.cos, self.pixel, self.square.side / 2.0);
-        let (u0, v0) = (0.5 * step - half, (i as f32 + 0.5) * step - half);
+        let (u0, v0) = (
+            0.5 * step - half,
+            self.axial.apply((i as f32 + 0.5) * step - half),
+        );
         (
             fixed(self.square.cx + cos * u0 - sin * v0),
             fixed(self.square.cy + sin * u0 + cos * v0),

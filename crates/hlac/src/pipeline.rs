@@ -7,7 +7,8 @@ use crate::localise::{LocaliseConfig, Localiser, Located};
 use crate::mask::{MaskConfig, Masker};
 use crate::palm::{Palm, PalmConfig, PalmFinder};
 use crate::reduce::{
-    ReduceScratch, SquareRegion, TurnedScratch, TurnedSquare, reduce_into, reduce_turned_into,
+    Axial, ReduceScratch, SquareRegion, TurnedScratch, TurnedSquare, reduce_into,
+    reduce_turned_into,
 };
 use crate::shading::Shading;
 use crate::thumbnail::{Thumbnail, ThumbnailConfig};
@@ -164,6 +165,8 @@ pub struct FeaturePipeline {
     grey: Vec<u8>,
     /// The hand's shading in the working square, when asked for ([`Self::set_shading`]).
     shading: Option<(Shading, Vec<u8>)>,
+    /// [`Self::set_axial_scale`].
+    axial_scale: f32,
 }
 
 /// The segment stage's parts and buffers.
@@ -172,6 +175,10 @@ struct Segmenter {
     masker: Masker,
     palm: PalmFinder,
     last: Option<Placement>,
+    /// The palm the last frame's mask gave, in survey pixels.
+    found: Option<Palm>,
+    /// The last frame's width and height.
+    frame_size: Option<(usize, usize)>,
 }
 
 /// Where the segment stage put the working square in the last frame, in frame pixels.
@@ -186,6 +193,8 @@ pub struct Placement {
     /// Where the cut ran: this many palm radii behind the centre along the axis (when a
     /// limb was found).
     pub cut: f32,
+    /// How the square's rows were spaced along the axis ([`FeaturePipeline::set_axial_scale`]).
+    pub axial: Axial,
 }
 
 impl FeaturePipeline {
@@ -210,12 +219,40 @@ impl FeaturePipeline {
                     masker: Masker::new(s.mask)?,
                     palm: PalmFinder::new(s.palm)?,
                     last: None,
+                    found: None,
+                    frame_size: None,
                 }),
                 None => None,
             },
             grey: Vec::new(),
             shading: None,
+            axial_scale: 1.0,
         })
+    }
+
+    /// Sets how long the working image shows the hand along its axis against across it: the
+    /// segment stage's square is read with its rows `1 / scale` times as far apart as its
+    /// columns, about the palm centre's row, so the hand appears squashed along its axis to
+    /// `scale` of its length (the wrist cut moves with it). The square's scale comes from
+    /// the palm's width, which a hand turned about its forearm, or a narrow one, makes
+    /// small against the hand's length; a scale below 1 undoes that. 1 (the default) reads
+    /// the plain square, bit for bit as without this setting. Only the segment stage reads
+    /// it. Refused unless finite and within [0.25, 4].
+    pub fn set_axial_scale(&mut self, scale: f32) -> Result<(), HlacError> {
+        if !(0.25..=4.0).contains(&scale) {
+            return Err(HlacError::InvalidConfig {
+                field: "FeaturePipeline::set_axial_scale",
+                value: scale.to_string(),
+                reason: "must lie in [0.25, 4]",
+            });
+        }
+        self.axial_scale = scale;
+        Ok(())
+    }
+
+    /// The axial scale [`Self::set_axial_scale`] set (1 unless set).
+    pub fn axial_scale(&self) -> f32 {
+        self.axial_scale
     }
 
     /// Also samples the hand's shading over the working square in every frame
@@ -344,19 +381,32 @@ impl FeaturePipeline {
         let Some(seg) = self.segment.as_mut() else {
             return Ok(());
         };
-        let Some(config) = self.config.segment else {
-            return Ok(());
-        };
-        seg.last = None;
         self.last_located = None;
+        // Until this frame is read through, nothing may be read again.
+        seg.frame_size = None;
+        seg.found = None;
         let area = seg.masker.segment(frame)?;
         let (sw, sh) = seg.masker.survey_size();
-        let palm = if area > 0 {
+        seg.frame_size = Some((frame.width(), frame.height()));
+        seg.found = if area > 0 {
             seg.palm.find_and_cut(seg.masker.mask_mut(), sw, sh)
         } else {
             None
         };
-        let Some(palm) = palm else {
+        self.sample_placed(frame)
+    }
+
+    /// The segment stage's second half: the working square of the palm the last
+    /// [`Self::place_by_segment`] found, read from `frame` at the current axial scale.
+    fn sample_placed(&mut self, frame: FrameView<'_>) -> Result<(), HlacError> {
+        let Some(seg) = self.segment.as_mut() else {
+            return Ok(());
+        };
+        let Some(config) = self.config.segment else {
+            return Ok(());
+        };
+        seg.last = None;
+        let Some(palm) = seg.found else {
             // Nothing in view: an empty working image, so empty features.
             self.working.fill(0);
             if let Some((_, img)) = self.shading.as_mut() {
@@ -377,14 +427,27 @@ impl FeaturePipeline {
         // The cut, in the square's rows: the axis points up, the palm centre lies `offset`
         // radii below the square's centre and the cut `cut` radii below that.
         let size = self.config.size;
+        let p = &config.palm;
+        // Rows spaced about the palm centre's row, `offset` radii below the square's centre.
+        let axial = if self.axial_scale == 1.0 {
+            Axial::SAME
+        } else {
+            Axial {
+                pitch: 1.0 / self.axial_scale,
+                anchor: square.side * p.offset / p.side,
+            }
+        };
         let cut_row = (palm.cue != crate::palm::LimbCue::None).then(|| {
-            let p = &config.palm;
-            size as f32 * (0.5 + (p.offset + p.cut) / p.side)
+            if axial.is_same() {
+                size as f32 * (0.5 + (p.offset + p.cut) / p.side)
+            } else {
+                size as f32 * (0.5 + (p.offset + p.cut / axial.pitch) / p.side)
+            }
         });
         seg.masker
-            .sample_square(frame, square, size, cut_row, &mut self.working)?;
+            .sample_square(frame, square, axial, size, cut_row, &mut self.working)?;
         if let Some((shading, img)) = self.shading.as_mut() {
-            shading.sample(frame, square, size, &self.working, img)?;
+            shading.sample(frame, square, axial, size, &self.working, img)?;
         }
         let scale = |(x, y): (f32, f32)| (x * b, y * b);
         let placement = Placement {
@@ -397,6 +460,7 @@ impl FeaturePipeline {
             square,
             block: seg.masker.stats().block,
             cut: config.palm.cut,
+            axial,
         };
         self.last_region = Some(placement.square.bounding_region());
         seg.last = Some(placement);
@@ -418,6 +482,43 @@ impl FeaturePipeline {
             });
         }
         self.prepare(frame)?;
+        self.features_of_working(out)
+    }
+
+    /// Features of the frame last read, again, at the current axial scale
+    /// ([`Self::set_axial_scale`]), into `out` as [`Self::features`] writes them. The
+    /// segment stage keeps that frame's mask and palm and reads only the working square
+    /// from `frame` again, so `frame` must be the frame last read; one of another size, or
+    /// a pipeline without the segment stage, is read whole, as by [`Self::features`].
+    pub fn features_again<'f>(
+        &mut self,
+        frame: impl Into<FrameView<'f>>,
+        out: &mut [f32],
+    ) -> Result<(), HlacError> {
+        let frame = frame.into();
+        let same = self
+            .segment
+            .as_ref()
+            .is_some_and(|s| s.frame_size == Some((frame.width(), frame.height())));
+        if !same {
+            return self.features(frame, out);
+        }
+        if out.len() != self.feature_len() {
+            return Err(HlacError::OutputLength {
+                expected: self.feature_len(),
+                got: out.len(),
+            });
+        }
+        self.sample_placed(frame)?;
+        if let Some(c) = self.contour.as_mut() {
+            let s = self.config.size;
+            c.extract(GrayView::packed(&self.working, s, s), &mut self.contour_img)?;
+        }
+        self.features_of_working(out)
+    }
+
+    /// The features of the working and contour images in place.
+    fn features_of_working(&mut self, out: &mut [f32]) -> Result<(), HlacError> {
         let s = self.config.size;
         let (hlac_out, thumb_out) = out.split_at_mut(self.config.hlac.feature_len());
         match &self.contour {

@@ -475,6 +475,41 @@ pub struct TurnedSquare {
     pub angle: f32,
 }
 
+/// How a working square's rows are spaced along its own up (the hand's axis), against its
+/// columns: `pitch` times a column's spacing, about the row at `anchor` (square coordinate
+/// `v`, frame pixels from the centre, down positive), which stays where it is. A pitch above
+/// 1 reads a longer stretch of the axis into the same rows, so the hand shows squashed along
+/// its axis by `1 / pitch`; [`Axial::SAME`] spaces rows as columns.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Axial {
+    /// Row spacing over column spacing (finite, > 0).
+    pub pitch: f32,
+    /// The square coordinate `v` of the fixed row, frame pixels.
+    pub anchor: f32,
+}
+
+impl Axial {
+    /// Rows spaced as columns.
+    pub const SAME: Axial = Axial {
+        pitch: 1.0,
+        anchor: 0.0,
+    };
+
+    /// Whether rows are spaced as columns (the plain square).
+    pub fn is_same(&self) -> bool {
+        self.pitch == 1.0
+    }
+
+    /// `v` moved as the pitch moves rows: unchanged, bit for bit, for [`Axial::SAME`].
+    pub fn apply(&self, v: f32) -> f32 {
+        if self.is_same() {
+            v
+        } else {
+            self.anchor + (v - self.anchor) * self.pitch
+        }
+    }
+}
+
 impl TurnedSquare {
     /// The frame point of square coordinates `(u, v)` (relative to the centre). Evaluates
     /// the sine and cosine on every call: for many points, turn them with those once.

@@ -9,7 +9,7 @@
 
 use crate::HlacError;
 use crate::mask::FineGrid;
-use crate::reduce::TurnedSquare;
+use crate::reduce::{Axial, TurnedSquare};
 use crate::view::{ColourPixels, FrameView, YuvIn};
 
 /// Grey levels per spread of the hand's luma about [`MID`].
@@ -29,8 +29,8 @@ pub struct Shading {
 }
 
 impl Shading {
-    /// The shading of the `size`×`size` square `square` (frame coordinates, as the mask was
-    /// sampled: [`crate::Masker::sample_square`]) into `out`, at the non-zero pixels of `mask`
+    /// The shading of the `size`×`size` square `square` (frame coordinates, its rows spaced
+    /// as `axial` says, as the mask was sampled: [`crate::Masker::sample_square`]) into `out`, at the non-zero pixels of `mask`
     /// (the same square's mask); every other pixel is 0. A pixel's luma is the mean of four
     /// samples over its footprint (one when the footprint is at most 1.5 frame pixels; nearest
     /// pixel each, the frame's edge repeated outside). Object pixels become
@@ -40,6 +40,7 @@ impl Shading {
         &mut self,
         frame: FrameView<'_>,
         square: TurnedSquare,
+        axial: Axial,
         size: usize,
         mask: &[u8],
         out: &mut [u8],
@@ -59,7 +60,7 @@ impl Shading {
             return Ok(());
         }
         // The taps, as the fine mask places them.
-        let grid = FineGrid::new(square, size);
+        let grid = FineGrid::new(square, axial, size);
         let (ex, ey) = grid.step;
         let taps: &[(i64, i64)] = if grid.one_tap { &[(0, 0)] } else { &grid.four };
         let (maxx, maxy) = (w as i64 - 1, h as i64 - 1);
@@ -147,7 +148,7 @@ mod tests {
         let mut out = vec![7u8; 16 * 16];
         let view = GrayView::new(&frame, 32, 32).unwrap();
         Shading::default()
-            .sample(view.into(), square(32.0), 16, &mask, &mut out)
+            .sample(view.into(), square(32.0), Axial::SAME, 16, &mask, &mut out)
             .unwrap();
         for (o, m) in out.iter().zip(&mask) {
             assert_eq!(*o, if *m != 0 { MID } else { 0 });
@@ -166,11 +167,11 @@ mod tests {
         let (mut a, mut b) = (vec![0u8; 64], vec![0u8; 64]);
         let g = GrayView::new(&grey, 8, 8).unwrap();
         Shading::default()
-            .sample(g.into(), square(8.0), 8, &mask, &mut a)
+            .sample(g.into(), square(8.0), Axial::SAME, 8, &mask, &mut a)
             .unwrap();
         let c = RgbView::new(&rgb, 8, 8).unwrap();
         Shading::default()
-            .sample(c.into(), square(8.0), 8, &mask, &mut b)
+            .sample(c.into(), square(8.0), Axial::SAME, 8, &mask, &mut b)
             .unwrap();
         assert_eq!(a, b);
         assert_eq!(a[0], MID - GAIN as u8);
@@ -184,16 +185,23 @@ mod tests {
         let mut out = vec![1u8; 16];
         assert!(
             Shading::default()
-                .sample(view.into(), square(4.0), 4, &[0; 15], &mut out)
+                .sample(view.into(), square(4.0), Axial::SAME, 4, &[0; 15], &mut out)
                 .is_err()
         );
         assert!(
             Shading::default()
-                .sample(view.into(), square(4.0), 4, &[0; 16], &mut out[..3])
+                .sample(
+                    view.into(),
+                    square(4.0),
+                    Axial::SAME,
+                    4,
+                    &[0; 16],
+                    &mut out[..3]
+                )
                 .is_err()
         );
         Shading::default()
-            .sample(view.into(), square(4.0), 4, &[0; 16], &mut out)
+            .sample(view.into(), square(4.0), Axial::SAME, 4, &[0; 16], &mut out)
             .unwrap();
         assert!(out.iter().all(|&v| v == 0));
     }

@@ -735,3 +735,108 @@ fn the_shading_image_lies_on_the_mask_and_changes_nothing_else() {
     q.prepare(FrameView::Rgb(rgb)).unwrap();
     assert!(q.shading_image().is_none());
 }
+
+/// Rows of the working image's mask: (top row, widest row's width, that row).
+fn mask_extent(p: &FeaturePipeline) -> (usize, usize, usize) {
+    let w = p.working_image();
+    let s = w.width();
+    let top = (0..s).find(|&y| w.row(y).iter().any(|&v| v != 0)).unwrap();
+    let (wide, row) = (0..s)
+        .map(|y| (w.row(y).iter().filter(|&&v| v != 0).count(), y))
+        .max()
+        .unwrap();
+    (top, wide, row)
+}
+
+/// An axial scale squashes (or lengthens) the hand along its axis about the palm centre's
+/// row and keeps its width; 1 is the plain square, bit for bit; bad scales are refused.
+#[test]
+fn the_axial_scale_squashes_the_hand_along_its_axis_about_the_palm() {
+    use hlac::{Axial, FrameView, RgbView};
+    let (w, h) = (160, 120);
+    let scene = colour_scene(w, h);
+    let rgb = RgbView::new(&scene, w, h).unwrap();
+    let cfg = PipelineConfig::segmented();
+    let mut p = FeaturePipeline::new(cfg).unwrap();
+    assert_eq!(p.axial_scale(), 1.0);
+    let mut plain = vec![0f32; p.feature_len()];
+    p.features(FrameView::Rgb(rgb), &mut plain).unwrap();
+    assert_eq!(p.last_placement().unwrap().axial, Axial::SAME);
+    let (top, wide, _) = mask_extent(&p);
+    let palm = cfg.segment.unwrap().palm;
+    let centre_row = cfg.size as f32 * palm.centre_in_square()[1];
+    let reach = centre_row - top as f32;
+    assert!(reach > 10.0, "{reach}");
+    for scale in [0.7f32, 0.85, 1.15] {
+        p.set_axial_scale(scale).unwrap();
+        let mut out = vec![0f32; p.feature_len()];
+        p.features(FrameView::Rgb(rgb), &mut out).unwrap();
+        let pl = p.last_placement().unwrap();
+        assert_eq!(pl.axial.pitch, 1.0 / scale);
+        let (t, wd, _) = mask_extent(&p);
+        let r = centre_row - t as f32;
+        assert!(
+            (r - scale * reach).abs() <= 1.5,
+            "{scale}: reach {r} against {reach}"
+        );
+        assert!(wd.abs_diff(wide) <= 2, "{scale}: width {wd} against {wide}");
+        assert_ne!(out, plain, "{scale}");
+    }
+    // Read again at another scale, the same frame gives what a whole read gives, bit for
+    // bit; a frame of another size is read whole.
+    for (first, again) in [(0.7f32, 1.15f32), (1.0, 0.85), (1.15, 1.0)] {
+        p.set_axial_scale(first).unwrap();
+        let mut a = vec![0f32; p.feature_len()];
+        p.features(FrameView::Rgb(rgb), &mut a).unwrap();
+        p.set_axial_scale(again).unwrap();
+        p.features_again(FrameView::Rgb(rgb), &mut a).unwrap();
+        let mut whole = vec![0f32; p.feature_len()];
+        let mut q = FeaturePipeline::new(cfg).unwrap();
+        q.set_axial_scale(again).unwrap();
+        q.features(FrameView::Rgb(rgb), &mut whole).unwrap();
+        assert!(
+            a.iter()
+                .zip(&whole)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        );
+        assert_eq!(p.last_placement(), q.last_placement());
+        assert_eq!(
+            p.working_image().data_packed(),
+            q.working_image().data_packed()
+        );
+    }
+    let small = colour_scene(80, 60);
+    let small = RgbView::new(&small, 80, 60).unwrap();
+    let (mut a, mut b) = (vec![0f32; p.feature_len()], vec![0f32; p.feature_len()]);
+    p.features_again(FrameView::Rgb(small), &mut a).unwrap();
+    p.features(FrameView::Rgb(small), &mut b).unwrap();
+    assert_eq!(a, b);
+    assert!(
+        p.features_again(FrameView::Rgb(small), &mut a[1..])
+            .is_err()
+    );
+    // Back to 1: the same bits as never set.
+    p.set_axial_scale(1.0).unwrap();
+    let mut again = vec![0f32; p.feature_len()];
+    p.features(FrameView::Rgb(rgb), &mut again).unwrap();
+    assert!(
+        again
+            .iter()
+            .zip(&plain)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+    );
+    for bad in [0.2f32, 4.5, 0.0, -1.0, f32::NAN, f32::INFINITY] {
+        assert!(p.set_axial_scale(bad).is_err(), "{bad}");
+    }
+    assert_eq!(p.axial_scale(), 1.0, "a refused scale changes nothing");
+    // Axial::SAME moves nothing, bit for bit; another pitch keeps its anchor.
+    for v in [-31.7f32, -0.1, 0.0, 1e-7, 12.25] {
+        assert_eq!(Axial::SAME.apply(v).to_bits(), v.to_bits());
+    }
+    let a = Axial {
+        pitch: 1.25,
+        anchor: 6.0,
+    };
+    assert_eq!(a.apply(6.0), 6.0);
+    assert_eq!(a.apply(10.0), 11.0);
+}
