@@ -210,6 +210,11 @@ pub struct RunArgs {
     /// The database file [default: target/copycat-db.bin].
     #[arg(long)]
     pub db: Option<PathBuf>,
+    /// The axial scales the first frame of a hand is read at (comma-separated; the nearest
+    /// match's is kept while it is tracked); `1` reads every frame as measured. Default: the
+    /// estimator's.
+    #[arg(long, value_delimiter = ',', value_name = "SCALES")]
+    pub axial_scales: Option<Vec<f32>>,
     /// The frames: a V4L2 device (/dev/video0), a video file (through ffmpeg), a Y4M file,
     /// raw frames (.raw, .yuv; with --size and --pixel-format), an image file or a directory
     /// of images (searched recursively, in path order), or `-` for a Y4M stream on standard

@@ -98,6 +98,8 @@ pub struct RobotSection {
 #[serde(deny_unknown_fields)]
 pub struct DatabaseSection {
     pub file: Option<PathBuf>,
+    /// The axial scales a hand's first frame is read at (`Estimator::set_axial_scales`).
+    pub axial_scales: Option<Vec<f32>>,
 }
 
 /// `[filter]`.
@@ -204,6 +206,18 @@ mod tests {
             err.contains("copycat.toml") && err.contains("line 1"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn the_axial_scales_are_read_from_the_database_section() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.toml");
+        std::fs::write(&path, "[database]\naxial_scales = [1.0, 0.8, 1.2]\n").unwrap();
+        let c = RunConfig::load(&path).unwrap();
+        assert_eq!(c.database.axial_scales, Some(vec![1.0, 0.8, 1.2]));
+        std::fs::write(&path, "[database]\naxial_scales = 0.8\n").unwrap();
+        let err = format!("{:#}", RunConfig::load(&path).unwrap_err());
+        assert!(err.contains("axial_scales"), "{err}");
     }
 
     #[test]

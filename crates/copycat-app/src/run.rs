@@ -77,6 +77,7 @@ struct Settings {
     overlay: Option<PathBuf>,
     quiet: bool,
     filter: FilterSection,
+    axial_scales: Option<Vec<f32>>,
 }
 
 impl Settings {
@@ -143,6 +144,7 @@ impl Settings {
             overlay: args.overlay.clone().or(r.overlay),
             quiet: args.quiet || r.quiet.unwrap_or(false),
             filter: file.filter,
+            axial_scales: args.axial_scales.clone().or(file.database.axial_scales),
         })
     }
 }
@@ -325,9 +327,14 @@ pub fn run(args: &RunArgs) -> Result<()> {
     if let Some(s) = settings.filter.smoothing {
         tracker.smoothing = s;
     }
-    let estimator = db
+    let mut estimator = db
         .estimator(tracker)
         .context("the [filter] smoothing or the database")?;
+    if let Some(a) = &settings.axial_scales {
+        estimator
+            .set_axial_scales(a)
+            .context("[database] axial_scales (or --axial-scales)")?;
+    }
     let bus = settings
         .bus
         .clone()

@@ -526,6 +526,7 @@ fn bad_bus_and_source_names_are_clear_errors() {
             vec!["--record-format", "xml", "--record", "x.xml"],
             "csv or jsonl",
         ),
+        (vec!["--axial-scales", "1,0.1"], "axial_scales"),
     ] {
         let mut all = vec!["run", "--db", db.to_str().unwrap()];
         if !args.contains(&"--bus") {
