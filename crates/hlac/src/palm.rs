@@ -190,16 +190,43 @@ fn object_bounds(
     h: usize,
 ) -> Option<(std::ops::Range<usize>, std::ops::Range<usize>)> {
     let rows = mask[..w * h].chunks_exact(w);
-    let y0 = rows.clone().position(|r| r.iter().any(|&v| v != 0))?;
-    let y1 = h - rows.rev().position(|r| r.iter().any(|&v| v != 0))?;
+    let y0 = rows.clone().position(|r| first_set(r).is_some())?;
+    let y1 = h - rows.rev().position(|r| first_set(r).is_some())?;
     let (mut x0, mut x1) = (w, 0);
     for r in mask[y0 * w..y1 * w].chunks_exact(w) {
-        if let Some(a) = r.iter().position(|&v| v != 0) {
+        if let Some(a) = first_set(r) {
             x0 = x0.min(a);
-            x1 = x1.max(w - r.iter().rev().position(|&v| v != 0).unwrap_or(0));
+            x1 = x1.max(last_set(r).map_or(0, |b| b + 1));
         }
     }
     Some((x0..x1, y0..y1))
+}
+
+/// The first non-zero byte of `r`, eight bytes at a time (the mask is mostly background).
+fn first_set(r: &[u8]) -> Option<usize> {
+    let words = r.chunks_exact(8);
+    let tail = words.remainder();
+    for (k, c) in words.enumerate() {
+        let v = u64::from_le_bytes(c.try_into().unwrap_or_default());
+        if v != 0 {
+            return Some(8 * k + (v.trailing_zeros() / 8) as usize);
+        }
+    }
+    let at = r.len() - tail.len();
+    tail.iter().position(|&v| v != 0).map(|i| at + i)
+}
+
+/// The last non-zero byte of `r`, eight bytes at a time from the end.
+fn last_set(r: &[u8]) -> Option<usize> {
+    let words = r.rchunks_exact(8);
+    let head = words.remainder();
+    for (k, c) in words.enumerate() {
+        let v = u64::from_le_bytes(c.try_into().unwrap_or_default());
+        if v != 0 {
+            return Some(r.len() - 8 * (k + 1) + 7 - (v.leading_zeros() / 8) as usize);
+        }
+    }
+    head.iter().rposition(|&v| v != 0)
 }
 
 /// The least squared distance from `(x, y)` to the points `(xs[k], ys[k])` (`i32::MAX`
@@ -678,6 +705,15 @@ mod tests {
                 })
                 .fold(f32::INFINITY, f32::min);
             prop_assert_eq!((nearest_sq(&xs, &ys, x, y) as f32).to_bits(), fold.to_bits());
+        }
+
+        /// The word-at-a-time scans find the bytes the plain scans find.
+        #[test]
+        fn first_and_last_set_bytes_are_the_plain_scans(
+            cells in proptest::collection::vec(prop_oneof![6 => Just(0u8), 1 => any::<u8>()], 0..70),
+        ) {
+            prop_assert_eq!(first_set(&cells), cells.iter().position(|&v| v != 0));
+            prop_assert_eq!(last_set(&cells), cells.iter().rposition(|&v| v != 0));
         }
 
         /// The object's bounding box is that of its pixels.
