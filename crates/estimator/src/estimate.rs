@@ -18,6 +18,9 @@ use crate::{EstimatorError, Net, NetScratch, Projection, Regressor, RegressorScr
 /// and lengthened by 1.1–1.2 (a hand tilted back shortens it).
 pub const DEFAULT_AXIAL_SCALES: [f32; 6] = [1.0, 0.9, 0.8, 0.7, 1.1, 1.2];
 
+/// Most axial scales [`Estimator::set_axial_scales`] takes.
+pub const MAX_AXIAL_SCALES: usize = 16;
+
 /// What the per-frame path needs from a database: its index (features of every entry, their
 /// 22 angles, the classes), the pipeline configuration its images went through, and the
 /// models fitted when it was built. Cheap to clone (shared parts).
@@ -276,8 +279,15 @@ impl Estimator {
     /// whose best match lies nearest is kept for it and for the frames tracked after it.
     /// One scale (or none: `[1]`) reads every frame as measured. With the segment stage
     /// only (other pipelines read one scale). Refused unless every scale is allowed by
-    /// [`hlac::FeaturePipeline::set_axial_scale`].
+    /// [`hlac::FeaturePipeline::set_axial_scale`] and there are at most [`MAX_AXIAL_SCALES`]
+    /// (each costs a square's features and a coarse search on a first frame).
     pub fn set_axial_scales(&mut self, scales: &[f32]) -> Result<(), EstimatorError> {
+        if scales.len() > MAX_AXIAL_SCALES {
+            return Err(EstimatorError::Config(format!(
+                "at most {MAX_AXIAL_SCALES} axial scales, not {}",
+                scales.len()
+            )));
+        }
         let mut probe = FeaturePipeline::new(self.models.pipeline)?;
         for &s in scales {
             probe.set_axial_scale(s)?;

@@ -11,7 +11,8 @@ pub mod summary;
 
 pub use error::{EstimatorError, ModelError};
 pub use estimate::{
-    DEFAULT_AXIAL_SCALES, Estimator, FrameEstimate, Models, StageTimes, TrackingState,
+    DEFAULT_AXIAL_SCALES, Estimator, FrameEstimate, MAX_AXIAL_SCALES, Models, StageTimes,
+    TrackingState,
 };
 pub use net::{Net, NetConfig, NetScratch, NetShape};
 pub use presence::{DistanceScale, Presence, PresenceConfig};

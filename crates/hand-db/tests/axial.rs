@@ -134,5 +134,10 @@ fn a_first_frame_keeps_the_scale_of_its_nearest_match_until_the_hand_is_lost() {
     for bad in [0.1f32, 9.0, f32::NAN] {
         assert!(est.set_axial_scales(&[1.0, bad]).is_err(), "{bad}");
     }
+    let many = vec![1.0f32; estimator::MAX_AXIAL_SCALES + 1];
+    let err = est.set_axial_scales(&many).unwrap_err().to_string();
+    assert!(err.contains("at most"), "{err}");
+    est.set_axial_scales(&many[1..]).unwrap();
+    est.set_axial_scales(&[]).unwrap();
     assert_eq!(est.axial_scales(), [1.0], "a refused list changes nothing");
 }
