@@ -42,24 +42,21 @@ fn bench(c: &mut Criterion) {
     });
     // A first frame (after a reset, or after a frame without a hand): read at every axial
     // scale and searched coarse-to-fine; then the same with the one scale.
-    c.bench_function("first_frame", |b| {
-        b.iter(|| {
-            i += 1;
-            estimator.reset();
-            let r = estimator.estimate(view(i)).expect("estimate");
-            std::hint::black_box(r.angles);
-        })
-    });
     let mut one = db.estimator(TrackerConfig::default()).expect("estimator");
     one.set_axial_scales(&[1.0]).expect("one scale");
-    c.bench_function("first_frame_one_scale", |b| {
-        b.iter(|| {
-            i += 1;
-            one.reset();
-            let r = one.estimate(view(i)).expect("estimate");
-            std::hint::black_box(r.angles);
-        })
-    });
+    for (name, est) in [
+        ("first_frame", &mut estimator),
+        ("first_frame_one_scale", &mut one),
+    ] {
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                i += 1;
+                est.reset();
+                let r = est.estimate(view(i)).expect("estimate");
+                std::hint::black_box(r.angles);
+            })
+        });
+    }
     c.bench_function("features_only", |b| {
         b.iter(|| {
             i += 1;

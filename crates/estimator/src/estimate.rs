@@ -21,6 +21,20 @@ pub const DEFAULT_AXIAL_SCALES: [f32; 6] = [1.0, 0.9, 0.8, 0.7, 1.1, 1.2];
 /// Most axial scales [`Estimator::set_axial_scales`] takes.
 pub const MAX_AXIAL_SCALES: usize = 16;
 
+/// Where hlac writes a frame's features: the raw buffer a projection reads, or the query
+/// itself when there is none.
+fn features_out<'a>(
+    raw: &'a mut Vec<f32>,
+    query: &'a mut Vec<f32>,
+    models: &Models,
+) -> &'a mut Vec<f32> {
+    if models.projection.is_some() {
+        raw
+    } else {
+        query
+    }
+}
+
 /// What the per-frame path needs from a database: its index (features of every entry, their
 /// 22 angles, the classes), the pipeline configuration its images went through, and the
 /// models fitted when it was built. Cheap to clone (shared parts).
@@ -288,9 +302,8 @@ impl Estimator {
                 scales.len()
             )));
         }
-        let mut probe = FeaturePipeline::new(self.models.pipeline)?;
         for &s in scales {
-            probe.set_axial_scale(s)?;
+            FeaturePipeline::check_axial_scale(s)?;
         }
         self.axial = if scales.is_empty() {
             vec![1.0]
@@ -320,21 +333,15 @@ impl Estimator {
     /// hand keeps the first scale.
     fn choose_axial(&mut self, frame: FrameView<'_>) -> Result<(), EstimatorError> {
         let mut best: Option<(f32, f32)> = None;
-        let mut last = None;
         for i in 0..self.axial.len() {
             let scale = self.axial[i];
             self.hlac.set_axial_scale(scale)?;
-            let out = if self.models.projection.is_some() {
-                &mut self.raw
-            } else {
-                &mut self.query
-            };
+            let out = features_out(&mut self.raw, &mut self.query, &self.models);
             if i == 0 {
                 self.hlac.features(frame, out)?;
             } else {
                 self.hlac.features_again(frame, out)?;
             }
-            last = Some(scale);
             if out.iter().all(|&v| v == 0.0) {
                 // No hand at this scale: nothing to compare.
                 continue;
@@ -353,14 +360,11 @@ impl Estimator {
                 best = Some((h.distance, scale));
             }
         }
+        // The loop ends on the last scale: read the chosen one again unless it is that.
         let chosen = best.map_or(self.axial[0], |(_, s)| s);
-        if last != Some(chosen) {
+        if self.axial.last() != Some(&chosen) {
             self.hlac.set_axial_scale(chosen)?;
-            let out = if self.models.projection.is_some() {
-                &mut self.raw
-            } else {
-                &mut self.query
-            };
+            let out = features_out(&mut self.raw, &mut self.query, &self.models);
             self.hlac.features_again(frame, out)?;
         }
         Ok(())
@@ -373,20 +377,16 @@ impl Estimator {
     ) -> Result<FrameEstimate, EstimatorError> {
         let frame = frame.into();
         let t0 = Instant::now();
-        let first = self.tracker.frames() == 0
+        if self.tracker.frames() == 0
             && self.axial.len() > 1
-            && self.models.pipeline.segment.is_some();
-        if first {
+            && self.models.pipeline.segment.is_some()
+        {
             self.choose_axial(frame)?;
-        }
-        let out = if self.models.projection.is_some() {
-            &mut self.raw
         } else {
-            &mut self.query
-        };
-        if !first {
+            let out = features_out(&mut self.raw, &mut self.query, &self.models);
             self.hlac.features(frame, out)?;
         }
+        let out = features_out(&mut self.raw, &mut self.query, &self.models);
         let t1 = Instant::now();
         let seen = Presence::of(
             &self.hlac,

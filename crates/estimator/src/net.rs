@@ -1249,29 +1249,27 @@ mod tests {
         }
     }
 
-    fn blob(side: usize, r: f32) -> Vec<u8> {
-        let h = side as f32 / 2.0;
+    /// A disc of radius `r` around `(cx, cy)` in a `side`×`side` mask.
+    fn disc(side: usize, (cx, cy): (f32, f32), r: f32) -> Vec<u8> {
         (0..side * side)
             .map(|i| {
-                let (x, y) = ((i % side) as f32 + 0.5 - h, (i / side) as f32 + 0.5 - h);
+                let (x, y) = ((i % side) as f32 + 0.5 - cx, (i / side) as f32 + 0.5 - cy);
                 u8::from(x * x + y * y <= r * r)
             })
             .collect()
+    }
+
+    /// A disc of radius `r` in the middle of the mask.
+    fn blob(side: usize, r: f32) -> Vec<u8> {
+        let h = side as f32 / 2.0;
+        disc(side, (h, h), r)
     }
 
     #[test]
     fn augmentation_scales_about_its_centre() {
         let side = 64;
         // A disc of radius 4 around (32, 48): the centre a palm-centred config names.
-        let disc: Vec<u8> = (0..side * side)
-            .map(|i| {
-                let (x, y) = (
-                    (i % side) as f32 + 0.5 - 32.0,
-                    (i / side) as f32 + 0.5 - 48.0,
-                );
-                u8::from(x * x + y * y <= 16.0)
-            })
-            .collect();
+        let disc = disc(side, (32.0, 48.0), 4.0);
         let centroid = |m: &[u8]| {
             let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
             for (i, &v) in m.iter().enumerate() {
@@ -1313,15 +1311,7 @@ mod tests {
     fn stretch_lengthens_along_the_axis_only_and_half_the_time() {
         let side = 64;
         // A disc of radius 8 around the palm-centred point (32, 40).
-        let disc: Vec<u8> = (0..side * side)
-            .map(|i| {
-                let (x, y) = (
-                    (i % side) as f32 + 0.5 - 32.0,
-                    (i / side) as f32 + 0.5 - 40.0,
-                );
-                u8::from(x * x + y * y <= 64.0)
-            })
-            .collect();
+        let disc = disc(side, (32.0, 40.0), 8.0);
         // Extent across (x) and along (y) the axis.
         let extent = |m: &[u8]| {
             let (mut xs, mut ys) = (vec![], vec![]);

@@ -692,8 +692,8 @@ impl Masker {
 
     /// The fine mask: every pixel of the `size`×`size` square `square` (frame coordinates;
     /// its rows spaced along its up as `axial` says, [`crate::reduce::Axial::SAME`] for the
-    /// plain square) classified with the last frame's background model and threshold, from the mean of
-    /// four samples of the frame spread over the pixel's footprint (one when the footprint
+    /// plain square) classified with the last frame's background model and threshold, from
+    /// the mean of four samples of the frame spread over the pixel's footprint (one when the footprint
     /// is at most 1.5 frame pixels; nearest pixel each, the frame's edge repeated outside),
     /// where the last coarse mask (as cut) dilated by one survey pixel allows object; rows
     /// from `cut_row` down (the forearm) and everything else are background; the largest
@@ -906,12 +906,8 @@ impl FineGrid {
         let (sin, cos) = (libm::sinf(square.angle), libm::cosf(square.angle));
         let pixel = square.side / size as f32;
         let (ex, ey) = (fixed(cos * pixel), fixed(sin * pixel));
-        // A pixel's footprint along the axis follows its rows.
-        let along = if axial.is_same() {
-            pixel
-        } else {
-            pixel * axial.pitch
-        };
+        // A pixel's footprint along the axis follows its rows (× 1 is exact).
+        let along = pixel * axial.pitch;
         let (fx, fy) = (fixed(-sin * along), fixed(cos * along));
         let four = [(-1i64, -1i64), (1, -1), (-1, 1), (1, 1)]
             .map(|(du, dv)| ((du * ex + dv * fx) / 4, (du * ey + dv * fy) / 4));

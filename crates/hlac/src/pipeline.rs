@@ -239,15 +239,22 @@ impl FeaturePipeline {
     /// the plain square, bit for bit as without this setting. Only the segment stage reads
     /// it. Refused unless finite and within [0.25, 4].
     pub fn set_axial_scale(&mut self, scale: f32) -> Result<(), HlacError> {
-        if !(0.25..=4.0).contains(&scale) {
-            return Err(HlacError::InvalidConfig {
+        Self::check_axial_scale(scale)?;
+        self.axial_scale = scale;
+        Ok(())
+    }
+
+    /// Whether [`Self::set_axial_scale`] takes `scale`: finite and within [0.25, 4].
+    pub fn check_axial_scale(scale: f32) -> Result<(), HlacError> {
+        if (0.25..=4.0).contains(&scale) {
+            Ok(())
+        } else {
+            Err(HlacError::InvalidConfig {
                 field: "FeaturePipeline::set_axial_scale",
                 value: scale.to_string(),
                 reason: "must lie in [0.25, 4]",
-            });
+            })
         }
-        self.axial_scale = scale;
-        Ok(())
     }
 
     /// The axial scale [`Self::set_axial_scale`] set (1 unless set).
@@ -437,13 +444,9 @@ impl FeaturePipeline {
                 anchor: square.side * p.offset / p.side,
             }
         };
-        let cut_row = (palm.cue != crate::palm::LimbCue::None).then(|| {
-            if axial.is_same() {
-                size as f32 * (0.5 + (p.offset + p.cut) / p.side)
-            } else {
-                size as f32 * (0.5 + (p.offset + p.cut / axial.pitch) / p.side)
-            }
-        });
+        // The cut's distance from the palm shrinks with the rows' pitch (÷ 1 is exact).
+        let cut_row = (palm.cue != crate::palm::LimbCue::None)
+            .then(|| size as f32 * (0.5 + (p.offset + p.cut / axial.pitch) / p.side));
         seg.masker
             .sample_square(frame, square, axial, size, cut_row, &mut self.working)?;
         if let Some((shading, img)) = self.shading.as_mut() {

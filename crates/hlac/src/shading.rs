@@ -30,8 +30,9 @@ pub struct Shading {
 
 impl Shading {
     /// The shading of the `size`×`size` square `square` (frame coordinates, its rows spaced
-    /// as `axial` says, as the mask was sampled: [`crate::Masker::sample_square`]) into `out`, at the non-zero pixels of `mask`
-    /// (the same square's mask); every other pixel is 0. A pixel's luma is the mean of four
+    /// as `axial` says, as the mask was sampled: [`crate::Masker::sample_square`]) into
+    /// `out`, at the non-zero pixels of `mask` (the same square's mask); every other pixel
+    /// is 0. A pixel's luma is the mean of four
     /// samples over its footprint (one when the footprint is at most 1.5 frame pixels; nearest
     /// pixel each, the frame's edge repeated outside). Object pixels become
     /// `clamp(round(MID + GAIN · (luma − mean) / max(spread, MIN_SPREAD)), 1, 255)`, the mean and
