@@ -150,18 +150,23 @@ pub(crate) fn prefetch_frame(frame: GrayView<'_>) {
     #[cfg(target_arch = "x86_64")]
     for y in 0..frame.height() {
         let row = frame.row(y);
-        // Every 64-byte line the row touches: steps of 64, and its last byte.
-        let last = row.len().saturating_sub(1);
-        for off in (0..row.len())
-            .step_by(64)
-            .chain((row.len() > 1).then_some(last))
-        {
+        let fetch = |off: usize| {
             // SAFETY: the address lies inside the row, and a prefetch never faults anyway.
             #[allow(unused_unsafe)]
             unsafe {
                 use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
                 _mm_prefetch::<_MM_HINT_T0>(row.as_ptr().add(off).cast());
             }
+        };
+        // Every 64-byte line the row touches: steps of 64, and its last byte. A plain
+        // loop: an iterator chain here costs more than the prefetches.
+        let mut off = 0;
+        while off < row.len() {
+            fetch(off);
+            off += 64;
+        }
+        if row.len() > 1 {
+            fetch(row.len() - 1);
         }
     }
     #[cfg(not(target_arch = "x86_64"))]

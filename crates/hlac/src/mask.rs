@@ -181,7 +181,13 @@ pub struct Masker {
     border_feat: Vec<f32>,
     /// Per sample sum of a grey frame, for one and for four samples a survey pixel.
     sum_tables: [SumTable; 2],
-    /// Per sample sum of the last grey frame: Otsu's bin and the class.
+    /// Per frame column, the sum of a grey survey row's two tap rows there.
+    pair_sums: Vec<u16>,
+    /// Per sample sum of the last grey frame: the distance to the background model, Otsu's
+    /// bin and the class.
+    sum_dist: Vec<f32>,
+    /// Per sample sum, the number of border pixels with it (grey frames).
+    border_count: Vec<u32>,
     sum_bin: Vec<u8>,
     sum_class: Vec<u8>,
     /// Per survey pixel: its grey level (block mean luma).
@@ -230,6 +236,9 @@ impl Masker {
             cols: Vec::new(),
             border_feat: Vec::new(),
             sum_tables: [SumTable::default(), SumTable::default()],
+            pair_sums: Vec::new(),
+            sum_dist: Vec::new(),
+            border_count: Vec::new(),
             sum_bin: Vec::new(),
             sum_class: Vec::new(),
             grey: Vec::new(),
@@ -267,13 +276,11 @@ impl Masker {
     /// arithmetic as per pixel, done once per sum.
     fn sum_table(&self, n: usize) -> SumTable {
         let norm = 1.0 / (n * n) as f32;
-        let (grey, feat) = (0..=(n * n * 255) as u32)
-            .map(|s| {
-                let m = s as f32 * norm;
-                ((m + 0.5) as u8, self.log_brightness(3.0 * m))
-            })
-            .unzip();
-        SumTable { grey, feat }
+        let feat: Vec<f32> = (0..=(n * n * 255) as u32)
+            .map(|s| self.log_brightness(3.0 * (s as f32 * norm)))
+            .collect();
+        let monotone = feat.windows(2).all(|p| p[0].total_cmp(&p[1]).is_le());
+        SumTable { feat, monotone }
     }
 
     /// ln(s + DARK_OFFSET) of a brightness sum `s` in 0 ..= 765 (quarter steps).
@@ -424,8 +431,6 @@ impl Masker {
     /// of a pixel is a function of its sum alone ([`SumTable`]), so it is not stored.
     fn survey_grey(&mut self, v: GrayView<'_>) {
         let (w, h, b) = (self.width, self.height, self.block);
-        self.grey.clear();
-        self.grey.resize(w * h, 0);
         self.sums.clear();
         self.sums.resize(w * h, 0);
         let (offs, n) = self.taps();
@@ -440,46 +445,48 @@ impl Masker {
                 (x * b + offs[1]).min(last_col) as u32,
             ]
         }));
-        let grey_of = &self.sum_tables[n - 1].grey;
         for sy in 0..h {
             let rows = [
                 v.row((sy * b + offs[0]).min(last)),
                 v.row((sy * b + offs[1]).min(last)),
             ];
             let sums = &mut self.sums[sy * w..(sy + 1) * w];
-            let grey = &mut self.grey[sy * w..(sy + 1) * w];
             if n == 1 {
-                for ((s, g), &[c, _]) in sums.iter_mut().zip(grey.iter_mut()).zip(&self.cols) {
-                    let v = rows[0][c as usize];
-                    *s = u16::from(v);
-                    *g = v;
+                for (s, &[c, _]) in sums.iter_mut().zip(&self.cols) {
+                    *s = u16::from(rows[0][c as usize]);
                 }
             } else if w * b <= v.width() {
-                // No tap clamped: each survey pixel reads its block's columns.
+                // No tap clamped: each survey pixel reads its block's columns. The two tap
+                // rows are added first, column by column (vectorised), so that a survey
+                // pixel adds two of those sums; integers, so the order does not matter.
                 let [r0, r1] = rows.map(|r| &r[..w * b]);
                 let (o0, o1) = (offs[0], offs[1]);
                 assert!(o0 < b && o1 < b);
-                let blocks = r0.chunks_exact(b).zip(r1.chunks_exact(b));
-                for ((s, g), (a, c)) in sums.iter_mut().zip(grey.iter_mut()).zip(blocks) {
-                    let t =
-                        u16::from(a[o0]) + u16::from(a[o1]) + u16::from(c[o0]) + u16::from(c[o1]);
-                    *s = t;
-                    *g = grey_of[t as usize];
+                self.pair_sums.clear();
+                self.pair_sums.extend(
+                    r0.iter()
+                        .zip(r1)
+                        .map(|(&a, &c)| u16::from(a) + u16::from(c)),
+                );
+                for (s, p) in sums.iter_mut().zip(self.pair_sums.chunks_exact(b)) {
+                    *s = p[o0] + p[o1];
                 }
             } else {
                 let [r0, r1] = rows;
-                for ((s, g), &[c0, c1]) in sums.iter_mut().zip(grey.iter_mut()).zip(&self.cols) {
+                for (s, &[c0, c1]) in sums.iter_mut().zip(&self.cols) {
                     let (c0, c1) = (c0 as usize, c1 as usize);
-                    // The same order of addition as any: integers.
-                    let t = u16::from(r0[c0])
+                    *s = u16::from(r0[c0])
                         + u16::from(r0[c1])
                         + u16::from(r1[c0])
                         + u16::from(r1[c1]);
-                    *s = t;
-                    *g = grey_of[t as usize];
                 }
             }
         }
+        // The grey level, the rounded mean of the samples, in one vectorised pass: see
+        // [`grey_of_sum`].
+        self.grey.clear();
+        self.grey
+            .extend(self.sums.iter().map(|&s| grey_of_sum(s, n * n)));
     }
 
     /// Scores, threshold and classes of a grey frame's survey pixels: every pixel with the
@@ -487,25 +494,27 @@ impl Masker {
     /// and look up. Returns the threshold.
     fn classify_grey(&mut self, model: &Model) -> f32 {
         let n = self.taps().1;
-        let feat_of = &self.sum_tables[n - 1].feat;
+        let feat_of = self.sum_tables[n - 1].feat.as_slice();
+        // Each sum's distance and bin once (vectorised loops).
+        self.sum_dist.clear();
+        self.sum_dist
+            .extend(feat_of.iter().map(|&f| model.distance1(f)));
         let k = self.score_bin_scale();
         self.sum_bin.clear();
-        self.sum_bin.extend(
-            feat_of
-                .iter()
-                .map(|&f| score_bin(model.distance1(f), k) as u8),
-        );
+        self.sum_bin
+            .extend(self.sum_dist.iter().map(|&d| score_bin(d, k) as u8));
         // Most pixels fall in the background's few bins: four partial histograms keep the
         // increments of one bin from waiting on each other.
+        let bin = self.sum_bin.as_slice();
         let mut part = [[0u32; 256]; 4];
         let mut quads = self.sums.chunks_exact(4);
         for q in &mut quads {
             for (h, &s) in part.iter_mut().zip(q) {
-                h[self.sum_bin[s as usize] as usize] += 1;
+                h[bin[s as usize] as usize] += 1;
             }
         }
         for &s in quads.remainder() {
-            part[0][self.sum_bin[s as usize] as usize] += 1;
+            part[0][bin[s as usize] as usize] += 1;
         }
         let mut hist = [0u32; 256];
         for (b, v) in hist.iter_mut().enumerate() {
@@ -513,13 +522,23 @@ impl Masker {
         }
         let threshold = self.threshold(&hist);
         self.sum_class.clear();
-        self.sum_class.extend(
-            feat_of
-                .iter()
-                .map(|&f| u8::from(model.distance1(f) > threshold)),
-        );
-        for (m, &s) in self.mask.iter_mut().zip(&self.sums) {
-            *m = self.sum_class[s as usize];
+        self.sum_class
+            .extend(self.sum_dist.iter().map(|&d| u8::from(d > threshold)));
+        let class = self.sum_class.as_slice();
+        match background_sums(class) {
+            // The classes are 1, then 0 over one run of sums, then 1 (a non-decreasing
+            // feature makes the distance fall, then rise): two comparisons a pixel, which
+            // vectorise, instead of a lookup.
+            Some((lo, hi)) => {
+                for (m, &s) in self.mask.iter_mut().zip(&self.sums) {
+                    *m = u8::from(s < lo || s > hi);
+                }
+            }
+            None => {
+                for (m, &s) in self.mask.iter_mut().zip(&self.sums) {
+                    *m = class[s as usize];
+                }
+            }
         }
         threshold
     }
@@ -625,28 +644,49 @@ impl Masker {
         // Median per feature, then the trim share of border pixels nearest to it (L1 in
         // units of the floors).
         let floors = floors(&self.config, channels);
-        let mut median = [0f32; 3];
-        for (c, m) in median.iter_mut().enumerate().take(channels) {
-            self.tmp.clear();
-            self.tmp
-                .extend(feat.iter().skip(c).step_by(channels).copied());
-            let mid = self.tmp.len() / 2;
-            *m = *self.tmp.select_nth_unstable_by(mid, f32::total_cmp).1;
-        }
-        self.tmp.clear();
-        for f in feat.chunks_exact(channels) {
-            let d: f32 = (0..channels)
+        let dist = |f: &[f32], median: &[f32; 3]| -> f32 {
+            (0..channels)
                 .map(|c| (f[c] - median[c]).abs() / floors[c])
-                .sum();
-            self.tmp.push(d);
-        }
+                .sum()
+        };
         let keep = ((self.config.trim * n as f32).ceil() as usize).clamp(2, n);
-        self.sorted.clear();
-        self.sorted.extend_from_slice(&self.tmp);
-        let cut = *self
-            .sorted
-            .select_nth_unstable_by(keep - 1, f32::total_cmp)
-            .1;
+        let table = &self.sum_tables[self.taps().1 - 1];
+        let mut median = [0f32; 3];
+        let cut = if channels == 1 && table.monotone {
+            // A grey pixel's feature is a non-decreasing function of its sum, so both order
+            // statistics come from the border's counts per sum, without sorting.
+            self.border_count.clear();
+            self.border_count.resize(table.feat.len(), 0);
+            for &i in &self.border {
+                self.border_count[self.sums[i] as usize] += 1;
+            }
+            let (m, cut) =
+                grey_order_stats(&self.border_count, &table.feat, n / 2, keep - 1, |f, m| {
+                    dist(&[f], &[m, 0.0, 0.0])
+                });
+            median[0] = m;
+            self.tmp.clear();
+            self.tmp.extend(feat.iter().map(|&f| dist(&[f], &median)));
+            cut
+        } else {
+            for (c, m) in median.iter_mut().enumerate().take(channels) {
+                self.tmp.clear();
+                self.tmp
+                    .extend(feat.iter().skip(c).step_by(channels).copied());
+                let mid = self.tmp.len() / 2;
+                *m = *self.tmp.select_nth_unstable_by(mid, f32::total_cmp).1;
+            }
+            self.tmp.clear();
+            for f in feat.chunks_exact(channels) {
+                self.tmp.push(dist(f, &median));
+            }
+            self.sorted.clear();
+            self.sorted.extend_from_slice(&self.tmp);
+            *self
+                .sorted
+                .select_nth_unstable_by(keep - 1, f32::total_cmp)
+                .1
+        };
         let mut mean = [0f64; 3];
         let mut count = 0usize;
         for (k, f) in feat.chunks_exact(channels).enumerate() {
@@ -1076,10 +1116,90 @@ fn score_bin(s: f32, k: f32) -> usize {
 /// What a grey survey pixel's sum of samples gives, per sum.
 #[derive(Debug, Clone, Default)]
 struct SumTable {
-    /// The block mean, rounded: the survey grey level.
-    grey: Vec<u8>,
     /// The feature `l` of the block mean.
     feat: Vec<f32>,
+    /// Whether `feat` never decreases with the sum (a logarithm's table does: checked).
+    monotone: bool,
+}
+
+/// Order statistics of a grey border from its pixels' count per sum (`counts`) and the
+/// feature of each sum (`feat`, non-decreasing): the feature at sorted position `mid` (the
+/// median), and the distance `d(feature, median)` at sorted position `kth` among the
+/// pixels' distances to it. The distance grows away from the median's sum on both sides (a
+/// non-decreasing feature), so the nearest pixels are those of the sums met by walking
+/// outwards from it, the nearer side first. These are the values sorting would give.
+fn grey_order_stats(
+    counts: &[u32],
+    feat: &[f32],
+    mid: usize,
+    kth: usize,
+    d: impl Fn(f32, f32) -> f32,
+) -> (f32, f32) {
+    let mut seen = 0usize;
+    let mut centre = counts.len() - 1;
+    for (s, &c) in counts.iter().enumerate() {
+        seen += c as usize;
+        if seen > mid {
+            centre = s;
+            break;
+        }
+    }
+    let median = feat[centre];
+    // `down` walks from the median's sum down, `up` from the next one up.
+    let (mut down, mut up) = (Some(centre), centre + 1);
+    let mut taken = 0usize;
+    loop {
+        while down.is_some_and(|s| counts[s] == 0) {
+            down = down.and_then(|s| s.checked_sub(1));
+        }
+        while up < counts.len() && counts[up] == 0 {
+            up += 1;
+        }
+        let lower = down.map(|s| (s, d(feat[s], median)));
+        let upper = (up < counts.len()).then(|| (up, d(feat[up], median)));
+        let (s, dist, from_below) = match (lower, upper) {
+            (Some((s, a)), Some((_, b))) if a <= b => (s, a, true),
+            (_, Some((s, b))) => (s, b, false),
+            (Some((s, a)), None) => (s, a, true),
+            (None, None) => return (median, 0.0),
+        };
+        taken += counts[s] as usize;
+        if taken > kth {
+            return (median, dist);
+        }
+        if from_below {
+            down = s.checked_sub(1);
+        } else {
+            up = s + 1;
+        }
+    }
+}
+
+/// The run of background sums when the classes per sum (`class`, 0 or 1) are 1 but for one
+/// run of 0 (possibly empty: then `(1, 0)`, which no sum lies in), as its first and last
+/// sum; `None` for any other pattern.
+fn background_sums(class: &[u8]) -> Option<(u16, u16)> {
+    let Some(lo) = class.iter().position(|&c| c == 0) else {
+        return Some((1, 0));
+    };
+    let hi = class.iter().rposition(|&c| c == 0)?;
+    let (lo16, hi16) = (u16::try_from(lo).ok()?, u16::try_from(hi).ok()?);
+    let runs = class[..lo].iter().all(|&c| c == 1)
+        && class[lo..=hi].iter().all(|&c| c == 0)
+        && class[hi + 1..].iter().all(|&c| c == 1);
+    runs.then_some((lo16, hi16))
+}
+
+/// The survey grey level of a sum of `taps` (1 or 4) samples: their mean rounded,
+/// `(s / taps + 0.5) as u8` in f32. The quotient by 1 or 4 and the added half are exact in
+/// f32, so this is the integer `(s + taps / 2) / taps`, which vectorises.
+#[inline(always)]
+fn grey_of_sum(s: u16, taps: usize) -> u8 {
+    if taps == 1 {
+        s as u8
+    } else {
+        ((s + 2) >> 2) as u8
+    }
 }
 
 /// The background model: mean and inverse covariance of the features.
@@ -1197,6 +1317,86 @@ const SKIN_EDGE_MAX: (f32, f32) = (0.906_307_8, -0.422_618_26);
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn the_grey_level_of_a_sum_is_the_rounded_mean_in_f32() {
+        for (taps, top) in [(1usize, 255u16), (4, 4 * 255)] {
+            let norm = 1.0 / taps as f32;
+            for s in 0..=top {
+                assert_eq!(
+                    grey_of_sum(s, taps),
+                    (s as f32 * norm + 0.5) as u8,
+                    "sum {s}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_masker_tables_of_logarithms_never_decrease() {
+        // The grey border's order statistics and the mask's two comparisons rest on it.
+        let m = Masker::new(MaskConfig::default()).unwrap();
+        assert!(m.sum_tables.iter().all(|t| t.monotone));
+    }
+
+    proptest! {
+        /// The counting walk gives the values sorting gives: the median of the border's
+        /// features and the `kth` smallest distance to it, any counts, ties and floors.
+        #[test]
+        fn grey_order_stats_are_those_of_sorting(
+            sums in proptest::collection::vec(0u16..40, 1..300),
+            steps in proptest::collection::vec(0u8..3, 40),
+            floor in 0.05f32..2.0,
+            share in 0.0f64..1.0,
+        ) {
+            // A non-decreasing feature with repeated values (steps of 0).
+            let feat: Vec<f32> = steps
+                .iter()
+                .scan(-1.5f32, |f, &d| {
+                    *f += 0.37 * f32::from(d);
+                    Some(*f)
+                })
+                .collect();
+            let mut counts = vec![0u32; feat.len()];
+            for &s in &sums {
+                counts[s as usize] += 1;
+            }
+            let n = sums.len();
+            let kth = ((share * n as f64) as usize).min(n - 1);
+            let d = |f: f32, m: f32| (f - m).abs() / floor;
+            let (median, cut) = grey_order_stats(&counts, &feat, n / 2, kth, d);
+            let mut fs: Vec<f32> = sums.iter().map(|&s| feat[s as usize]).collect();
+            let want_median = *fs.select_nth_unstable_by(n / 2, f32::total_cmp).1;
+            let mut ds: Vec<f32> = sums.iter().map(|&s| d(feat[s as usize], want_median)).collect();
+            let want_cut = *ds.select_nth_unstable_by(kth, f32::total_cmp).1;
+            prop_assert_eq!(median.to_bits(), want_median.to_bits());
+            prop_assert_eq!(cut.to_bits(), want_cut.to_bits());
+        }
+
+        /// The run of background sums classifies every sum as the table does, and any other
+        /// pattern is refused.
+        #[test]
+        fn background_sums_match_the_class_table(class in proptest::collection::vec(0u8..2, 1..60)) {
+            let runs = class.windows(2).filter(|p| p[0] != p[1]).count();
+            let shaped = match (class.first(), class.last()) {
+                _ if !class.contains(&0) => true,
+                (Some(&1), Some(&1)) => runs <= 2,
+                (Some(&0), Some(&1)) | (Some(&1), Some(&0)) => runs <= 1,
+                _ => runs == 0,
+            };
+            match background_sums(&class) {
+                Some((lo, hi)) => {
+                    prop_assert!(shaped);
+                    for (s, &c) in class.iter().enumerate() {
+                        let s = s as u16;
+                        prop_assert_eq!(u8::from(s < lo || s > hi), c);
+                    }
+                }
+                None => prop_assert!(!shaped),
+            }
+        }
+    }
     use crate::view::RgbView;
 
     #[test]
