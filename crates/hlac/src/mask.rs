@@ -205,6 +205,8 @@ pub struct Masker {
     /// Per frame column, its survey column; per frame row, its survey row's first index.
     guide_cols: Vec<u32>,
     guide_rows: Vec<u32>,
+    /// The survey's width, height and block that `guide_cols` and `guide_rows` are for.
+    guide_geometry: (usize, usize, usize),
     comps: Components,
     stats: MaskStats,
     /// The last frame's background model, for the fine mask.
@@ -217,6 +219,9 @@ pub struct Masker {
     /// Per weighted channel sum S of a fine-mask pixel (four samples' worth), the factor
     /// `1 / (S + 4 · DARK_OFFSET)` of its chromaticities.
     fine_recip: Vec<f32>,
+    /// Per weighted sum S of a grey fine-mask pixel's samples (four samples' worth), its
+    /// feature `l`: brightness 3 · S / 4, in quarters 3 · S.
+    fine_grey_feat: Vec<f32>,
 }
 
 /// Entries of the brightness logarithm table: sums 0 ..= 765 in quarter steps.
@@ -251,6 +256,7 @@ impl Masker {
             guide_tmp: Vec::new(),
             guide_cols: Vec::new(),
             guide_rows: Vec::new(),
+            guide_geometry: (0, 0, 0),
             comps: Components::default(),
             stats: MaskStats::default(),
             model: None,
@@ -267,8 +273,12 @@ impl Masker {
             fine_recip: (0..=4 * 765u32)
                 .map(|s| 1.0 / (s as f32 + 4.0 * DARK_OFFSET))
                 .collect(),
+            fine_grey_feat: Vec::new(),
         };
         masker.sum_tables = [1, 2].map(|n| masker.sum_table(n));
+        masker.fine_grey_feat = (0..=4 * 255u32)
+            .map(|s| masker.log_quarters(3 * s))
+            .collect();
         Ok(masker)
     }
 
@@ -777,12 +787,16 @@ impl Masker {
         // the survey covers: frame pixel p lies in survey pixel p / blk; positions beyond
         // are clamped to the covered range, which clamps their survey pixel alike.
         // Each survey index repeated `blk` times: no division per frame column and row.
-        self.guide_cols.clear();
-        self.guide_cols
-            .extend((0..sw as u32).flat_map(|c| std::iter::repeat_n(c, blk)));
-        self.guide_rows.clear();
-        self.guide_rows
-            .extend((0..sh as u32).flat_map(|r| std::iter::repeat_n(r * sw as u32, blk)));
+        // They depend on the survey's geometry alone: built when it changes.
+        if self.guide_geometry != (sw, sh, blk) {
+            self.guide_geometry = (sw, sh, blk);
+            self.guide_cols.clear();
+            self.guide_cols
+                .extend((0..sw as u32).flat_map(|c| std::iter::repeat_n(c, blk)));
+            self.guide_rows.clear();
+            self.guide_rows
+                .extend((0..sh as u32).flat_map(|r| std::iter::repeat_n(r * sw as u32, blk)));
+        }
         let guide = Guide {
             mask: &self.guide,
             cols: &self.guide_cols,
@@ -806,9 +820,10 @@ impl Masker {
                 // A pixel's class is a function of its weighted sum of samples (at most
                 // 4 · 255): classified once per sum. Brightness sum 3 · mean grey =
                 // 3 · sum / 4, in quarters 3 · sum.
-                let class: [u8; 4 * 255 + 1] = std::array::from_fn(|sum| {
-                    u8::from(m.distance1_sq(self.log_quarters(3 * sum as u32)) > t2)
-                });
+                let mut class = [0u8; 4 * 255 + 1];
+                for (c, &l) in class.iter_mut().zip(&self.fine_grey_feat) {
+                    *c = u8::from(m.distance1_sq(l) > t2);
+                }
                 for (i, row) in out.chunks_exact_mut(size).enumerate().take(last_row) {
                     let (x, y) = start(i);
                     if grid.one_tap {
@@ -857,23 +872,23 @@ impl Masker {
         {
             dst[0] = src[0] | src.get(1).copied().unwrap_or(0);
             if sw > 1 {
-                for (d, w) in dst[1..sw - 1].iter_mut().zip(src.windows(3)) {
-                    *d = w[0] | w[1] | w[2];
+                // Three shifted slices: a loop the compiler vectorises.
+                let (l, c, r) = (&src[..sw - 2], &src[1..sw - 1], &src[2..]);
+                for (d, ((&a, &b), &e)) in dst[1..sw - 1].iter_mut().zip(l.iter().zip(c).zip(r)) {
+                    *d = a | b | e;
                 }
                 dst[sw - 1] = src[sw - 2] | src[sw - 1];
             }
         }
-        // Then down the columns.
+        // Then down the columns: each row or-ed with the rows above and below it.
         self.guide.clear();
         self.guide.resize(sw * sh, 0);
-        for y in 0..sh {
-            let lo = y.saturating_sub(1);
-            let hi = (y + 2).min(sh);
-            let dst = &mut self.guide[y * sw..(y + 1) * sw];
-            for r in lo..hi {
-                for (d, &v) in dst.iter_mut().zip(&self.guide_tmp[r * sw..(r + 1) * sw]) {
-                    *d |= v;
-                }
+        let tmp = &self.guide_tmp;
+        for (y, dst) in self.guide.chunks_exact_mut(sw).enumerate() {
+            let row = |r: usize| &tmp[r * sw..(r + 1) * sw];
+            let (up, down) = (row(y.saturating_sub(1)), row((y + 1).min(sh - 1)));
+            for (d, ((&a, &b), &c)) in dst.iter_mut().zip(up.iter().zip(row(y)).zip(down)) {
+                *d = a | b | c;
             }
         }
     }
@@ -1089,15 +1104,52 @@ fn grey_fine_row<const N: usize>(
     walk: (i64, i64, i64, i64),
     out: &mut [u8],
 ) {
+    let (maxx, maxy) = (f.width() as i64 - 1, f.height() as i64 - 1);
+    let (x, y, ex, ey) = walk;
+    // Positions move along a line, so a row's first and last pixels bound every tap and
+    // guide position: when all lie inside, no clamp can change one, and the row runs
+    // without them (most rows: the hand is rarely at the frame's edge).
+    let n = out.len().max(1) as i64 - 1;
+    let ends = [(x, y), (x + n * ex, y + n * ey)];
+    let (gw, gh) = (guide.cols.len() as i64 - 1, guide.rows.len() as i64 - 1);
+    let inside = ends.iter().all(|&(px, py)| {
+        (0..=gw).contains(&(px >> 16))
+            && (0..=gh).contains(&(py >> 16))
+            && taps.iter().all(|&(dx, dy)| {
+                (0..=maxx).contains(&((px + dx) >> 16)) && (0..=maxy).contains(&((py + dy) >> 16))
+            })
+    });
+    if inside {
+        grey_fine_row_in::<N, false>(f, taps, weight, class, guide, walk, out)
+    } else {
+        grey_fine_row_in::<N, true>(f, taps, weight, class, guide, walk, out)
+    }
+}
+
+/// [`grey_fine_row`] with its clamps (`CLAMP`), or without, for a row known inside.
+#[inline(always)]
+fn grey_fine_row_in<const N: usize, const CLAMP: bool>(
+    f: GrayView<'_>,
+    taps: [(i64, i64); N],
+    weight: u32,
+    class: &[u8; 4 * 255 + 1],
+    guide: &Guide<'_>,
+    walk: (i64, i64, i64, i64),
+    out: &mut [u8],
+) {
     let (data, stride) = (f.data(), f.stride());
     let (maxx, maxy) = (f.width() as i64 - 1, f.height() as i64 - 1);
     let (mut x, mut y, ex, ey) = walk;
+    let clamp = |v: i64, max: i64| if CLAMP { v.clamp(0, max) } else { v };
+    let (gw, gh) = (guide.cols.len() as i64 - 1, guide.rows.len() as i64 - 1);
     for o in out {
-        if guide.allows(x, y) {
+        let gx = guide.cols[clamp(x >> 16, gw) as usize];
+        let gy = guide.rows[clamp(y >> 16, gh) as usize];
+        if guide.mask[(gy + gx) as usize] != 0 {
             let mut sum = 0u32;
             for (dx, dy) in taps {
-                let py = ((y + dy) >> 16).clamp(0, maxy) as usize;
-                let px = ((x + dx) >> 16).clamp(0, maxx) as usize;
+                let py = clamp((y + dy) >> 16, maxy) as usize;
+                let px = clamp((x + dx) >> 16, maxx) as usize;
                 sum += u32::from(data[py * stride + px]);
             }
             *o = class[(sum * weight) as usize];
