@@ -1426,6 +1426,49 @@ mod tests {
             prop_assert_eq!(cut.to_bits(), want_cut.to_bits());
         }
 
+        /// A fine-mask row gives the same pixels with and without its clamps when it lies
+        /// inside the frame and the guide, and rows that leave either are still clamped.
+        #[test]
+        fn fine_rows_skip_their_clamps_only_inside(
+            (w, h) in (1usize..40, 1usize..40),
+            seed: u64,
+            start in (-20i64..60, -20i64..60),
+            step in (-3.0f64..3.0, -3.0f64..3.0),
+            tap in (0.0f64..2.0, 0.0f64..2.0),
+            len in 0usize..50,
+            one_tap: bool,
+        ) {
+            let mut r = seed | 1;
+            let mut next = move || {
+                r ^= r << 13;
+                r ^= r >> 7;
+                r ^= r << 17;
+                r
+            };
+            let frame: Vec<u8> = (0..w * h).map(|_| next() as u8).collect();
+            let f = GrayView::new(&frame, w, h).unwrap();
+            // A guide of 4×4-pixel blocks over the frame's covered part.
+            let (gw, gh) = (w.div_ceil(4), h.div_ceil(4));
+            let mask: Vec<u8> = (0..gw * gh).map(|_| u8::from(next() % 3 != 0)).collect();
+            let cols: Vec<u32> = (0..(gw * 4).min(w) as u32).map(|x| x / 4).collect();
+            let rows: Vec<u32> = (0..(gh * 4).min(h) as u32).map(|y| (y / 4) * gw as u32).collect();
+            let guide = Guide { mask: &mask, cols: &cols, rows: &rows };
+            let class: [u8; 4 * 255 + 1] = std::array::from_fn(|s| (s % 7) as u8 + 1);
+            let fx = |v: f64| (v * 65536.0) as i64;
+            let walk = (start.0 * 65536, start.1 * 65536, fx(step.0), fx(step.1));
+            let (tx, ty) = (fx(tap.0), fx(tap.1));
+            let four = [(-tx, -ty), (tx, -ty), (-tx, ty), (tx, ty)];
+            let (mut a, mut b) = (vec![0u8; len], vec![0u8; len]);
+            if one_tap {
+                grey_fine_row(f, [(0, 0)], 4, &class, &guide, walk, &mut a);
+                grey_fine_row_in::<1, true>(f, [(0, 0)], 4, &class, &guide, walk, &mut b);
+            } else {
+                grey_fine_row(f, four, 1, &class, &guide, walk, &mut a);
+                grey_fine_row_in::<4, true>(f, four, 1, &class, &guide, walk, &mut b);
+            }
+            prop_assert_eq!(a, b);
+        }
+
         /// The run of background sums classifies every sum as the table does, and any other
         /// pattern is refused.
         #[test]
