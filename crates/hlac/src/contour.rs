@@ -137,9 +137,40 @@ pub fn otsu(hist: &[u32; 256]) -> Option<(u8, f32, f32)> {
 }
 
 /// Histogram of an image, with four interleaved tables so that runs of one grey level (a
-/// plain background) do not serialise on one counter.
+/// plain background) do not serialise on one counter. A mask (only 0 and 255, as the
+/// segment stage's working image is) is counted by comparisons instead, which vectorise:
+/// its two counters would serialise even on four tables.
 #[inline]
 pub fn histogram(img: &GrayView<'_>) -> [u32; 256] {
+    if let Some(high) = mask_count(img) {
+        let mut hist = [0u32; 256];
+        hist[255] = high;
+        hist[0] = (img.width() * img.height()) as u32 - high;
+        return hist;
+    }
+    histogram_tables(img)
+}
+
+/// The number of 255 pixels when every pixel is 0 or 255; `None` (soon, for most grey
+/// images: at their first row with another value) otherwise.
+fn mask_count(img: &GrayView<'_>) -> Option<u32> {
+    let mut high = 0u32;
+    for y in 0..img.height() {
+        let row = img.row(y);
+        // Or-ed and summed over the row as bytes and words: loops the compiler vectorises.
+        let other = row
+            .iter()
+            .fold(0u8, |a, &v| a | u8::from(v != 0 && v != 255));
+        if other != 0 {
+            return None;
+        }
+        high += row.iter().map(|&v| u32::from(v & 1)).sum::<u32>();
+    }
+    Some(high)
+}
+
+/// [`histogram`] by table increments, any image.
+fn histogram_tables(img: &GrayView<'_>) -> [u32; 256] {
     let mut parts = [[0u32; 256]; 4];
     for y in 0..img.height() {
         let row = img.row(y);
@@ -485,6 +516,51 @@ impl ContourExtractor {
                     out[y * w + x] = 1;
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The histogram counts every grey level once per pixel: masks (0 and 255 only, by
+        /// comparisons) and any other image (by tables) alike, at any stride.
+        #[test]
+        fn histograms_count_every_pixel(
+            (w, h) in (1usize..40, 1usize..40),
+            pad in 0usize..5,
+            seed: u64,
+            mask: bool,
+            stray in proptest::option::of((0usize..1600, 1u8..255)),
+        ) {
+            let stride = w + pad;
+            let mut r = seed | 1;
+            let mut bytes: Vec<u8> = (0..stride * h)
+                .map(|_| {
+                    r ^= r << 13;
+                    r ^= r >> 7;
+                    r ^= r << 17;
+                    let v = (r >> 24) as u8;
+                    if mask { if v & 1 == 1 { 255 } else { 0 } } else { v }
+                })
+                .collect();
+            // One grey pixel in a mask sends it to the tables.
+            if let Some((at, v)) = stray {
+                let (x, y) = (at % w, (at / w) % h);
+                bytes[y * stride + x] = v;
+            }
+            let img = GrayView::with_stride(&bytes, w, h, stride).unwrap();
+            let mut want = [0u32; 256];
+            for y in 0..h {
+                for &v in img.row(y) {
+                    want[v as usize] += 1;
+                }
+            }
+            prop_assert_eq!(histogram(&img), want);
+            prop_assert_eq!(histogram_tables(&img), want);
         }
     }
 }
