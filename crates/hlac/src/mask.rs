@@ -183,11 +183,11 @@ pub struct Masker {
     sum_tables: [SumTable; 2],
     /// Per frame column, the sum of a grey survey row's two tap rows there.
     pair_sums: Vec<u16>,
+    /// Per sample sum, the number of border pixels with it (grey frames).
+    border_count: Vec<u32>,
     /// Per sample sum of the last grey frame: the distance to the background model, Otsu's
     /// bin and the class.
     sum_dist: Vec<f32>,
-    /// Per sample sum, the number of border pixels with it (grey frames).
-    border_count: Vec<u32>,
     sum_bin: Vec<u8>,
     sum_class: Vec<u8>,
     /// Per survey pixel: its grey level (block mean luma).
@@ -242,8 +242,8 @@ impl Masker {
             border_feat: Vec::new(),
             sum_tables: [SumTable::default(), SumTable::default()],
             pair_sums: Vec::new(),
-            sum_dist: Vec::new(),
             border_count: Vec::new(),
+            sum_dist: Vec::new(),
             sum_bin: Vec::new(),
             sum_class: Vec::new(),
             grey: Vec::new(),
