@@ -36,7 +36,7 @@ fn object_bytes(w: u64, invert: bool) -> u64 {
 /// The first column from `x` on whose pixel is object (`want`) or not (`!want`), or the
 /// row's end: eight pixels a step.
 #[inline(always)]
-fn next_change(row: &[u8], mut x: usize, want: bool, invert: bool) -> usize {
+pub(crate) fn next_change(row: &[u8], mut x: usize, want: bool, invert: bool) -> usize {
     while let Some(bytes) = row.get(x..x + 8) {
         let w = u64::from_le_bytes(bytes.try_into().unwrap_or([0; 8]));
         let on = object_bytes(w, invert);

@@ -219,9 +219,6 @@ pub struct Masker {
     /// Per weighted channel sum S of a fine-mask pixel (four samples' worth), the factor
     /// `1 / (S + 4 · DARK_OFFSET)` of its chromaticities.
     fine_recip: Vec<f32>,
-    /// Per weighted sum S of a grey fine-mask pixel's samples (four samples' worth), its
-    /// feature `l`: brightness 3 · S / 4, in quarters 3 · S.
-    fine_grey_feat: Vec<f32>,
 }
 
 /// Entries of the brightness logarithm table: sums 0 ..= 765 in quarter steps.
@@ -273,12 +270,8 @@ impl Masker {
             fine_recip: (0..=4 * 765u32)
                 .map(|s| 1.0 / (s as f32 + 4.0 * DARK_OFFSET))
                 .collect(),
-            fine_grey_feat: Vec::new(),
         };
         masker.sum_tables = [1, 2].map(|n| masker.sum_table(n));
-        masker.fine_grey_feat = (0..=4 * 255u32)
-            .map(|s| masker.log_quarters(3 * s))
-            .collect();
         Ok(masker)
     }
 
@@ -820,8 +813,9 @@ impl Masker {
                 // A pixel's class is a function of its weighted sum of samples (at most
                 // 4 · 255): classified once per sum. Brightness sum 3 · mean grey =
                 // 3 · sum / 4, in quarters 3 · sum.
+                // The feature of a four-sample sum is the survey's: the same table.
                 let mut class = [0u8; 4 * 255 + 1];
-                for (c, &l) in class.iter_mut().zip(&self.fine_grey_feat) {
+                for (c, &l) in class.iter_mut().zip(&self.sum_tables[1].feat) {
                     *c = u8::from(m.distance1_sq(l) > t2);
                 }
                 for (i, row) in out.chunks_exact_mut(size).enumerate().take(last_row) {
@@ -1085,8 +1079,16 @@ impl Guide<'_> {
     /// guided; positions outside the covered frame count as its nearest edge.
     #[inline(always)]
     fn allows(&self, x: i64, y: i64) -> bool {
-        let gx = self.cols[(x >> 16).clamp(0, self.cols.len() as i64 - 1) as usize];
-        let gy = self.rows[(y >> 16).clamp(0, self.rows.len() as i64 - 1) as usize];
+        self.allows_at::<true>(x, y)
+    }
+
+    /// [`Self::allows`], or without its clamps (`CLAMP` false) for a position known to lie
+    /// inside the covered frame.
+    #[inline(always)]
+    fn allows_at<const CLAMP: bool>(&self, x: i64, y: i64) -> bool {
+        let clamp = |v: i64, len: usize| if CLAMP { v.clamp(0, len as i64 - 1) } else { v };
+        let gx = self.cols[clamp(x >> 16, self.cols.len()) as usize];
+        let gy = self.rows[clamp(y >> 16, self.rows.len()) as usize];
         self.mask[(gy + gx) as usize] != 0
     }
 }
@@ -1141,11 +1143,8 @@ fn grey_fine_row_in<const N: usize, const CLAMP: bool>(
     let (maxx, maxy) = (f.width() as i64 - 1, f.height() as i64 - 1);
     let (mut x, mut y, ex, ey) = walk;
     let clamp = |v: i64, max: i64| if CLAMP { v.clamp(0, max) } else { v };
-    let (gw, gh) = (guide.cols.len() as i64 - 1, guide.rows.len() as i64 - 1);
     for o in out {
-        let gx = guide.cols[clamp(x >> 16, gw) as usize];
-        let gy = guide.rows[clamp(y >> 16, gh) as usize];
-        if guide.mask[(gy + gx) as usize] != 0 {
+        if guide.allows_at::<CLAMP>(x, y) {
             let mut sum = 0u32;
             for (dx, dy) in taps {
                 let py = clamp((y + dy) >> 16, maxy) as usize;
@@ -1383,6 +1382,21 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn a_four_sample_sum_has_the_fine_masks_feature() {
+        // The fine mask classifies a grey pixel's weighted sum S (brightness 3 · S / 4, in
+        // quarters 3 · S) with the survey's four-sample table.
+        let m = Masker::new(MaskConfig::default()).unwrap();
+        for (s, &f) in m.sum_tables[1].feat.iter().enumerate() {
+            assert_eq!(
+                f.to_bits(),
+                m.log_quarters(3 * s as u32).to_bits(),
+                "sum {s}"
+            );
+        }
+        assert_eq!(m.sum_tables[1].feat.len(), 4 * 255 + 1);
     }
 
     #[test]

@@ -202,18 +202,11 @@ fn object_bounds(
     Some((x0..x1, y0..y1))
 }
 
-/// The first non-zero byte of `r`, eight bytes at a time (the mask is mostly background).
+/// The first non-zero byte of `r`, eight bytes at a time (the mask is mostly background):
+/// the labelling's scan.
 fn first_set(r: &[u8]) -> Option<usize> {
-    let words = r.chunks_exact(8);
-    let tail = words.remainder();
-    for (k, c) in words.enumerate() {
-        let v = u64::from_le_bytes(c.try_into().unwrap_or_default());
-        if v != 0 {
-            return Some(8 * k + (v.trailing_zeros() / 8) as usize);
-        }
-    }
-    let at = r.len() - tail.len();
-    tail.iter().position(|&v| v != 0).map(|i| at + i)
+    let x = crate::components::next_change(r, 0, true, false);
+    (x < r.len()).then_some(x)
 }
 
 /// The last non-zero byte of `r`, eight bytes at a time from the end.
