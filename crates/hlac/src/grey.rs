@@ -271,18 +271,235 @@ mod avx2 {
         _mm256_hadd_ps(_mm256_hadd_ps(t04, t15), _mm256_hadd_ps(t26, t37))
     }
 
-    /// A pixel's 3×3 neighbourhood at distance d, eight pixels (one cell row) per register.
+    /// One row of a pixel's 3×3 neighbourhood at distance d: columns x - d, x and x + d,
+    /// eight pixels (one cell row) per register.
     #[derive(Clone, Copy)]
-    struct Nb {
-        ul: __m256,
-        uc: __m256,
-        ur: __m256,
-        ml: __m256,
+    struct Row {
+        l: __m256,
         c: __m256,
-        mr: __m256,
-        dl: __m256,
-        dc: __m256,
-        dr: __m256,
+        r: __m256,
+    }
+
+    /// Cells of one strip whose accumulators are kept before their lanes are summed.
+    const BLOCK: usize = 8;
+
+    /// The five passes over a strip, each a group of patterns whose accumulators fit the
+    /// sixteen registers with the rows it reads, and the output slots of its accumulators.
+    /// A: orders 0 and 1. UC, UL, UR: second order through the pixel above, above left and
+    /// above right (first product `c · n1`). M: the rest (`n1` = left, right, below left).
+    const PASS_A: u8 = 0;
+    const PASS_UC: u8 = 1;
+    const PASS_UL: u8 = 2;
+    const PASS_UR: u8 = 3;
+    const PASS_M: u8 = 4;
+    const SLOTS: [&[usize]; 5] = [
+        &[0, 1, 2, 3, 4],
+        &[7, 10, 15, 17, 23],
+        &[8, 11, 16, 18, 24],
+        &[6, 9, 14, 22],
+        &[5, 12, 19, 13, 21, 20],
+    ];
+
+    /// `a += v`, or `a = v` for a cell's first row: the portable kernel adds that row's
+    /// product to 0.0, and products of pixels in [0, 1] are never negative, so `0.0 + v`
+    /// is `v` exactly.
+    #[inline(always)]
+    fn put<const FIRST: bool>(a: &mut __m256, v: __m256) {
+        // SAFETY: only called from `avx2` functions (the callers' target feature).
+        *a = if FIRST {
+            v
+        } else {
+            unsafe { _mm256_add_ps(*a, v) }
+        };
+    }
+
+    /// One reference row of pass `P`: the portable kernel's products, `r2 · c`, `r2 · n`
+    /// (or `c`, `c · n`) and `(c · n1) · n2`, added in its order.
+    #[inline(always)]
+    fn step<const P: u8, const NORMALISE: bool, const FIRST: bool>(
+        a: &mut [__m256; 6],
+        u: Row,
+        m: Row,
+        d: Row,
+    ) {
+        // SAFETY: only called from `avx2` functions (the callers' target feature).
+        let mul = |x: __m256, y: __m256| unsafe { _mm256_mul_ps(x, y) };
+        let c = m.c;
+        match P {
+            PASS_A => {
+                let w = if NORMALISE { mul(c, c) } else { c };
+                put::<FIRST>(&mut a[0], if NORMALISE { mul(w, c) } else { c });
+                put::<FIRST>(&mut a[1], mul(w, m.r));
+                put::<FIRST>(&mut a[2], mul(w, u.r));
+                put::<FIRST>(&mut a[3], mul(w, u.c));
+                put::<FIRST>(&mut a[4], mul(w, u.l));
+            }
+            PASS_UC => {
+                let p = mul(c, u.c);
+                put::<FIRST>(&mut a[0], mul(p, d.c));
+                put::<FIRST>(&mut a[1], mul(p, d.l));
+                put::<FIRST>(&mut a[2], mul(p, d.r));
+                put::<FIRST>(&mut a[3], mul(p, m.l));
+                put::<FIRST>(&mut a[4], mul(p, m.r));
+            }
+            PASS_UL => {
+                let p = mul(c, u.l);
+                put::<FIRST>(&mut a[0], mul(p, d.r));
+                put::<FIRST>(&mut a[1], mul(p, d.c));
+                put::<FIRST>(&mut a[2], mul(p, m.r));
+                put::<FIRST>(&mut a[3], mul(p, d.l));
+                put::<FIRST>(&mut a[4], mul(p, u.r));
+            }
+            PASS_UR => {
+                let p = mul(c, u.r);
+                put::<FIRST>(&mut a[0], mul(p, d.l));
+                put::<FIRST>(&mut a[1], mul(p, m.l));
+                put::<FIRST>(&mut a[2], mul(p, d.c));
+                put::<FIRST>(&mut a[3], mul(p, d.r));
+            }
+            _ => {
+                let p = mul(c, m.l);
+                put::<FIRST>(&mut a[0], mul(p, m.r));
+                put::<FIRST>(&mut a[1], mul(p, d.r));
+                put::<FIRST>(&mut a[2], mul(p, d.c));
+                let p = mul(c, m.r);
+                put::<FIRST>(&mut a[3], mul(p, d.l));
+                put::<FIRST>(&mut a[4], mul(p, d.c));
+                let p = mul(c, d.l);
+                put::<FIRST>(&mut a[5], mul(p, d.r));
+            }
+        }
+    }
+
+    /// The padded image seen from one strip (eight columns from `x0`) at distance `d`.
+    struct Strip {
+        data: *const f32,
+        stride: usize,
+        /// Index of pixel (x0, 0).
+        origin: usize,
+        d: usize,
+    }
+
+    impl Strip {
+        /// Row `y` (`-d <= y <= h - 1 + d`) at columns x0 - d, x0 and x0 + d.
+        #[inline(always)]
+        fn row(&self, y: isize) -> Row {
+            let at = (self.origin as isize + y * self.stride as isize) as usize;
+            // SAFETY: `cells8` asserts pad >= d on every side of the w×h image and
+            // x0 + 8 <= w, so rows -d..h + d and columns x0 - d..x0 + 8 + d are inside
+            // the buffer; the callers stay in those rows.
+            unsafe {
+                let p = self.data.add(at);
+                Row {
+                    l: _mm256_loadu_ps(p.sub(self.d)),
+                    c: _mm256_loadu_ps(p),
+                    r: _mm256_loadu_ps(p.add(self.d)),
+                }
+            }
+        }
+    }
+
+    /// Pass `P` over the strip's cells `cy0..cy0 + n` (`n <= BLOCK`), rows of `ch` (or
+    /// `FIXED` when it is not 0, so the compiler unrolls them), into `acc`.
+    ///
+    /// With `CARRY` (distance 1), each row is loaded once: the row below the reference
+    /// becomes the next reference, which becomes the row above; only what the pass reads
+    /// stays in registers. Otherwise the three rows are loaded for every reference row.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn pass<const P: u8, const NORMALISE: bool, const CARRY: bool, const FIXED: usize>(
+        strip: &Strip,
+        cy0: usize,
+        n: usize,
+        ch: usize,
+        acc: &mut [[__m256; PATTERN_COUNT]; BLOCK],
+    ) {
+        // SAFETY: only called from `avx2` functions (the callers' target feature).
+        let zero = unsafe { _mm256_setzero_ps() };
+        let ch = if FIXED > 0 { FIXED } else { ch };
+        let d = strip.d as isize;
+        let rows = |y: isize, u: Row, m: Row| -> (Row, Row, Row) {
+            if CARRY {
+                (u, m, strip.row(y + 1))
+            } else {
+                (strip.row(y - d), strip.row(y), strip.row(y + d))
+            }
+        };
+        let y0 = (cy0 * ch) as isize;
+        let (mut u, mut m) = if CARRY {
+            (strip.row(y0 - 1), strip.row(y0))
+        } else {
+            // Not read: every row comes from `rows`.
+            let z = Row {
+                l: zero,
+                c: zero,
+                r: zero,
+            };
+            (z, z)
+        };
+        for (k, cell) in acc.iter_mut().enumerate().take(n) {
+            let mut a = [zero; 6];
+            let y = y0 + (k * ch) as isize;
+            let (ru, rm, rd) = rows(y, u, m);
+            step::<P, NORMALISE, true>(&mut a, ru, rm, rd);
+            (u, m) = (rm, rd);
+            for i in 1..ch as isize {
+                let (ru, rm, rd) = rows(y + i, u, m);
+                step::<P, NORMALISE, false>(&mut a, ru, rm, rd);
+                (u, m) = (rm, rd);
+            }
+            for (&slot, &v) in SLOTS[P as usize].iter().zip(&a) {
+                cell[slot] = v;
+            }
+        }
+    }
+
+    /// The five passes and the lane sums for every cell of the image.
+    #[inline(always)]
+    fn cells<const NORMALISE: bool, const CARRY: bool, const FIXED: usize>(
+        img: &PaddedF32,
+        cell_height: usize,
+        distance: usize,
+        out: &mut [f32],
+    ) {
+        let (w, s, pad) = (img.width, img.stride, img.pad);
+        let cols = w / 8;
+        let cells_y = img.height / cell_height;
+        // SAFETY: only called from `avx2` functions (the callers' target feature).
+        let zero = unsafe { _mm256_setzero_ps() };
+        let mut acc = [[zero; PATTERN_COUNT]; BLOCK];
+        for cx in 0..cols {
+            let strip = Strip {
+                data: img.data.as_ptr(),
+                stride: s,
+                origin: pad * s + pad + cx * 8,
+                d: distance,
+            };
+            let (mut cy0, ch) = (0, cell_height);
+            while cy0 < cells_y {
+                let n = (cells_y - cy0).min(BLOCK);
+                pass::<PASS_A, NORMALISE, CARRY, FIXED>(&strip, cy0, n, ch, &mut acc);
+                pass::<PASS_UC, NORMALISE, CARRY, FIXED>(&strip, cy0, n, ch, &mut acc);
+                pass::<PASS_UL, NORMALISE, CARRY, FIXED>(&strip, cy0, n, ch, &mut acc);
+                pass::<PASS_UR, NORMALISE, CARRY, FIXED>(&strip, cy0, n, ch, &mut acc);
+                pass::<PASS_M, NORMALISE, CARRY, FIXED>(&strip, cy0, n, ch, &mut acc);
+                for (k, a) in acc.iter().enumerate().take(n) {
+                    let cell = &mut out[((cy0 + k) * cols + cx) * PATTERN_COUNT..][..PATTERN_COUNT];
+                    for g in 0..3 {
+                        let group: &[__m256; 8] = (&a[8 * g..8 * g + 8]).try_into().unwrap();
+                        // SAFETY: `cells` runs inside `cells8` (AVX2); eight floats into
+                        // the eight-float slice of the cell.
+                        unsafe {
+                            let sums = reduce8(group);
+                            _mm256_storeu_ps(cell[8 * g..8 * g + 8].as_mut_ptr(), sums)
+                        };
+                    }
+                    // SAFETY: as above.
+                    cell[24] = unsafe { reduce1(a[24]) };
+                }
+                cy0 += n;
+            }
+        }
     }
 
     /// Cells 8 pixels wide: one register per cell row. Each lane is one column of the
@@ -290,10 +507,11 @@ mod avx2 {
     /// multiply-add), and the cell sum is [`super::sum8`]'s tree, so the output is
     /// bit-identical to the portable kernel's.
     ///
-    /// The 25 accumulators and the nine neighbours do not fit the 16 registers, so the
-    /// cell's rows are run three times, each time for the patterns sharing a first product
-    /// `c · n1` (computed once per row, as the compiler does in the portable kernel): the
-    /// accumulators stay in registers, only the cheap loads repeat.
+    /// The image is run as strips of eight columns, top to bottom. The 25 accumulators and
+    /// the nine neighbours do not fit the 16 registers, so each strip is run five times,
+    /// once per group of patterns. The multiplies bound the kernel, so the loads and moves
+    /// around them are what is kept down: at distance 1 a row is loaded once per pass and
+    /// carried, and the usual cell height (8) is unrolled so the carried rows need no moves.
     #[target_feature(enable = "avx2")]
     pub(super) fn cells8<const NORMALISE: bool>(
         img: &PaddedF32,
@@ -302,113 +520,14 @@ mod avx2 {
         out: &mut [f32],
     ) {
         let (w, h, s, pad) = (img.width, img.height, img.stride, img.pad);
-        let d = distance;
-        let cols = w / 8;
-        assert!(w % 8 == 0 && pad >= distance && s == w + 2 * pad);
+        assert!(w % 8 == 0 && cell_height >= 1 && distance >= 1);
+        assert!(pad >= distance && s == w + 2 * pad);
         assert!(img.data.len() >= s * (h + 2 * pad));
-        assert!(out.len() >= (h / cell_height) * cols * PATTERN_COUNT);
-        let data = img.data.as_ptr();
-        // `centre` is the index of pixel (x, y) with x a multiple of 8 and y < h.
-        let load = |centre: usize| -> Nb {
-            // SAFETY: every load starts within d rows and d columns of pixel (x, y) and
-            // reads 8 floats, ending at most d columns right of x + 7 < w; the buffer has
-            // pad >= d zero rows and columns on every side (asserted above), so every read
-            // is inside `img.data`.
-            unsafe {
-                let up = data.add(centre - d * s);
-                let mid = data.add(centre);
-                let down = data.add(centre + d * s);
-                Nb {
-                    ul: _mm256_loadu_ps(up.sub(d)),
-                    uc: _mm256_loadu_ps(up),
-                    ur: _mm256_loadu_ps(up.add(d)),
-                    ml: _mm256_loadu_ps(mid.sub(d)),
-                    c: _mm256_loadu_ps(mid),
-                    mr: _mm256_loadu_ps(mid.add(d)),
-                    dl: _mm256_loadu_ps(down.sub(d)),
-                    dc: _mm256_loadu_ps(down),
-                    dr: _mm256_loadu_ps(down.add(d)),
-                }
-            }
-        };
-        let add = |a: &mut __m256, v: __m256| *a = _mm256_add_ps(*a, v);
-        let mul = _mm256_mul_ps;
-        let zero = _mm256_setzero_ps();
-        for cy in 0..h / cell_height {
-            for cx in 0..cols {
-                let first = (cy * cell_height + pad) * s + pad + cx * 8;
-                let rows = (0..cell_height).map(|i| first + i * s);
-                let mut acc = [zero; PATTERN_COUNT];
-                // The portable kernel's expressions: r2 * c, r2 * n (or c, c * n), and
-                // (c * n1) * n2, grouped by n1.
-                // M1–M5 and the patterns through the pixel above (n1 = uc).
-                let mut a = [zero; 10];
-                for centre in rows.clone() {
-                    let n = load(centre);
-                    let c = n.c;
-                    if NORMALISE {
-                        let r2 = mul(c, c);
-                        add(&mut a[0], mul(r2, c));
-                        add(&mut a[1], mul(r2, n.mr));
-                        add(&mut a[2], mul(r2, n.ur));
-                        add(&mut a[3], mul(r2, n.uc));
-                        add(&mut a[4], mul(r2, n.ul));
-                    } else {
-                        add(&mut a[0], c);
-                        add(&mut a[1], mul(c, n.mr));
-                        add(&mut a[2], mul(c, n.ur));
-                        add(&mut a[3], mul(c, n.uc));
-                        add(&mut a[4], mul(c, n.ul));
-                    }
-                    let cuc = mul(c, n.uc);
-                    add(&mut a[5], mul(cuc, n.dc));
-                    add(&mut a[6], mul(cuc, n.dl));
-                    add(&mut a[7], mul(cuc, n.dr));
-                    add(&mut a[8], mul(cuc, n.ml));
-                    add(&mut a[9], mul(cuc, n.mr));
-                }
-                acc[..5].copy_from_slice(&a[..5]);
-                [acc[7], acc[10], acc[15], acc[17], acc[23]] = [a[5], a[6], a[7], a[8], a[9]];
-                // n1 = ul and n1 = ur.
-                let mut a = [zero; 9];
-                for centre in rows.clone() {
-                    let n = load(centre);
-                    let (cul, cur) = (mul(n.c, n.ul), mul(n.c, n.ur));
-                    add(&mut a[0], mul(cul, n.dr));
-                    add(&mut a[1], mul(cul, n.dc));
-                    add(&mut a[2], mul(cul, n.mr));
-                    add(&mut a[3], mul(cul, n.dl));
-                    add(&mut a[4], mul(cul, n.ur));
-                    add(&mut a[5], mul(cur, n.dl));
-                    add(&mut a[6], mul(cur, n.ml));
-                    add(&mut a[7], mul(cur, n.dc));
-                    add(&mut a[8], mul(cur, n.dr));
-                }
-                [acc[8], acc[11], acc[16], acc[18], acc[24]] = [a[0], a[1], a[2], a[3], a[4]];
-                [acc[6], acc[9], acc[14], acc[22]] = [a[5], a[6], a[7], a[8]];
-                // n1 = ml, mr and dl.
-                let mut a = [zero; 6];
-                for centre in rows {
-                    let n = load(centre);
-                    let (cml, cmr, cdl) = (mul(n.c, n.ml), mul(n.c, n.mr), mul(n.c, n.dl));
-                    add(&mut a[0], mul(cml, n.mr));
-                    add(&mut a[1], mul(cml, n.dr));
-                    add(&mut a[2], mul(cml, n.dc));
-                    add(&mut a[3], mul(cmr, n.dl));
-                    add(&mut a[4], mul(cmr, n.dc));
-                    add(&mut a[5], mul(cdl, n.dr));
-                }
-                [acc[5], acc[12], acc[19], acc[13], acc[21], acc[20]] =
-                    [a[0], a[1], a[2], a[3], a[4], a[5]];
-                let cell = &mut out[(cy * cols + cx) * PATTERN_COUNT..][..PATTERN_COUNT];
-                for g in 0..3 {
-                    let group: &[__m256; 8] = (&acc[8 * g..8 * g + 8]).try_into().unwrap();
-                    let sums = reduce8(group);
-                    // SAFETY: eight floats into the eight-float slice of the cell.
-                    unsafe { _mm256_storeu_ps(cell[8 * g..8 * g + 8].as_mut_ptr(), sums) };
-                }
-                cell[24] = reduce1(acc[24]);
-            }
+        assert!(out.len() >= (h / cell_height) * (w / 8) * PATTERN_COUNT);
+        match (distance, cell_height) {
+            (1, 8) => cells::<NORMALISE, true, 8>(img, cell_height, distance, out),
+            (1, _) => cells::<NORMALISE, true, 0>(img, cell_height, distance, out),
+            _ => cells::<NORMALISE, false, 0>(img, cell_height, distance, out),
         }
     }
 }

@@ -210,6 +210,18 @@ proptest! {
         avx2_vs_portable(&image(cols * 8, h, seed ^ 7, density), cols * 8, h, cfg);
     }
 
+    /// The AVX2 grey kernel's strips: more cells down than it sums at once (8), any cell
+    /// height (8 is unrolled; distance 1 carries rows from one reference row to the next,
+    /// other distances load them).
+    #[test]
+    fn avx2_grey_strips_bit_identical(cols in 1usize..6, rows in 1usize..24, ch in 1usize..13,
+                                      d in prop_oneof![Just(1usize), 1usize..6], seed: u64,
+                                      density: u8, normalise: bool) {
+        let (w, h) = (cols * 8, rows * ch);
+        let cfg = HlacConfig { cols, rows, distance: d, normalise };
+        avx2_vs_portable(&image(w, h, seed, density), w, h, cfg);
+    }
+
     /// Geometries the AVX2 kernels hand to the portable one (cells not 8 pixels wide,
     /// rows not 64 pixels, cell heights not a multiple of 4 or above 28), and the AVX2
     /// packer on rows of any width.
