@@ -313,6 +313,15 @@ mod avx2 {
         };
     }
 
+    /// `a[i] += p · n[i]` (assigned on a cell's first row, as [`put`]).
+    #[inline(always)]
+    fn times<const FIRST: bool, const N: usize>(a: &mut [__m256], p: __m256, n: [__m256; N]) {
+        for (a, n) in a.iter_mut().zip(n) {
+            // SAFETY: only called from `avx2` functions (the callers' target feature).
+            put::<FIRST>(a, unsafe { _mm256_mul_ps(p, n) });
+        }
+    }
+
     /// One reference row of pass `P`: the portable kernel's products, `r2 · c`, `r2 · n`
     /// (or `c`, `c · n`) and `(c · n1) · n2`, added in its order.
     #[inline(always)]
@@ -329,44 +338,15 @@ mod avx2 {
             PASS_A => {
                 let w = if NORMALISE { mul(c, c) } else { c };
                 put::<FIRST>(&mut a[0], if NORMALISE { mul(w, c) } else { c });
-                put::<FIRST>(&mut a[1], mul(w, m.r));
-                put::<FIRST>(&mut a[2], mul(w, u.r));
-                put::<FIRST>(&mut a[3], mul(w, u.c));
-                put::<FIRST>(&mut a[4], mul(w, u.l));
+                times::<FIRST, 4>(&mut a[1..], w, [m.r, u.r, u.c, u.l]);
             }
-            PASS_UC => {
-                let p = mul(c, u.c);
-                put::<FIRST>(&mut a[0], mul(p, d.c));
-                put::<FIRST>(&mut a[1], mul(p, d.l));
-                put::<FIRST>(&mut a[2], mul(p, d.r));
-                put::<FIRST>(&mut a[3], mul(p, m.l));
-                put::<FIRST>(&mut a[4], mul(p, m.r));
-            }
-            PASS_UL => {
-                let p = mul(c, u.l);
-                put::<FIRST>(&mut a[0], mul(p, d.r));
-                put::<FIRST>(&mut a[1], mul(p, d.c));
-                put::<FIRST>(&mut a[2], mul(p, m.r));
-                put::<FIRST>(&mut a[3], mul(p, d.l));
-                put::<FIRST>(&mut a[4], mul(p, u.r));
-            }
-            PASS_UR => {
-                let p = mul(c, u.r);
-                put::<FIRST>(&mut a[0], mul(p, d.l));
-                put::<FIRST>(&mut a[1], mul(p, m.l));
-                put::<FIRST>(&mut a[2], mul(p, d.c));
-                put::<FIRST>(&mut a[3], mul(p, d.r));
-            }
+            PASS_UC => times::<FIRST, 5>(a, mul(c, u.c), [d.c, d.l, d.r, m.l, m.r]),
+            PASS_UL => times::<FIRST, 5>(a, mul(c, u.l), [d.r, d.c, m.r, d.l, u.r]),
+            PASS_UR => times::<FIRST, 4>(a, mul(c, u.r), [d.l, m.l, d.c, d.r]),
             _ => {
-                let p = mul(c, m.l);
-                put::<FIRST>(&mut a[0], mul(p, m.r));
-                put::<FIRST>(&mut a[1], mul(p, d.r));
-                put::<FIRST>(&mut a[2], mul(p, d.c));
-                let p = mul(c, m.r);
-                put::<FIRST>(&mut a[3], mul(p, d.l));
-                put::<FIRST>(&mut a[4], mul(p, d.c));
-                let p = mul(c, d.l);
-                put::<FIRST>(&mut a[5], mul(p, d.r));
+                times::<FIRST, 3>(&mut a[..3], mul(c, m.l), [m.r, d.r, d.c]);
+                times::<FIRST, 2>(&mut a[3..5], mul(c, m.r), [d.l, d.c]);
+                times::<FIRST, 1>(&mut a[5..], mul(c, d.l), [d.r]);
             }
         }
     }
@@ -475,14 +455,14 @@ mod avx2 {
                 origin: pad * s + pad + cx * 8,
                 d: distance,
             };
-            let (mut cy0, ch) = (0, cell_height);
+            let mut cy0 = 0;
             while cy0 < cells_y {
                 let n = (cells_y - cy0).min(BLOCK);
-                pass::<PASS_A, NORMALISE, CARRY, FIXED>(&strip, cy0, n, ch, &mut acc);
-                pass::<PASS_UC, NORMALISE, CARRY, FIXED>(&strip, cy0, n, ch, &mut acc);
-                pass::<PASS_UL, NORMALISE, CARRY, FIXED>(&strip, cy0, n, ch, &mut acc);
-                pass::<PASS_UR, NORMALISE, CARRY, FIXED>(&strip, cy0, n, ch, &mut acc);
-                pass::<PASS_M, NORMALISE, CARRY, FIXED>(&strip, cy0, n, ch, &mut acc);
+                pass::<PASS_A, NORMALISE, CARRY, FIXED>(&strip, cy0, n, cell_height, &mut acc);
+                pass::<PASS_UC, NORMALISE, CARRY, FIXED>(&strip, cy0, n, cell_height, &mut acc);
+                pass::<PASS_UL, NORMALISE, CARRY, FIXED>(&strip, cy0, n, cell_height, &mut acc);
+                pass::<PASS_UR, NORMALISE, CARRY, FIXED>(&strip, cy0, n, cell_height, &mut acc);
+                pass::<PASS_M, NORMALISE, CARRY, FIXED>(&strip, cy0, n, cell_height, &mut acc);
                 for (k, a) in acc.iter().enumerate().take(n) {
                     let cell = &mut out[((cy0 + k) * cols + cx) * PATTERN_COUNT..][..PATTERN_COUNT];
                     for g in 0..3 {

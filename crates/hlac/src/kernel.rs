@@ -19,10 +19,10 @@ pub enum Kernel {
     /// rows per register, byte popcounts by a nibble table (`vpshufb`) and a byte transpose
     /// for binary images; eight pixels (one cell row) per register for grey ones, run in
     /// strips of eight columns, with the portable kernel's operations in its order, so grey
-    /// values are bit-identical to
-    /// [`Kernel::Portable`] (no fused multiply-adds). Used for the common geometry (binary:
-    /// 64-pixel rows, 8-pixel-wide cells, cell height a multiple of 4 up to 28; grey:
-    /// 8-pixel-wide cells); other geometries fall back to [`Kernel::Portable`].
+    /// values are bit-identical to [`Kernel::Portable`] (no fused multiply-adds). Used for
+    /// the common geometry (binary: 64-pixel rows, 8-pixel-wide cells, cell height a
+    /// multiple of 4 up to 28; grey: 8-pixel-wide cells); other geometries fall back to
+    /// [`Kernel::Portable`].
     Avx2,
     /// `std::arch` AVX-512 (F, BW, BITALG, VBMI; compiled with Rust ≥ 1.89, where these
     /// intrinsics are stable): eight 64-pixel rows per register,
