@@ -8,8 +8,8 @@
 use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{BenchmarkId, Criterion, black_box, criterion_group, criterion_main};
 use hlac::{
-    FeaturePipeline, FrameView, GrayView, Hlac, HlacConfig, Kernel, PipelineConfig, RgbView,
-    YuvFormat, YuvView, reference,
+    FeaturePipeline, FrameView, GrayView, Hlac, HlacConfig, Kernel, MaskConfig, Masker, PalmConfig,
+    PalmFinder, PipelineConfig, RgbView, YuvFormat, YuvView, reference,
 };
 
 /// Deterministic pseudo-random bytes (xorshift), so the bench needs no RNG crate.
@@ -248,6 +248,29 @@ fn bench_pipeline(c: &mut Criterion<ThreadTime>) {
     g.finish();
 }
 
+/// The palm stage alone on the bench frame's survey mask: the chamfer passes, the exact
+/// distances near their maximum and the limb.
+fn bench_palm(c: &mut Criterion<ThreadTime>) {
+    let f = frame();
+    let mut masker = Masker::new(MaskConfig::default()).unwrap();
+    let view = GrayView::new(&f, 320, 240).unwrap();
+    let area = masker.segment(FrameView::Grey(view)).unwrap();
+    assert!(area > 0, "the bench frame shows an object");
+    let m = masker.mask();
+    let (w, h) = (m.width(), m.height());
+    let mask: Vec<u8> = (0..h).flat_map(|y| m.row(y).to_vec()).collect();
+    let mut palm = PalmFinder::new(PalmConfig::default()).unwrap();
+    assert!(
+        palm.find(&mask, w, h).is_some(),
+        "the bench mask has a palm"
+    );
+    let mut g = c.benchmark_group("palm");
+    g.bench_function(format!("find_{w}x{h}"), |b| {
+        b.iter(|| palm.find(black_box(&mask), w, h))
+    });
+    g.finish();
+}
+
 /// A colour video frame (4:2:0, studio range) of the bench hand: skin-toned where the grey
 /// frame is bright, a blue-grey backdrop elsewhere.
 fn yuv420_frame() -> Vec<u8> {
@@ -306,7 +329,7 @@ mod group {
     criterion_group! {
         name = benches;
         config = config();
-        targets = bench_hlac, bench_pipeline, bench_yuv
+        targets = bench_hlac, bench_pipeline, bench_palm, bench_yuv
     }
 }
 criterion_main!(group::benches);

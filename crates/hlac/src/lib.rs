@@ -2,6 +2,7 @@
 #![deny(missing_docs)]
 
 mod binary;
+mod chamfer;
 mod components;
 mod config;
 pub mod contour;

@@ -21,6 +21,7 @@
 //!    [`PalmConfig::offset`] · r ahead of `c` along `u`, turned so that `u` points up.
 
 use crate::HlacError;
+use crate::chamfer::{Chamfer, FAR};
 use crate::reduce::TurnedSquare;
 
 /// Parameters of the palm normalisation, in units of the palm radius `r`.
@@ -174,12 +175,14 @@ impl Palm {
 pub struct PalmFinder {
     config: PalmConfig,
     /// Chamfer 3-4 distances to the background (3 per pixel step).
-    chamfer: Vec<u16>,
+    chamfer: Chamfer,
     /// Boundary points around the disc: columns and rows.
     edge_x: Vec<i32>,
     edge_y: Vec<i32>,
     /// Pixels near the chamfer maximum with their exact squared distance.
     candidates: Vec<(i64, i64, f32)>,
+    /// One row's flags of [`edge_pixels`].
+    flags: Vec<u8>,
 }
 
 /// The columns and rows holding object pixels of the packed `w`×`h` mask; `None` when it
@@ -220,6 +223,85 @@ fn last_set(r: &[u8]) -> Option<usize> {
         }
     }
     head.iter().rposition(|&v| v != 0)
+}
+
+/// Appends to `out` the background pixels of the packed mask (`w` wide, `mask.len() / w`
+/// tall, non-zero = object) in columns `area.0` and rows `area.1` that have an object pixel
+/// among their four neighbours in the frame, in raster order. Each row's pixels are flagged
+/// at once (a loop the compiler vectorises), and the flags read eight at a time (most are
+/// clear). A neighbour outside the frame is replaced by the pixel itself, background
+/// wherever a flag can be set, so it adds nothing.
+fn edge_pixels(
+    mask: &[u8],
+    w: usize,
+    area: (std::ops::Range<usize>, std::ops::Range<usize>),
+    flags: &mut Vec<u8>,
+    out: (&mut Vec<i32>, &mut Vec<i32>),
+) {
+    let (xs, ys) = area;
+    let (ex, ey) = out;
+    let h = mask.len() / w.max(1);
+    if xs.is_empty() || xs.end > w || ys.end > h {
+        return;
+    }
+    let (x0, x1) = (xs.start, xs.end);
+    // Columns whose left and right neighbours are both in the frame.
+    let (a, b) = (x0.max(1), x1.min(w - 1));
+    for y in ys {
+        let row = &mask[y * w..(y + 1) * w];
+        let above = if y > 0 {
+            &mask[(y - 1) * w..y * w]
+        } else {
+            row
+        };
+        let below = if y + 1 < h {
+            &mask[(y + 1) * w..(y + 2) * w]
+        } else {
+            row
+        };
+        let flag =
+            |c: u8, l: u8, r: u8, u: u8, d: u8| u8::from(c == 0) & u8::from((l | r | u | d) != 0);
+        flags.clear();
+        flags.resize(x1 - x0, 0);
+        if a < b {
+            let inner = &mut flags[a - x0..b - x0];
+            for ((((f, &c), &l), &r), (&u, &d)) in inner
+                .iter_mut()
+                .zip(&row[a..b])
+                .zip(&row[a - 1..b - 1])
+                .zip(&row[a + 1..b + 1])
+                .zip(above[a..b].iter().zip(&below[a..b]))
+            {
+                *f = flag(c, l, r, u, d);
+            }
+        }
+        // The frame's first and last columns, if in the area.
+        for x in [x0, x1 - 1] {
+            if x < a || x >= b {
+                let (l, r) = (row[x.saturating_sub(1)], row[(x + 1).min(w - 1)]);
+                flags[x - x0] = flag(row[x], l, r, above[x], below[x]);
+            }
+        }
+        let mut words = flags.chunks_exact(8);
+        let mut at = x0;
+        for c in words.by_ref() {
+            let mut v = u64::from_le_bytes(c.try_into().unwrap_or_default());
+            while v != 0 {
+                // Little-endian: the first column is the lowest byte.
+                let k = (v.trailing_zeros() / 8) as usize;
+                ex.push((at + k) as i32);
+                ey.push(y as i32);
+                v &= !(0xff << (8 * k));
+            }
+            at += 8;
+        }
+        for (k, &f) in words.remainder().iter().enumerate() {
+            if f != 0 {
+                ex.push((at + k) as i32);
+                ey.push(y as i32);
+            }
+        }
+    }
 }
 
 /// The least squared distance from `(x, y)` to the points `(xs[k], ys[k])` (`i32::MAX`
@@ -336,65 +418,10 @@ impl PalmFinder {
     /// distance) finds where the disc lies; exact distances are then taken only there, to
     /// the background pixels next to the object around it.
     fn inscribed_disc(&mut self, mask: &[u8], w: usize, h: usize) -> Option<((f32, f32), f32)> {
-        const FAR: u16 = u16::MAX / 2;
-        let d = &mut self.chamfer;
-        d.clear();
-        d.extend(mask[..w * h].iter().map(|&m| if m == 0 { 0 } else { FAR }));
-        // Only object pixels change, so the passes visit the object's bounding box alone
-        // (in the same order); everything outside it stays 0.
+        // Only object pixels change, so the passes visit the object's bounding box alone;
+        // everything outside it stays 0.
         let (xs, ys) = object_bounds(mask, w, h)?;
-        // Forward: left, upper left, up, upper right.
-        for y in ys.clone() {
-            for x in xs.clone() {
-                let i = y * w + x;
-                let mut v = d[i];
-                if v == 0 {
-                    continue;
-                }
-                if x > 0 {
-                    v = v.min(d[i - 1] + 3);
-                }
-                if y > 0 {
-                    v = v.min(d[i - w] + 3);
-                    if x > 0 {
-                        v = v.min(d[i - w - 1] + 4);
-                    }
-                    if x + 1 < w {
-                        v = v.min(d[i - w + 1] + 4);
-                    }
-                }
-                d[i] = v;
-            }
-        }
-        // Backward: right, lower right, down, lower left.
-        let (mut best, mut at) = (0u16, 0usize);
-        for y in ys.rev() {
-            for x in xs.clone().rev() {
-                let i = y * w + x;
-                let mut v = d[i];
-                if v == 0 {
-                    continue;
-                }
-                if x + 1 < w {
-                    v = v.min(d[i + 1] + 3);
-                }
-                if y + 1 < h {
-                    v = v.min(d[i + w] + 3);
-                    if x + 1 < w {
-                        v = v.min(d[i + w + 1] + 4);
-                    }
-                    if x > 0 {
-                        v = v.min(d[i + w - 1] + 4);
-                    }
-                }
-                d[i] = v;
-                // Ties go to the first pixel in raster order (the last visited backward).
-                if v >= best {
-                    best = v;
-                    at = i;
-                }
-            }
-        }
+        let (best, at) = self.chamfer.run(mask, w, h, xs, ys);
         if best == 0 || best >= FAR {
             return None;
         }
@@ -407,25 +434,13 @@ impl PalmFinder {
         let (by0, by1) = ((ay - reach).max(0), (ay + reach + 1).min(h as i64));
         self.edge_x.clear();
         self.edge_y.clear();
-        for y in by0 as usize..by1 as usize {
-            let row = &mask[y * w..(y + 1) * w];
-            let above = (y > 0).then(|| &mask[(y - 1) * w..y * w]);
-            let below = (y + 1 < h).then(|| &mask[(y + 1) * w..(y + 2) * w]);
-            for x in bx0 as usize..bx1 as usize {
-                if row[x] != 0 {
-                    continue;
-                }
-                // A background pixel next to the object (4-neighbours in the frame).
-                let next = (x > 0 && row[x - 1] != 0)
-                    || (x + 1 < w && row[x + 1] != 0)
-                    || above.is_some_and(|r| r[x] != 0)
-                    || below.is_some_and(|r| r[x] != 0);
-                if next {
-                    self.edge_x.push(x as i32);
-                    self.edge_y.push(y as i32);
-                }
-            }
-        }
+        edge_pixels(
+            mask,
+            w,
+            (bx0 as usize..bx1 as usize, by0 as usize..by1 as usize),
+            &mut self.flags,
+            (&mut self.edge_x, &mut self.edge_y),
+        );
         if self.edge_x.is_empty() {
             return None;
         }
@@ -433,7 +448,7 @@ impl PalmFinder {
         self.candidates.clear();
         for y in (ay - near).max(0)..(ay + near + 1).min(h as i64) {
             for x in (ax - near).max(0)..(ax + near + 1).min(w as i64) {
-                if d[y as usize * w + x as usize] < floor {
+                if self.chamfer.at(x as usize, y as usize) < floor {
                     continue;
                 }
                 // Squared distances between pixels are whole numbers (exact in f32 up to
@@ -707,6 +722,42 @@ mod tests {
         ) {
             prop_assert_eq!(first_set(&cells), cells.iter().position(|&v| v != 0));
             prop_assert_eq!(last_set(&cells), cells.iter().rposition(|&v| v != 0));
+        }
+
+        /// The row-at-once edge scan finds the pixels, in the order, of the pixel-by-pixel
+        /// scan it replaced, for any area of any mask (the frame's edges included).
+        #[test]
+        fn edge_pixels_are_the_plain_scans(
+            w in 1usize..40,
+            h in 1usize..30,
+            area in (0usize..40, 0usize..41, 0usize..30, 0usize..31),
+            cells in proptest::collection::vec(prop_oneof![2 => Just(0u8), 1 => any::<u8>()], 1200),
+        ) {
+            let mask = &cells[..w * h];
+            let xs = area.0.min(w)..area.1.min(w);
+            let ys = area.2.min(h)..area.3.min(h);
+            let mut want = (Vec::new(), Vec::new());
+            for y in ys.clone() {
+                let row = &mask[y * w..(y + 1) * w];
+                let above = (y > 0).then(|| &mask[(y - 1) * w..y * w]);
+                let below = (y + 1 < h).then(|| &mask[(y + 1) * w..(y + 2) * w]);
+                for x in xs.clone() {
+                    if row[x] != 0 {
+                        continue;
+                    }
+                    let next = (x > 0 && row[x - 1] != 0)
+                        || (x + 1 < w && row[x + 1] != 0)
+                        || above.is_some_and(|r| r[x] != 0)
+                        || below.is_some_and(|r| r[x] != 0);
+                    if next {
+                        want.0.push(x as i32);
+                        want.1.push(y as i32);
+                    }
+                }
+            }
+            let mut got = (Vec::new(), Vec::new());
+            edge_pixels(mask, w, (xs, ys), &mut Vec::new(), (&mut got.0, &mut got.1));
+            prop_assert_eq!(got, want);
         }
 
         /// The object's bounding box is that of its pixels.
