@@ -18,6 +18,8 @@ pub(crate) struct Components {
     area: Vec<u32>,
     /// Per root: whether its component reaches the image border.
     outside: Vec<bool>,
+    /// One row's pixels as bits ([`row_bits`]).
+    bits: Vec<u64>,
 }
 
 /// The high bit of every byte of a word.
@@ -51,6 +53,53 @@ pub(crate) fn next_change(row: &[u8], mut x: usize, want: bool, invert: bool) ->
         x += 1;
     }
     x
+}
+
+/// Multiplying the high bits of a word's bytes (bit `8j + 7`) by this gathers them into its
+/// top byte (bit `56 + j`): no two partial products meet there, so nothing carries into it.
+const GATHER: u64 = 0x0002_0408_1020_4081;
+
+/// The object pixels of `row` as bits: bit `x % 64` of word `x / 64` for pixel `x`, object
+/// where non-zero (or with `invert` zero), eight pixels a step.
+fn row_bits(row: &[u8], invert: bool, out: &mut Vec<u64>) {
+    out.clear();
+    out.resize(row.len().div_ceil(64), 0);
+    let mut chunks = row.chunks_exact(8);
+    for (k, c) in chunks.by_ref().enumerate() {
+        let w = u64::from_le_bytes(c.try_into().unwrap_or([0; 8]));
+        let byte = object_bytes(w, invert).wrapping_mul(GATHER) >> 56;
+        out[k / 8] |= byte << (8 * (k % 8));
+    }
+    let base = row.len() - chunks.remainder().len();
+    for (j, &v) in chunks.remainder().iter().enumerate() {
+        if (v != 0) != invert {
+            let x = base + j;
+            out[x / 64] |= 1 << (x % 64);
+        }
+    }
+}
+
+/// The first pixel from `x` on whose bit (of [`row_bits`]) is `want`, or `len` (the row's
+/// length) when there is none.
+#[inline(always)]
+fn next_bit(bits: &[u64], x: usize, want: bool, len: usize) -> usize {
+    let mut i = x / 64;
+    let Some(&first) = bits.get(i) else {
+        return len;
+    };
+    let flip = |w: u64| if want { w } else { !w };
+    let mut word = flip(first) & (!0u64 << (x % 64));
+    loop {
+        if word != 0 {
+            // Bits past the row's end are clear, so their complement stops at `len`.
+            return (i * 64 + word.trailing_zeros() as usize).min(len);
+        }
+        i += 1;
+        match bits.get(i) {
+            Some(&w) => word = flip(w),
+            None => return len,
+        }
+    }
 }
 
 fn find(parent: &mut [u32], mut i: u32) -> u32 {
@@ -138,12 +187,14 @@ impl Components {
         self.parent.clear();
         let mut prev = 0..0;
         for y in 0..height {
-            let row = &mask[y * width..][..width];
+            // The row as bits once: each run's ends are then a bit search away.
+            row_bits(&mask[y * width..][..width], invert, &mut self.bits);
+            let bits = &self.bits;
             let first = self.runs.len();
-            let mut x = next_change(row, 0, true, invert);
+            let mut x = next_bit(bits, 0, true, width);
             while x < width {
                 let start = x;
-                x = next_change(row, x, false, invert);
+                x = next_bit(bits, x, false, width);
                 let id = self.runs.len() as u32;
                 self.runs.push(Run {
                     row: y as u32,
@@ -161,7 +212,7 @@ impl Components {
                         }
                     }
                 }
-                x = next_change(row, x, true, invert);
+                x = next_bit(bits, x, true, width);
             }
             prev = first..self.runs.len();
         }
@@ -248,6 +299,87 @@ mod tests {
                 .find(|&x| ((row[x] != 0) != invert) == want)
                 .unwrap_or(row.len());
             prop_assert_eq!(next_change(&row, from, want, invert), plain);
+        }
+
+        /// The bit searches find the same change as a pixel-at-a-time scan.
+        #[test]
+        fn next_bit_equals_the_plain_scan(
+            row in proptest::collection::vec(prop_oneof![Just(0u8), Just(1u8), any::<u8>()], 0..200),
+            from in 0usize..210,
+            want: bool,
+            invert: bool,
+        ) {
+            let from = from.min(row.len());
+            let plain = (from..row.len())
+                .find(|&x| ((row[x] != 0) != invert) == want)
+                .unwrap_or(row.len());
+            let mut bits = Vec::new();
+            row_bits(&row, invert, &mut bits);
+            prop_assert_eq!(next_bit(&bits, from, want, row.len()), plain);
+        }
+
+        /// Labelling by bits gives the runs, roots and areas of labelling by byte scans.
+        #[test]
+        fn labels_from_bits_are_those_from_byte_scans(
+            w in 1usize..150,
+            h in 1usize..12,
+            cells in proptest::collection::vec(prop_oneof![3 => Just(0u8), 2 => Just(1u8), 1 => any::<u8>()], 1800),
+            invert: bool,
+        ) {
+            let mask = &cells[..w * h];
+            let mut c = Components::default();
+            c.label(mask, w, h, invert);
+            let mut want = Components::default();
+            want.label_by_scans(mask, w, h, invert);
+            let runs = |c: &Components| c.runs.iter().map(|r| (r.row, r.start, r.end)).collect::<Vec<_>>();
+            prop_assert_eq!(runs(&c), runs(&want));
+            prop_assert_eq!(&c.parent, &want.parent);
+            prop_assert_eq!(&c.area, &want.area);
+        }
+    }
+
+    impl Components {
+        /// [`Components::label`] as it was, finding runs with [`next_change`].
+        fn label_by_scans(&mut self, mask: &[u8], width: usize, height: usize, invert: bool) {
+            self.runs.clear();
+            self.parent.clear();
+            let mut prev = 0..0;
+            for y in 0..height {
+                let row = &mask[y * width..][..width];
+                let first = self.runs.len();
+                let mut x = next_change(row, 0, true, invert);
+                while x < width {
+                    let start = x;
+                    x = next_change(row, x, false, invert);
+                    let id = self.runs.len() as u32;
+                    self.runs.push(Run {
+                        row: y as u32,
+                        start: start as u32,
+                        end: x as u32,
+                    });
+                    self.parent.push(id);
+                    for j in prev.clone() {
+                        let r = self.runs[j];
+                        if r.end + 1 > start as u32 && r.start < x as u32 + 1 {
+                            let (a, b) =
+                                (find(&mut self.parent, j as u32), find(&mut self.parent, id));
+                            if a != b {
+                                let (lo, hi) = (a.min(b), a.max(b));
+                                self.parent[hi as usize] = lo;
+                            }
+                        }
+                    }
+                    x = next_change(row, x, true, invert);
+                }
+                prev = first..self.runs.len();
+            }
+            self.area.clear();
+            self.area.resize(self.runs.len(), 0);
+            for i in 0..self.runs.len() {
+                let root = find(&mut self.parent, i as u32) as usize;
+                self.parent[i] = root as u32;
+                self.area[root] += self.runs[i].end - self.runs[i].start;
+            }
         }
     }
 
