@@ -63,20 +63,47 @@ const GATHER: u64 = 0x0002_0408_1020_4081;
 /// where non-zero (or with `invert` zero), eight pixels a step.
 fn row_bits(row: &[u8], invert: bool, out: &mut Vec<u64>) {
     out.clear();
-    out.resize(row.len().div_ceil(64), 0);
-    let mut chunks = row.chunks_exact(8);
+    out.extend(row.chunks(64).map(|block| block_bits(block, invert)));
+}
+
+/// [`row_bits`] of at most 64 pixels, built in a register.
+#[inline(always)]
+fn block_bits(block: &[u8], invert: bool) -> u64 {
+    #[cfg(target_arch = "x86_64")]
+    if let Ok(b) = <&[u8; 64]>::try_from(block) {
+        return block_bits_sse2(b, invert);
+    }
+    let mut word = 0u64;
+    let mut chunks = block.chunks_exact(8);
     for (k, c) in chunks.by_ref().enumerate() {
         let w = u64::from_le_bytes(c.try_into().unwrap_or([0; 8]));
-        let byte = object_bytes(w, invert).wrapping_mul(GATHER) >> 56;
-        out[k / 8] |= byte << (8 * (k % 8));
+        word |= (object_bytes(w, invert).wrapping_mul(GATHER) >> 56) << (8 * k);
     }
-    let base = row.len() - chunks.remainder().len();
+    let base = block.len() - chunks.remainder().len();
     for (j, &v) in chunks.remainder().iter().enumerate() {
-        if (v != 0) != invert {
-            let x = base + j;
-            out[x / 64] |= 1 << (x % 64);
-        }
+        word |= u64::from((v != 0) != invert) << (base + j);
     }
+    word
+}
+
+/// [`block_bits`] of 64 pixels with SSE2, which every x86-64 CPU has: a compare and a
+/// byte mask per 16 pixels.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn block_bits_sse2(block: &[u8; 64], invert: bool) -> u64 {
+    use std::arch::x86_64::{
+        __m128i, _mm_cmpeq_epi8, _mm_loadu_si128, _mm_movemask_epi8, _mm_setzero_si128,
+    };
+    let mut zero_bits = 0u64;
+    for (k, c) in block.chunks_exact(16).enumerate() {
+        // SAFETY: SSE2 is part of x86-64; the load reads the 16 bytes of `c`.
+        let m = unsafe {
+            let v = _mm_loadu_si128(c.as_ptr().cast::<__m128i>());
+            _mm_movemask_epi8(_mm_cmpeq_epi8(v, _mm_setzero_si128()))
+        };
+        zero_bits |= u64::from(m as u16) << (16 * k);
+    }
+    if invert { zero_bits } else { !zero_bits }
 }
 
 /// The first pixel from `x` on whose bit (of [`row_bits`]) is `want`, or `len` (the row's
