@@ -183,6 +183,8 @@ pub struct PalmFinder {
     candidates: Vec<(i64, i64, f32)>,
     /// One row's flags of [`edge_pixels`].
     flags: Vec<u8>,
+    /// The boundary points' columns, then rows, as `i16` (masks up to [`SMALL_SIDE`]).
+    edge16: Vec<i16>,
 }
 
 /// The columns and rows holding object pixels of the packed `w`×`h` mask; `None` when it
@@ -301,6 +303,36 @@ fn edge_pixels(
                 ey.push(y as i32);
             }
         }
+    }
+}
+
+/// Masks up to this side keep every squared distance between two of their pixels within
+/// `i16` (2 · 127² = 32,258), for [`nearest_sq16`].
+const SMALL_SIDE: usize = 128;
+
+/// [`nearest_sq`] in 16-bit lanes, whose multiply, add and minimum SSE2 has (the 32-bit
+/// multiply and minimum need SSE4.1), for points and `(x, y)` in `0..SMALL_SIDE`: 16
+/// independent minima, so the loop vectorises.
+#[inline]
+fn nearest_sq16(xs: &[i16], ys: &[i16], x: i16, y: i16) -> i32 {
+    let mut best = [i16::MAX; 16];
+    let (cx, cy) = (xs.chunks_exact(16), ys.chunks_exact(16));
+    let (rx, ry) = (cx.remainder(), cy.remainder());
+    for (a, b) in cx.zip(cy) {
+        for ((m, &a), &b) in best.iter_mut().zip(a).zip(b) {
+            let (dx, dy) = (a - x, b - y);
+            *m = (*m).min(dx * dx + dy * dy);
+        }
+    }
+    let mut m = best.into_iter().fold(i16::MAX, i16::min);
+    for (&a, &b) in rx.iter().zip(ry) {
+        let (dx, dy) = (a - x, b - y);
+        m = m.min(dx * dx + dy * dy);
+    }
+    if xs.is_empty() {
+        i32::MAX
+    } else {
+        i32::from(m)
     }
 }
 
@@ -446,6 +478,13 @@ impl PalmFinder {
         }
         let floor = (0.85 * best as f32) as u16;
         self.candidates.clear();
+        let small = w <= SMALL_SIDE && h <= SMALL_SIDE;
+        if small {
+            self.edge16.clear();
+            self.edge16.extend(self.edge_x.iter().map(|&v| v as i16));
+            self.edge16.extend(self.edge_y.iter().map(|&v| v as i16));
+        }
+        let (ex16, ey16) = self.edge16.split_at(self.edge16.len() / 2);
         for y in (ay - near).max(0)..(ay + near + 1).min(h as i64) {
             for x in (ax - near).max(0)..(ax + near + 1).min(w as i64) {
                 if self.chamfer.at(x as usize, y as usize) < floor {
@@ -453,7 +492,11 @@ impl PalmFinder {
                 }
                 // Squared distances between pixels are whole numbers (exact in f32 up to
                 // 2^24, far beyond any mask), so the nearest is found in integers.
-                let d2 = nearest_sq(&self.edge_x, &self.edge_y, x as i32, y as i32);
+                let d2 = if small {
+                    nearest_sq16(ex16, ey16, x as i16, y as i16)
+                } else {
+                    nearest_sq(&self.edge_x, &self.edge_y, x as i32, y as i32)
+                };
                 self.candidates.push((x, y, d2 as f32));
             }
         }
@@ -713,6 +756,21 @@ mod tests {
                 })
                 .fold(f32::INFINITY, f32::min);
             prop_assert_eq!((nearest_sq(&xs, &ys, x, y) as f32).to_bits(), fold.to_bits());
+        }
+
+        /// The 16-bit nearest-point search equals the 32-bit one on masks up to SMALL_SIDE.
+        #[test]
+        fn nearest_sq16_equals_nearest_sq(
+            points in proptest::collection::vec((0i32..SMALL_SIDE as i32, 0i32..SMALL_SIDE as i32), 0..80),
+            x in 0i32..SMALL_SIDE as i32,
+            y in 0i32..SMALL_SIDE as i32,
+        ) {
+            let (xs, ys): (Vec<i32>, Vec<i32>) = points.iter().copied().unzip();
+            let small = |v: &[i32]| v.iter().map(|&c| c as i16).collect::<Vec<i16>>();
+            prop_assert_eq!(
+                nearest_sq16(&small(&xs), &small(&ys), x as i16, y as i16),
+                nearest_sq(&xs, &ys, x, y)
+            );
         }
 
         /// The word-at-a-time scans find the bytes the plain scans find.
