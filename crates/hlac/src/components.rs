@@ -60,7 +60,7 @@ pub(crate) fn next_change(row: &[u8], mut x: usize, want: bool, invert: bool) ->
 const GATHER: u64 = 0x0002_0408_1020_4081;
 
 /// The object pixels of `row` as bits: bit `x % 64` of word `x / 64` for pixel `x`, object
-/// where non-zero (or with `invert` zero), eight pixels a step.
+/// where non-zero (or with `invert` zero); 64 pixels a step with SSE2, else eight.
 fn row_bits(row: &[u8], invert: bool, out: &mut Vec<u64>) {
     out.clear();
     out.extend(row.chunks(64).map(|block| block_bits(block, invert)));
