@@ -20,6 +20,11 @@ pub(crate) struct Components {
     outside: Vec<bool>,
     /// One row's pixels as bits ([`row_bits`]).
     bits: Vec<u64>,
+    /// Per row of a narrow mask, its background and the part reached from the border
+    /// ([`Components::reach_border`]), and the holes as a mask.
+    bg: Vec<u64>,
+    reach: Vec<u64>,
+    holes: Vec<u8>,
 }
 
 /// The high bit of every byte of a word.
@@ -127,6 +132,20 @@ fn next_bit(bits: &[u64], x: usize, want: bool, len: usize) -> usize {
             None => return len,
         }
     }
+}
+
+/// The runs of `b` (bits) that hold a bit of `seeds` (a subset of `b`), whole: from each
+/// seed up to its run's end by one add (the carry runs through the run), and down to its
+/// start by five doubling steps.
+#[inline(always)]
+fn runs_through(seeds: u64, b: u64) -> u64 {
+    let mut x = seeds | ((b.wrapping_add(seeds) ^ b) & b);
+    let mut g = b;
+    for k in [1, 2, 4, 8, 16, 32] {
+        x |= g & (x >> k);
+        g &= g >> k;
+    }
+    x
 }
 
 fn find(parent: &mut [u32], mut i: u32) -> u32 {
@@ -273,7 +292,93 @@ impl Components {
 
     /// Fills the holes of the packed `mask` (background components that touch no image
     /// border) of area at most `max_area`; returns the pixels filled.
+    ///
+    /// Masks up to 64 pixels wide (the survey's and the fine mask's) first find the
+    /// background reachable from the border with one word a row ([`Self::reach_border`]):
+    /// most masks have no hole, and then nothing is labelled. Holes there are labelled
+    /// alone; they are exactly the background components that touch no border, so the
+    /// areas and the pixels filled are those of labelling the whole background.
     pub(crate) fn fill_holes(
+        &mut self,
+        mask: &mut [u8],
+        width: usize,
+        height: usize,
+        max_area: f32,
+    ) -> usize {
+        if (1..=64).contains(&width) && height > 0 {
+            if !self.reach_border(mask, width, height) {
+                return 0;
+            }
+            // The holes as a mask of their own, labelled as objects.
+            self.holes.clear();
+            for (&bg, &reach) in self.bg.iter().zip(&self.reach) {
+                let hole = bg & !reach;
+                self.holes
+                    .extend((0..width).map(|x| ((hole >> x) & 1) as u8));
+            }
+            let holes = std::mem::take(&mut self.holes);
+            self.label(&holes, width, height, false);
+            self.holes = holes;
+            let mut filled = 0;
+            for i in 0..self.runs.len() {
+                if self.area[self.parent[i] as usize] as f32 <= max_area {
+                    let r = self.runs[i];
+                    mask[r.row as usize * width..][r.start as usize..r.end as usize].fill(1);
+                    filled += (r.end - r.start) as usize;
+                }
+            }
+            return filled;
+        }
+        self.fill_holes_by_labels(mask, width, height, max_area)
+    }
+
+    /// Background pixels of the packed `mask` (`width` <= 64) reachable from the image
+    /// border through 8-connected background, as one word a row in `reach` (the background
+    /// in `bg`). Returns whether some background is not reachable (a hole).
+    ///
+    /// Sweeps down and up the rows, each row taking the background next to (or diagonal
+    /// to) the reached pixels of the row before and then the whole background runs those
+    /// touch, until an upward sweep adds nothing: the downward sweep before it left nothing
+    /// to add going down, so then nothing is left to add at all.
+    fn reach_border(&mut self, mask: &[u8], width: usize, height: usize) -> bool {
+        let full = u64::MAX >> (64 - width);
+        self.bg.clear();
+        self.bg.extend(
+            mask[..width * height]
+                .chunks_exact(width)
+                .map(|r| block_bits(r, true)),
+        );
+        let edges = 1 | (1 << (width - 1));
+        self.reach.clear();
+        self.reach.extend(self.bg.iter().enumerate().map(|(y, &b)| {
+            let seeds = if y == 0 || y + 1 == height {
+                full
+            } else {
+                edges
+            };
+            runs_through(b & seeds, b)
+        }));
+        let spread = |r: u64| r | (r << 1) | (r >> 1);
+        let (bg, reach) = (&self.bg, &mut self.reach);
+        loop {
+            for y in 1..height {
+                reach[y] = runs_through(reach[y] | (spread(reach[y - 1]) & bg[y]), bg[y]);
+            }
+            let mut changed = false;
+            for y in (0..height - 1).rev() {
+                let r = runs_through(reach[y] | (spread(reach[y + 1]) & bg[y]), bg[y]);
+                changed |= r != reach[y];
+                reach[y] = r;
+            }
+            if !changed {
+                break;
+            }
+        }
+        bg.iter().zip(reach.iter()).any(|(&b, &r)| b & !r != 0)
+    }
+
+    /// [`Self::fill_holes`] by labelling the whole background: any width.
+    fn fill_holes_by_labels(
         &mut self,
         mask: &mut [u8],
         width: usize,
@@ -362,6 +467,51 @@ mod tests {
             prop_assert_eq!(runs(&c), runs(&want));
             prop_assert_eq!(&c.parent, &want.parent);
             prop_assert_eq!(&c.area, &want.area);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
+
+        /// Narrow masks' holes found from the border give the mask and the count that
+        /// labelling the whole background gives, whatever the holes' sizes and the limit.
+        #[test]
+        fn holes_from_the_border_are_those_of_the_labels(
+            w in 1usize..=64,
+            h in 1usize..40,
+            density in 1u32..8,
+            max_area in 0.0f32..40.0,
+            seed in any::<u64>(),
+        ) {
+            let mut s = seed;
+            let mask: Vec<u8> = (0..w * h)
+                .map(|_| {
+                    s = copycat_base::splitmix64(s);
+                    u8::from((s % 8) < u64::from(density))
+                })
+                .collect();
+            let (mut a, mut b) = (mask.clone(), mask);
+            let mut c = Components::default();
+            let got = c.fill_holes(&mut a, w, h, max_area);
+            let want = Components::default().fill_holes_by_labels(&mut b, w, h, max_area);
+            prop_assert_eq!(got, want);
+            prop_assert_eq!(a, b);
+        }
+
+        /// Whole runs through seeds, as a pixel walk finds them.
+        #[test]
+        fn runs_through_seeds_are_the_plain_runs(b: u64, pick: u64) {
+            let seeds = b & pick;
+            let mut want = 0u64;
+            for i in 0..64 {
+                if (seeds >> i) & 1 == 1 {
+                    let (mut lo, mut hi) = (i, i);
+                    while lo > 0 && (b >> (lo - 1)) & 1 == 1 { lo -= 1; }
+                    while hi < 63 && (b >> (hi + 1)) & 1 == 1 { hi += 1; }
+                    for j in lo..=hi { want |= 1 << j; }
+                }
+            }
+            prop_assert_eq!(runs_through(seeds, b), want);
         }
     }
 
