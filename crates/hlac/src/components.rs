@@ -358,15 +358,24 @@ impl Components {
             };
             runs_through(b & seeds, b)
         }));
-        let spread = |r: u64| r | (r << 1) | (r >> 1);
+        // Row `r` (background `b`) after the reached row `from` next to it; most rows of a
+        // later sweep gain nothing, and skip the fill.
+        let step = |r: u64, from: u64, b: u64| {
+            let new = (from | (from << 1) | (from >> 1)) & b & !r;
+            if new == 0 {
+                r
+            } else {
+                runs_through(r | new, b)
+            }
+        };
         let (bg, reach) = (&self.bg, &mut self.reach);
         loop {
             for y in 1..height {
-                reach[y] = runs_through(reach[y] | (spread(reach[y - 1]) & bg[y]), bg[y]);
+                reach[y] = step(reach[y], reach[y - 1], bg[y]);
             }
             let mut changed = false;
             for y in (0..height - 1).rev() {
-                let r = runs_through(reach[y] | (spread(reach[y + 1]) & bg[y]), bg[y]);
+                let r = step(reach[y], reach[y + 1], bg[y]);
                 changed |= r != reach[y];
                 reach[y] = r;
             }
