@@ -76,6 +76,9 @@ impl Chamfer {
                 *o = if m == 0 { 0 } else { FAR16 };
             }
         }
+        // Every row's values are written whole before they are read.
+        self.t.clear();
+        self.t.resize(np, 0);
         for y in ys.clone() {
             self.row::<true>(y + 1, y, p0, nb, np);
         }
@@ -110,8 +113,6 @@ impl Chamfer {
         let (here, near) = (&d[cur * s + p0..][..np], &d[other * s + p0 - 1..][..np + 2]);
         // An object pixel's value and its neighbours in the finished row (vectorised: whole
         // chunks); the background stays 0.
-        t.clear();
-        t.resize(np, 0);
         for (((t, v), c), (l, r)) in t
             .chunks_exact_mut(LANES)
             .zip(here.chunks_exact(LANES))
@@ -255,13 +256,7 @@ mod tests {
             density in 0u32..=8,
             seed in any::<u64>(),
         ) {
-            let mut s = seed;
-            let mask: Vec<u8> = (0..w * h)
-                .map(|_| {
-                    s = copycat_base::splitmix64(s);
-                    u8::from((s % 8) < u64::from(density))
-                })
-                .collect();
+            let mask = crate::components::random_mask(w * h, density, seed);
             check(&mask, w, h, &mut Chamfer::default())?;
         }
 

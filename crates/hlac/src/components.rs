@@ -180,39 +180,17 @@ impl Components {
             while x < width {
                 let start = x;
                 x = next_change(row, x, false, false);
-                let id = self.runs.len() as u32;
-                self.runs.push(Run {
-                    row: y as u32,
-                    start: start as u32,
-                    end: x as u32,
-                });
-                self.parent.push(id);
-                // Join the runs above that touch this one, diagonals included.
-                for j in prev.clone() {
-                    let r = self.runs[j];
-                    if r.end + 1 > start as u32 && r.start < x as u32 + 1 {
-                        let (a, b) = (find(&mut self.parent, j as u32), find(&mut self.parent, id));
-                        if a != b {
-                            let (lo, hi) = (a.min(b), a.max(b));
-                            self.parent[hi as usize] = lo;
-                        }
-                    }
-                }
+                self.push_run(y, start, x, prev.clone());
                 x = next_change(row, x, true, false);
             }
             prev = first..self.runs.len();
         }
-        self.area.clear();
-        self.area.resize(self.runs.len(), 0);
-        for i in 0..self.runs.len() {
-            let root = find(&mut self.parent, i as u32) as usize;
-            self.area[root] += self.runs[i].end - self.runs[i].start;
-        }
+        self.roots_and_areas();
         let largest = self.area.iter().copied().max().unwrap_or(0);
         let min_area = (largest as f32 * min_fraction).ceil() as u32;
         let mut kept = 0;
         for i in 0..self.runs.len() {
-            let root = find(&mut self.parent, i as u32) as usize;
+            let root = self.parent[i] as usize;
             let r = self.runs[i];
             if self.area[root] < min_area {
                 let row = &mut mask[r.row as usize * stride + offset..][..width];
@@ -232,36 +210,49 @@ impl Components {
         self.runs.clear();
         self.parent.clear();
         let mut prev = 0..0;
+        let mut bits = std::mem::take(&mut self.bits);
         for y in 0..height {
             // The row as bits once: each run's ends are then a bit search away.
-            row_bits(&mask[y * width..][..width], invert, &mut self.bits);
-            let bits = &self.bits;
+            row_bits(&mask[y * width..][..width], invert, &mut bits);
             let first = self.runs.len();
-            let mut x = next_bit(bits, 0, true, width);
+            let mut x = next_bit(&bits, 0, true, width);
             while x < width {
                 let start = x;
-                x = next_bit(bits, x, false, width);
-                let id = self.runs.len() as u32;
-                self.runs.push(Run {
-                    row: y as u32,
-                    start: start as u32,
-                    end: x as u32,
-                });
-                self.parent.push(id);
-                for j in prev.clone() {
-                    let r = self.runs[j];
-                    if r.end + 1 > start as u32 && r.start < x as u32 + 1 {
-                        let (a, b) = (find(&mut self.parent, j as u32), find(&mut self.parent, id));
-                        if a != b {
-                            let (lo, hi) = (a.min(b), a.max(b));
-                            self.parent[hi as usize] = lo;
-                        }
-                    }
-                }
-                x = next_bit(bits, x, true, width);
+                x = next_bit(&bits, x, false, width);
+                self.push_run(y, start, x, prev.clone());
+                x = next_bit(&bits, x, true, width);
             }
             prev = first..self.runs.len();
         }
+        self.bits = bits;
+        self.roots_and_areas();
+    }
+
+    /// Adds the run `start..end` of row `y` and joins it with the runs `above` (of the row
+    /// above) that touch it, diagonals included.
+    #[inline(always)]
+    fn push_run(&mut self, y: usize, start: usize, end: usize, above: std::ops::Range<usize>) {
+        let id = self.runs.len() as u32;
+        self.runs.push(Run {
+            row: y as u32,
+            start: start as u32,
+            end: end as u32,
+        });
+        self.parent.push(id);
+        for j in above {
+            let r = self.runs[j];
+            if r.end + 1 > start as u32 && r.start < end as u32 + 1 {
+                let (a, b) = (find(&mut self.parent, j as u32), find(&mut self.parent, id));
+                if a != b {
+                    let (lo, hi) = (a.min(b), a.max(b));
+                    self.parent[hi as usize] = lo;
+                }
+            }
+        }
+    }
+
+    /// Points every run at its root and sums each root's area.
+    fn roots_and_areas(&mut self) {
         self.area.clear();
         self.area.resize(self.runs.len(), 0);
         for i in 0..self.runs.len() {
@@ -418,6 +409,19 @@ impl Components {
     }
 }
 
+/// `n` random mask pixels (0 or 1), each object with probability `density` eighths: the
+/// masks of the proptests here and in the chamfer's.
+#[cfg(test)]
+pub(crate) fn random_mask(n: usize, density: u32, seed: u64) -> Vec<u8> {
+    let mut s = seed;
+    (0..n)
+        .map(|_| {
+            s = copycat_base::splitmix64(s);
+            u8::from((s % 8) < u64::from(density))
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -492,13 +496,7 @@ mod tests {
             max_area in 0.0f32..40.0,
             seed in any::<u64>(),
         ) {
-            let mut s = seed;
-            let mask: Vec<u8> = (0..w * h)
-                .map(|_| {
-                    s = copycat_base::splitmix64(s);
-                    u8::from((s % 8) < u64::from(density))
-                })
-                .collect();
+            let mask = random_mask(w * h, density, seed);
             let (mut a, mut b) = (mask.clone(), mask);
             let mut c = Components::default();
             let got = c.fill_holes(&mut a, w, h, max_area);
@@ -525,7 +523,7 @@ mod tests {
     }
 
     impl Components {
-        /// [`Components::label`] as it was, finding runs with [`next_change`].
+        /// [`Components::label`] finding runs with [`next_change`], as it did.
         fn label_by_scans(&mut self, mask: &[u8], width: usize, height: usize, invert: bool) {
             self.runs.clear();
             self.parent.clear();
@@ -537,35 +535,12 @@ mod tests {
                 while x < width {
                     let start = x;
                     x = next_change(row, x, false, invert);
-                    let id = self.runs.len() as u32;
-                    self.runs.push(Run {
-                        row: y as u32,
-                        start: start as u32,
-                        end: x as u32,
-                    });
-                    self.parent.push(id);
-                    for j in prev.clone() {
-                        let r = self.runs[j];
-                        if r.end + 1 > start as u32 && r.start < x as u32 + 1 {
-                            let (a, b) =
-                                (find(&mut self.parent, j as u32), find(&mut self.parent, id));
-                            if a != b {
-                                let (lo, hi) = (a.min(b), a.max(b));
-                                self.parent[hi as usize] = lo;
-                            }
-                        }
-                    }
+                    self.push_run(y, start, x, prev.clone());
                     x = next_change(row, x, true, invert);
                 }
                 prev = first..self.runs.len();
             }
-            self.area.clear();
-            self.area.resize(self.runs.len(), 0);
-            for i in 0..self.runs.len() {
-                let root = find(&mut self.parent, i as u32) as usize;
-                self.parent[i] = root as u32;
-                self.area[root] += self.runs[i].end - self.runs[i].start;
-            }
+            self.roots_and_areas();
         }
     }
 

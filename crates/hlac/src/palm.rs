@@ -311,51 +311,47 @@ fn edge_pixels(
 const SMALL_SIDE: usize = 128;
 
 /// [`nearest_sq`] in 16-bit lanes, whose multiply, add and minimum SSE2 has (the 32-bit
-/// multiply and minimum need SSE4.1), for points and `(x, y)` in `0..SMALL_SIDE`: 16
-/// independent minima, so the loop vectorises.
+/// multiply and minimum need SSE4.1), for points and `(x, y)` in `0..SMALL_SIDE`.
 #[inline]
 fn nearest_sq16(xs: &[i16], ys: &[i16], x: i16, y: i16) -> i32 {
-    let mut best = [i16::MAX; 16];
-    let (cx, cy) = (xs.chunks_exact(16), ys.chunks_exact(16));
-    let (rx, ry) = (cx.remainder(), cy.remainder());
-    for (a, b) in cx.zip(cy) {
-        for ((m, &a), &b) in best.iter_mut().zip(a).zip(b) {
-            let (dx, dy) = (a - x, b - y);
-            *m = (*m).min(dx * dx + dy * dy);
-        }
-    }
-    let mut m = best.into_iter().fold(i16::MAX, i16::min);
-    for (&a, &b) in rx.iter().zip(ry) {
-        let (dx, dy) = (a - x, b - y);
-        m = m.min(dx * dx + dy * dy);
-    }
     if xs.is_empty() {
-        i32::MAX
-    } else {
-        i32::from(m)
+        return i32::MAX;
     }
+    i32::from(nearest_in::<i16, 16>(xs, ys, x, y, i16::MAX))
 }
 
 /// The least squared distance from `(x, y)` to the points `(xs[k], ys[k])` (`i32::MAX`
 /// when there are none).
 #[inline]
 fn nearest_sq(xs: &[i32], ys: &[i32], x: i32, y: i32) -> i32 {
-    // Eight independent minima, so the loop vectorises.
-    let mut best = [i32::MAX; 8];
-    let (cx, cy) = (xs.chunks_exact(8), ys.chunks_exact(8));
+    nearest_in::<i32, 8>(xs, ys, x, y, i32::MAX)
+}
+
+/// The least squared distance from `(x, y)` to the points, `far` when there are none:
+/// `N` independent minima, so the loop vectorises.
+#[inline(always)]
+fn nearest_in<T, const N: usize>(xs: &[T], ys: &[T], x: T, y: T, far: T) -> T
+where
+    T: Copy
+        + Ord
+        + std::ops::Sub<Output = T>
+        + std::ops::Mul<Output = T>
+        + std::ops::Add<Output = T>,
+{
+    let d2 = |a: T, b: T| {
+        let (dx, dy) = (a - x, b - y);
+        dx * dx + dy * dy
+    };
+    let mut best = [far; N];
+    let (cx, cy) = (xs.chunks_exact(N), ys.chunks_exact(N));
     let (rx, ry) = (cx.remainder(), cy.remainder());
     for (a, b) in cx.zip(cy) {
-        for k in 0..8 {
-            let (dx, dy) = (a[k] - x, b[k] - y);
-            best[k] = best[k].min(dx * dx + dy * dy);
+        for ((m, &a), &b) in best.iter_mut().zip(a).zip(b) {
+            *m = (*m).min(d2(a, b));
         }
     }
-    let mut m = best.into_iter().fold(i32::MAX, i32::min);
-    for (&a, &b) in rx.iter().zip(ry) {
-        let (dx, dy) = (a - x, b - y);
-        m = m.min(dx * dx + dy * dy);
-    }
-    m
+    let m = best.into_iter().fold(far, T::min);
+    rx.iter().zip(ry).fold(m, |m, (&a, &b)| m.min(d2(a, b)))
 }
 
 impl PalmFinder {
