@@ -790,11 +790,7 @@ impl Masker {
             self.guide_rows
                 .extend((0..sh as u32).flat_map(|r| std::iter::repeat_n(r * sw as u32, blk)));
         }
-        let guide = Guide {
-            mask: &self.guide,
-            cols: &self.guide_cols,
-            rows: &self.guide_rows,
-        };
+        let guide = Guide::new(&self.guide, &self.guide_cols, &self.guide_rows);
         let classify = |r, g, b| {
             let f = self.colour_features4(r, g, b);
             u8::from(!(gate && not_skin(&f)) && m.distance3_sq(f) > t2)
@@ -1074,22 +1070,49 @@ struct Guide<'a> {
     rows: &'a [u32],
 }
 
-impl Guide<'_> {
+impl<'a> Guide<'a> {
+    /// A guide over `mask`. Panics unless every column's and row's entry together index
+    /// inside `mask` (the lookups below rely on it) and both tables are non-empty.
+    fn new(mask: &'a [u8], cols: &'a [u32], rows: &'a [u32]) -> Self {
+        let most = |t: &[u32]| t.iter().copied().max().map(u64::from);
+        match (most(cols), most(rows)) {
+            (Some(c), Some(r)) => {
+                assert!(c + r < mask.len() as u64, "guide tables outside the mask")
+            }
+            _ => panic!("empty guide tables"),
+        }
+        Self { mask, cols, rows }
+    }
+
     /// Whether the survey pixel under fixed-point position (x, y) (16 fractional bits) is
     /// guided; positions outside the covered frame count as its nearest edge.
     #[inline(always)]
     fn allows(&self, x: i64, y: i64) -> bool {
-        self.allows_at::<true>(x, y)
+        // SAFETY: clamped, every position is inside the tables.
+        unsafe { self.allows_at::<true>(x, y) }
     }
 
     /// [`Self::allows`], or without its clamps (`CLAMP` false) for a position known to lie
     /// inside the covered frame.
+    ///
+    /// # Safety
+    /// Without `CLAMP`, `x >> 16` must lie in `0..cols.len()` and `y >> 16` in
+    /// `0..rows.len()`.
     #[inline(always)]
-    fn allows_at<const CLAMP: bool>(&self, x: i64, y: i64) -> bool {
+    unsafe fn allows_at<const CLAMP: bool>(&self, x: i64, y: i64) -> bool {
         let clamp = |v: i64, len: usize| if CLAMP { v.clamp(0, len as i64 - 1) } else { v };
-        let gx = self.cols[clamp(x >> 16, self.cols.len()) as usize];
-        let gy = self.rows[clamp(y >> 16, self.rows.len()) as usize];
-        self.mask[(gy + gx) as usize] != 0
+        let (cx, cy) = (
+            clamp(x >> 16, self.cols.len()) as usize,
+            clamp(y >> 16, self.rows.len()) as usize,
+        );
+        debug_assert!(cx < self.cols.len() && cy < self.rows.len());
+        // SAFETY: the indices are in the tables (clamped, or the caller's contract), and
+        // any column's entry plus any row's lies in the mask (`new`). Unchecked because
+        // this runs for every pixel of the fine mask.
+        unsafe {
+            let g = self.cols.get_unchecked(cx) + self.rows.get_unchecked(cy);
+            *self.mask.get_unchecked(g as usize) != 0
+        }
     }
 }
 
@@ -1121,16 +1144,23 @@ fn grey_fine_row<const N: usize>(
                 (0..=maxx).contains(&((px + dx) >> 16)) && (0..=maxy).contains(&((py + dy) >> 16))
             })
     });
-    if inside {
-        grey_fine_row_in::<N, false>(f, taps, weight, class, guide, walk, out)
-    } else {
-        grey_fine_row_in::<N, true>(f, taps, weight, class, guide, walk, out)
+    // SAFETY: unclamped only when every position of the row lies inside (just checked).
+    unsafe {
+        if inside {
+            grey_fine_row_in::<N, false>(f, taps, weight, class, guide, walk, out)
+        } else {
+            grey_fine_row_in::<N, true>(f, taps, weight, class, guide, walk, out)
+        }
     }
 }
 
 /// [`grey_fine_row`] with its clamps (`CLAMP`), or without, for a row known inside.
+///
+/// # Safety
+/// Without `CLAMP`, every pixel's guide position and taps must lie inside the guide's
+/// tables and the frame (as [`grey_fine_row`] checks from the row's two ends).
 #[inline(always)]
-fn grey_fine_row_in<const N: usize, const CLAMP: bool>(
+unsafe fn grey_fine_row_in<const N: usize, const CLAMP: bool>(
     f: GrayView<'_>,
     taps: [(i64, i64); N],
     weight: u32,
@@ -1141,16 +1171,24 @@ fn grey_fine_row_in<const N: usize, const CLAMP: bool>(
 ) {
     let (data, stride) = (f.data(), f.stride());
     let (maxx, maxy) = (f.width() as i64 - 1, f.height() as i64 - 1);
+    // A weight times N taps is four samples' worth: the sum indexes the class table.
+    assert!(weight as usize * N <= 4);
     let (mut x, mut y, ex, ey) = walk;
     let clamp = |v: i64, max: i64| if CLAMP { v.clamp(0, max) } else { v };
     for o in out {
-        if guide.allows_at::<CLAMP>(x, y) {
+        // SAFETY: the caller's contract (clamped, the position is inside anyway).
+        if unsafe { guide.allows_at::<CLAMP>(x, y) } {
             let mut sum = 0u32;
             for (dx, dy) in taps {
                 let py = clamp((y + dy) >> 16, maxy) as usize;
                 let px = clamp((x + dx) >> 16, maxx) as usize;
-                sum += u32::from(data[py * stride + px]);
+                debug_assert!(px <= maxx as usize && py <= maxy as usize);
+                // SAFETY: (px, py) is in the frame (clamped, or the caller's contract),
+                // whose view holds `py · stride + px` ([`GrayView::data`]). Unchecked: four
+                // reads a pixel.
+                sum += u32::from(unsafe { *data.get_unchecked(py * stride + px) });
             }
+            // At most 4 · 255 (the assertion above).
             *o = class[(sum * weight) as usize];
         }
         x += ex;
@@ -1466,7 +1504,7 @@ mod tests {
             let mask: Vec<u8> = (0..gw * gh).map(|_| u8::from(next() % 3 != 0)).collect();
             let cols: Vec<u32> = (0..(gw * 4).min(w) as u32).map(|x| x / 4).collect();
             let rows: Vec<u32> = (0..(gh * 4).min(h) as u32).map(|y| (y / 4) * gw as u32).collect();
-            let guide = Guide { mask: &mask, cols: &cols, rows: &rows };
+            let guide = Guide::new(&mask, &cols, &rows);
             let class: [u8; 4 * 255 + 1] = std::array::from_fn(|s| (s % 7) as u8 + 1);
             let fx = |v: f64| (v * 65536.0) as i64;
             let walk = (start.0 * 65536, start.1 * 65536, fx(step.0), fx(step.1));
@@ -1475,10 +1513,12 @@ mod tests {
             let (mut a, mut b) = (vec![0u8; len], vec![0u8; len]);
             if one_tap {
                 grey_fine_row(f, [(0, 0)], 4, &class, &guide, walk, &mut a);
-                grey_fine_row_in::<1, true>(f, [(0, 0)], 4, &class, &guide, walk, &mut b);
+                // SAFETY: clamped.
+                unsafe { grey_fine_row_in::<1, true>(f, [(0, 0)], 4, &class, &guide, walk, &mut b) };
             } else {
                 grey_fine_row(f, four, 1, &class, &guide, walk, &mut a);
-                grey_fine_row_in::<4, true>(f, four, 1, &class, &guide, walk, &mut b);
+                // SAFETY: clamped.
+                unsafe { grey_fine_row_in::<4, true>(f, four, 1, &class, &guide, walk, &mut b) };
             }
             prop_assert_eq!(a, b);
         }
