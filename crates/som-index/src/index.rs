@@ -4,7 +4,7 @@ use std::borrow::Cow;
 
 use serde::{Deserialize, Serialize};
 use som::distance::{
-    squared_euclidean, squared_euclidean_bounded, squared_euclidean_bytes_bounded,
+    squared_euclidean, squared_euclidean_bounded, squared_euclidean_bytes_rows,
     squared_euclidean_u8_bounded,
 };
 
@@ -20,6 +20,9 @@ pub type ClassId = u32;
 
 /// Exhaustive searches over at least this many entries use two threads.
 const PARALLEL_EXHAUSTIVE: usize = 8192;
+
+/// Byte rows whose distances a class scan computes in one call (a stack buffer of them).
+const ROWS_AT_ONCE: usize = 64;
 
 /// Marks a storage row that holds no entry.
 pub(crate) const DEAD: u32 = u32::MAX;
@@ -772,16 +775,33 @@ impl Index {
             }
         };
         if !self.d.features_u8.is_empty() {
-            for (row, &e) in self.d.features_u8[range].chunks_exact(fd).zip(ids) {
+            let rows = &self.d.features_u8[range];
+            if !qb.is_empty() {
+                // A byte query: the rows' exact distances a block at a time, then offered in
+                // order. A row's distance is the same integer with or without the bound
+                // (which only abandons rows it rejects), so the lists are the same.
+                let mut dist = [0f32; ROWS_AT_ONCE];
+                for (block, ids) in rows.chunks(ROWS_AT_ONCE * fd).zip(ids.chunks(ROWS_AT_ONCE)) {
+                    let dist = &mut dist[..ids.len()];
+                    squared_euclidean_bytes_rows(qb, block, dist);
+                    for (&d, &e) in dist.iter().zip(ids) {
+                        let bound = match also.as_deref() {
+                            Some(h2) => kth(hits).max(kth(h2)),
+                            None => kth(hits),
+                        };
+                        if d <= bound {
+                            offer_both(hits, &mut also, d, e);
+                        }
+                    }
+                }
+                return;
+            }
+            for (row, &e) in rows.chunks_exact(fd).zip(ids) {
                 let bound = match also.as_deref() {
                     Some(h2) => kth(hits).max(kth(h2)),
                     None => kth(hits),
                 };
-                let dist = if qb.is_empty() {
-                    squared_euclidean_u8_bounded(q, row, bound)
-                } else {
-                    squared_euclidean_bytes_bounded(qb, row, bound)
-                };
+                let dist = squared_euclidean_u8_bounded(q, row, bound);
                 if dist <= bound {
                     offer_both(hits, &mut also, dist, e);
                 }

@@ -386,6 +386,89 @@ pub fn squared_euclidean_bytes_bounded(a: &[u8], b: &[u8], bound: f32) -> f32 {
     kernel_bytes()(a, b, bound)
 }
 
+/// The exact squared Euclidean distances from `q` to each row of `rows` (`q.len()` bytes
+/// each, row after row), one per row into `out` (`rows.len() / q.len()` of them): each what
+/// [`squared_euclidean_bytes_bounded`] returns without a bound. One call for a block of rows,
+/// so that a search scanning a class reads its rows in one loop (the query's loads shared,
+/// no call and dispatch per row). Panics unless the lengths match.
+pub fn squared_euclidean_bytes_rows(q: &[u8], rows: &[u8], out: &mut [f32]) {
+    let dim = q.len();
+    assert!(
+        dim > 0 && rows.len() == dim * out.len(),
+        "{} bytes of rows for {} rows of {dim}",
+        rows.len(),
+        out.len()
+    );
+    #[cfg(target_arch = "x86_64")]
+    if copycat_base::CpuFeatures::get().avx2 {
+        // SAFETY: AVX2 was just confirmed; the lengths were checked above.
+        unsafe { bytes_rows_avx2(q, rows, out) };
+        return;
+    }
+    let k = kernel_bytes();
+    for (o, row) in out.iter_mut().zip(rows.chunks_exact(dim)) {
+        *o = k(q, row, f32::INFINITY);
+    }
+}
+
+/// [`squared_euclidean_bytes_rows`] with AVX2: per row, the single-row kernel's blocks and
+/// fallback ([`squared_euclidean_bytes_avx2`]) without its bound, which every block's sum is
+/// exact for, so each row's distance is the same integer.
+///
+/// # Safety
+/// The CPU must have AVX2, and `rows.len() == q.len() * out.len()`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn bytes_rows_avx2(q: &[u8], rows: &[u8], out: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let dim = q.len();
+    let ones = _mm256_set1_epi16(1);
+    for (o, row) in out.iter_mut().zip(rows.chunks_exact(dim)) {
+        let (pa, pb) = (q.as_ptr(), row.as_ptr());
+        let mut total = 0u64;
+        let mut start = 0;
+        while start < dim {
+            let end = (start + BYTE_BLOCK).min(dim);
+            let mut acc = _mm256_setzero_si256();
+            let mut high = _mm256_setzero_si256();
+            let mut i = start;
+            while i + 32 <= end {
+                // SAFETY: `i + 32 <= dim`, inside the query and the row.
+                let (x, y) = unsafe {
+                    (
+                        _mm256_loadu_si256(pa.add(i) as *const __m256i),
+                        _mm256_loadu_si256(pb.add(i) as *const __m256i),
+                    )
+                };
+                high = _mm256_or_si256(high, _mm256_or_si256(x, y));
+                // As the single-row kernel: exact while no byte reaches 128.
+                let d = _mm256_abs_epi8(_mm256_sub_epi8(x, y));
+                let sq = _mm256_madd_epi16(_mm256_maddubs_epi16(d, d), ones);
+                acc = _mm256_add_epi32(acc, sq);
+                i += 32;
+            }
+            total += if _mm256_movemask_epi8(high) == 0 {
+                // Eight non-negative lanes, summed in 64 bits.
+                let lo = _mm256_cvtepu32_epi64(_mm256_castsi256_si128(acc));
+                let hi = _mm256_cvtepu32_epi64(_mm256_extracti128_si256::<1>(acc));
+                let s = _mm256_add_epi64(lo, hi);
+                let s = _mm_add_epi64(_mm256_castsi256_si128(s), _mm256_extracti128_si256::<1>(s));
+                let s = _mm_add_epi64(s, _mm_unpackhi_epi64(s, s));
+                let tail = if i < end {
+                    bytes_block_exact(&q[i..end], &row[i..end])
+                } else {
+                    0
+                };
+                _mm_cvtsi128_si64(s) as u64 + tail
+            } else {
+                bytes_block_exact(&q[start..end], &row[start..end])
+            };
+            start = end;
+        }
+        *o = total as f32;
+    }
+}
+
 /// The portable reference of [`squared_euclidean_bytes_bounded`].
 pub fn squared_euclidean_bytes_portable(a: &[u8], b: &[u8], bound: f32) -> f32 {
     let n = a.len().min(b.len());
@@ -783,6 +866,41 @@ mod tests {
                 }
             }
         }
+    }
+
+    proptest::proptest! {
+        // Any length (tails, several blocks), bytes above 127 in some rows: each row's
+        // distance is the single-row kernel's without a bound, bit for bit.
+        #[test]
+        fn byte_rows_are_the_single_row_distances(
+            dim in 1usize..1100,
+            n in 0usize..6,
+            seed in 0u32..1000,
+            high in proptest::bool::ANY,
+        ) {
+            let top = if high { 256 } else { 128 };
+            let bytes = |k: usize, s: u32| -> Vec<u8> {
+                data(k, s).iter().map(|x| (((x + 2.0) / 4.0) * top as f32) as u8).collect()
+            };
+            let q = bytes(dim, seed);
+            let rows = bytes(dim * n, seed + 77);
+            let mut got = vec![-1.0f32; n];
+            squared_euclidean_bytes_rows(&q, &rows, &mut got);
+            for (g, row) in got.iter().zip(rows.chunks_exact(dim)) {
+                let want = squared_euclidean_bytes_bounded(&q, row, f32::INFINITY);
+                proptest::prop_assert_eq!(g.to_bits(), want.to_bits());
+                let exact: u64 = q.iter().zip(row).map(|(&x, &y)| (x as i64 - y as i64).pow(2) as u64).sum();
+                proptest::prop_assert_eq!(g.to_bits(), (exact as f32).to_bits());
+            }
+        }
+    }
+
+    #[test]
+    fn byte_rows_refuse_rows_of_another_length() {
+        let r = std::panic::catch_unwind(|| {
+            squared_euclidean_bytes_rows(&[1, 2, 3], &[0; 7], &mut [0.0; 2]);
+        });
+        assert!(r.is_err());
     }
 
     #[test]
