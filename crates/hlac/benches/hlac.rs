@@ -8,8 +8,9 @@
 use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{BenchmarkId, Criterion, black_box, criterion_group, criterion_main};
 use hlac::{
-    FeaturePipeline, FrameView, GrayView, Hlac, HlacConfig, Kernel, MaskConfig, Masker, PalmConfig,
-    PalmFinder, PipelineConfig, RgbView, YuvFormat, YuvView, reference,
+    ContourConfig, ContourExtractor, FeaturePipeline, FrameView, GrayView, Hlac, HlacConfig,
+    Kernel, MaskConfig, Masker, PalmConfig, PalmFinder, PipelineConfig, RgbView, Thumbnail,
+    ThumbnailConfig, YuvFormat, YuvView, reference,
 };
 
 /// Deterministic pseudo-random bytes (xorshift), so the bench needs no RNG crate.
@@ -271,6 +272,36 @@ fn bench_palm(c: &mut Criterion<ThreadTime>) {
     g.finish();
 }
 
+/// The silhouette thumbnail alone (16×16 blocks of coverage and shading) on a 64×64 image: a
+/// bright disc on a dark noisy background, segmented by the contour stage first.
+fn bench_thumbnail(c: &mut Criterion<ThreadTime>) {
+    let n = noise(64 * 64, 11);
+    let img: Vec<u8> = (0..64 * 64)
+        .map(|i| {
+            let (x, y) = ((i % 64) as i32 - 30, (i / 64) as i32 - 34);
+            if x * x + y * y < 22 * 22 {
+                150 + n[i] % 60
+            } else {
+                n[i] % 40
+            }
+        })
+        .collect();
+    let view = GrayView::new(&img, 64, 64).unwrap();
+    let mut contour = ContourExtractor::new(ContourConfig::default()).unwrap();
+    let mut edges = vec![0u8; 64 * 64];
+    assert!(
+        contour.extract(view, &mut edges).unwrap().found,
+        "the bench disc is found"
+    );
+    let mut thumb = Thumbnail::new(ThumbnailConfig::default()).unwrap();
+    let mut out = vec![0f32; ThumbnailConfig::default().feature_len()];
+    let mut g = c.benchmark_group("thumbnail");
+    g.bench_function("64x64", |b| {
+        b.iter(|| thumb.compute(black_box(view), &contour, &mut out).unwrap())
+    });
+    g.finish();
+}
+
 /// A colour video frame (4:2:0, studio range) of the bench hand: skin-toned where the grey
 /// frame is bright, a blue-grey backdrop elsewhere.
 fn yuv420_frame() -> Vec<u8> {
@@ -329,7 +360,7 @@ mod group {
     criterion_group! {
         name = benches;
         config = config();
-        targets = bench_hlac, bench_pipeline, bench_palm, bench_yuv
+        targets = bench_hlac, bench_pipeline, bench_palm, bench_thumbnail, bench_yuv
     }
 }
 criterion_main!(group::benches);

@@ -73,9 +73,12 @@ pub struct Thumbnail {
     config: ThumbnailConfig,
     count: Vec<u32>,
     sum: Vec<u32>,
-    col_count: Vec<u32>,
-    col_sum: Vec<u32>,
+    col_count: Vec<u16>,
+    col_sum: Vec<u16>,
 }
+
+/// Rows whose column sums fit 16 bits: 257 · 255 ≤ 65,535.
+const SUB_BAND: usize = 257;
 
 impl Thumbnail {
     /// A thumbnail stage (the block grid is checked against each image).
@@ -155,36 +158,15 @@ impl Thumbnail {
         self.count.resize(n, 0);
         self.sum.clear();
         self.sum.resize(n, 0);
-        // Column sums over one band of `bh` rows first (straight-line loops over whole rows,
-        // which the compiler vectorises), then each block's `bw` columns.
-        self.col_count.clear();
-        self.col_count.resize(w, 0);
-        self.col_sum.clear();
-        self.col_sum.resize(w, 0);
-        for by in 0..side {
-            self.col_count.fill(0);
-            self.col_sum.fill(0);
-            for y in by * bh..(by + 1) * bh {
-                let (g, m) = (grey.row(y), &mask_row(y)[..w]);
-                for (((c, s), &gv), &mv) in self
-                    .col_count
-                    .iter_mut()
-                    .zip(self.col_sum.iter_mut())
-                    .zip(g)
-                    .zip(m)
-                {
-                    // The mask is 0/1: `0 - mv` is all ones or zero.
-                    *c += u32::from(mv);
-                    *s += u32::from(gv & 0u8.wrapping_sub(mv));
-                }
-            }
-            let counts = &mut self.count[by * side..(by + 1) * side];
-            let sums = &mut self.sum[by * side..(by + 1) * side];
-            for (bx, (c, s)) in counts.iter_mut().zip(sums.iter_mut()).enumerate() {
-                *c = self.col_count[bx * bw..(bx + 1) * bw].iter().sum();
-                *s = self.col_sum[bx * bw..(bx + 1) * bw].iter().sum();
-            }
+        #[cfg(target_arch = "x86_64")]
+        if crate::kernel::avx2_supported() {
+            // SAFETY: AVX2 was detected on this CPU just above.
+            unsafe { self.block_sums_avx2(grey, &mask_row, side) };
+        } else {
+            self.block_sums(grey, &mask_row, side);
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        self.block_sums(grey, &mask_row, side);
         let object_mean = if seg.object_is_bright {
             seg.bright_mean
         } else {
@@ -203,6 +185,91 @@ impl Thumbnail {
         for (o, &s) in shade.iter_mut().zip(&self.sum) {
             *o = s as f32 * shade_k;
         }
+    }
+
+    /// [`Self::block_sums`] compiled for AVX2 (sixteen columns an instruction; integers,
+    /// so the same sums).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn block_sums_avx2<'m>(
+        &mut self,
+        grey: GrayView<'_>,
+        mask_row: &impl Fn(usize) -> &'m [u8],
+        side: usize,
+    ) {
+        self.block_sums(grey, mask_row, side)
+    }
+
+    /// Each block's object pixels (`count`) and their grey sum (`sum`), blocks row-major.
+    #[inline(always)]
+    fn block_sums<'m>(
+        &mut self,
+        grey: GrayView<'_>,
+        mask_row: &impl Fn(usize) -> &'m [u8],
+        side: usize,
+    ) {
+        let (w, h) = (grey.width(), grey.height());
+        let (bw, bh) = (w / side, h / side);
+        // Column sums over a band's rows first (straight-line loops over whole rows, which
+        // the compiler vectorises), then each block's `bw` columns. In 16 bits, twice the
+        // lanes of 32: a column gains at most 255 a row, so up to `SUB_BAND` rows fit, and a
+        // taller band is summed in parts (exact integers, so the same sums).
+        self.col_count.clear();
+        self.col_count.resize(w, 0);
+        self.col_sum.clear();
+        self.col_sum.resize(w, 0);
+        for by in 0..side {
+            let counts = &mut self.count[by * side..(by + 1) * side];
+            let sums = &mut self.sum[by * side..(by + 1) * side];
+            let mut y0 = by * bh;
+            while y0 < (by + 1) * bh {
+                let y1 = (y0 + SUB_BAND).min((by + 1) * bh);
+                self.col_count.fill(0);
+                self.col_sum.fill(0);
+                for y in y0..y1 {
+                    let (g, m) = (&grey.row(y)[..w], &mask_row(y)[..w]);
+                    for (((c, s), &gv), &mv) in self
+                        .col_count
+                        .iter_mut()
+                        .zip(self.col_sum.iter_mut())
+                        .zip(g)
+                        .zip(m)
+                    {
+                        // The mask is 0/1: `0 - mv` is all ones or zero.
+                        *c += u16::from(mv);
+                        *s += u16::from(gv & 0u8.wrapping_sub(mv));
+                    }
+                }
+                // The usual widths compiled with their width known, which the compiler
+                // unrolls and vectorises.
+                match bw {
+                    4 => add_blocks::<4>(&self.col_count, &self.col_sum, counts, sums, bw),
+                    8 => add_blocks::<8>(&self.col_count, &self.col_sum, counts, sums, bw),
+                    2 => add_blocks::<2>(&self.col_count, &self.col_sum, counts, sums, bw),
+                    _ => add_blocks::<0>(&self.col_count, &self.col_sum, counts, sums, bw),
+                }
+                y0 = y1;
+            }
+        }
+    }
+}
+
+/// Adds each block's column sums (`bw` columns, or `BW` when it is not 0) to its count and
+/// sum.
+#[inline(always)]
+fn add_blocks<const BW: usize>(
+    col_count: &[u16],
+    col_sum: &[u16],
+    counts: &mut [u32],
+    sums: &mut [u32],
+    bw: usize,
+) {
+    let bw = if BW > 0 { BW } else { bw };
+    let wide = |c: &[u16]| c.iter().map(|&v| u32::from(v)).sum::<u32>();
+    let blocks = col_count.chunks_exact(bw).zip(col_sum.chunks_exact(bw));
+    for ((c, s), (cc, cs)) in counts.iter_mut().zip(sums.iter_mut()).zip(blocks) {
+        *c += wide(cc);
+        *s += wide(cs);
     }
 }
 
@@ -283,6 +350,59 @@ mod tests {
             a[16..].iter().any(|&v| (v - 1.0).abs() > 0.01),
             "shading varies"
         );
+    }
+
+    proptest::proptest! {
+        /// Every block's coverage and shading is its pixels' plain count and sum (scaled),
+        /// for any grid that divides the image, bands taller than the 16-bit column sums
+        /// hold included.
+        #[test]
+        fn blocks_are_their_pixels_sums(
+            (side, bw, bh) in (1usize..5, 1usize..6, proptest::sample::select(vec![1usize, 2, 7, 256, 257, 258, 600])),
+            seed: u64,
+            bright: bool,
+        ) {
+            let (w, h) = (side * bw, side * bh);
+            let mut r = seed | 1;
+            let mut next = move || {
+                r ^= r << 13;
+                r ^= r >> 7;
+                r ^= r << 17;
+                r
+            };
+            // Bright images on a full mask fill the column sums to their limit.
+            let grey: Vec<u8> = (0..w * h)
+                .map(|_| if bright { 255 - (next() % 2) as u8 } else { next() as u8 })
+                .collect();
+            let mask: Vec<u8> = (0..w * h)
+                .map(|_| u8::from(bright || next() % 4 != 0))
+                .collect();
+            let cfg = ThumbnailConfig { side, scale: 1.0 };
+            let mut out = vec![0.0; cfg.feature_len()];
+            let mean = 100.0;
+            scratch().compute_with(
+                &cfg,
+                GrayView::packed(&grey, w, h),
+                |y| &mask[y * w..(y + 1) * w],
+                seg(mean),
+                &mut out,
+            );
+            let n = side * side;
+            let area = (bw * bh) as f32;
+            for b in 0..n {
+                let (bx, by) = (b % side, b / side);
+                let (mut c, mut s) = (0u64, 0u64);
+                for y in by * bh..(by + 1) * bh {
+                    for x in bx * bw..(bx + 1) * bw {
+                        let m = u64::from(mask[y * w + x]);
+                        c += m;
+                        s += m * u64::from(grey[y * w + x]);
+                    }
+                }
+                proptest::prop_assert_eq!(out[b].to_bits(), (c as f32 * (1.0 / area)).to_bits());
+                proptest::prop_assert_eq!(out[n + b].to_bits(), (s as f32 * (1.0 / (area * mean))).to_bits());
+            }
+        }
     }
 
     #[test]
