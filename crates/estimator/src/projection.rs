@@ -785,8 +785,8 @@ mod tests {
         /// sizes (blocks and remainders), sparse inputs and weights.
         #[test]
         fn blocked_projection_is_the_plain_sum(
-            dim_in in 1usize..40,
-            dim_out in 1usize..80,
+            dim_in in proptest::prop_oneof![1usize..40, 500usize..600],
+            dim_out in proptest::prop_oneof![1usize..80, 120usize..200],
             seed in 0u64..1000,
         ) {
             let mut state = seed;

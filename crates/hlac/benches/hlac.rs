@@ -270,6 +270,13 @@ fn bench_palm(c: &mut Criterion<ThreadTime>) {
         b.iter(|| palm.find(black_box(&mask), w, h))
     });
     g.finish();
+    // The survey that made that mask, alone: block sums, border model, threshold,
+    // components.
+    let mut g = c.benchmark_group("mask");
+    g.bench_function("survey_320x240", |b| {
+        b.iter(|| masker.segment(FrameView::Grey(black_box(view))).unwrap())
+    });
+    g.finish();
 }
 
 /// The silhouette thumbnail alone (16×16 blocks of coverage and shading) on a 64×64 image: a
