@@ -411,58 +411,22 @@ pub fn squared_euclidean_bytes_rows(q: &[u8], rows: &[u8], out: &mut [f32]) {
     }
 }
 
-/// [`squared_euclidean_bytes_rows`] with AVX2: per row, the single-row kernel's blocks and
-/// fallback ([`squared_euclidean_bytes_avx2`]) without its bound, which every block's sum is
-/// exact for, so each row's distance is the same integer.
+/// [`squared_euclidean_bytes_rows`] with AVX2: per row, the single-row kernel's blocks
+/// ([`bytes_block_avx2`]) without its bound, so each row's distance is the same integer.
 ///
 /// # Safety
 /// The CPU must have AVX2, and `rows.len() == q.len() * out.len()`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn bytes_rows_avx2(q: &[u8], rows: &[u8], out: &mut [f32]) {
-    use std::arch::x86_64::*;
     let dim = q.len();
-    let ones = _mm256_set1_epi16(1);
     for (o, row) in out.iter_mut().zip(rows.chunks_exact(dim)) {
-        let (pa, pb) = (q.as_ptr(), row.as_ptr());
         let mut total = 0u64;
         let mut start = 0;
         while start < dim {
             let end = (start + BYTE_BLOCK).min(dim);
-            let mut acc = _mm256_setzero_si256();
-            let mut high = _mm256_setzero_si256();
-            let mut i = start;
-            while i + 32 <= end {
-                // SAFETY: `i + 32 <= dim`, inside the query and the row.
-                let (x, y) = unsafe {
-                    (
-                        _mm256_loadu_si256(pa.add(i) as *const __m256i),
-                        _mm256_loadu_si256(pb.add(i) as *const __m256i),
-                    )
-                };
-                high = _mm256_or_si256(high, _mm256_or_si256(x, y));
-                // As the single-row kernel: exact while no byte reaches 128.
-                let d = _mm256_abs_epi8(_mm256_sub_epi8(x, y));
-                let sq = _mm256_madd_epi16(_mm256_maddubs_epi16(d, d), ones);
-                acc = _mm256_add_epi32(acc, sq);
-                i += 32;
-            }
-            total += if _mm256_movemask_epi8(high) == 0 {
-                // Eight non-negative lanes, summed in 64 bits.
-                let lo = _mm256_cvtepu32_epi64(_mm256_castsi256_si128(acc));
-                let hi = _mm256_cvtepu32_epi64(_mm256_extracti128_si256::<1>(acc));
-                let s = _mm256_add_epi64(lo, hi);
-                let s = _mm_add_epi64(_mm256_castsi256_si128(s), _mm256_extracti128_si256::<1>(s));
-                let s = _mm_add_epi64(s, _mm_unpackhi_epi64(s, s));
-                let tail = if i < end {
-                    bytes_block_exact(&q[i..end], &row[i..end])
-                } else {
-                    0
-                };
-                _mm_cvtsi128_si64(s) as u64 + tail
-            } else {
-                bytes_block_exact(&q[start..end], &row[start..end])
-            };
+            // SAFETY: AVX2 (this function's feature); the block lies in the query and the row.
+            total += unsafe { bytes_block_avx2(q, row, start, end) };
             start = end;
         }
         *o = total as f32;
@@ -508,45 +472,70 @@ fn avx2_bytes_entry(a: &[u8], b: &[u8], bound: f32) -> f32 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn squared_euclidean_bytes_avx2(a: &[u8], b: &[u8], bound: f32) -> f32 {
-    use std::arch::x86_64::*;
     let n = a.len().min(b.len());
-    let (pa, pb) = (a.as_ptr(), b.as_ptr());
+    let (a, b) = (&a[..n], &b[..n]);
     let mut total = 0u64;
     let mut start = 0;
-    // SAFETY: every load reads 32 bytes at offsets `i..i + 32 <= n`, inside both slices.
-    unsafe {
-        let ones = _mm256_set1_epi16(1);
-        while start < n {
-            let end = (start + BYTE_BLOCK).min(n);
-            let mut acc = _mm256_setzero_si256();
-            let mut high = _mm256_setzero_si256();
-            let mut i = start;
-            while i + 32 <= end {
-                let x = _mm256_loadu_si256(pa.add(i) as *const __m256i);
-                let y = _mm256_loadu_si256(pb.add(i) as *const __m256i);
-                high = _mm256_or_si256(high, _mm256_or_si256(x, y));
-                // |x − y| ≤ 127 when both are below 128; pairs of squares ≤ 2 × 127² fit i16.
-                let d = _mm256_abs_epi8(_mm256_sub_epi8(x, y));
-                let sq = _mm256_madd_epi16(_mm256_maddubs_epi16(d, d), ones);
-                acc = _mm256_add_epi32(acc, sq);
-                i += 32;
-            }
-            let s = if _mm256_movemask_epi8(high) == 0 {
-                let mut lanes = [0i32; 8];
-                _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, acc);
-                let vec: u64 = lanes.iter().map(|&v| v as u64).sum();
-                vec + bytes_block_exact(&a[i..end], &b[i..end])
-            } else {
-                bytes_block_exact(&a[start..end], &b[start..end])
-            };
-            total += s;
-            if total as f32 > bound {
-                return total as f32;
-            }
-            start = end;
+    while start < n {
+        let end = (start + BYTE_BLOCK).min(n);
+        // SAFETY: AVX2 (this function's feature); the block lies in both slices.
+        total += unsafe { bytes_block_avx2(a, b, start, end) };
+        if total as f32 > bound {
+            return total as f32;
         }
+        start = end;
     }
     total as f32
+}
+
+/// The exact sum of squared differences of `a[start..end]` and `b[start..end]` (at most
+/// [`BYTE_BLOCK`] bytes): 32 bytes an instruction while no byte reaches 128, otherwise
+/// (and for the last `< 32` bytes) [`bytes_block_exact`].
+///
+/// # Safety
+/// The CPU must have AVX2, `start <= end <= BYTE_BLOCK + start`, and both slices must hold
+/// `end` bytes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn bytes_block_avx2(a: &[u8], b: &[u8], start: usize, end: usize) -> u64 {
+    use std::arch::x86_64::*;
+    debug_assert!(start <= end && end - start <= BYTE_BLOCK && a.len() >= end && b.len() >= end);
+    let (pa, pb) = (a.as_ptr(), b.as_ptr());
+    let ones = _mm256_set1_epi16(1);
+    let mut acc = _mm256_setzero_si256();
+    let mut high = _mm256_setzero_si256();
+    let mut i = start;
+    while i + 32 <= end {
+        // SAFETY: `i + 32 <= end`, inside both slices (the caller's contract).
+        let (x, y) = unsafe {
+            (
+                _mm256_loadu_si256(pa.add(i) as *const __m256i),
+                _mm256_loadu_si256(pb.add(i) as *const __m256i),
+            )
+        };
+        high = _mm256_or_si256(high, _mm256_or_si256(x, y));
+        // |x − y| ≤ 127 when both are below 128; pairs of squares ≤ 2 × 127² fit i16.
+        let d = _mm256_abs_epi8(_mm256_sub_epi8(x, y));
+        let sq = _mm256_madd_epi16(_mm256_maddubs_epi16(d, d), ones);
+        acc = _mm256_add_epi32(acc, sq);
+        i += 32;
+    }
+    if _mm256_movemask_epi8(high) != 0 {
+        return bytes_block_exact(&a[start..end], &b[start..end]);
+    }
+    // Eight non-negative lanes, summed in 64 bits.
+    let lo = _mm256_cvtepu32_epi64(_mm256_castsi256_si128(acc));
+    let hi = _mm256_cvtepu32_epi64(_mm256_extracti128_si256::<1>(acc));
+    let s = _mm256_add_epi64(lo, hi);
+    let s = _mm_add_epi64(_mm256_castsi256_si128(s), _mm256_extracti128_si256::<1>(s));
+    let s = _mm_add_epi64(s, _mm_unpackhi_epi64(s, s));
+    let tail = if i < end {
+        bytes_block_exact(&a[i..end], &b[i..end])
+    } else {
+        0
+    };
+    _mm_cvtsi128_si64(s) as u64 + tail
 }
 
 // Only compiled where the intrinsics are stable (build.rs), above the crate's MSRV.
