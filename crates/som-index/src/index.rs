@@ -763,7 +763,12 @@ impl Index {
         let b = self.d.blocks[c];
         let range = b.start as usize * fd..(b.start + b.len) as usize * fd;
         let ids = &self.d.row_entry[b.start as usize..(b.start + b.len) as usize];
-        let offer_both = |hits: &mut Vec<Hit>, also: &mut Option<&mut Vec<Hit>>, dist, e| {
+        let pd = self.payload_dim();
+        // `r`: the row's place in the class. A row that enters a list is likely to be read
+        // for its payload (the tracker's blend), which lies elsewhere: its load starts now.
+        let offer_both = |hits: &mut Vec<Hit>, also: &mut Option<&mut Vec<Hit>>, dist, e, r| {
+            let at = (b.start as usize + r) * pd;
+            prefetch(&self.d.payloads[at..at + pd]);
             let h = Hit {
                 entry: e,
                 distance: dist,
@@ -781,41 +786,42 @@ impl Index {
                 // order. A row's distance is the same integer with or without the bound
                 // (which only abandons rows it rejects), so the lists are the same.
                 let mut dist = [0f32; ROWS_AT_ONCE];
-                for (block, ids) in rows.chunks(ROWS_AT_ONCE * fd).zip(ids.chunks(ROWS_AT_ONCE)) {
+                let blocks = rows.chunks(ROWS_AT_ONCE * fd).zip(ids.chunks(ROWS_AT_ONCE));
+                for (n, (block, ids)) in blocks.enumerate() {
                     let dist = &mut dist[..ids.len()];
                     squared_euclidean_bytes_rows(qb, block, dist);
-                    for (&d, &e) in dist.iter().zip(ids) {
+                    for (j, (&d, &e)) in dist.iter().zip(ids).enumerate() {
                         let bound = match also.as_deref() {
                             Some(h2) => kth(hits).max(kth(h2)),
                             None => kth(hits),
                         };
                         if d <= bound {
-                            offer_both(hits, &mut also, d, e);
+                            offer_both(hits, &mut also, d, e, n * ROWS_AT_ONCE + j);
                         }
                     }
                 }
                 return;
             }
-            for (row, &e) in rows.chunks_exact(fd).zip(ids) {
+            for (j, (row, &e)) in rows.chunks_exact(fd).zip(ids).enumerate() {
                 let bound = match also.as_deref() {
                     Some(h2) => kth(hits).max(kth(h2)),
                     None => kth(hits),
                 };
                 let dist = squared_euclidean_u8_bounded(q, row, bound);
                 if dist <= bound {
-                    offer_both(hits, &mut also, dist, e);
+                    offer_both(hits, &mut also, dist, e, j);
                 }
             }
             return;
         }
-        for (row, &e) in self.d.features[range].chunks_exact(fd).zip(ids) {
+        for (j, (row, &e)) in self.d.features[range].chunks_exact(fd).zip(ids).enumerate() {
             let bound = match also.as_deref() {
                 Some(h2) => kth(hits).max(kth(h2)),
                 None => kth(hits),
             };
             let dist = squared_euclidean_bounded(q, row, bound);
             if dist <= bound {
-                offer_both(hits, &mut also, dist, e);
+                offer_both(hits, &mut also, dist, e, j);
             }
         }
     }
