@@ -152,12 +152,6 @@ impl Thumbnail {
         let side = config.side;
         let n = side * side;
         debug_assert_eq!(out.len(), 2 * n);
-        let (w, h) = (grey.width(), grey.height());
-        let (bw, bh) = (w / side, h / side);
-        self.count.clear();
-        self.count.resize(n, 0);
-        self.sum.clear();
-        self.sum.resize(n, 0);
         #[cfg(target_arch = "x86_64")]
         if crate::kernel::avx2_supported() {
             // SAFETY: AVX2 was detected on this CPU just above.
@@ -176,7 +170,7 @@ impl Thumbnail {
             out.fill(0.0);
             return;
         }
-        let area = (bw * bh) as f32;
+        let area = ((grey.width() / side) * (grey.height() / side)) as f32;
         let (cov_k, shade_k) = (config.scale / area, config.scale / (area * object_mean));
         let (cov, shade) = out.split_at_mut(n);
         for (o, &c) in cov.iter_mut().zip(&self.count) {
@@ -200,7 +194,8 @@ impl Thumbnail {
         self.block_sums(grey, mask_row, side)
     }
 
-    /// Each block's object pixels (`count`) and their grey sum (`sum`), blocks row-major.
+    /// Each block's object pixels (`count`) and their grey sum (`sum`), `side`×`side`
+    /// blocks row-major.
     #[inline(always)]
     fn block_sums<'m>(
         &mut self,
@@ -210,13 +205,16 @@ impl Thumbnail {
     ) {
         let (w, h) = (grey.width(), grey.height());
         let (bw, bh) = (w / side, h / side);
+        self.count.clear();
+        self.count.resize(side * side, 0);
+        self.sum.clear();
+        self.sum.resize(side * side, 0);
         // Column sums over a band's rows first (straight-line loops over whole rows, which
         // the compiler vectorises), then each block's `bw` columns. In 16 bits, twice the
         // lanes of 32: a column gains at most 255 a row, so up to `SUB_BAND` rows fit, and a
-        // taller band is summed in parts (exact integers, so the same sums).
-        self.col_count.clear();
+        // taller band is summed in parts (exact integers, so the same sums). Each part
+        // clears the column sums first.
         self.col_count.resize(w, 0);
-        self.col_sum.clear();
         self.col_sum.resize(w, 0);
         for by in 0..side {
             let counts = &mut self.count[by * side..(by + 1) * side];
