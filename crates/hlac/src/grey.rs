@@ -238,6 +238,7 @@ mod avx2 {
     use super::PaddedF32;
     use crate::masks::PATTERN_COUNT;
     use std::arch::x86_64::*;
+    use std::mem::MaybeUninit;
 
     /// Lane sum of one accumulator in [`super::sum8`]'s order:
     /// `((p0 + p4) + (p1 + p5)) + ((p2 + p6) + (p3 + p7))`.
@@ -254,11 +255,13 @@ mod avx2 {
     #[inline]
     #[target_feature(enable = "avx2")]
     fn reduce8(a: &[__m256; 8]) -> __m256 {
-        // Low half + high half: [a.lo + a.hi | e.lo + e.hi] pairs a with a + 4.
+        // Pairs p with p + 4: [x.lo | y.hi] + [x.hi | y.lo] = [x.lo + x.hi | y.lo + y.hi]
+        // (`y.hi + y.lo` is `y.lo + y.hi` to the bit). One lane-crossing permute and a
+        // blend, where two permutes were: the lane sums are a sixth of the kernel.
         let half = |x: __m256, y: __m256| {
             _mm256_add_ps(
-                _mm256_permute2f128_ps::<0x20>(x, y),
-                _mm256_permute2f128_ps::<0x31>(x, y),
+                _mm256_blend_ps::<0xF0>(x, y),
+                _mm256_permute2f128_ps::<0x21>(x, y),
             )
         };
         let (t04, t15, t26, t37) = (
@@ -283,6 +286,10 @@ mod avx2 {
     /// Cells of one strip whose accumulators are kept before their lanes are summed.
     const BLOCK: usize = 8;
 
+    /// The accumulators of a block of cells, written by the five passes before the lane
+    /// sums read them. Left uninitialised: zeroing them (6.4 KB) cost 2 % of the kernel.
+    type Acc = [[MaybeUninit<__m256>; PATTERN_COUNT]; BLOCK];
+
     /// The five passes over a strip, each a group of patterns whose accumulators fit the
     /// sixteen registers with the rows it reads, and the output slots of its accumulators.
     /// A: orders 0 and 1. UC, UL, UR: second order through the pixel above, above left and
@@ -299,6 +306,26 @@ mod avx2 {
         &[6, 9, 14, 22],
         &[5, 12, 19, 13, 21, 20],
     ];
+
+    /// The passes write every accumulator of a cell, so the lane sums read none unwritten.
+    const _: () = {
+        let mut seen = [false; PATTERN_COUNT];
+        let mut p = 0;
+        while p < SLOTS.len() {
+            let mut i = 0;
+            while i < SLOTS[p].len() {
+                assert!(!seen[SLOTS[p][i]]);
+                seen[SLOTS[p][i]] = true;
+                i += 1;
+            }
+            p += 1;
+        }
+        let mut slot = 0;
+        while slot < PATTERN_COUNT {
+            assert!(seen[slot]);
+            slot += 1;
+        }
+    };
 
     /// `a += v`, or `a = v` for a cell's first row: the portable kernel adds that row's
     /// product to 0.0, and products of pixels in [0, 1] are never negative, so `0.0 + v`
@@ -392,7 +419,7 @@ mod avx2 {
         cy0: usize,
         n: usize,
         ch: usize,
-        acc: &mut [[__m256; PATTERN_COUNT]; BLOCK],
+        acc: &mut Acc,
     ) {
         // SAFETY: only called from `avx2` functions (the callers' target feature).
         let zero = unsafe { _mm256_setzero_ps() };
@@ -429,7 +456,7 @@ mod avx2 {
                 (u, m) = (rm, rd);
             }
             for (&slot, &v) in SLOTS[P as usize].iter().zip(&a) {
-                cell[slot] = v;
+                cell[slot] = MaybeUninit::new(v);
             }
         }
     }
@@ -445,9 +472,7 @@ mod avx2 {
         let (w, s, pad) = (img.width, img.stride, img.pad);
         let cols = w / 8;
         let cells_y = img.height / cell_height;
-        // SAFETY: only called from `avx2` functions (the callers' target feature).
-        let zero = unsafe { _mm256_setzero_ps() };
-        let mut acc = [[zero; PATTERN_COUNT]; BLOCK];
+        let mut acc: Acc = [[MaybeUninit::uninit(); PATTERN_COUNT]; BLOCK];
         for cx in 0..cols {
             let strip = Strip {
                 data: img.data.as_ptr(),
@@ -464,6 +489,9 @@ mod avx2 {
                 pass::<PASS_UR, NORMALISE, CARRY, FIXED>(&strip, cy0, n, cell_height, &mut acc);
                 pass::<PASS_M, NORMALISE, CARRY, FIXED>(&strip, cy0, n, cell_height, &mut acc);
                 for (k, a) in acc.iter().enumerate().take(n) {
+                    // SAFETY: the five passes just wrote every slot of cells 0..n (the
+                    // `SLOTS` check above), and `MaybeUninit<T>` has `T`'s layout.
+                    let a = unsafe { &*(a as *const _ as *const [__m256; PATTERN_COUNT]) };
                     let cell = &mut out[((cy0 + k) * cols + cx) * PATTERN_COUNT..][..PATTERN_COUNT];
                     for g in 0..3 {
                         let group: &[__m256; 8] = (&a[8 * g..8 * g + 8]).try_into().unwrap();
