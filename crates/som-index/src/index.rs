@@ -759,6 +759,11 @@ impl Index {
                 f32::INFINITY
             }
         };
+        // The largest distance either list would still take.
+        let bound_of = |hits: &Vec<Hit>, also: Option<&Vec<Hit>>| match also {
+            Some(h2) => kth(hits).max(kth(h2)),
+            None => kth(hits),
+        };
         let fd = self.feature_dim();
         let b = self.d.blocks[c];
         let range = b.start as usize * fd..(b.start + b.len) as usize * fd;
@@ -791,10 +796,7 @@ impl Index {
                     let dist = &mut dist[..ids.len()];
                     squared_euclidean_bytes_rows(qb, block, dist);
                     for (j, (&d, &e)) in dist.iter().zip(ids).enumerate() {
-                        let bound = match also.as_deref() {
-                            Some(h2) => kth(hits).max(kth(h2)),
-                            None => kth(hits),
-                        };
+                        let bound = bound_of(hits, also.as_deref());
                         if d <= bound {
                             offer_both(hits, &mut also, d, e, n * ROWS_AT_ONCE + j);
                         }
@@ -803,10 +805,7 @@ impl Index {
                 return;
             }
             for (j, (row, &e)) in rows.chunks_exact(fd).zip(ids).enumerate() {
-                let bound = match also.as_deref() {
-                    Some(h2) => kth(hits).max(kth(h2)),
-                    None => kth(hits),
-                };
+                let bound = bound_of(hits, also.as_deref());
                 let dist = squared_euclidean_u8_bounded(q, row, bound);
                 if dist <= bound {
                     offer_both(hits, &mut also, dist, e, j);
@@ -815,10 +814,7 @@ impl Index {
             return;
         }
         for (j, (row, &e)) in self.d.features[range].chunks_exact(fd).zip(ids).enumerate() {
-            let bound = match also.as_deref() {
-                Some(h2) => kth(hits).max(kth(h2)),
-                None => kth(hits),
-            };
+            let bound = bound_of(hits, also.as_deref());
             let dist = squared_euclidean_bounded(q, row, bound);
             if dist <= bound {
                 offer_both(hits, &mut also, dist, e, j);

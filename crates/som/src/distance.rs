@@ -411,25 +411,17 @@ pub fn squared_euclidean_bytes_rows(q: &[u8], rows: &[u8], out: &mut [f32]) {
     }
 }
 
-/// [`squared_euclidean_bytes_rows`] with AVX2: per row, the single-row kernel's blocks
-/// ([`bytes_block_avx2`]) without its bound, so each row's distance is the same integer.
+/// [`squared_euclidean_bytes_rows`] with AVX2: the single-row kernel on each row, without
+/// a bound (so each row's distance is the same integer), inlined into one loop.
 ///
 /// # Safety
 /// The CPU must have AVX2, and `rows.len() == q.len() * out.len()`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn bytes_rows_avx2(q: &[u8], rows: &[u8], out: &mut [f32]) {
-    let dim = q.len();
-    for (o, row) in out.iter_mut().zip(rows.chunks_exact(dim)) {
-        let mut total = 0u64;
-        let mut start = 0;
-        while start < dim {
-            let end = (start + BYTE_BLOCK).min(dim);
-            // SAFETY: AVX2 (this function's feature); the block lies in the query and the row.
-            total += unsafe { bytes_block_avx2(q, row, start, end) };
-            start = end;
-        }
-        *o = total as f32;
+    for (o, row) in out.iter_mut().zip(rows.chunks_exact(q.len())) {
+        // SAFETY: AVX2 (this function's feature).
+        *o = unsafe { squared_euclidean_bytes_avx2(q, row, f32::INFINITY) };
     }
 }
 
@@ -471,6 +463,7 @@ fn avx2_bytes_entry(a: &[u8], b: &[u8], bound: f32) -> f32 {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
+#[inline]
 unsafe fn squared_euclidean_bytes_avx2(a: &[u8], b: &[u8], bound: f32) -> f32 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
