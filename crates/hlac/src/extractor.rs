@@ -2,7 +2,7 @@
 
 use crate::binary::{self, BitImage, GeneralScratch};
 use crate::config::HlacConfig;
-use crate::grey::{self, GreyScratch, PaddedF32};
+use crate::grey::{self, GreyScratch, PaddedU16};
 use crate::{GrayView, HlacError, Kernel};
 
 /// HLAC features of prepared images (for example the 64×64 contour image), with reusable
@@ -27,7 +27,9 @@ pub struct Hlac {
     kernel: Kernel,
     bits: BitImage,
     general: GeneralScratch,
-    padded: PaddedF32,
+    padded: PaddedU16,
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    padded_f32: grey::PaddedF32,
     grey_scratch: GreyScratch,
     counts: Vec<u32>,
 }
@@ -41,7 +43,9 @@ impl Hlac {
             kernel: Kernel::detect(),
             bits: BitImage::default(),
             general: GeneralScratch::default(),
-            padded: PaddedF32::default(),
+            padded: PaddedU16::default(),
+            #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+            padded_f32: grey::PaddedF32::default(),
             grey_scratch: GreyScratch::default(),
             counts: vec![0; config.feature_len()],
         })
@@ -84,11 +88,27 @@ impl Hlac {
     }
 
     /// Grey features, `f = pixel / 255`, into `out` (`feature_len()` values, cell-major:
-    /// cell = row·cols + column, 25 patterns per cell).
+    /// cell = row·cols + column, 25 patterns per cell). The portable and AVX2 kernels give
+    /// each feature as its exact sum of products of pixel values (an integer) rounded to
+    /// `f32`, times `1 / 255^k` rounded to `f32` (`k` = 3 normalised, else the pattern's
+    /// order + 1); the AVX-512 kernel agrees to float rounding.
     pub fn grey(&mut self, img: GrayView<'_>, out: &mut [f32]) -> Result<(), HlacError> {
         let (_, ch) = self.config.cell_size(img.width(), img.height())?;
         self.check_out(out.len())?;
         let c = self.config;
+        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+        if grey::grey_avx512(
+            self.kernel,
+            &img,
+            &mut self.padded_f32,
+            c.cols,
+            ch,
+            c.distance,
+            c.normalise,
+            out,
+        ) {
+            return Ok(());
+        }
         self.padded.load(&img, c.distance, self.kernel);
         grey::grey_with(
             self.kernel,

@@ -1,12 +1,253 @@
-//! Fast grey HLAC: `f = pixel / 255` in a zero-padded `f32` buffer, column sums with one
-//! accumulator row per pattern (portable, vectorised by the compiler); or one cell row of
-//! eight pixels per AVX2 register, the same operations in the same order (bit-identical);
-//! or sixteen pixels per AVX-512 register with fused multiply-adds.
+//! Fast grey HLAC, exact: every product of up to three pixel values (0–255) is an integer
+//! below 2²⁴ and every cell's sum an integer, so the portable kernel (`u32` products, column
+//! sums, `u64` cell totals; vectorised by the compiler) and the AVX2 kernel (sixteen pixels
+//! per register in 16-bit lanes, products summed in pairs by `vpmaddwd`) compute the same
+//! integers in any order and scale them to `f = pixel / 255` in one step: the same bits.
+//! The AVX-512 kernel keeps sixteen `f32` pixels per register with fused multiply-adds.
 
 use crate::masks::{MASKS, PATTERN_COUNT};
 use crate::{GrayView, Kernel};
 
-/// Zero-padded `f32` copy of a grey image: pixel `(x, y)` at `(y + pad) * stride + x + pad`.
+/// Zero-padded copy of a grey image as `u16` pixel values: pixel `(x, y)` at
+/// `(y + pad) * stride + x + pad`. Rows are padded to a whole number of 16-pixel registers
+/// (plus `pad` on each side), so the AVX2 kernel's last pair of cells can be read whole.
+#[derive(Default, Debug)]
+pub(crate) struct PaddedU16 {
+    pub(crate) width: usize,
+    pub(crate) height: usize,
+    pub(crate) pad: usize,
+    pub(crate) stride: usize,
+    pub(crate) data: Vec<u16>,
+}
+
+impl PaddedU16 {
+    /// Copies `img` in. The border stays zero: it is zeroed only when the geometry changes,
+    /// and the interior is all that is ever written.
+    pub(crate) fn load(&mut self, img: &GrayView<'_>, pad: usize, kernel: Kernel) {
+        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+        if kernel != Kernel::Portable && kernel.is_supported() {
+            // SAFETY: AVX2 (which AVX-512 implies here) was checked just above.
+            return unsafe { self.load_avx2(img, pad) };
+        }
+        let _ = kernel;
+        self.load_body(img, pad)
+    }
+
+    /// The same copy compiled for AVX2 (sixteen pixels per instruction).
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    #[target_feature(enable = "avx2")]
+    fn load_avx2(&mut self, img: &GrayView<'_>, pad: usize) {
+        self.load_body(img, pad)
+    }
+
+    #[inline(always)]
+    fn load_body(&mut self, img: &GrayView<'_>, pad: usize) {
+        let (w, h) = (img.width(), img.height());
+        if (w, h, pad) != (self.width, self.height, self.pad) || self.data.is_empty() {
+            self.width = w;
+            self.height = h;
+            self.pad = pad;
+            self.stride = w.div_ceil(16) * 16 + 2 * pad;
+            self.data.clear();
+            self.data.resize(self.stride * (h + 2 * pad), 0);
+        }
+        for y in 0..h {
+            let dst = &mut self.data[(y + pad) * self.stride + pad..][..w];
+            for (o, &v) in dst.iter_mut().zip(img.row(y)) {
+                *o = u16::from(v);
+            }
+        }
+    }
+}
+
+/// What a cell's integer sum of pattern `p` is multiplied by: `1 / 255^k` for its `k`
+/// pixel values (three for every pattern when normalised).
+fn scale(p: usize, normalise: bool) -> f32 {
+    let k = if normalise {
+        3
+    } else {
+        MASKS[p].len() as i32 + 1
+    };
+    (1.0 / 255f64.powi(k)) as f32
+}
+
+/// A cell's feature from its exact integer sum: rounded to `f32`, then scaled. Every kernel
+/// ends in this one step, so equal sums give equal bits.
+#[inline(always)]
+fn feature(sum: u64, scale: f32) -> f32 {
+    sum as f32 * scale
+}
+
+/// Scratch of the portable kernel: one accumulator row per pattern, the squares of the
+/// reference row, and the current row of cells' totals. Products of two pixel values (at
+/// most 65,025) are kept in `u16`, so the third value is a widening `u16 × u16 → u32`
+/// multiply, which SSE2 and NEON have.
+#[derive(Default, Debug)]
+pub(crate) struct GreyScratch {
+    colsum: Vec<u32>,
+    r2: Vec<u16>,
+    totals: Vec<u64>,
+}
+
+/// Rows a column sum takes before it is emptied into the totals: 256 products below 2²⁴
+/// each stay below 2³².
+const FLUSH_ROWS: usize = 256;
+
+/// Portable kernel, any geometry: per image row, each pattern's products (`u32`, exact) are
+/// added into a per-column accumulator row (vectorised over x); at the end of each row of
+/// cells, or every [`FLUSH_ROWS`] rows, the columns are added into `u64` cell totals.
+/// `out` is cell-major.
+#[inline(always)]
+fn portable_body(
+    img: &PaddedU16,
+    cols: usize,
+    cell_height: usize,
+    distance: usize,
+    normalise: bool,
+    scratch: &mut GreyScratch,
+    out: &mut [f32],
+) {
+    let (w, h, s, pad) = (img.width, img.height, img.stride, img.pad);
+    let cell_width = w / cols;
+    let d = distance as isize;
+    scratch.colsum.clear();
+    scratch.colsum.resize(PATTERN_COUNT * w, 0);
+    scratch.r2.resize(w, 0);
+    scratch.totals.clear();
+    scratch.totals.resize(cols * PATTERN_COUNT, 0);
+    let scales: [f32; PATTERN_COUNT] = std::array::from_fn(|p| scale(p, normalise));
+    let GreyScratch { colsum, r2, totals } = scratch;
+    let mut rows_in = 0;
+    for y in 0..h {
+        let centre = (y + pad) * s + pad;
+        let c = &img.data[centre..centre + w];
+        let at = |dy: i8, dx: i8| -> &[u16] {
+            let start = (centre as isize + d * (dy as isize * s as isize + dx as isize)) as usize;
+            &img.data[start..start + w]
+        };
+        for (o, &v) in r2.iter_mut().zip(c) {
+            *o = v * v;
+        }
+        for (p, mask) in MASKS.iter().enumerate() {
+            let acc = &mut colsum[p * w..(p + 1) * w];
+            match (mask.len(), normalise) {
+                (0, true) => acc
+                    .iter_mut()
+                    .zip(c.iter().zip(r2.iter()))
+                    .for_each(|(a, (&c, &r2))| *a += u32::from(r2) * u32::from(c)),
+                (0, false) => acc.iter_mut().zip(c).for_each(|(a, &c)| *a += u32::from(c)),
+                (1, true) => {
+                    let n = at(mask[0].0, mask[0].1);
+                    acc.iter_mut()
+                        .zip(r2.iter().zip(n))
+                        .for_each(|(a, (&r2, &n))| *a += u32::from(r2) * u32::from(n))
+                }
+                (1, false) => {
+                    let n = at(mask[0].0, mask[0].1);
+                    acc.iter_mut()
+                        .zip(c.iter().zip(n))
+                        .for_each(|(a, (&c, &n))| *a += u32::from(c * n))
+                }
+                _ => {
+                    let n1 = at(mask[0].0, mask[0].1);
+                    let n2 = at(mask[1].0, mask[1].1);
+                    acc.iter_mut()
+                        .zip(c.iter().zip(n1.iter().zip(n2)))
+                        .for_each(|(a, (&c, (&n1, &n2)))| {
+                            // c · n1 <= 65,025 fits a u16, as in the AVX2 kernel.
+                            *a += u32::from(c * n1) * u32::from(n2)
+                        })
+                }
+            }
+        }
+        rows_in += 1;
+        let row_of_cells_done = (y + 1) % cell_height == 0;
+        if row_of_cells_done || rows_in == FLUSH_ROWS {
+            for (p, acc) in colsum.chunks_exact_mut(w).enumerate() {
+                for (cx, seg) in acc.chunks_exact(cell_width).enumerate() {
+                    totals[cx * PATTERN_COUNT + p] +=
+                        seg.iter().map(|&v| u64::from(v)).sum::<u64>();
+                }
+                acc.fill(0);
+            }
+            rows_in = 0;
+        }
+        if row_of_cells_done {
+            let first = (y / cell_height) * cols * PATTERN_COUNT;
+            let row_out = &mut out[first..first + cols * PATTERN_COUNT];
+            for (i, (o, t)) in row_out.iter_mut().zip(totals.iter_mut()).enumerate() {
+                *o = feature(*t, scales[i % PATTERN_COUNT]);
+                *t = 0;
+            }
+        }
+    }
+}
+
+/// The portable kernel compiled for the baseline CPU.
+pub(crate) fn portable(
+    img: &PaddedU16,
+    cols: usize,
+    cell_height: usize,
+    distance: usize,
+    normalise: bool,
+    scratch: &mut GreyScratch,
+    out: &mut [f32],
+) {
+    portable_body(img, cols, cell_height, distance, normalise, scratch, out)
+}
+
+/// True when the AVX-512 grey kernel handles this geometry.
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
+pub(crate) fn avx512_fits(width: usize, cols: usize) -> bool {
+    width % 16 == 0 && width == cols * 8
+}
+
+/// Tallest cell the AVX2 grey kernel takes: a cell's sum, 8 · height products below 255³,
+/// must stay below 2³¹ in its 32-bit lanes.
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
+pub(crate) const AVX2_MAX_CELL_HEIGHT: usize = 16;
+
+/// True when the AVX2 grey kernel handles this geometry: 8-pixel-wide cells (two to a
+/// register) at most [`AVX2_MAX_CELL_HEIGHT`] rows high.
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
+pub(crate) fn avx2_fits(width: usize, cols: usize, cell_height: usize) -> bool {
+    width == cols * 8 && cell_height <= AVX2_MAX_CELL_HEIGHT
+}
+
+/// Dispatches to the AVX2 kernel where it fits and the CPU has it, else the portable one.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn grey_with(
+    kernel: Kernel,
+    img: &PaddedU16,
+    cols: usize,
+    cell_height: usize,
+    distance: usize,
+    normalise: bool,
+    scratch: &mut GreyScratch,
+    out: &mut [f32],
+) {
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    if kernel != Kernel::Portable
+        && avx2_fits(img.width, cols, cell_height)
+        && Kernel::Avx2.is_supported()
+    {
+        // SAFETY: AVX2 was checked just above.
+        unsafe {
+            if normalise {
+                avx2::cells8::<true>(img, cell_height, distance, out)
+            } else {
+                avx2::cells8::<false>(img, cell_height, distance, out)
+            }
+        }
+        return;
+    }
+    let _ = kernel;
+    portable(img, cols, cell_height, distance, normalise, scratch, out)
+}
+
+/// Zero-padded `f32` copy of a grey image for the AVX-512 kernel: pixel `(x, y)` at
+/// `(y + pad) * stride + x + pad`, scaled to [0, 1].
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
 #[derive(Default, Debug)]
 pub(crate) struct PaddedF32 {
     pub(crate) width: usize,
@@ -16,41 +257,12 @@ pub(crate) struct PaddedF32 {
     pub(crate) data: Vec<f32>,
 }
 
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
 impl PaddedF32 {
-    /// Copies `img` in, scaled to [0, 1]. The border stays zero: it is zeroed only when the
-    /// geometry changes, and the interior is all that is ever written.
-    pub(crate) fn load(&mut self, img: &GrayView<'_>, pad: usize, kernel: Kernel) {
-        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-        if kernel == Kernel::Avx512 && kernel.is_supported() {
-            // SAFETY: the CPU features were checked just above.
-            return unsafe { self.load_avx512(img, pad) };
-        }
-        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-        if kernel == Kernel::Avx2 && kernel.is_supported() {
-            // SAFETY: AVX2 was checked just above.
-            return unsafe { self.load_avx2(img, pad) };
-        }
-        let _ = kernel;
-        self.load_body(img, pad)
-    }
-
-    /// The same conversion compiled for AVX2 (eight pixels per instruction; the same
-    /// multiply, so the same bits).
-    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-    #[target_feature(enable = "avx2")]
-    fn load_avx2(&mut self, img: &GrayView<'_>, pad: usize) {
-        self.load_body(img, pad)
-    }
-
-    /// The same conversion compiled for AVX-512 (sixteen pixels per instruction).
-    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    /// Copies `img` in, scaled to [0, 1]; the border stays zero (as [`PaddedU16::load`]).
+    /// The caller has checked AVX-512.
     #[target_feature(enable = "avx512f,avx512bw")]
-    fn load_avx512(&mut self, img: &GrayView<'_>, pad: usize) {
-        self.load_body(img, pad)
-    }
-
-    #[inline(always)]
-    fn load_body(&mut self, img: &GrayView<'_>, pad: usize) {
+    pub(crate) fn load_avx512(&mut self, img: &GrayView<'_>, pad: usize) {
         let (w, h) = (img.width(), img.height());
         if (w, h, pad) != (self.width, self.height, self.pad) || self.data.is_empty() {
             self.width = w;
@@ -70,163 +282,32 @@ impl PaddedF32 {
     }
 }
 
-/// Scratch of the portable kernel: one accumulator row per pattern, and row products.
-#[derive(Default, Debug)]
-pub(crate) struct GreyScratch {
-    colsum: Vec<f32>,
-    r2: Vec<f32>,
-}
-
-/// Portable kernel, any geometry: per image row, each pattern's products are added into a
-/// per-column accumulator row (vectorised over x); at the end of each row of cells the
-/// columns are summed per cell with eight partial sums. `out` is cell-major.
-#[inline(always)]
-fn portable_body(
-    img: &PaddedF32,
-    cols: usize,
-    cell_height: usize,
-    distance: usize,
-    normalise: bool,
-    scratch: &mut GreyScratch,
-    out: &mut [f32],
-) {
-    let (w, h, s, pad) = (img.width, img.height, img.stride, img.pad);
-    let cell_width = w / cols;
-    let d = distance as isize;
-    scratch.colsum.clear();
-    scratch.colsum.resize(PATTERN_COUNT * w, 0.0);
-    scratch.r2.resize(w, 0.0);
-    let GreyScratch { colsum, r2 } = scratch;
-    for y in 0..h {
-        let centre = (y + pad) * s + pad;
-        let c = &img.data[centre..centre + w];
-        let at = |dy: i8, dx: i8| -> &[f32] {
-            let start = (centre as isize + d * (dy as isize * s as isize + dx as isize)) as usize;
-            &img.data[start..start + w]
-        };
-        for (o, &v) in r2.iter_mut().zip(c) {
-            *o = v * v;
-        }
-        for (p, mask) in MASKS.iter().enumerate() {
-            let acc = &mut colsum[p * w..(p + 1) * w];
-            match (mask.len(), normalise) {
-                (0, true) => acc
-                    .iter_mut()
-                    .zip(c.iter().zip(r2.iter()))
-                    .for_each(|(a, (&c, &r2))| *a += r2 * c),
-                (0, false) => acc.iter_mut().zip(c).for_each(|(a, &c)| *a += c),
-                (1, true) => {
-                    let n = at(mask[0].0, mask[0].1);
-                    acc.iter_mut()
-                        .zip(r2.iter().zip(n))
-                        .for_each(|(a, (&r2, &n))| *a += r2 * n)
-                }
-                (1, false) => {
-                    let n = at(mask[0].0, mask[0].1);
-                    acc.iter_mut()
-                        .zip(c.iter().zip(n))
-                        .for_each(|(a, (&c, &n))| *a += c * n)
-                }
-                _ => {
-                    let n1 = at(mask[0].0, mask[0].1);
-                    let n2 = at(mask[1].0, mask[1].1);
-                    acc.iter_mut()
-                        .zip(c.iter().zip(n1.iter().zip(n2)))
-                        .for_each(|(a, (&c, (&n1, &n2)))| *a += c * n1 * n2)
-                }
-            }
-        }
-        if (y + 1) % cell_height == 0 {
-            let cell_row = y / cell_height;
-            for p in 0..PATTERN_COUNT {
-                let acc = &mut colsum[p * w..(p + 1) * w];
-                for (cx, seg) in acc.chunks_exact(cell_width).enumerate() {
-                    out[(cell_row * cols + cx) * PATTERN_COUNT + p] = sum8(seg);
-                }
-                acc.fill(0.0);
-            }
-        }
-    }
-}
-
-/// Sum with eight partial sums (vectorisable; a fixed order, so deterministic).
-#[inline(always)]
-fn sum8(v: &[f32]) -> f32 {
-    let mut part = [0f32; 8];
-    let mut chunks = v.chunks_exact(8);
-    for c in chunks.by_ref() {
-        for (p, &x) in part.iter_mut().zip(c) {
-            *p += x;
-        }
-    }
-    let tail: f32 = chunks.remainder().iter().sum();
-    ((part[0] + part[4]) + (part[1] + part[5])) + ((part[2] + part[6]) + (part[3] + part[7])) + tail
-}
-
-/// The portable kernel compiled for the baseline CPU.
-pub(crate) fn portable(
-    img: &PaddedF32,
-    cols: usize,
-    cell_height: usize,
-    distance: usize,
-    normalise: bool,
-    scratch: &mut GreyScratch,
-    out: &mut [f32],
-) {
-    portable_body(img, cols, cell_height, distance, normalise, scratch, out)
-}
-
-/// True when the AVX-512 grey kernel handles this geometry.
+/// Runs the AVX-512 kernel where it fits and the CPU has it; false otherwise (nothing done).
 #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-pub(crate) fn avx512_fits(width: usize, cols: usize) -> bool {
-    width % 16 == 0 && width == cols * 8
-}
-
-/// True when the AVX2 grey kernel handles this geometry: 8-pixel-wide cells, one register
-/// per cell row.
-#[cfg(all(target_arch = "x86_64", hlac_avx512))]
-pub(crate) fn avx2_fits(width: usize, cols: usize) -> bool {
-    width == cols * 8
-}
-
-/// Dispatches to the chosen kernel (AVX2 and AVX-512 only where their geometry fits).
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn grey_with(
+pub(crate) fn grey_avx512(
     kernel: Kernel,
-    img: &PaddedF32,
+    img: &GrayView<'_>,
+    padded: &mut PaddedF32,
     cols: usize,
     cell_height: usize,
     distance: usize,
     normalise: bool,
-    scratch: &mut GreyScratch,
     out: &mut [f32],
-) {
-    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-    if kernel == Kernel::Avx512 && avx512_fits(img.width, cols) && kernel.is_supported() {
-        // SAFETY: the CPU features were checked just above.
-        unsafe {
-            if normalise {
-                avx512::cells8::<true>(img, cell_height, distance, out)
-            } else {
-                avx512::cells8::<false>(img, cell_height, distance, out)
-            }
-        }
-        return;
+) -> bool {
+    if kernel != Kernel::Avx512 || !avx512_fits(img.width(), cols) || !kernel.is_supported() {
+        return false;
     }
-    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-    if kernel == Kernel::Avx2 && avx2_fits(img.width, cols) && kernel.is_supported() {
-        // SAFETY: AVX2 was checked just above.
-        unsafe {
-            if normalise {
-                avx2::cells8::<true>(img, cell_height, distance, out)
-            } else {
-                avx2::cells8::<false>(img, cell_height, distance, out)
-            }
+    // SAFETY: the CPU features were checked just above.
+    unsafe {
+        padded.load_avx512(img, distance);
+        if normalise {
+            avx512::cells8::<true>(padded, cell_height, distance, out)
+        } else {
+            avx512::cells8::<false>(padded, cell_height, distance, out)
         }
-        return;
     }
-    let _ = kernel;
-    portable(img, cols, cell_height, distance, normalise, scratch, out)
+    true
 }
 
 // Written with intrinsics called as safe functions inside `#[target_feature]` functions,
@@ -235,60 +316,27 @@ pub(crate) fn grey_with(
 #[cfg(all(target_arch = "x86_64", hlac_avx512))]
 #[allow(clippy::incompatible_msrv)]
 mod avx2 {
-    use super::PaddedF32;
+    use super::PaddedU16;
     use crate::masks::PATTERN_COUNT;
     use std::arch::x86_64::*;
     use std::mem::MaybeUninit;
 
-    /// Lane sum of one accumulator in [`super::sum8`]'s order:
-    /// `((p0 + p4) + (p1 + p5)) + ((p2 + p6) + (p3 + p7))`.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn reduce1(a: __m256) -> f32 {
-        let q = _mm_add_ps(_mm256_castps256_ps128(a), _mm256_extractf128_ps::<1>(a));
-        let h = _mm_hadd_ps(q, q);
-        _mm_cvtss_f32(_mm_hadd_ps(h, h))
-    }
-
-    /// Lane sums of eight accumulators, each in [`reduce1`]'s order, as one register
-    /// (lane j = accumulator j).
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn reduce8(a: &[__m256; 8]) -> __m256 {
-        // Pairs p with p + 4: [x.lo | y.hi] + [x.hi | y.lo] = [x.lo + x.hi | y.lo + y.hi]
-        // (`y.hi + y.lo` is `y.lo + y.hi` to the bit). One lane-crossing permute and a
-        // blend, where two permutes were: the lane sums are a sixth of the kernel.
-        let half = |x: __m256, y: __m256| {
-            _mm256_add_ps(
-                _mm256_blend_ps::<0xF0>(x, y),
-                _mm256_permute2f128_ps::<0x21>(x, y),
-            )
-        };
-        let (t04, t15, t26, t37) = (
-            half(a[0], a[4]),
-            half(a[1], a[5]),
-            half(a[2], a[6]),
-            half(a[3], a[7]),
-        );
-        // Pairwise sums twice: (p0 + p4) + (p1 + p5), then that + ((p2 + p6) + (p3 + p7)).
-        _mm256_hadd_ps(_mm256_hadd_ps(t04, t15), _mm256_hadd_ps(t26, t37))
-    }
-
     /// One row of a pixel's 3×3 neighbourhood at distance d: columns x - d, x and x + d,
-    /// eight pixels (one cell row) per register.
+    /// sixteen pixels (two cell rows) per register as 16-bit lanes.
     #[derive(Clone, Copy)]
     struct Row {
-        l: __m256,
-        c: __m256,
-        r: __m256,
+        l: __m256i,
+        c: __m256i,
+        r: __m256i,
     }
 
-    /// Cells of one strip whose accumulators are kept before their lanes are summed.
+    /// Cells of one strip whose accumulators are kept before they are summed.
     const BLOCK: usize = 8;
 
-    /// The accumulators of a block of cells, written by the five passes before the lane
-    /// sums read them. Left uninitialised: zeroing them (6.4 KB) cost 2 % of the kernel.
-    type Acc = [[MaybeUninit<__m256>; PATTERN_COUNT]; BLOCK];
+    /// The accumulators of a block of cell pairs, written by the five passes before they
+    /// are read. Each holds `i32` sums of pixel pairs: lanes 0–3 the left cell, 4–7 the
+    /// right one.
+    type Acc = [[MaybeUninit<__m256i>; PATTERN_COUNT]; BLOCK];
 
     /// The five passes over a strip, each a group of patterns whose accumulators fit the
     /// sixteen registers with the rows it reads, and the output slots of its accumulators.
@@ -307,7 +355,7 @@ mod avx2 {
         &[5, 12, 19, 13, 21, 20],
     ];
 
-    /// The passes write every accumulator of a cell, so the lane sums read none unwritten.
+    /// The passes write every accumulator of a cell, so none is read unwritten.
     const _: () = {
         let mut seen = [false; PATTERN_COUNT];
         let mut p = 0;
@@ -327,60 +375,88 @@ mod avx2 {
         }
     };
 
-    /// `a += v`, or `a = v` for a cell's first row: the portable kernel adds that row's
-    /// product to 0.0, and products of pixels in [0, 1] are never negative, so `0.0 + v`
-    /// is `v` exactly.
+    /// The 3×3 offsets `(dy, dx)` as indices `3 · (dy + 1) + (dx + 1)`.
+    const UL: usize = 0;
+    const UC: usize = 1;
+    const UR: usize = 2;
+    const ML: usize = 3;
+    const C: usize = 4;
+    const MR: usize = 5;
+    const DL: usize = 6;
+    const DC: usize = 7;
+    const DR: usize = 8;
+
+    /// Per slot, the pixel `step` multiplies the biased first product by (the second
+    /// operand of its `vpmaddwd`), whose window sum corrects the bias.
+    const SECOND: [usize; PATTERN_COUNT] = [
+        C, MR, UR, UC, UL, // pass A: c³ and c² · n
+        MR, DL, DC, DR, ML, DL, DC, DR, DL, DC, DR, MR, ML, DL, DC, DR, DC, DR, MR, UR,
+    ];
+
+    /// `a = v` for a cell's first row, else `a += v` (exact integers: the same either way).
     #[inline(always)]
-    fn put<const FIRST: bool>(a: &mut __m256, v: __m256) {
+    fn put<const FIRST: bool>(a: &mut __m256i, v: __m256i) {
         // SAFETY: only called from `avx2` functions (the callers' target feature).
         *a = if FIRST {
             v
         } else {
-            unsafe { _mm256_add_ps(*a, v) }
+            unsafe { _mm256_add_epi32(*a, v) }
         };
     }
 
-    /// `a[i] += p · n[i]` (assigned on a cell's first row, as [`put`]).
+    /// `a[i] += Σ pairs of p · n[i]` (`vpmaddwd`; assigned on a cell's first row).
     #[inline(always)]
-    fn times<const FIRST: bool, const N: usize>(a: &mut [__m256], p: __m256, n: [__m256; N]) {
+    fn times<const FIRST: bool, const N: usize>(a: &mut [__m256i], p: __m256i, n: [__m256i; N]) {
         for (a, n) in a.iter_mut().zip(n) {
             // SAFETY: only called from `avx2` functions (the callers' target feature).
-            put::<FIRST>(a, unsafe { _mm256_mul_ps(p, n) });
+            put::<FIRST>(a, unsafe { _mm256_madd_epi16(p, n) });
         }
     }
 
-    /// One reference row of pass `P`: the portable kernel's products, `r2 · c`, `r2 · n`
-    /// (or `c`, `c · n`) and `(c · n1) · n2`, added in its order.
+    /// `x · y - 32768` as `i16`: the product of two pixels (at most 65,025) needs all 16
+    /// bits, and `vpmaddwd` reads signed lanes, so it is biased by 2¹⁵ (flipping the top
+    /// bit) and the bias times the window sum of the second operand is added back after
+    /// the passes.
+    #[inline(always)]
+    fn biased(x: __m256i, y: __m256i) -> __m256i {
+        // SAFETY: only called from `avx2` functions (the callers' target feature).
+        unsafe { _mm256_xor_si256(_mm256_mullo_epi16(x, y), _mm256_set1_epi16(i16::MIN)) }
+    }
+
+    /// One reference row of pass `P`: the products `c² · c`, `c² · n` (or `c · n`) and
+    /// `(c · n1) · n2`, summed in pairs of pixels into the accumulators.
     #[inline(always)]
     fn step<const P: u8, const NORMALISE: bool, const FIRST: bool>(
-        a: &mut [__m256; 6],
+        a: &mut [__m256i; 6],
         u: Row,
         m: Row,
         d: Row,
     ) {
-        // SAFETY: only called from `avx2` functions (the callers' target feature).
-        let mul = |x: __m256, y: __m256| unsafe { _mm256_mul_ps(x, y) };
         let c = m.c;
         match P {
             PASS_A => {
-                let w = if NORMALISE { mul(c, c) } else { c };
-                put::<FIRST>(&mut a[0], if NORMALISE { mul(w, c) } else { c });
-                times::<FIRST, 4>(&mut a[1..], w, [m.r, u.r, u.c, u.l]);
+                if NORMALISE {
+                    let w = biased(c, c);
+                    times::<FIRST, 5>(&mut a[..5], w, [c, m.r, u.r, u.c, u.l]);
+                } else {
+                    // M1 is the window sum itself, set after the passes.
+                    times::<FIRST, 4>(&mut a[1..5], c, [m.r, u.r, u.c, u.l]);
+                }
             }
-            PASS_UC => times::<FIRST, 5>(a, mul(c, u.c), [d.c, d.l, d.r, m.l, m.r]),
-            PASS_UL => times::<FIRST, 5>(a, mul(c, u.l), [d.r, d.c, m.r, d.l, u.r]),
-            PASS_UR => times::<FIRST, 4>(a, mul(c, u.r), [d.l, m.l, d.c, d.r]),
+            PASS_UC => times::<FIRST, 5>(a, biased(c, u.c), [d.c, d.l, d.r, m.l, m.r]),
+            PASS_UL => times::<FIRST, 5>(a, biased(c, u.l), [d.r, d.c, m.r, d.l, u.r]),
+            PASS_UR => times::<FIRST, 4>(a, biased(c, u.r), [d.l, m.l, d.c, d.r]),
             _ => {
-                times::<FIRST, 3>(&mut a[..3], mul(c, m.l), [m.r, d.r, d.c]);
-                times::<FIRST, 2>(&mut a[3..5], mul(c, m.r), [d.l, d.c]);
-                times::<FIRST, 1>(&mut a[5..], mul(c, d.l), [d.r]);
+                times::<FIRST, 3>(&mut a[..3], biased(c, m.l), [m.r, d.r, d.c]);
+                times::<FIRST, 2>(&mut a[3..5], biased(c, m.r), [d.l, d.c]);
+                times::<FIRST, 1>(&mut a[5..], biased(c, d.l), [d.r]);
             }
         }
     }
 
-    /// The padded image seen from one strip (eight columns from `x0`) at distance `d`.
+    /// The padded image seen from one strip (sixteen columns from `x0`) at distance `d`.
     struct Strip {
-        data: *const f32,
+        data: *const u16,
         stride: usize,
         /// Index of pixel (x0, 0).
         origin: usize,
@@ -388,20 +464,25 @@ mod avx2 {
     }
 
     impl Strip {
-        /// Row `y` (`-d <= y <= h - 1 + d`) at columns x0 - d, x0 and x0 + d.
+        /// Sixteen pixels of row `y` (`-d <= y <= h - 1 + d`) from column `x0 + dx`
+        /// (`-d <= dx <= d`).
+        #[inline(always)]
+        fn at(&self, y: isize, dx: isize) -> __m256i {
+            let at = self.origin as isize + y * self.stride as isize + dx;
+            // SAFETY: `cells8` asserts pad >= d on every side and rows of whole 16-pixel
+            // registers, so rows -d..h + d and columns x0 - d..x0 + 16 + d are inside the
+            // buffer; the callers stay in those rows and columns.
+            unsafe { _mm256_loadu_si256(self.data.offset(at) as *const __m256i) }
+        }
+
+        /// Row `y` at columns x0 - d, x0 and x0 + d.
         #[inline(always)]
         fn row(&self, y: isize) -> Row {
-            let at = (self.origin as isize + y * self.stride as isize) as usize;
-            // SAFETY: `cells8` asserts pad >= d on every side of the w×h image and
-            // x0 + 8 <= w, so rows -d..h + d and columns x0 - d..x0 + 8 + d are inside
-            // the buffer; the callers stay in those rows.
-            unsafe {
-                let p = self.data.add(at);
-                Row {
-                    l: _mm256_loadu_ps(p.sub(self.d)),
-                    c: _mm256_loadu_ps(p),
-                    r: _mm256_loadu_ps(p.add(self.d)),
-                }
+            let d = self.d as isize;
+            Row {
+                l: self.at(y, -d),
+                c: self.at(y, 0),
+                r: self.at(y, d),
             }
         }
     }
@@ -422,7 +503,7 @@ mod avx2 {
         acc: &mut Acc,
     ) {
         // SAFETY: only called from `avx2` functions (the callers' target feature).
-        let zero = unsafe { _mm256_setzero_ps() };
+        let zero = unsafe { _mm256_setzero_si256() };
         let ch = if FIXED > 0 { FIXED } else { ch };
         let d = strip.d as isize;
         let rows = |y: isize, u: Row, m: Row| -> (Row, Row, Row) {
@@ -461,10 +542,149 @@ mod avx2 {
         }
     }
 
-    /// The five passes and the lane sums for every cell of the image.
+    /// The window sums of the nine neighbours over the cell pair at rows `y0..y0 + ch`, as
+    /// `i32` sums of pixel pairs (the accumulators' lanes): entry `3 · (dy + 1) + (dx + 1)`
+    /// sums the pixels at `(x + d·dx, y + d·dy)`. A column's sum is at most 16 · 255, so
+    /// the 16-bit lanes add (and subtract, wrapping) exactly.
+    ///
+    /// Plain loops, no closures: a closure handed to an iterator adapter was not inlined
+    /// into the kernel, and its intrinsics became calls.
+    #[inline(always)]
+    fn window_sums<const FIXED: usize>(strip: &Strip, y0: isize, ch: usize) -> Windows {
+        let d = strip.d as isize;
+        let ch = if FIXED > 0 { FIXED } else { ch } as isize;
+        // SAFETY: only called from `avx2` functions (the callers' target feature); the rows
+        // read are y0 - d..y0 + ch + d, inside `Strip::at`'s range.
+        unsafe {
+            let ones = _mm256_set1_epi16(1);
+            let mut out = [_mm256_setzero_si256(); 9];
+            for (dxi, dx) in [-d, 0, d].into_iter().enumerate() {
+                let mut windows = [_mm256_setzero_si256(); 3];
+                if d <= ch {
+                    let mut centre = _mm256_setzero_si256();
+                    for y in y0..y0 + ch {
+                        centre = _mm256_add_epi16(centre, strip.at(y, dx));
+                    }
+                    // The window d rows up: + the d rows above, - the cell's last d rows;
+                    // the window d rows down likewise.
+                    let (mut up, mut down) = (centre, centre);
+                    for i in 1..=d {
+                        let above =
+                            _mm256_sub_epi16(strip.at(y0 - i, dx), strip.at(y0 + ch - i, dx));
+                        up = _mm256_add_epi16(up, above);
+                        let below = _mm256_sub_epi16(
+                            strip.at(y0 + ch + i - 1, dx),
+                            strip.at(y0 + i - 1, dx),
+                        );
+                        down = _mm256_add_epi16(down, below);
+                    }
+                    windows = [up, centre, down];
+                } else {
+                    for (dyi, w) in windows.iter_mut().enumerate() {
+                        let from = y0 + (dyi as isize - 1) * d;
+                        for y in from..from + ch {
+                            *w = _mm256_add_epi16(*w, strip.at(y, dx));
+                        }
+                    }
+                }
+                for (dyi, &w) in windows.iter().enumerate() {
+                    out[3 * dyi + dxi] = _mm256_madd_epi16(w, ones);
+                }
+            }
+            let centre = out[C];
+            for w in out.iter_mut() {
+                *w = _mm256_slli_epi32::<15>(*w);
+            }
+            Windows {
+                biased: out,
+                centre,
+            }
+        }
+    }
+
+    /// The nine window sums of a cell pair ([`window_sums`]).
+    struct Windows {
+        /// Each times 2¹⁵: what the bias took from the products with that neighbour.
+        biased: [__m256i; 9],
+        /// The centre's window sum itself (M1 unnormalised).
+        centre: __m256i,
+    }
+
+    /// Lane sums of four accumulators: lanes 0–3 the left cell's four sums, 4–7 the right
+    /// cell's (exact integers, so the order of the adds does not matter).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn reduce4(a: __m256i, b: __m256i, c: __m256i, d: __m256i) -> __m256i {
+        let ab = _mm256_add_epi32(_mm256_unpacklo_epi32(a, b), _mm256_unpackhi_epi32(a, b));
+        let cd = _mm256_add_epi32(_mm256_unpacklo_epi32(c, d), _mm256_unpackhi_epi32(c, d));
+        _mm256_add_epi32(_mm256_unpacklo_epi64(ab, cd), _mm256_unpackhi_epi64(ab, cd))
+    }
+
+    /// A cell pair's accumulators after the passes, with what turns them into features.
+    struct Cell<'a> {
+        a: &'a [__m256i; PATTERN_COUNT],
+        /// The window sums of [`window_sums`].
+        win: &'a Windows,
+        /// Each group's four scales, for both cells.
+        scale4: &'a [__m256; 7],
+    }
+
+    impl Cell<'_> {
+        /// Pattern `p`'s exact sums (pairs of pixels, both cells): the biased products plus
+        /// 2¹⁵ times the window sum of their second operand. Unnormalised, M1 is the
+        /// centre's window sum and M2–M5 had no bias; past M25, zero.
+        #[inline(always)]
+        fn sum<const NORMALISE: bool>(&self, p: usize) -> __m256i {
+            // SAFETY: only called from `avx2` functions (the callers' target feature).
+            unsafe {
+                match p {
+                    PATTERN_COUNT.. => _mm256_setzero_si256(),
+                    0 if !NORMALISE => self.win.centre,
+                    1..=4 if !NORMALISE => self.a[p],
+                    _ => _mm256_add_epi32(self.a[p], self.win.biased[SECOND[p]]),
+                }
+            }
+        }
+
+        /// Patterns `4·G..4·G + 4` (the last group, M25 alone): summed over each cell,
+        /// scaled, and stored into the left cell's 25 features and the right cell's.
+        #[inline(always)]
+        fn group<const NORMALISE: bool, const G: usize>(
+            &self,
+            left: &mut [f32],
+            right: Option<&mut [f32]>,
+        ) {
+            let q = 4 * G;
+            // SAFETY: only called from `avx2` functions; each store writes four floats of
+            // a cell's 25 (the last group, one), inside the slices.
+            unsafe {
+                let r = reduce4(
+                    self.sum::<NORMALISE>(q),
+                    self.sum::<NORMALISE>(q + 1),
+                    self.sum::<NORMALISE>(q + 2),
+                    self.sum::<NORMALISE>(q + 3),
+                );
+                let f = _mm256_mul_ps(_mm256_cvtepi32_ps(r), self.scale4[G]);
+                let (lo, hi) = (_mm256_castps256_ps128(f), _mm256_extractf128_ps::<1>(f));
+                if q + 4 <= PATTERN_COUNT {
+                    _mm_storeu_ps(left[q..q + 4].as_mut_ptr(), lo);
+                    if let Some(right) = right {
+                        _mm_storeu_ps(right[q..q + 4].as_mut_ptr(), hi);
+                    }
+                } else {
+                    left[q] = _mm_cvtss_f32(lo);
+                    if let Some(right) = right {
+                        right[q] = _mm_cvtss_f32(hi);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The five passes, the bias corrections and the cell sums for every cell of the image.
     #[inline(always)]
     fn cells<const NORMALISE: bool, const CARRY: bool, const FIXED: usize>(
-        img: &PaddedF32,
+        img: &PaddedU16,
         cell_height: usize,
         distance: usize,
         out: &mut [f32],
@@ -472,14 +692,21 @@ mod avx2 {
         let (w, s, pad) = (img.width, img.stride, img.pad);
         let cols = w / 8;
         let cells_y = img.height / cell_height;
+        let scales: [f32; PATTERN_COUNT] = std::array::from_fn(|p| super::scale(p, NORMALISE));
+        // SAFETY (every block below): `cells` runs inside `cells8` (AVX2).
+        let scale4: [__m256; 7] = std::array::from_fn(|g| {
+            let at = |i: usize| scales.get(4 * g + i).copied().unwrap_or(0.0);
+            unsafe { _mm256_setr_ps(at(0), at(1), at(2), at(3), at(0), at(1), at(2), at(3)) }
+        });
         let mut acc: Acc = [[MaybeUninit::uninit(); PATTERN_COUNT]; BLOCK];
-        for cx in 0..cols {
+        for pair in 0..cols.div_ceil(2) {
             let strip = Strip {
                 data: img.data.as_ptr(),
                 stride: s,
-                origin: pad * s + pad + cx * 8,
+                origin: pad * s + pad + pair * 16,
                 d: distance,
             };
+            let right = 2 * pair + 1 < cols;
             let mut cy0 = 0;
             while cy0 < cells_y {
                 let n = (cells_y - cy0).min(BLOCK);
@@ -491,45 +718,55 @@ mod avx2 {
                 for (k, a) in acc.iter().enumerate().take(n) {
                     // SAFETY: the five passes just wrote every slot of cells 0..n (the
                     // `SLOTS` check above), and `MaybeUninit<T>` has `T`'s layout.
-                    let a = unsafe { &*(a as *const _ as *const [__m256; PATTERN_COUNT]) };
-                    let cell = &mut out[((cy0 + k) * cols + cx) * PATTERN_COUNT..][..PATTERN_COUNT];
-                    for g in 0..3 {
-                        let group: &[__m256; 8] = (&a[8 * g..8 * g + 8]).try_into().unwrap();
-                        // SAFETY: `cells` runs inside `cells8` (AVX2); eight floats into
-                        // the eight-float slice of the cell.
-                        unsafe {
-                            let sums = reduce8(group);
-                            _mm256_storeu_ps(cell[8 * g..8 * g + 8].as_mut_ptr(), sums)
-                        };
-                    }
-                    // SAFETY: as above.
-                    cell[24] = unsafe { reduce1(a[24]) };
+                    let a = unsafe { &*(a as *const _ as *const [__m256i; PATTERN_COUNT]) };
+                    let cy = cy0 + k;
+                    let win =
+                        window_sums::<FIXED>(&strip, (cy * cell_height) as isize, cell_height);
+                    let left = (cy * cols + 2 * pair) * PATTERN_COUNT;
+                    let (l, r) = out[left..].split_at_mut(PATTERN_COUNT);
+                    let mut r = if right {
+                        Some(&mut r[..PATTERN_COUNT])
+                    } else {
+                        None
+                    };
+                    let cell = Cell {
+                        a,
+                        win: &win,
+                        scale4: &scale4,
+                    };
+                    cell.group::<NORMALISE, 0>(l, r.as_deref_mut());
+                    cell.group::<NORMALISE, 1>(l, r.as_deref_mut());
+                    cell.group::<NORMALISE, 2>(l, r.as_deref_mut());
+                    cell.group::<NORMALISE, 3>(l, r.as_deref_mut());
+                    cell.group::<NORMALISE, 4>(l, r.as_deref_mut());
+                    cell.group::<NORMALISE, 5>(l, r.as_deref_mut());
+                    cell.group::<NORMALISE, 6>(l, r);
                 }
                 cy0 += n;
             }
         }
     }
 
-    /// Cells 8 pixels wide: one register per cell row. Each lane is one column of the
-    /// portable kernel's accumulator row, fed the same products in the same order (no fused
-    /// multiply-add), and the cell sum is [`super::sum8`]'s tree, so the output is
-    /// bit-identical to the portable kernel's.
+    /// Cells 8 pixels wide, two per register: sixteen pixels as 16-bit lanes, the products
+    /// of three pixels summed in pairs by `vpmaddwd` into 32-bit lanes, all exact, so the
+    /// output is bit-identical to the portable kernel's (see the module's documentation).
     ///
-    /// The image is run as strips of eight columns, top to bottom. The 25 accumulators and
-    /// the nine neighbours do not fit the 16 registers, so each strip is run five times,
-    /// once per group of patterns. The multiplies bound the kernel, so the loads and moves
-    /// around them are what is kept down: at distance 1 a row is loaded once per pass and
+    /// The image is run as strips of sixteen columns, top to bottom. The 25 accumulators
+    /// and the nine neighbours do not fit the 16 registers, so each strip is run five
+    /// times, once per group of patterns. The multiplies bound the kernel, half as many
+    /// as in `f32` (sixteen pixels each): at distance 1 a row is loaded once per pass and
     /// carried, and the usual cell height (8) is unrolled so the carried rows need no moves.
     #[target_feature(enable = "avx2")]
     pub(super) fn cells8<const NORMALISE: bool>(
-        img: &PaddedF32,
+        img: &PaddedU16,
         cell_height: usize,
         distance: usize,
         out: &mut [f32],
     ) {
         let (w, h, s, pad) = (img.width, img.height, img.stride, img.pad);
-        assert!(w % 8 == 0 && cell_height >= 1 && distance >= 1);
-        assert!(pad >= distance && s == w + 2 * pad);
+        assert!(w % 8 == 0 && distance >= 1);
+        assert!((1..=super::AVX2_MAX_CELL_HEIGHT).contains(&cell_height));
+        assert!(pad >= distance && s >= w.div_ceil(16) * 16 + 2 * pad);
         assert!(img.data.len() >= s * (h + 2 * pad));
         assert!(out.len() >= (h / cell_height) * (w / 8) * PATTERN_COUNT);
         match (distance, cell_height) {

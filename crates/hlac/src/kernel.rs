@@ -7,22 +7,23 @@ use std::sync::OnceLock;
 /// [`Kernel::detect`] probes the CPU once (through the workspace's one probe,
 /// `copycat_base::CpuFeatures`) and picks the best; a [`crate::Hlac`] uses it unless told
 /// otherwise. Every kernel gives the same binary counts. For grey images
-/// [`Kernel::Avx2`] gives the same bits as [`Kernel::Portable`], and [`Kernel::Avx512`]
-/// the same values up to float rounding (it fuses multiply-adds); all are tested against
-/// the [reference](crate::reference).
+/// [`Kernel::Portable`] and [`Kernel::Avx2`] both sum the products of pixel values exactly
+/// in integers, so they give the same bits, and [`Kernel::Avx512`] the same values up to
+/// float rounding (it fuses `f32` multiply-adds); all are tested against the
+/// [reference](crate::reference).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Kernel {
     /// Plain Rust, written so the compiler vectorises it: bit-parallel rows for binary
-    /// images, multi-accumulator column sums for grey ones. Runs on every CPU.
+    /// images, exact integer column sums for grey ones. Runs on every CPU.
     Portable,
     /// `std::arch` AVX2 (compiled with Rust ≥ 1.89, as the AVX-512 kernel): four 64-pixel
     /// rows per register, byte popcounts by a nibble table (`vpshufb`) and a byte transpose
-    /// for binary images; eight pixels (one cell row) per register for grey ones, run in
-    /// strips of eight columns, with the portable kernel's operations in its order, so grey
-    /// values are bit-identical to [`Kernel::Portable`] (no fused multiply-adds). Used for
-    /// the common geometry (binary: 64-pixel rows, 8-pixel-wide cells, cell height a
-    /// multiple of 4 up to 28; grey: 8-pixel-wide cells); other geometries fall back to
-    /// [`Kernel::Portable`].
+    /// for binary images; for grey ones sixteen pixels (two cell rows) per register in
+    /// 16-bit lanes, run in strips of sixteen columns, products of three pixels summed in
+    /// pairs by `vpmaddwd` into exact 32-bit sums, so grey values are bit-identical to
+    /// [`Kernel::Portable`]. Used for the common geometry (binary: 64-pixel rows,
+    /// 8-pixel-wide cells, cell height a multiple of 4 up to 28; grey: 8-pixel-wide cells
+    /// up to 16 rows high); other geometries fall back to [`Kernel::Portable`].
     Avx2,
     /// `std::arch` AVX-512 (F, BW, BITALG, VBMI; compiled with Rust ≥ 1.89, where these
     /// intrinsics are stable): eight 64-pixel rows per register,

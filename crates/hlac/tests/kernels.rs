@@ -1,8 +1,9 @@
 //! Fast kernels equal the reference on random images of many sizes, grids and distances:
-//! binary exactly, grey to a tight relative tolerance; and the AVX2 kernel equals the
-//! portable one bit for bit, grey included.
+//! binary exactly, grey to a tight relative tolerance; the portable and AVX2 grey kernels
+//! give exactly the integer sums' features; and the AVX2 kernel equals the portable one
+//! bit for bit, grey included.
 
-use hlac::{GrayView, Hlac, HlacConfig, Kernel, reference};
+use hlac::{GrayView, Hlac, HlacConfig, Kernel, MASKS, PATTERN_COUNT, reference};
 use proptest::prelude::*;
 
 fn kernels() -> Vec<Kernel> {
@@ -211,10 +212,11 @@ proptest! {
     }
 
     /// The AVX2 grey kernel's strips: more cells down than it sums at once (8), any cell
-    /// height (8 is unrolled; distance 1 carries rows from one reference row to the next,
-    /// other distances load them).
+    /// height up to its limit (16; 8 is unrolled; distance 1 carries rows from one
+    /// reference row to the next, other distances load them), and taller cells, which it
+    /// hands to the portable kernel.
     #[test]
-    fn avx2_grey_strips_bit_identical(cols in 1usize..6, rows in 1usize..24, ch in 1usize..13,
+    fn avx2_grey_strips_bit_identical(cols in 1usize..6, rows in 1usize..24, ch in 1usize..20,
                                       d in prop_oneof![Just(1usize), 1usize..6], seed: u64,
                                       density: u8, normalise: bool) {
         let (w, h) = (cols * 8, rows * ch);
@@ -237,17 +239,112 @@ proptest! {
     }
 }
 
-/// Bit identity at the extremes: all zero, all 255 (the largest products), one value.
+/// Bit identity at the extremes: all zero, all 255 (the largest products), one value; in
+/// the usual 8×8 cells, and in cells of the AVX2 grey kernel's tallest (16 rows, whose
+/// sums of 255³ come within 2 % of its 32-bit lanes' limit) and one row taller.
 #[test]
 fn avx2_bit_identical_constant_images() {
     for v in [0u8, 1, 128, 254, 255] {
         for normalise in [true, false] {
-            let cfg = HlacConfig {
-                normalise,
-                ..HlacConfig::default()
-            };
-            avx2_vs_portable(&vec![v; 64 * 64], 64, 64, cfg);
+            for rows in [8, 4, 3] {
+                let cfg = HlacConfig {
+                    normalise,
+                    rows,
+                    ..HlacConfig::default()
+                };
+                let h = if rows == 3 { 51 } else { 64 };
+                avx2_vs_portable(&vec![v; 64 * h], 64, h, cfg);
+                check_exact_grey(&vec![v; 64 * h], 64, h, cfg);
+            }
         }
+    }
+}
+
+/// Grey features from their definition in integers, independently of the kernels: per cell
+/// and pattern the sum of the products of pixel values (0–255, zero outside), in `u64`,
+/// exact; the feature is that sum rounded to `f32` times `1 / 255^k` (`k` values in each
+/// product) rounded to `f32`, as `Hlac::grey` documents.
+fn exact_grey(img: &[u8], w: usize, h: usize, cfg: HlacConfig) -> Vec<f32> {
+    let (cw, ch) = cfg.cell_size(w, h).unwrap();
+    let d = cfg.distance as isize;
+    let px = |x: isize, y: isize| -> u64 {
+        if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
+            0
+        } else {
+            u64::from(img[y as usize * w + x as usize])
+        }
+    };
+    let mut out = vec![0f32; cfg.feature_len()];
+    for cell in 0..cfg.rows * cfg.cols {
+        let (cy, cx) = (cell / cfg.cols, cell % cfg.cols);
+        for (p, mask) in MASKS.iter().enumerate() {
+            let mut sum = 0u64;
+            for y in (cy * ch) as isize..((cy + 1) * ch) as isize {
+                for x in (cx * cw) as isize..((cx + 1) * cw) as isize {
+                    let mut v = px(x, y);
+                    for &(dy, dx) in mask.iter() {
+                        v *= px(x + d * dx as isize, y + d * dy as isize);
+                    }
+                    if cfg.normalise {
+                        for _ in mask.len()..2 {
+                            v *= px(x, y);
+                        }
+                    }
+                    sum += v;
+                }
+            }
+            let k = if cfg.normalise {
+                3
+            } else {
+                mask.len() as i32 + 1
+            };
+            out[cell * PATTERN_COUNT + p] = sum as f32 * (1.0 / 255f64.powi(k)) as f32;
+        }
+    }
+    out
+}
+
+/// The portable and AVX2 grey kernels give [`exact_grey`]'s bits (AVX-512 fuses `f32`
+/// multiply-adds and is held to the reference's tolerance instead).
+fn check_exact_grey(img: &[u8], w: usize, h: usize, cfg: HlacConfig) {
+    let want: Vec<u32> = exact_grey(img, w, h, cfg)
+        .iter()
+        .map(|v| v.to_bits())
+        .collect();
+    let view = GrayView::new(img, w, h).unwrap();
+    for k in [Kernel::Portable, Kernel::Avx2]
+        .into_iter()
+        .filter(|k| k.is_supported())
+    {
+        let mut hl = Hlac::new(cfg).unwrap();
+        hl.set_kernel(k).unwrap();
+        let mut got = vec![f32::NAN; cfg.feature_len()];
+        hl.grey(view, &mut got).unwrap();
+        let got: Vec<u32> = got.iter().map(|v| v.to_bits()).collect();
+        if let Some(i) = (0..got.len()).find(|&i| got[i] != want[i]) {
+            panic!(
+                "{k:?} {w}x{h} {cfg:?}: cell {}, M{}: {} vs exact {}",
+                i / PATTERN_COUNT,
+                i % PATTERN_COUNT + 1,
+                f32::from_bits(got[i]),
+                f32::from_bits(want[i])
+            );
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+
+    /// Exact grey features on any geometry (the portable kernel's general path) and on
+    /// 8-pixel-wide cells (the AVX2 kernel's, and its hand-over above 16 rows).
+    #[test]
+    fn grey_is_exact(cols in 1usize..5, rows in 1usize..4, cw in 1usize..12, ch in 1usize..20,
+                     d in 1usize..4, seed: u64, density: u8, normalise: bool) {
+        let cfg = HlacConfig { cols, rows, distance: d, normalise };
+        let (w, h) = (cols * cw, rows * ch);
+        check_exact_grey(&image(w, h, seed, density), w, h, cfg);
+        check_exact_grey(&image(cols * 8, h, seed ^ 5, density), cols * 8, h, cfg);
     }
 }
 
