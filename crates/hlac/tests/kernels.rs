@@ -1,5 +1,6 @@
 //! Fast kernels equal the reference on random images of many sizes, grids and distances:
-//! binary exactly, grey to a tight relative tolerance; the portable and AVX2 grey kernels
+//! binary exactly, grey within two units in the last place (AVX-512: a tight relative
+//! tolerance); the portable and AVX2 grey kernels
 //! give exactly the integer sums' features; and the AVX2 kernel equals the portable one
 //! bit for bit, grey included.
 
@@ -57,10 +58,18 @@ fn check_grey(img: &[u8], w: usize, h: usize, cfg: HlacConfig) {
         let mut got = vec![f32::NAN; cfg.feature_len()];
         hl.grey(view, &mut got).unwrap();
         hl.grey(view, &mut got).unwrap();
+        // The exact kernels round twice (the integer sum, then the scaling): within two
+        // units in the last place of the reference (rounded once, from f64). AVX-512's
+        // f32 sums are held to a tolerance relative to the cell's largest value.
+        let exact = matches!(k, Kernel::Portable | Kernel::Avx2);
         for (cell, (g, r)) in got.chunks(25).zip(want.chunks(25)).enumerate() {
             let scale = r.iter().fold(0f32, |m, v| m.max(v.abs()));
             for (p, (&g, &r)) in g.iter().zip(r).enumerate() {
-                let tol = 2e-6 * r.abs().max(scale) + 1e-30;
+                let tol = if exact {
+                    2.0 * (f32::from_bits(r.abs().to_bits() + 1) - r.abs())
+                } else {
+                    2e-6 * r.abs().max(scale) + 1e-30
+                };
                 assert!(
                     (g - r).abs() <= tol,
                     "{k:?} {w}x{h} {cfg:?}: cell {cell} M{}: {g} vs {r}",
