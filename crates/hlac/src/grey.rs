@@ -2,8 +2,9 @@
 //! below 2²⁴ and every cell's sum an integer, so the portable kernel (`u32` products, column
 //! sums, `u64` cell totals; vectorised by the compiler) and the AVX2 kernel (sixteen pixels
 //! per register in 16-bit lanes, products summed in pairs by `vpmaddwd`) compute the same
-//! integers in any order and scale them to `f = pixel / 255` in one step: the same bits.
-//! The AVX-512 kernel keeps sixteen `f32` pixels per register with fused multiply-adds.
+//! integers, in any order, and end in the same two roundings (the sum to `f32`, then its
+//! product with `1 / 255^k`): the same bits. The AVX-512 kernel keeps sixteen `f32` pixels
+//! per register with fused multiply-adds.
 
 use crate::masks::{MASKS, PATTERN_COUNT};
 use crate::{GrayView, Kernel};
@@ -71,8 +72,9 @@ fn scale(p: usize, normalise: bool) -> f32 {
     (1.0 / 255f64.powi(k)) as f32
 }
 
-/// A cell's feature from its exact integer sum: rounded to `f32`, then scaled. Every kernel
-/// ends in this one step, so equal sums give equal bits.
+/// A cell's feature from its exact integer sum: rounded to `f32`, then scaled. The AVX2
+/// kernel does the same in vector form (`vcvtdq2ps`, `vmulps`), so equal sums give equal
+/// bits.
 #[inline(always)]
 fn feature(sum: u64, scale: f32) -> f32 {
     sum as f32 * scale
@@ -317,7 +319,7 @@ pub(crate) fn grey_avx512(
 #[allow(clippy::incompatible_msrv)]
 mod avx2 {
     use super::PaddedU16;
-    use crate::masks::PATTERN_COUNT;
+    use crate::masks::{MASKS, PATTERN_COUNT};
     use std::arch::x86_64::*;
     use std::mem::MaybeUninit;
 
@@ -392,6 +394,23 @@ mod avx2 {
         C, MR, UR, UC, UL, // pass A: c³ and c² · n
         MR, DL, DC, DR, ML, DL, DC, DR, DL, DC, DR, MR, ML, DL, DC, DR, DC, DR, MR, UR,
     ];
+
+    /// Each slot's second operand is one of its pattern's pixels (M1's: the centre).
+    const _: () = {
+        let mut slot = 0;
+        while slot < PATTERN_COUNT {
+            let (dy, dx) = ((SECOND[slot] / 3) as i8 - 1, (SECOND[slot] % 3) as i8 - 1);
+            let mask = MASKS[slot];
+            let mut found = mask.is_empty() && SECOND[slot] == C;
+            let mut i = 0;
+            while i < mask.len() {
+                found |= mask[i].0 == dy && mask[i].1 == dx;
+                i += 1;
+            }
+            assert!(found);
+            slot += 1;
+        }
+    };
 
     /// `a = v` for a cell's first row, else `a += v` (exact integers: the same either way).
     #[inline(always)]
