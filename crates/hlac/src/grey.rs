@@ -26,8 +26,8 @@ impl PaddedU16 {
     /// and the interior is all that is ever written.
     pub(crate) fn load(&mut self, img: &GrayView<'_>, pad: usize, kernel: Kernel) {
         #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-        if kernel != Kernel::Portable && kernel.is_supported() {
-            // SAFETY: AVX2 (which AVX-512 implies here) was checked just above.
+        if kernel != Kernel::Portable && Kernel::Avx2.is_supported() {
+            // SAFETY: AVX2 was checked just above.
             return unsafe { self.load_avx2(img, pad) };
         }
         let _ = kernel;
