@@ -269,6 +269,24 @@ fn avx2_bit_identical_constant_images() {
     }
 }
 
+/// A cell taller than the portable kernel's column sums hold (256 products of 255³ each
+/// pass 2³²): its sums are emptied into the `u64` totals on the way, so they stay exact.
+#[test]
+fn grey_tall_cells_stay_exact() {
+    for (w, h, rows) in [(8, 600, 1), (16, 520, 2)] {
+        for normalise in [true, false] {
+            let cfg = HlacConfig {
+                cols: w / 8,
+                rows,
+                distance: 1,
+                normalise,
+            };
+            check_exact_grey(&vec![255u8; w * h], w, h, cfg);
+            check_exact_grey(&image(w, h, 11, 200), w, h, cfg);
+        }
+    }
+}
+
 /// Grey features from their definition in integers, independently of the kernels: per cell
 /// and pattern the sum of the products of pixel values (0–255, zero outside), in `u64`,
 /// exact; the feature is that sum rounded to `f32` times `1 / 255^k` (`k` values in each
