@@ -198,6 +198,22 @@ pub(crate) fn portable(
     portable_body(img, cols, cell_height, distance, normalise, scratch, out)
 }
 
+/// The portable kernel compiled for AVX2: what the SIMD kernels hand the geometries they do
+/// not take to (integers, so the same bits as [`portable`]).
+#[cfg(all(target_arch = "x86_64", hlac_avx512))]
+#[target_feature(enable = "avx2")]
+fn portable_avx2(
+    img: &PaddedU16,
+    cols: usize,
+    cell_height: usize,
+    distance: usize,
+    normalise: bool,
+    scratch: &mut GreyScratch,
+    out: &mut [f32],
+) {
+    portable_body(img, cols, cell_height, distance, normalise, scratch, out)
+}
+
 /// True when the AVX-512 grey kernel handles this geometry.
 #[cfg(all(target_arch = "x86_64", hlac_avx512))]
 pub(crate) fn avx512_fits(width: usize, cols: usize) -> bool {
@@ -216,7 +232,8 @@ pub(crate) fn avx2_fits(width: usize, cols: usize, cell_height: usize) -> bool {
     width == cols * 8 && cell_height <= AVX2_MAX_CELL_HEIGHT
 }
 
-/// Dispatches to the AVX2 kernel where it fits and the CPU has it, else the portable one.
+/// Dispatches to the AVX2 kernel where it fits and the CPU has it, else the portable one
+/// (compiled for AVX2 where the CPU has it, unless the portable kernel itself was chosen).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn grey_with(
     kernel: Kernel,
@@ -229,17 +246,18 @@ pub(crate) fn grey_with(
     out: &mut [f32],
 ) {
     #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-    if kernel != Kernel::Portable
-        && avx2_fits(img.width, cols, cell_height)
-        && Kernel::Avx2.is_supported()
-    {
-        // SAFETY: AVX2 was checked just above.
-        unsafe {
-            if normalise {
-                avx2::cells8::<true>(img, cell_height, distance, out)
-            } else {
-                avx2::cells8::<false>(img, cell_height, distance, out)
+    if kernel != Kernel::Portable && Kernel::Avx2.is_supported() {
+        // SAFETY (both calls): AVX2 was checked just above.
+        if avx2_fits(img.width, cols, cell_height) {
+            unsafe {
+                if normalise {
+                    avx2::cells8::<true>(img, cell_height, distance, out)
+                } else {
+                    avx2::cells8::<false>(img, cell_height, distance, out)
+                }
             }
+        } else {
+            unsafe { portable_avx2(img, cols, cell_height, distance, normalise, scratch, out) }
         }
         return;
     }
