@@ -2,7 +2,7 @@
 
 use crate::binary::{self, BitImage, GeneralScratch};
 use crate::config::HlacConfig;
-use crate::grey::{self, GreyScratch, PaddedU16};
+use crate::grey::{self, Grey};
 use crate::{GrayView, HlacError, Kernel};
 
 /// HLAC features of prepared images (for example the 64×64 contour image), with reusable
@@ -27,10 +27,7 @@ pub struct Hlac {
     kernel: Kernel,
     bits: BitImage,
     general: GeneralScratch,
-    padded: PaddedU16,
-    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-    padded_f32: grey::PaddedF32,
-    grey_scratch: GreyScratch,
+    grey: Grey,
     counts: Vec<u32>,
 }
 
@@ -43,10 +40,7 @@ impl Hlac {
             kernel: Kernel::detect(),
             bits: BitImage::default(),
             general: GeneralScratch::default(),
-            padded: PaddedU16::default(),
-            #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-            padded_f32: grey::PaddedF32::default(),
-            grey_scratch: GreyScratch::default(),
+            grey: Grey::default(),
             counts: vec![0; config.feature_len()],
         })
     }
@@ -96,30 +90,13 @@ impl Hlac {
         let (_, ch) = self.config.cell_size(img.width(), img.height())?;
         self.check_out(out.len())?;
         let c = self.config;
-        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-        if grey::grey_avx512(
-            self.kernel,
-            &img,
-            &mut self.padded_f32,
-            c.cols,
-            ch,
-            c.distance,
-            c.normalise,
-            out,
-        ) {
-            return Ok(());
-        }
-        self.padded.load(&img, c.distance, self.kernel);
-        grey::grey_with(
-            self.kernel,
-            &self.padded,
-            c.cols,
-            ch,
-            c.distance,
-            c.normalise,
-            &mut self.grey_scratch,
-            out,
-        );
+        let grid = grey::Grid {
+            cols: c.cols,
+            cell_height: ch,
+            distance: c.distance,
+            normalise: c.normalise,
+        };
+        self.grey.features(self.kernel, &img, grid, out);
         Ok(())
     }
 

@@ -14,23 +14,17 @@ use crate::{GrayView, Kernel};
 /// (plus `pad` on each side), so the AVX2 kernel's last pair of cells can be read whole.
 #[derive(Default, Debug)]
 pub(crate) struct PaddedU16 {
-    pub(crate) width: usize,
-    pub(crate) height: usize,
-    pub(crate) pad: usize,
-    pub(crate) stride: usize,
-    pub(crate) data: Vec<u16>,
+    width: usize,
+    height: usize,
+    pad: usize,
+    stride: usize,
+    data: Vec<u16>,
 }
 
 impl PaddedU16 {
     /// Copies `img` in. The border stays zero: it is zeroed only when the geometry changes,
     /// and the interior is all that is ever written.
-    pub(crate) fn load(&mut self, img: &GrayView<'_>, pad: usize, kernel: Kernel) {
-        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-        if kernel != Kernel::Portable && Kernel::Avx2.is_supported() {
-            // SAFETY: AVX2 was checked just above.
-            return unsafe { self.load_avx2(img, pad) };
-        }
-        let _ = kernel;
+    fn load(&mut self, img: &GrayView<'_>, pad: usize) {
         self.load_body(img, pad)
     }
 
@@ -61,15 +55,21 @@ impl PaddedU16 {
     }
 }
 
+/// `1 / 255^k` for k = 1, 2, 3, rounded to `f32` (255³ is exact in `f64`).
+const SCALES: [f32; 3] = [
+    (1.0 / 255.0f64) as f32,
+    (1.0 / 65_025.0f64) as f32,
+    (1.0 / 16_581_375.0f64) as f32,
+];
+
 /// What a cell's integer sum of pattern `p` is multiplied by: `1 / 255^k` for its `k`
 /// pixel values (three for every pattern when normalised).
 fn scale(p: usize, normalise: bool) -> f32 {
-    let k = if normalise {
-        3
+    if normalise {
+        SCALES[2]
     } else {
-        MASKS[p].len() as i32 + 1
-    };
-    (1.0 / 255f64.powi(k)) as f32
+        SCALES[MASKS[p].len()]
+    }
 }
 
 /// A cell's feature from its exact integer sum: rounded to `f32`, then scaled. The AVX2
@@ -85,7 +85,7 @@ fn feature(sum: u64, scale: f32) -> f32 {
 /// most 65,025) are kept in `u16`, so the third value is a widening `u16 × u16 → u32`
 /// multiply, which SSE2 and NEON have.
 #[derive(Default, Debug)]
-pub(crate) struct GreyScratch {
+struct GreyScratch {
     colsum: Vec<u32>,
     r2: Vec<u16>,
     totals: Vec<u64>,
@@ -100,15 +100,13 @@ const FLUSH_ROWS: usize = 256;
 /// cells, or every [`FLUSH_ROWS`] rows, the columns are added into `u64` cell totals.
 /// `out` is cell-major.
 #[inline(always)]
-fn portable_body(
-    img: &PaddedU16,
-    cols: usize,
-    cell_height: usize,
-    distance: usize,
-    normalise: bool,
-    scratch: &mut GreyScratch,
-    out: &mut [f32],
-) {
+fn portable_body(img: &PaddedU16, grid: Grid, scratch: &mut GreyScratch, out: &mut [f32]) {
+    let Grid {
+        cols,
+        cell_height,
+        distance,
+        normalise,
+    } = grid;
     let (w, h, s, pad) = (img.width, img.height, img.stride, img.pad);
     let cell_width = w / cols;
     let d = distance as isize;
@@ -186,83 +184,106 @@ fn portable_body(
 }
 
 /// The portable kernel compiled for the baseline CPU.
-pub(crate) fn portable(
-    img: &PaddedU16,
-    cols: usize,
-    cell_height: usize,
-    distance: usize,
-    normalise: bool,
-    scratch: &mut GreyScratch,
-    out: &mut [f32],
-) {
-    portable_body(img, cols, cell_height, distance, normalise, scratch, out)
+fn portable(img: &PaddedU16, grid: Grid, scratch: &mut GreyScratch, out: &mut [f32]) {
+    portable_body(img, grid, scratch, out)
 }
 
 /// The portable kernel compiled for AVX2: what the SIMD kernels hand the geometries they do
 /// not take to (integers, so the same bits as [`portable`]).
 #[cfg(all(target_arch = "x86_64", hlac_avx512))]
 #[target_feature(enable = "avx2")]
-fn portable_avx2(
-    img: &PaddedU16,
-    cols: usize,
-    cell_height: usize,
-    distance: usize,
-    normalise: bool,
-    scratch: &mut GreyScratch,
-    out: &mut [f32],
-) {
-    portable_body(img, cols, cell_height, distance, normalise, scratch, out)
+fn portable_avx2(img: &PaddedU16, grid: Grid, scratch: &mut GreyScratch, out: &mut [f32]) {
+    portable_body(img, grid, scratch, out)
 }
 
 /// True when the AVX-512 grey kernel handles this geometry.
 #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-pub(crate) fn avx512_fits(width: usize, cols: usize) -> bool {
+fn avx512_fits(width: usize, cols: usize) -> bool {
     width % 16 == 0 && width == cols * 8
 }
 
 /// Tallest cell the AVX2 grey kernel takes: a cell's sum, 8 · height products below 255³,
 /// must stay below 2³¹ in its 32-bit lanes.
 #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-pub(crate) const AVX2_MAX_CELL_HEIGHT: usize = 16;
+const AVX2_MAX_CELL_HEIGHT: usize = 16;
 
 /// True when the AVX2 grey kernel handles this geometry: 8-pixel-wide cells (two to a
 /// register) at most [`AVX2_MAX_CELL_HEIGHT`] rows high.
 #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-pub(crate) fn avx2_fits(width: usize, cols: usize, cell_height: usize) -> bool {
+fn avx2_fits(width: usize, cols: usize, cell_height: usize) -> bool {
     width == cols * 8 && cell_height <= AVX2_MAX_CELL_HEIGHT
 }
 
-/// Dispatches to the AVX2 kernel where it fits and the CPU has it, else the portable one
-/// (compiled for AVX2 where the CPU has it, unless the portable kernel itself was chosen).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn grey_with(
-    kernel: Kernel,
-    img: &PaddedU16,
-    cols: usize,
-    cell_height: usize,
-    distance: usize,
-    normalise: bool,
-    scratch: &mut GreyScratch,
-    out: &mut [f32],
-) {
+/// How an image's grey features are laid out and computed.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Grid {
+    pub(crate) cols: usize,
+    pub(crate) cell_height: usize,
+    pub(crate) distance: usize,
+    pub(crate) normalise: bool,
+}
+
+/// The grey stage's buffers, reused between images, and its one dispatch.
+#[derive(Default, Debug)]
+pub(crate) struct Grey {
+    padded: PaddedU16,
+    scratch: GreyScratch,
     #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-    if kernel != Kernel::Portable && Kernel::Avx2.is_supported() {
-        // SAFETY (both calls): AVX2 was checked just above.
-        if avx2_fits(img.width, cols, cell_height) {
+    padded_f32: PaddedF32,
+}
+
+impl Grey {
+    /// The features of `img` into `out` with `kernel`: the AVX-512 kernel where it was
+    /// chosen and fits; else, where the CPU has AVX2 (and the portable kernel was not
+    /// chosen), the AVX2 kernel where it fits and the portable one compiled for AVX2 where
+    /// it does not; else the portable kernel.
+    pub(crate) fn features(
+        &mut self,
+        kernel: Kernel,
+        img: &GrayView<'_>,
+        grid: Grid,
+        out: &mut [f32],
+    ) {
+        let Grid {
+            cell_height,
+            distance,
+            normalise,
+            ..
+        } = grid;
+        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+        if kernel == Kernel::Avx512 && avx512_fits(img.width(), grid.cols) && kernel.is_supported()
+        {
+            // SAFETY: the CPU features were checked just above.
             unsafe {
+                self.padded_f32.load_avx512(img, distance);
                 if normalise {
-                    avx2::cells8::<true>(img, cell_height, distance, out)
+                    avx512::cells8::<true>(&self.padded_f32, cell_height, distance, out)
                 } else {
-                    avx2::cells8::<false>(img, cell_height, distance, out)
+                    avx512::cells8::<false>(&self.padded_f32, cell_height, distance, out)
                 }
             }
-        } else {
-            unsafe { portable_avx2(img, cols, cell_height, distance, normalise, scratch, out) }
+            return;
         }
-        return;
+        #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+        if kernel != Kernel::Portable && Kernel::Avx2.is_supported() {
+            // SAFETY (every call): AVX2 was checked just above.
+            unsafe {
+                self.padded.load_avx2(img, distance);
+                let padded = &self.padded;
+                if !avx2_fits(padded.width, grid.cols, cell_height) {
+                    portable_avx2(padded, grid, &mut self.scratch, out)
+                } else if normalise {
+                    avx2::cells8::<true>(padded, cell_height, distance, out)
+                } else {
+                    avx2::cells8::<false>(padded, cell_height, distance, out)
+                }
+            }
+            return;
+        }
+        let _ = (kernel, cell_height, normalise);
+        self.padded.load(img, distance);
+        portable(&self.padded, grid, &mut self.scratch, out)
     }
-    let _ = kernel;
-    portable(img, cols, cell_height, distance, normalise, scratch, out)
 }
 
 /// Zero-padded `f32` copy of a grey image for the AVX-512 kernel: pixel `(x, y)` at
@@ -300,34 +321,6 @@ impl PaddedF32 {
             }
         }
     }
-}
-
-/// Runs the AVX-512 kernel where it fits and the CPU has it; false otherwise (nothing done).
-#[cfg(all(target_arch = "x86_64", hlac_avx512))]
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn grey_avx512(
-    kernel: Kernel,
-    img: &GrayView<'_>,
-    padded: &mut PaddedF32,
-    cols: usize,
-    cell_height: usize,
-    distance: usize,
-    normalise: bool,
-    out: &mut [f32],
-) -> bool {
-    if kernel != Kernel::Avx512 || !avx512_fits(img.width(), cols) || !kernel.is_supported() {
-        return false;
-    }
-    // SAFETY: the CPU features were checked just above.
-    unsafe {
-        padded.load_avx512(img, distance);
-        if normalise {
-            avx512::cells8::<true>(padded, cell_height, distance, out)
-        } else {
-            avx512::cells8::<false>(padded, cell_height, distance, out)
-        }
-    }
-    true
 }
 
 // Written with intrinsics called as safe functions inside `#[target_feature]` functions,
