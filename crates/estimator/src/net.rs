@@ -224,6 +224,51 @@ pub struct NetScratch {
     /// Each convolution's input with its zero border, and the (side, channels) it was laid
     /// out for: the border is zeroed only when that changes.
     pad: [(usize, usize, Vec<f32>); 3],
+    /// The dense layers' non-zero inputs (AVX2 pass).
+    live: LiveInputs,
+}
+
+/// A dense layer's non-zero inputs, by the partial sum each goes into (`i % PARTS`): step
+/// `s` holds the `s`-th non-zero input of each residue, value and index, and the residues
+/// with fewer are padded with zeros (index 0) to the longest one's count.
+///
+/// An input of zero adds `0 · w = ±0` to its partial sum (every weight is finite), which
+/// leaves the sum as it is: a sum starts at +0 and, rounding to nearest, never becomes −0
+/// (`x + (−x)` is +0, and ±0 added to a non-zero sum changes nothing). So a pass over these
+/// steps gives every partial sum the value the pass over all inputs gives, bit for bit, and
+/// the ReLU layers' outputs are mostly zero (about three quarters of the dense layer's
+/// inputs on the default evaluation), so it reads a quarter of the weights.
+#[derive(Clone, Debug, Default)]
+// Only the AVX2 pass reads the lists; the portable pass, the reference, sums every input.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+struct LiveInputs {
+    vals: Vec<[f32; PARTS]>,
+    rows: Vec<[u32; PARTS]>,
+}
+
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+impl LiveInputs {
+    /// Lists `input`'s non-zero values.
+    fn gather(&mut self, input: &[f32]) {
+        let per = input.len().div_ceil(PARTS);
+        self.vals.clear();
+        self.vals.resize(per, [0.0; PARTS]);
+        self.rows.clear();
+        self.rows.resize(per, [0; PARTS]);
+        let mut n = [0usize; PARTS];
+        for (c, quad) in input.chunks(PARTS).enumerate() {
+            for (q, &v) in quad.iter().enumerate() {
+                // Written always, kept only when non-zero (no unpredictable branch): a slot
+                // not kept holds a zero, as the padding must. n[q] ≤ c < per.
+                self.vals[n[q]][q] = v;
+                self.rows[n[q]][q] = (c * PARTS + q) as u32;
+                n[q] += usize::from(v != 0.0);
+            }
+        }
+        let steps = n.into_iter().max().unwrap_or(0);
+        self.vals.truncate(steps);
+        self.rows.truncate(steps);
+    }
 }
 
 /// Offsets of each layer's weights and biases in the parameter vector.
@@ -755,6 +800,7 @@ fn forward_body<const SIMD: bool>(shape: &NetShape, p: &[f32], mask: &[u8], s: &
         shape.flat(),
         shape.hidden,
         true,
+        &mut s.live,
     );
     let (input, output) = split_pair(&mut s.act, 4);
     dense_forward::<SIMD>(
@@ -765,6 +811,7 @@ fn forward_body<const SIMD: bool>(shape: &NetShape, p: &[f32], mask: &[u8], s: &
         shape.hidden,
         shape.outputs,
         false,
+        &mut s.live,
     );
 }
 
@@ -1043,6 +1090,7 @@ fn conv_forward<const SIMD: bool>(
 /// A dense layer: `out[j] = b[j] + Σ_i in[i] · w[i][j]`, input `i` into partial sum
 /// `i % PARTS`, the partial sums added in a fixed order; with `relu`, `max(out[j], 0)`.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn dense_forward<const SIMD: bool>(
     input: &[f32],
     out: &mut Vec<f32>,
@@ -1051,19 +1099,21 @@ fn dense_forward<const SIMD: bool>(
     n_in: usize,
     n_out: usize,
     relu: bool,
+    live: &mut LiveInputs,
 ) {
     // Every output is written below: no clearing.
     out.resize(n_out, 0.0);
     let full = n_out - n_out % LANES;
     let input = &input[..n_in];
     let w = &w[..n_in * n_out];
+    // With AVX2, the blocks of eight outputs over the non-zero inputs only: the same bits.
+    let mut blk = live_dense::<SIMD>(input, w, n_out, full, b, out, relu, live);
     let terms = Terms {
         run: n_in,
         segs: 1,
         seg_stride: 0,
     };
     // Up to three blocks at a time: every input broadcast once for them.
-    let mut blk = 0;
     while blk < full {
         blk += next_blocks::<SIMD>(input, terms, w, n_out, blk, full, b, out, relu);
     }
@@ -1075,6 +1125,101 @@ fn dense_forward<const SIMD: bool>(
         let v = b[j] + ((acc[0] + acc[1]) + (acc[2] + acc[3]));
         out[j] = if relu { relu_of(v) } else { v };
     }
+}
+
+/// With `SIMD` (AVX2 and FMA), a dense layer's first `full` outputs (whole blocks) from
+/// its non-zero inputs only ([`LiveInputs`]); returns the outputs done (0 without `SIMD`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn live_dense<const SIMD: bool>(
+    input: &[f32],
+    w: &[f32],
+    n_out: usize,
+    full: usize,
+    b: &[f32],
+    out: &mut [f32],
+    relu: bool,
+    live: &mut LiveInputs,
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if SIMD {
+        assert!(w.len() >= input.len() * n_out && b.len() >= full && out.len() >= full);
+        live.gather(input);
+        let mut blk = 0;
+        while blk < full {
+            let (o, bias) = (&mut out[blk..full], &b[blk..full]);
+            // SAFETY: SIMD is set only inside `forward_avx2` (AVX2 and FMA). Every listed
+            // input is below input.len(), so its row of n_out weights lies in `w` (checked
+            // above), and `o` and `bias` hold the blocks asked for.
+            blk += unsafe {
+                match (full - blk) / LANES {
+                    1 => live_blocks_avx2::<1>(live, w, n_out, blk, bias, o, relu),
+                    // Four as two and two, as `next_blocks` does.
+                    2 | 4 => live_blocks_avx2::<2>(live, w, n_out, blk, bias, o, relu),
+                    _ => live_blocks_avx2::<3>(live, w, n_out, blk, bias, o, relu),
+                }
+            };
+        }
+        return full;
+    }
+    let _ = (input, w, n_out, full, b, out, relu, live);
+    0
+}
+
+/// `B` blocks of a dense layer's outputs from `blk`, over its non-zero inputs `live`, into
+/// `out[..B · LANES]` (biases from `bias`), as [`fma_finish`] over all inputs gives them:
+/// input `i` into partial sum `i % PARTS` in increasing order, then `finish`. Returns the
+/// outputs done.
+///
+/// # Safety
+/// Inlined only into code compiled for AVX2 and FMA; every listed index `i` has its row
+/// `w[i · stride + blk ..][..B · LANES]`, and `bias` and `out` hold `B · LANES` values.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn live_blocks_avx2<const B: usize>(
+    live: &LiveInputs,
+    w: &[f32],
+    stride: usize,
+    blk: usize,
+    bias: &[f32],
+    out: &mut [f32],
+    relu: bool,
+) -> usize {
+    use std::arch::x86_64::{
+        __m256, _mm256_add_ps, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_max_ps, _mm256_set1_ps,
+        _mm256_setzero_ps, _mm256_storeu_ps,
+    };
+    debug_assert!(bias.len() >= B * LANES && out.len() >= B * LANES);
+    // SAFETY: the caller's contract.
+    unsafe {
+        let zero = _mm256_setzero_ps();
+        let mut a = [[zero; PARTS]; B];
+        let w = w.as_ptr().add(blk);
+        for (vals, rows) in live.vals.iter().zip(&live.rows) {
+            // One step: a term of each partial sum, named at compile time.
+            let term = |a: &mut [[__m256; PARTS]; B], q: usize| {
+                let v = _mm256_set1_ps(vals[q]);
+                let row = w.add(rows[q] as usize * stride);
+                for (b, ab) in a.iter_mut().enumerate() {
+                    ab[q] = _mm256_fmadd_ps(v, _mm256_loadu_ps(row.add(b * LANES)), ab[q]);
+                }
+            };
+            term(&mut a, 0);
+            term(&mut a, 1);
+            term(&mut a, 2);
+            term(&mut a, 3);
+        }
+        for (b, &[p0, p1, p2, p3]) in a.iter().enumerate() {
+            let sum = _mm256_add_ps(_mm256_add_ps(p0, p1), _mm256_add_ps(p2, p3));
+            let mut v = _mm256_add_ps(_mm256_loadu_ps(bias.as_ptr().add(b * LANES)), sum);
+            if relu {
+                // max(v, 0) gives 0 for NaN and for −0, as `finish` does.
+                v = _mm256_max_ps(v, zero);
+            }
+            _mm256_storeu_ps(out.as_mut_ptr().add(b * LANES), v);
+        }
+    }
+    B * LANES
 }
 
 /// The backward pass of one sample against its normalised `goal`, adding the parameter
@@ -1720,6 +1865,90 @@ mod tests {
             check_runs::<3, 1>(seed, run, segs);
             check_runs::<1, 2>(seed, run, segs);
             check_runs::<1, 3>(seed, run, segs);
+        }
+    }
+
+    /// Mostly zeros (both signs), else values of any size, subnormals included.
+    fn sparse_values(seed: u64, n: usize) -> Vec<f32> {
+        (0..n)
+            .map(|i| {
+                let r = copycat_base::splitmix64(seed ^ (i as u64) << 8);
+                match r % 8 {
+                    0..=3 => 0.0,
+                    4 => -0.0,
+                    5 => f32::from_bits((r >> 40) as u32 & 0x007f_ffff), // subnormal
+                    _ => ((r >> 40) as f32 / 8e6 - 1.0) * 10f32.powi((r >> 8) as i32 % 7 - 3),
+                }
+            })
+            .collect()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// The lists hold each residue's non-zero inputs in order, then zeros only.
+        #[test]
+        fn live_inputs_list_the_non_zero_inputs_by_residue(seed in 0u64..1 << 40, n in 0usize..90) {
+            let input = sparse_values(seed, n);
+            let mut live = LiveInputs::default();
+            live.gather(&input);
+            for q in 0..PARTS {
+                let want: Vec<(u32, u32)> = (q..n)
+                    .step_by(PARTS)
+                    .filter(|&i| input[i] != 0.0)
+                    .map(|i| (i as u32, input[i].to_bits()))
+                    .collect();
+                let got: Vec<(u32, f32)> =
+                    live.rows.iter().zip(&live.vals).map(|(r, v)| (r[q], v[q])).collect();
+                let (kept, pad) = got.split_at(want.len());
+                let kept: Vec<(u32, u32)> = kept.iter().map(|&(r, v)| (r, v.to_bits())).collect();
+                proptest::prop_assert_eq!(kept, want);
+                proptest::prop_assert!(pad.iter().all(|&(r, v)| v == 0.0 && (r as usize) < n.max(1)));
+            }
+            let longest = (0..PARTS)
+                .map(|q| (q..n).step_by(PARTS).filter(|&i| input[i] != 0.0).count())
+                .max()
+                .unwrap_or(0);
+            proptest::prop_assert_eq!(live.vals.len(), longest);
+        }
+
+        /// A dense layer over its non-zero inputs (AVX2) gives the pass over all of them
+        /// (portable), bit for bit, with inputs mostly ±0.
+        #[test]
+        fn the_dense_layer_over_its_non_zero_inputs_is_the_whole_sum(
+            seed in 0u64..1 << 40,
+            n_in in 1usize..100,
+            n_out in 1usize..45,
+            relu: bool,
+        ) {
+            let input = sparse_values(seed, n_in);
+            let val = |i: u64| (copycat_base::splitmix64(!seed ^ i) >> 40) as f32 / 8e6 - 1.0;
+            let w: Vec<f32> = (0..n_in * n_out).map(|i| val(i as u64)).collect();
+            let b: Vec<f32> = (0..n_out).map(|i| val(1 << 32 | i as u64)).collect();
+            let mut live = LiveInputs::default();
+            let mut want = Vec::new();
+            dense_forward::<false>(&input, &mut want, &w, &b, n_in, n_out, relu, &mut live);
+            #[cfg(target_arch = "x86_64")]
+            if copycat_base::CpuFeatures::get().avx2_fma() {
+                #[target_feature(enable = "avx2,fma")]
+                #[allow(clippy::too_many_arguments)]
+                unsafe fn simd(
+                    input: &[f32],
+                    out: &mut Vec<f32>,
+                    w: &[f32],
+                    b: &[f32],
+                    n_in: usize,
+                    n_out: usize,
+                    relu: bool,
+                    live: &mut LiveInputs,
+                ) {
+                    dense_forward::<true>(input, out, w, b, n_in, n_out, relu, live);
+                }
+                let mut got = Vec::new();
+                // SAFETY: the CPU has AVX2 and FMA (checked just above).
+                unsafe { simd(&input, &mut got, &w, &b, n_in, n_out, relu, &mut live) };
+                let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                proptest::prop_assert_eq!(bits(&got), bits(&want));
+            }
         }
     }
 
