@@ -8,7 +8,9 @@
 //! (4×4 stride 2, 3×3 stride 2, 3×3 stride 2; zero padding 1) halve it three times to 4×4,
 //! a dense layer with ReLU and a linear one give the angles (in units of their training
 //! spread, added to their training mean). About 180,000 multiply-adds a frame, laid out so
-//! the innermost loop runs over output channels (contiguous, vectorised).
+//! the innermost loop runs over output channels (contiguous, vectorised). With AVX2 the two
+//! dense layers read only the weights of their non-zero inputs (most are zero after the
+//! ReLU), which gives the same bits (`LiveInputs`).
 //!
 //! [`Net::fit`] trains it on masks rendered from the project's own hand model only (Adam on
 //! the mean squared error, mini-batches, on-the-fly augmentation by small shifts, turns,
