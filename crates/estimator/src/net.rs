@@ -1062,6 +1062,80 @@ fn conv_forward<const SIMD: bool>(
         seg_stride: ps * ci,
     };
     let w = &w[..k * k * ci * co];
+    // The default network's three shapes with their runs and segments as constants, so
+    // that the loops over them unroll: the first layer's runs are a single quad of taps,
+    // where the loop's own bookkeeping had cost more than its multiply-adds. The same terms
+    // in the same order: the same bits.
+    let pad = pad.as_slice();
+    match (terms.run, terms.segs) {
+        (4, 4) => conv_pixels::<SIMD>(
+            pad,
+            out,
+            w,
+            b,
+            Terms {
+                run: 4,
+                segs: 4,
+                ..terms
+            },
+            so,
+            co,
+            ps,
+            ci,
+            relu,
+        ),
+        (24, 3) => conv_pixels::<SIMD>(
+            pad,
+            out,
+            w,
+            b,
+            Terms {
+                run: 24,
+                segs: 3,
+                ..terms
+            },
+            so,
+            co,
+            ps,
+            ci,
+            relu,
+        ),
+        (48, 3) => conv_pixels::<SIMD>(
+            pad,
+            out,
+            w,
+            b,
+            Terms {
+                run: 48,
+                segs: 3,
+                ..terms
+            },
+            so,
+            co,
+            ps,
+            ci,
+            relu,
+        ),
+        _ => conv_pixels::<SIMD>(pad, out, w, b, terms, so, co, ps, ci, relu),
+    }
+}
+
+/// The output pixels of [`conv_forward`], from its zero-bordered input `pad` (`ps` wide,
+/// `ci` channels): each pixel's taps are `terms`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn conv_pixels<const SIMD: bool>(
+    pad: &[f32],
+    out: &mut [f32],
+    w: &[f32],
+    b: &[f32],
+    terms: Terms,
+    so: usize,
+    co: usize,
+    ps: usize,
+    ci: usize,
+    relu: bool,
+) {
     let blocks = co / LANES;
     for oy in 0..so {
         let at = |ox: usize| &pad[(2 * oy * ps + 2 * ox) * ci..];
