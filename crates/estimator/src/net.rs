@@ -1068,63 +1068,20 @@ fn conv_forward<const SIMD: bool>(
     // in the same order: the same bits.
     let pad = pad.as_slice();
     match (terms.run, terms.segs) {
-        (4, 4) => conv_pixels::<SIMD>(
-            pad,
-            out,
-            w,
-            b,
-            Terms {
-                run: 4,
-                segs: 4,
-                ..terms
-            },
-            so,
-            co,
-            ps,
-            ci,
-            relu,
-        ),
-        (24, 3) => conv_pixels::<SIMD>(
-            pad,
-            out,
-            w,
-            b,
-            Terms {
-                run: 24,
-                segs: 3,
-                ..terms
-            },
-            so,
-            co,
-            ps,
-            ci,
-            relu,
-        ),
-        (48, 3) => conv_pixels::<SIMD>(
-            pad,
-            out,
-            w,
-            b,
-            Terms {
-                run: 48,
-                segs: 3,
-                ..terms
-            },
-            so,
-            co,
-            ps,
-            ci,
-            relu,
-        ),
-        _ => conv_pixels::<SIMD>(pad, out, w, b, terms, so, co, ps, ci, relu),
+        (4, 4) => conv_pixels::<SIMD, 4, 4>(pad, out, w, b, terms, so, co, ps, ci, relu),
+        (24, 3) => conv_pixels::<SIMD, 24, 3>(pad, out, w, b, terms, so, co, ps, ci, relu),
+        (48, 3) => conv_pixels::<SIMD, 48, 3>(pad, out, w, b, terms, so, co, ps, ci, relu),
+        _ => conv_pixels::<SIMD, 0, 0>(pad, out, w, b, terms, so, co, ps, ci, relu),
     }
 }
 
 /// The output pixels of [`conv_forward`], from its zero-bordered input `pad` (`ps` wide,
-/// `ci` channels): each pixel's taps are `terms`.
+/// `ci` channels): each pixel's taps are `terms`, whose run and segments are `RUN` and
+/// `SEGS` when those are not 0 (the caller has matched them: constants, so the loops over
+/// them unroll).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn conv_pixels<const SIMD: bool>(
+fn conv_pixels<const SIMD: bool, const RUN: usize, const SEGS: usize>(
     pad: &[f32],
     out: &mut [f32],
     w: &[f32],
@@ -1136,6 +1093,16 @@ fn conv_pixels<const SIMD: bool>(
     ci: usize,
     relu: bool,
 ) {
+    let terms = if RUN > 0 {
+        debug_assert_eq!((terms.run, terms.segs), (RUN, SEGS));
+        Terms {
+            run: RUN,
+            segs: SEGS,
+            ..terms
+        }
+    } else {
+        terms
+    };
     let blocks = co / LANES;
     for oy in 0..so {
         let at = |ox: usize| &pad[(2 * oy * ps + 2 * ox) * ci..];
