@@ -442,41 +442,122 @@ pub(crate) fn ridge(
     }
     let lambda = relative * (0..d).map(|i| cov[i * d + i]).sum::<f64>() / d as f64;
     let lambda = if lambda > 0.0 { lambda } else { relative };
-    // Cholesky A = L Lᵀ of A = C + λ I, lower triangle row-major.
-    let mut l = vec![0f64; d * d];
-    for i in 0..d {
-        for j in 0..=i {
-            let s = cov[i * d + j] + if i == j { lambda } else { 0.0 }
-                - dot(&l[i * d..i * d + j], &l[j * d..j * d + j]);
-            if i == j {
-                if s <= 0.0 {
-                    return Err(ModelError::Invalid(format!(
-                        "feature projection: the regression's system is not positive definite \
-                         at feature {i}"
-                    )));
-                }
-                l[i * d + i] = s.sqrt();
-            } else {
-                l[i * d + j] = s / l[j * d + j];
-            }
-        }
-    }
-    // Solve L z = b, then Lᵀ r = z, for each target; result stored target-major.
+    let l = cholesky(cov, d, lambda)?;
+    Ok(solve(&l, &cxy, d, n))
+}
+
+/// `L Lᵀ r = b` for each of the `n` columns `b` of `cxy` (`d` × `n`, row-major), `L` the
+/// [`cholesky`] factor: `L z = b` forwards, then `Lᵀ r = z` backwards; the results
+/// target-major. Four targets at a time, interleaved: their sums are independent chains
+/// that share each read of `L`, in the same order as one target at a time (the same bits,
+/// tested against it). A target past the last one repeats the last, unused.
+fn solve(l: &[f64], cxy: &[f64], d: usize, n: usize) -> Vec<f64> {
+    let zero: f64 = std::iter::empty::<f64>().sum();
     let mut out = vec![0f64; n * d];
-    for t in 0..n {
-        let r = &mut out[t * d..(t + 1) * d];
+    let mut z = vec![[0f64; 4]; d];
+    for t0 in (0..n).step_by(4) {
+        let ts: [usize; 4] = std::array::from_fn(|q| (t0 + q).min(n - 1));
         for i in 0..d {
-            r[i] = (cxy[i * n + t] - dot(&l[i * d..i * d + i], &r[..i])) / l[i * d + i];
+            let li = &l[i * d..i * d + i];
+            let mut s = [zero; 4];
+            for (&x, zk) in li.iter().zip(&z[..i]) {
+                for q in 0..4 {
+                    s[q] += x * zk[q];
+                }
+            }
+            for q in 0..4 {
+                z[i][q] = (cxy[i * n + ts[q]] - s[q]) / l[i * d + i];
+            }
         }
         for i in (0..d).rev() {
-            let mut s = r[i];
+            let mut s = z[i];
             for j in i + 1..d {
-                s -= l[j * d + i] * r[j];
+                let x = l[j * d + i];
+                for q in 0..4 {
+                    s[q] -= x * z[j][q];
+                }
             }
-            r[i] = s / l[i * d + i];
+            for q in 0..4 {
+                z[i][q] = s[q] / l[i * d + i];
+            }
+        }
+        for (q, &t) in ts.iter().enumerate().take(n - t0) {
+            for (o, zi) in out[t * d..(t + 1) * d].iter_mut().zip(&z) {
+                *o = zi[q];
+            }
         }
     }
-    Ok(out)
+    out
+}
+
+/// Rows of the Cholesky factor [`cholesky`] computes together.
+const CHOLESKY_ROWS: usize = 4;
+
+/// The Cholesky factor `L` (lower triangle, row-major, `d` × `d`) of `C + λ I`, `C` the
+/// `d` × `d` row-major `cov`: `L[i][j] = (C[i][j] + λ[i = j] − Σ_{k<j} L[i][k] L[j][k]) /
+/// L[j][j]`, and the square root of that numerator on the diagonal, each sum in `k` order
+/// as [`dot`] adds it. Rows are computed [`CHOLESKY_ROWS`] at a time: their sums for one
+/// `j` are independent chains, which overlap instead of each waiting on its own additions
+/// (a sum in a fixed order is one chain of dependent additions), and they read row `j`
+/// once for all. Every entry is the same arithmetic in the same order as one row at a
+/// time: the same bits (tested against it).
+fn cholesky(cov: &[f64], d: usize, lambda: f64) -> Result<Vec<f64>, ModelError> {
+    // What `dot` (an iterator's sum) starts from, so that each chain is its sum exactly.
+    let zero: f64 = std::iter::empty::<f64>().sum();
+    let mut l = vec![0f64; d * d];
+    let mut own = Vec::with_capacity(d);
+    for i0 in (0..d).step_by(CHOLESKY_ROWS) {
+        let rows = CHOLESKY_ROWS.min(d - i0);
+        for j in 0..i0 + rows {
+            // The block's rows from j on (row j itself first, if in the block: the others
+            // divide by its diagonal).
+            let first = j.max(i0) - i0;
+            let (before, block) = l.split_at(i0 * d);
+            let lj: &[f64] = if j < i0 {
+                &before[j * d..j * d + j]
+            } else {
+                // Row j is in the block, which is read below: its first j entries, written
+                // by earlier steps, from a copy.
+                own.clear();
+                own.extend_from_slice(&block[(j - i0) * d..(j - i0) * d + j]);
+                &own
+            };
+            // Four chains in registers, one per row of the block. A row above j (whose
+            // sum is not needed) or past the last one sums something harmless, unused.
+            let row = |q: usize| {
+                if q < rows {
+                    &block[q * d..q * d + j]
+                } else {
+                    lj
+                }
+            };
+            let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+            let [mut s0, mut s1, mut s2, mut s3] = [zero; CHOLESKY_ROWS];
+            for ((((&y, &a), &b), &c), &e) in lj.iter().zip(r0).zip(r1).zip(r2).zip(r3) {
+                s0 += a * y;
+                s1 += b * y;
+                s2 += c * y;
+                s3 += e * y;
+            }
+            let sums = [s0, s1, s2, s3];
+            for (q, &dot) in sums.iter().enumerate().take(rows).skip(first) {
+                let i = i0 + q;
+                let s = cov[i * d + j] + if i == j { lambda } else { 0.0 } - dot;
+                if i == j {
+                    if s <= 0.0 {
+                        return Err(ModelError::Invalid(format!(
+                            "feature projection: the regression's system is not positive \
+                             definite at feature {i}"
+                        )));
+                    }
+                    l[i * d + i] = s.sqrt();
+                } else {
+                    l[i * d + j] = s / l[j * d + j];
+                }
+            }
+        }
+    }
+    Ok(l)
 }
 
 /// Appends the `n` regression vectors `r` to the `k` component vectors `v`, weighted so the
@@ -520,9 +601,9 @@ fn append_weighted(
 /// and the covariance.
 pub(crate) type Moments = (Vec<f64>, Vec<Vec<(usize, f64)>>, Vec<f64>);
 
-/// Sample rows per block of [`sparse_moments`] (≈ 64 × 700 non-zero values × 16 bytes:
-/// well inside the L2 cache).
-const MOMENT_BLOCK: usize = 64;
+/// Sample rows per block of [`sparse_moments`] (32 rows of 2,000-odd `f32` values, about
+/// 280 KB: inside a 512 KB L2 cache).
+const MOMENT_BLOCK: usize = 32;
 
 /// Mean, non-zero values per row and covariance (`d` × `d`, row-major) of `rows` (`d` values
 /// each, at least one row). Deterministic: every sum runs in row order, in `f64`, whatever
@@ -554,13 +635,19 @@ pub(crate) fn sparse_moments(rows: &[f32], d: usize) -> Moments {
     // sample is taken a block of rows at a time so the block stays in cache while every
     // row of the triangle reads it (the whole sample can be 100 MB); the order of each sum
     // is the same as without blocks.
-    for block in nz.chunks(MOMENT_BLOCK) {
+    //
+    // A sample row adds `x_i x_j` to entry (i, j) for its non-zero `x_i` and every `j ≥ i`:
+    // the zero `x_j` too, whose ±0 terms change no sum (a sum starts at +0 and, rounding to
+    // nearest, never becomes −0), so each entry is the sum of its non-zero terms in row
+    // order, as a loop over the non-zero pairs alone gives it. The loop over every `j` is
+    // contiguous, and vectorised.
+    for block in rows.chunks(MOMENT_BLOCK * d) {
         cov.par_chunks_mut(d).enumerate().for_each(|(i, row)| {
-            for r in block {
-                if let Ok(a) = r.binary_search_by_key(&i, |e| e.0) {
-                    let xi = r[a].1;
-                    for &(j, xj) in &r[a..] {
-                        row[j] += xi * xj;
+            for r in block.chunks_exact(d) {
+                if r[i] != 0.0 {
+                    let xi = f64::from(r[i]);
+                    for (c, &xj) in row[i..].iter_mut().zip(&r[i..]) {
+                        *c += xi * f64::from(xj);
                     }
                 }
             }
@@ -622,6 +709,152 @@ fn orthonormalise(v: &mut [f64], d: usize, k: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The Cholesky factor one row at a time, as [`cholesky`] was first written: its
+    /// reference.
+    fn cholesky_by_rows(cov: &[f64], d: usize, lambda: f64) -> Option<Vec<f64>> {
+        let mut l = vec![0f64; d * d];
+        for i in 0..d {
+            for j in 0..=i {
+                let s = cov[i * d + j] + if i == j { lambda } else { 0.0 }
+                    - dot(&l[i * d..i * d + j], &l[j * d..j * d + j]);
+                if i == j {
+                    if s <= 0.0 {
+                        return None;
+                    }
+                    l[i * d + i] = s.sqrt();
+                } else {
+                    l[i * d + j] = s / l[j * d + j];
+                }
+            }
+        }
+        Some(l)
+    }
+
+    /// The second moments (upper triangle, before centring) over the non-zero pairs alone,
+    /// as [`sparse_moments`] first summed them: its reference.
+    fn moments_by_pairs(rows: &[f32], d: usize) -> Vec<f64> {
+        let mut cov = vec![0f64; d * d];
+        for r in rows.chunks_exact(d) {
+            let nz: Vec<(usize, f64)> = r
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| **v != 0.0)
+                .map(|(i, &v)| (i, f64::from(v)))
+                .collect();
+            for (a, &(i, xi)) in nz.iter().enumerate() {
+                for &(j, xj) in &nz[a..] {
+                    cov[i * d + j] += xi * xj;
+                }
+            }
+        }
+        cov
+    }
+
+    /// [`solve`] one target at a time, as first written: its reference.
+    fn solve_by_targets(l: &[f64], cxy: &[f64], d: usize, n: usize) -> Vec<f64> {
+        let mut out = vec![0f64; n * d];
+        for t in 0..n {
+            let r = &mut out[t * d..(t + 1) * d];
+            for i in 0..d {
+                r[i] = (cxy[i * n + t] - dot(&l[i * d..i * d + i], &r[..i])) / l[i * d + i];
+            }
+            for i in (0..d).rev() {
+                let mut s = r[i];
+                for j in i + 1..d {
+                    s -= l[j * d + i] * r[j];
+                }
+                r[i] = s / l[i * d + i];
+            }
+        }
+        out
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// Four targets at a time solve as one at a time, bit for bit, for any count of
+        /// targets (groups whole and not).
+        #[test]
+        fn the_interleaved_solve_is_the_one_target_at_a_time_solve(
+            seed in 0u64..1 << 40,
+            d in 1usize..20,
+            n in 1usize..11,
+        ) {
+            let u = |i: u64| (copycat_base::splitmix64(seed ^ i) >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            // A lower triangle with a diagonal away from zero, and any right-hand sides.
+            let mut l = vec![0f64; d * d];
+            for i in 0..d {
+                for j in 0..i {
+                    l[i * d + j] = u((i * d + j) as u64);
+                }
+                l[i * d + i] = 0.5 + u((i * d + i) as u64);
+            }
+            let cxy: Vec<f64> = (0..d * n).map(|i| 4.0 * u((d * d + i) as u64)).collect();
+            let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            proptest::prop_assert_eq!(bits(&solve(&l, &cxy, d, n)), bits(&solve_by_targets(&l, &cxy, d, n)));
+        }
+
+        /// The moments summed over every `j` of a row's non-zero `x_i` are the ones summed
+        /// over the non-zero pairs alone, bit for bit: rows mostly ±0, with subnormals
+        /// (whose products vanish), over more than one block of rows.
+        #[test]
+        fn moments_over_whole_rows_are_the_sums_of_the_non_zero_pairs(
+            seed in 0u64..1 << 40,
+            d in 1usize..40,
+            m in 1usize..3 * MOMENT_BLOCK,
+        ) {
+            let rows: Vec<f32> = (0..m * d)
+                .map(|i| {
+                    let r = copycat_base::splitmix64(seed ^ i as u64);
+                    match r % 8 {
+                        0 => -0.0,
+                        1 => f32::from_bits((r >> 32) as u32 & 0x807f_ffff), // subnormal
+                        2 | 3 => (r >> 40) as f32 / 1e6 - 8.0,
+                        _ => 0.0,
+                    }
+                })
+                .collect();
+            let (mean, _, cov) = sparse_moments(&rows, d);
+            let raw = moments_by_pairs(&rows, d);
+            for i in 0..d {
+                for j in i..d {
+                    let c = raw[i * d + j] / m as f64 - mean[i] * mean[j];
+                    proptest::prop_assert_eq!(cov[i * d + j].to_bits(), c.to_bits());
+                    proptest::prop_assert_eq!(cov[j * d + i].to_bits(), c.to_bits());
+                }
+            }
+        }
+
+        /// The factor computed a block of rows at a time is the one computed a row at a
+        /// time, bit for bit, for any size (blocks whole and not), and both refuse the
+        /// same systems that are not positive definite.
+        #[test]
+        fn the_blocked_cholesky_is_the_row_by_row_one(
+            seed in 0u64..1 << 40,
+            d in 1usize..23,
+            m in 1usize..30,
+            lambda in proptest::prop_oneof![proptest::strategy::Just(0.0), 1e-9f64..1e-1, -1.0f64..-1e-3],
+        ) {
+            // A sample covariance of m rows (singular for m < d, so λ decides).
+            let x: Vec<f64> = (0..m * d)
+                .map(|i| (copycat_base::splitmix64(seed ^ i as u64) >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
+                .collect();
+            let mut cov = vec![0f64; d * d];
+            for r in x.chunks_exact(d) {
+                for i in 0..d {
+                    for j in 0..d {
+                        cov[i * d + j] += r[i] * r[j] / m as f64;
+                    }
+                }
+            }
+            let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            match (cholesky(&cov, d, lambda), cholesky_by_rows(&cov, d, lambda)) {
+                (Ok(a), Some(b)) => proptest::prop_assert_eq!(bits(&a), bits(&b)),
+                (Err(_), None) => {}
+                (a, b) => proptest::prop_assert!(false, "{:?} against {:?}", a.is_ok(), b.is_some()),
+            }
+        }
+    }
 
     /// Rows spread widely along two planted orthonormal directions of R^6 and slightly along
     /// the others, around a mean that is not zero.
