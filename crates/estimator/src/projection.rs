@@ -618,8 +618,7 @@ pub(crate) fn sparse_moments(rows: &[f32], d: usize) -> Moments {
     }
     mean.iter_mut().for_each(|a| *a /= m as f64);
 
-    // Second moments from the non-zero values only (HLAC rows are sparse), upper
-    // triangle, then mirrored and centred.
+    // Each row's non-zero values (HLAC rows are sparse), for the callers' sums over rows.
     let nz: Vec<Vec<(usize, f64)>> = rows
         .par_chunks(d)
         .map(|r| {
@@ -630,6 +629,7 @@ pub(crate) fn sparse_moments(rows: &[f32], d: usize) -> Moments {
                 .collect()
         })
         .collect();
+    // Second moments, upper triangle, then mirrored and centred.
     let mut cov = vec![0f64; d * d];
     // Row `i` of the upper triangle sums over the sample rows in order, on one thread. The
     // sample is taken a block of rows at a time so the block stays in cache while every
