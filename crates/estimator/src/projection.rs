@@ -150,10 +150,18 @@ impl Projection {
         let mut w = vec![0f64; d * k];
         for _ in 0..ITERATIONS {
             // Each product C·v_c on its own thread, summed in a fixed order: deterministic.
+            // Four rows of C at a time: four independent chains (`dot4`), the same sums.
             w.par_chunks_mut(d)
                 .zip(v.par_chunks(d))
                 .for_each(|(out, vc)| {
-                    for (o, crow) in out.iter_mut().zip(cov.chunks_exact(d)) {
+                    let mut quads = out.chunks_exact_mut(4);
+                    let mut rows = cov.chunks_exact(4 * d);
+                    for (o, c) in (&mut quads).zip(&mut rows) {
+                        let r = |q: usize| &c[q * d..(q + 1) * d];
+                        o.copy_from_slice(&dot4([r(0), r(1), r(2), r(3)], vc));
+                    }
+                    let rest = cov[(d - d % 4) * d..].chunks_exact(d);
+                    for (o, crow) in quads.into_remainder().iter_mut().zip(rest) {
                         *o = dot(crow, vc);
                     }
                 });
@@ -502,8 +510,6 @@ const CHOLESKY_ROWS: usize = 4;
 /// once for all. Every entry is the same arithmetic in the same order as one row at a
 /// time: the same bits (tested against it).
 fn cholesky(cov: &[f64], d: usize, lambda: f64) -> Result<Vec<f64>, ModelError> {
-    // What `dot` (an iterator's sum) starts from, so that each chain is its sum exactly.
-    let zero: f64 = std::iter::empty::<f64>().sum();
     let mut l = vec![0f64; d * d];
     let mut own = Vec::with_capacity(d);
     for i0 in (0..d).step_by(CHOLESKY_ROWS) {
@@ -531,15 +537,7 @@ fn cholesky(cov: &[f64], d: usize, lambda: f64) -> Result<Vec<f64>, ModelError> 
                     lj
                 }
             };
-            let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
-            let [mut s0, mut s1, mut s2, mut s3] = [zero; CHOLESKY_ROWS];
-            for ((((&y, &a), &b), &c), &e) in lj.iter().zip(r0).zip(r1).zip(r2).zip(r3) {
-                s0 += a * y;
-                s1 += b * y;
-                s2 += c * y;
-                s3 += e * y;
-            }
-            let sums = [s0, s1, s2, s3];
+            let sums = dot4([row(0), row(1), row(2), row(3)], lj);
             for (q, &dot) in sums.iter().enumerate().take(rows).skip(first) {
                 let i = i0 + q;
                 let s = cov[i * d + j] + if i == j { lambda } else { 0.0 } - dot;
@@ -669,6 +667,27 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// [`dot`] of each of four rows with `b` (over `b`'s length; every row at least as long),
+/// bit for bit: the same terms added in the same order from the same start, as four
+/// independent chains that overlap instead of each waiting on its own additions, and read
+/// `b` once for all four.
+#[inline]
+fn dot4(rows: [&[f64]; 4], b: &[f64]) -> [f64; 4] {
+    // What `dot` (an iterator's sum) starts from.
+    let zero: f64 = std::iter::empty::<f64>().sum();
+    let n = b.len();
+    let [r0, r1, r2, r3] = rows.map(|r| &r[..n]);
+    let [mut s0, mut s1, mut s2, mut s3] = [zero; 4];
+    for k in 0..n {
+        let y = b[k];
+        s0 += r0[k] * y;
+        s1 += r1[k] * y;
+        s2 += r2[k] * y;
+        s3 += r3[k] * y;
+    }
+    [s0, s1, s2, s3]
+}
+
 /// Gram–Schmidt (modified, twice for stability) on the `k` vectors of `d` values stored one
 /// after the other. A vector that vanishes is replaced by an axis not yet spanned.
 fn orthonormalise(v: &mut [f64], d: usize, k: usize) {
@@ -772,6 +791,24 @@ mod tests {
 
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// Four dot products at a time are each [`dot`]'s, bit for bit, over `b`'s length
+        /// (rows longer than it too), signed zeros and empty rows included.
+        #[test]
+        fn four_dots_at_a_time_are_each_dot(seed in 0u64..1 << 40, n in 0usize..40, extra in 0usize..5) {
+            let u = |i: u64| {
+                let r = copycat_base::splitmix64(seed ^ i);
+                if r % 5 == 0 { -0.0 } else { (r >> 11) as f64 / (1u64 << 53) as f64 - 0.5 }
+            };
+            let b: Vec<f64> = (0..n).map(|k| u(k as u64)).collect();
+            let rows: Vec<Vec<f64>> = (0..4)
+                .map(|q| (0..n + extra).map(|k| u((1000 * (q + 1) + k) as u64)).collect())
+                .collect();
+            let got = dot4([&rows[0], &rows[1], &rows[2], &rows[3]], &b);
+            for (g, r) in got.iter().zip(&rows) {
+                proptest::prop_assert_eq!(g.to_bits(), dot(&r[..n], &b).to_bits());
+            }
+        }
+
         /// Four targets at a time solve as one at a time, bit for bit, for any count of
         /// targets (groups whole and not).
         #[test]
