@@ -155,8 +155,7 @@ impl Projection {
                 .zip(v.par_chunks(d))
                 .for_each(|(out, vc)| {
                     let mut quads = out.chunks_exact_mut(4);
-                    let mut rows = cov.chunks_exact(4 * d);
-                    for (o, c) in (&mut quads).zip(&mut rows) {
+                    for (o, c) in (&mut quads).zip(cov.chunks_exact(4 * d)) {
                         let r = |q: usize| &c[q * d..(q + 1) * d];
                         o.copy_from_slice(&dot4([r(0), r(1), r(2), r(3)], vc));
                     }
@@ -460,7 +459,7 @@ pub(crate) fn ridge(
 /// that share each read of `L`, in the same order as one target at a time (the same bits,
 /// tested against it). A target past the last one repeats the last, unused.
 fn solve(l: &[f64], cxy: &[f64], d: usize, n: usize) -> Vec<f64> {
-    let zero: f64 = std::iter::empty::<f64>().sum();
+    let zero = sum_start();
     let mut out = vec![0f64; n * d];
     let mut z = vec![[0f64; 4]; d];
     for t0 in (0..n).step_by(4) {
@@ -667,14 +666,20 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// What [`dot`] (an iterator's sum) starts from, so that a sum written as a loop adds the
+/// same terms to the same start (the sign of a zero sum included).
+#[inline]
+fn sum_start() -> f64 {
+    std::iter::empty::<f64>().sum()
+}
+
 /// [`dot`] of each of four rows with `b` (over `b`'s length; every row at least as long),
 /// bit for bit: the same terms added in the same order from the same start, as four
 /// independent chains that overlap instead of each waiting on its own additions, and read
 /// `b` once for all four.
 #[inline]
 fn dot4(rows: [&[f64]; 4], b: &[f64]) -> [f64; 4] {
-    // What `dot` (an iterator's sum) starts from.
-    let zero: f64 = std::iter::empty::<f64>().sum();
+    let zero = sum_start();
     let n = b.len();
     let [r0, r1, r2, r3] = rows.map(|r| &r[..n]);
     let [mut s0, mut s1, mut s2, mut s3] = [zero; 4];
