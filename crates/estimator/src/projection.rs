@@ -510,28 +510,19 @@ const CHOLESKY_ROWS: usize = 4;
 /// time: the same bits (tested against it).
 fn cholesky(cov: &[f64], d: usize, lambda: f64) -> Result<Vec<f64>, ModelError> {
     let mut l = vec![0f64; d * d];
-    let mut own = Vec::with_capacity(d);
     for i0 in (0..d).step_by(CHOLESKY_ROWS) {
         let rows = CHOLESKY_ROWS.min(d - i0);
         for j in 0..i0 + rows {
             // The block's rows from j on (row j itself first, if in the block: the others
             // divide by its diagonal).
             let first = j.max(i0) - i0;
-            let (before, block) = l.split_at(i0 * d);
-            let lj: &[f64] = if j < i0 {
-                &before[j * d..j * d + j]
-            } else {
-                // Row j is in the block, which is read below: its first j entries, written
-                // by earlier steps, from a copy.
-                own.clear();
-                own.extend_from_slice(&block[(j - i0) * d..(j - i0) * d + j]);
-                &own
-            };
+            // Row j's first j entries, written by earlier steps (row j may be in the block).
+            let lj = &l[j * d..j * d + j];
             // Four chains in registers, one per row of the block. A row above j (whose
             // sum is not needed) or past the last one sums something harmless, unused.
             let row = |q: usize| {
                 if q < rows {
-                    &block[q * d..q * d + j]
+                    &l[(i0 + q) * d..(i0 + q) * d + j]
                 } else {
                     lj
                 }
