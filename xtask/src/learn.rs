@@ -55,6 +55,10 @@ pub struct Args {
     /// The network reads the hand's shading as well as its mask.
     #[arg(long)]
     shading: bool,
+    /// The mask stage's survey side (hlac::MaskConfig::survey_side), for a database built
+    /// with `cargo xtask train --survey-side` the same: a network fits one pipeline.
+    #[arg(long)]
+    survey_side: Option<usize>,
     /// A short run (2,000 images, 2 epochs) written nowhere unless --out is given.
     #[arg(long)]
     quick: bool,
@@ -95,7 +99,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let [c1, c2, c3] = args.channels[..] else {
         anyhow::bail!("--channels takes three numbers, not {:?}", args.channels);
     };
-    let build = BuildConfig::new(hand_model::default_postures()?);
+    let mut build = BuildConfig::new(hand_model::default_postures()?);
+    if let Some(side) = args.survey_side {
+        let seg = build
+            .pipeline
+            .segment
+            .as_mut()
+            .context("--survey-side needs the default pipeline's segment stage")?;
+        seg.mask.survey_side = side;
+        // A bad side fails here, before the training, not after it.
+        seg.mask
+            .validate()
+            .with_context(|| format!("--survey-side {side}"))?;
+    }
     let mut config = NetConfig {
         epochs,
         seed: args.seed,
