@@ -195,7 +195,8 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
         if !net.fits(&cfg.pipeline) {
             anyhow::bail!(
                 "the network{} was trained on another pipeline than this build's: train one \
-                 for it (`cargo xtask learn --out FILE`, then --net FILE) or build with --no-net",
+                 for it (`cargo xtask learn --out FILE`, with this build's --survey-side if \
+                 any, then --net FILE) or build with --no-net",
                 args.net
                     .as_ref()
                     .map(|p| format!(" {}", p.display()))
