@@ -100,18 +100,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         anyhow::bail!("--channels takes three numbers, not {:?}", args.channels);
     };
     let mut build = BuildConfig::new(hand_model::default_postures()?);
-    if let Some(side) = args.survey_side {
-        let seg = build
-            .pipeline
-            .segment
-            .as_mut()
-            .context("--survey-side needs the default pipeline's segment stage")?;
-        seg.mask.survey_side = side;
-        // A bad side fails here, before the training, not after it.
-        seg.mask
-            .validate()
-            .with_context(|| format!("--survey-side {side}"))?;
-    }
+    crate::train::set_survey_side(&mut build.pipeline, args.survey_side)?;
     let mut config = NetConfig {
         epochs,
         seed: args.seed,

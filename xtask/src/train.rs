@@ -8,6 +8,21 @@ use hand_db::{BuildConfig, BuildReport, Sampling};
 
 use crate::workspace_root;
 
+/// `--survey-side` of `train` and `learn`: sets the mask stage's survey side, if the
+/// pipeline has that stage, and checks it now rather than after hours of work.
+pub fn set_survey_side(
+    pipeline: &mut hlac::PipelineConfig,
+    side: Option<usize>,
+) -> anyhow::Result<()> {
+    if let (Some(side), Some(seg)) = (side, pipeline.segment.as_mut()) {
+        seg.mask.survey_side = side;
+        seg.mask
+            .validate()
+            .with_context(|| format!("--survey-side {side}"))?;
+    }
+    Ok(())
+}
+
 /// Options of `cargo xtask train`.
 #[derive(clap::Args, Debug)]
 pub struct TrainArgs {
@@ -182,9 +197,7 @@ pub fn config(args: &TrainArgs) -> anyhow::Result<BuildConfig> {
         cfg.pipeline.segment = None;
         cfg.pipeline.localise = Some(hlac::LocaliseConfig::default());
     }
-    if let (Some(side), Some(seg)) = (args.survey_side, cfg.pipeline.segment.as_mut()) {
-        seg.mask.survey_side = side;
-    }
+    set_survey_side(&mut cfg.pipeline, args.survey_side)?;
     cfg.sampling.photo_look = args.photo_look;
     if !args.no_net {
         let net = match &args.net {
