@@ -379,11 +379,45 @@ pub(crate) fn counts_64x8_with(
     #[cfg(all(target_arch = "x86_64", hlac_avx512))]
     if kernel == Kernel::Avx2 && avx2::fits(cell_height) && kernel.is_supported() {
         // SAFETY: AVX2 was checked just above.
-        unsafe { avx2::counts_64x8(bits, cell_height, distance, counts) };
+        unsafe { avx2::counts_64x8::<false>(bits, cell_height, distance, counts) };
         return;
     }
     let _ = kernel;
     counts_64x8(bits, cell_height, distance, counts);
+}
+
+/// Whether the AVX2 counter is the kernel that runs for `cell_height` (then
+/// [`features_64x8_avx2`] gives the features).
+pub(crate) fn avx2_counts(kernel: Kernel, cell_height: usize) -> bool {
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    if kernel == Kernel::Avx2 && avx2::fits(cell_height) && kernel.is_supported() {
+        return true;
+    }
+    let _ = (kernel, cell_height);
+    false
+}
+
+/// The common geometry's features as `f32` straight from the AVX2 counter: the values
+/// [`counts_64x8_with`] and then [`counts_to_f32`] give, without the second pass. Only
+/// where [`avx2_counts`] holds (asserted).
+pub(crate) fn features_64x8_avx2(
+    bits: &BitImage,
+    cell_height: usize,
+    distance: usize,
+    out: &mut [f32],
+) {
+    assert!(avx2_counts(Kernel::Avx2, cell_height));
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
+    {
+        // SAFETY: u32 and f32 have the same size and alignment, and every bit pattern is
+        // valid for both; the cast slice lives for the call only.
+        let as_u32 =
+            unsafe { std::slice::from_raw_parts_mut(out.as_mut_ptr().cast::<u32>(), out.len()) };
+        // SAFETY: AVX2 was checked just above.
+        unsafe { avx2::counts_64x8::<true>(bits, cell_height, distance, as_u32) };
+    }
+    #[cfg(not(all(target_arch = "x86_64", hlac_avx512)))]
+    let _ = (bits, distance, out);
 }
 
 // Written with intrinsics called as safe functions inside `#[target_feature]` functions,
@@ -495,8 +529,12 @@ mod avx2 {
     /// register holds four rows; each pattern is an AND of three shifted registers whose
     /// byte popcounts (one byte = one cell's 8 pixels) are summed in byte lanes over the
     /// cell's rows, then across the four lanes, then transposed to cell-major order.
+    ///
+    /// With `AS_F32`, each count is written as the bits of the `f32` it converts to (exact:
+    /// counts are small integers), so `counts` can be a cast `f32` buffer and the features
+    /// need no second pass over it.
     #[target_feature(enable = "avx2")]
-    pub(super) fn counts_64x8(
+    pub(super) fn counts_64x8<const AS_F32: bool>(
         bits: &BitImage,
         cell_height: usize,
         distance: usize,
@@ -562,8 +600,14 @@ mod avx2 {
                     (6, _mm256_extracti128_si256::<1>(y)),
                 ];
                 for (b, v) in cells {
-                    let lo = _mm256_cvtepu8_epi32(v);
-                    let hi = _mm256_cvtepu8_epi32(_mm_unpackhi_epi64(v, v));
+                    let (mut lo, mut hi) = (
+                        _mm256_cvtepu8_epi32(v),
+                        _mm256_cvtepu8_epi32(_mm_unpackhi_epi64(v, v)),
+                    );
+                    if AS_F32 {
+                        lo = _mm256_castps_si256(_mm256_cvtepi32_ps(lo));
+                        hi = _mm256_castps_si256(_mm256_cvtepi32_ps(hi));
+                    }
                     let (o0, o1) = (b * PATTERN_COUNT + 8 * m, (b + 1) * PATTERN_COUNT + 8 * m);
                     // SAFETY: eight u32 at o0 and at o1, both within the cell row's 200
                     // values (o1 + 8 <= 7 · 25 + 24 < 200).
@@ -576,7 +620,8 @@ mod avx2 {
             // Pattern 24, the 25th: lane 0 of the last register.
             let last = _mm_cvtsi128_si64(_mm256_castsi256_si128(red[6])) as u64;
             for b in 0..8 {
-                out[b * PATTERN_COUNT + 24] = ((last >> (8 * b)) & 0xff) as u32;
+                let c = ((last >> (8 * b)) & 0xff) as u32;
+                out[b * PATTERN_COUNT + 24] = if AS_F32 { (c as f32).to_bits() } else { c };
             }
         }
     }

@@ -149,6 +149,13 @@ impl Hlac {
     /// Binary features as `f32` (exact integer counts), cell-major.
     pub fn binary(&mut self, img: GrayView<'_>, out: &mut [f32]) -> Result<(), HlacError> {
         self.check_out(out.len())?;
+        let (_, ch) = self.config.cell_size(img.width(), img.height())?;
+        if img.width() == 64 && self.config.cols == 8 && binary::avx2_counts(self.kernel, ch) {
+            // The AVX2 counter writes the features itself: no pass over the counts.
+            self.bits.pack(&img, self.config.distance, self.kernel);
+            binary::features_64x8_avx2(&self.bits, ch, self.config.distance, out);
+            return Ok(());
+        }
         self.counts_into_scratch(img)?;
         binary::counts_to_f32(self.kernel, &self.counts, out);
         Ok(())

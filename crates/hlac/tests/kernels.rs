@@ -45,6 +45,14 @@ fn check_binary(img: &[u8], w: usize, h: usize, cfg: HlacConfig) {
         // Twice, to catch state left behind in the reused buffers.
         hl.binary_counts(view, &mut got).unwrap();
         assert_eq!(got, want, "{k:?} {w}x{h} {cfg:?}");
+        // The features are the counts as f32, whichever way the kernel writes them (the
+        // AVX2 counter writes them itself).
+        let mut feats = vec![f32::NAN; cfg.feature_len()];
+        hl.binary(view, &mut feats).unwrap();
+        hl.binary(view, &mut feats).unwrap();
+        let as_f32: Vec<u32> = want.iter().map(|&c| (c as f32).to_bits()).collect();
+        let feats: Vec<u32> = feats.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(feats, as_f32, "features {k:?} {w}x{h} {cfg:?}");
     }
 }
 
@@ -180,17 +188,21 @@ fn avx2_vs_portable(img: &[u8], w: usize, h: usize, cfg: HlacConfig) -> Option<(
         hl.set_kernel(k).unwrap();
         let mut grey = vec![f32::NAN; cfg.feature_len()];
         let mut counts = vec![u32::MAX; cfg.feature_len()];
+        let mut binary = vec![f32::NAN; cfg.feature_len()];
         // Twice, to catch state left behind in the reused buffers.
         for _ in 0..2 {
             hl.grey(view, &mut grey).unwrap();
             hl.binary_counts(view, &mut counts).unwrap();
+            hl.binary(view, &mut binary).unwrap();
         }
         let bits: Vec<u32> = grey.iter().map(|v| v.to_bits()).collect();
-        (bits, counts)
+        let binary: Vec<u32> = binary.iter().map(|v| v.to_bits()).collect();
+        (bits, counts, binary)
     };
-    let (grey_p, counts_p) = run(Kernel::Portable);
-    let (grey_a, counts_a) = run(Kernel::Avx2);
+    let (grey_p, counts_p, binary_p) = run(Kernel::Portable);
+    let (grey_a, counts_a, binary_a) = run(Kernel::Avx2);
     assert_eq!(counts_a, counts_p, "binary {w}x{h} {cfg:?}");
+    assert_eq!(binary_a, binary_p, "binary features {w}x{h} {cfg:?}");
     if let Some(i) = (0..grey_p.len()).find(|&i| grey_a[i] != grey_p[i]) {
         panic!(
             "grey {w}x{h} {cfg:?}: value {i} (cell {}, M{}): avx2 {} vs portable {}",
