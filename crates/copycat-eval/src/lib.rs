@@ -166,6 +166,10 @@ pub struct EvalReport {
     pub stages_us: StageLatency,
     /// Frames per second at the mean latency.
     pub fps: f64,
+    /// The CPU the latencies were measured on, and the SIMD extensions it has
+    /// ([`copycat_base::describe_machine`]); empty in reports written before it was kept.
+    #[serde(default)]
+    pub cpu: String,
     /// The held-out sequence settings.
     pub synthetic: SyntheticConfig,
     /// The tracker settings.
@@ -435,6 +439,7 @@ pub fn evaluate(db: &Database, opts: &EvalOptions) -> Result<(EvalReport, Series
             search: Summary::of(lat_s),
         },
         fps,
+        cpu: copycat_base::describe_machine(),
         synthetic: opts.synthetic.clone(),
         tracker_config: opts.tracker.clone(),
     };
@@ -568,5 +573,8 @@ pub fn format_report(r: &EvalReport) -> String {
         "stages p50: features {:.1} µs, search {:.1} µs",
         r.stages_us.features.p50, r.stages_us.search.p50
     );
+    if !r.cpu.is_empty() {
+        let _ = writeln!(s, "timed on: {}", r.cpu);
+    }
     s
 }

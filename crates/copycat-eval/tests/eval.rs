@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use copycat_eval::{EvalOptions, evaluate, run};
+use copycat_eval::{EvalOptions, evaluate, format_report, run};
 use hand_db::Database;
 
 fn fixture_db() -> PathBuf {
@@ -75,9 +75,13 @@ fn report_has_the_documented_fields_and_the_oracle_is_the_floor() {
         "agreement_with_exhaustive",
         "reacquisitions",
         "fps",
+        "cpu",
     ] {
         assert!(json.get(key).is_some(), "missing {key}");
     }
+    // The timings name the machine they came from, in the report and its text.
+    assert_eq!(report.cpu, copycat_base::describe_machine());
+    assert!(format_report(&report).contains(&format!("timed on: {}", report.cpu)));
     for est in ["tracker", "exhaustive", "exhaustive_blended", "oracle"] {
         for key in ["mean", "std", "mae", "rms", "p95"] {
             assert!(json[est]["finger"][key].is_number(), "{est}.finger.{key}");
