@@ -377,8 +377,8 @@ pub(crate) fn counts_64x8_with(
         return;
     }
     #[cfg(all(target_arch = "x86_64", hlac_avx512))]
-    if kernel == Kernel::Avx2 && avx2::fits(cell_height) && kernel.is_supported() {
-        // SAFETY: AVX2 was checked just above.
+    if avx2_counts(kernel, cell_height) {
+        // SAFETY: `avx2_counts` checked AVX2.
         unsafe { avx2::counts_64x8::<false>(bits, cell_height, distance, counts) };
         return;
     }
@@ -413,7 +413,7 @@ pub(crate) fn features_64x8_avx2(
         // valid for both; the cast slice lives for the call only.
         let as_u32 =
             unsafe { std::slice::from_raw_parts_mut(out.as_mut_ptr().cast::<u32>(), out.len()) };
-        // SAFETY: AVX2 was checked just above.
+        // SAFETY: the assert above checked AVX2.
         unsafe { avx2::counts_64x8::<true>(bits, cell_height, distance, as_u32) };
     }
     #[cfg(not(all(target_arch = "x86_64", hlac_avx512)))]
