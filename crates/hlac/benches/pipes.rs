@@ -28,15 +28,19 @@ mod x86 {
     use criterion::{Criterion, Throughput, black_box};
     use std::arch::asm;
 
-    /// Runs `turns` turns of eight independent `$op`s (`$reg`: `ymm` or `xmm`) into
-    /// registers 0–7, from register 8 and `$last` (register 9, zeroed, or an immediate):
-    /// the values do not matter to these instructions' speed.
+    /// Runs `turns` (at least 1) turns of eight independent `$op`s (`$reg`: `ymm` or
+    /// `xmm`) into registers 0–7, from register 8 and `$last` (register 9, zeroed, or an
+    /// immediate): the values do not matter to these instructions' speed.
     macro_rules! eight {
         ($name:ident, $op:literal, $reg:literal, $last:literal) => {
+            /// # Safety
+            /// The CPU must have AVX2 and FMA.
             #[inline(never)]
-            fn $name(turns: u64) {
-                // SAFETY: AVX2 and FMA were checked by the caller; the asm writes only
-                // the vector registers it declares clobbered and the loop counter.
+            unsafe fn $name(turns: u64) {
+                debug_assert!(turns > 0);
+                // SAFETY: the caller's contract gives the instructions; the asm writes
+                // only the vector registers it declares clobbered and the loop counter,
+                // and touches no memory.
                 unsafe {
                     asm!(
                         concat!("vpxor ", $reg, "8, ", $reg, "8, ", $reg, "8"),
@@ -56,7 +60,7 @@ mod x86 {
                         out("ymm0") _, out("ymm1") _, out("ymm2") _, out("ymm3") _,
                         out("ymm4") _, out("ymm5") _, out("ymm6") _, out("ymm7") _,
                         out("ymm8") _, out("ymm9") _,
-                        options(nostack),
+                        options(nostack, nomem),
                     );
                 }
             }
@@ -74,8 +78,12 @@ mod x86 {
 
     /// Four `vpmaddwd` and four `vfmadd231ps` a turn: as fast as the four multiplies alone
     /// where the two kinds run on different units.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
     #[inline(never)]
-    fn maddwd_with_fmadd(turns: u64) {
+    unsafe fn maddwd_with_fmadd(turns: u64) {
+        debug_assert!(turns > 0);
         // SAFETY: as in `eight!`.
         unsafe {
             asm!(
@@ -96,14 +104,16 @@ mod x86 {
                 out("ymm0") _, out("ymm1") _, out("ymm2") _, out("ymm3") _,
                 out("ymm4") _, out("ymm5") _, out("ymm6") _, out("ymm7") _,
                 out("ymm8") _, out("ymm9") _,
-                options(nostack),
+                options(nostack, nomem),
             );
         }
     }
 
-    /// Eight dependent scalar adds a turn: one a cycle, so adds per second = the clock.
+    /// Eight dependent scalar adds a turn (`turns` at least 1): one a cycle, so adds per
+    /// second = the clock.
     #[inline(never)]
     fn add_chain(turns: u64) -> u64 {
+        assert!(turns > 0);
         let mut x = 0u64;
         // SAFETY: plain integer instructions on the two registers declared.
         unsafe {
@@ -121,8 +131,8 @@ mod x86 {
         x
     }
 
-    /// A bench's name and its loop.
-    type Kind = (&'static str, fn(u64));
+    /// A bench's name and its loop (which needs AVX2 and FMA).
+    type Kind = (&'static str, unsafe fn(u64));
 
     pub(super) fn benches(c: &mut Criterion) {
         let mut g = c.benchmark_group("pipes");
@@ -132,6 +142,7 @@ mod x86 {
         });
         if !(is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
             eprintln!("pipes: this CPU has no AVX2 and FMA; only the clock is measured");
+            g.finish();
             return;
         }
         let kinds: [Kind; 9] = [
@@ -146,7 +157,8 @@ mod x86 {
             ("vpaddb_ymm", addb_ymm),
         ];
         for (name, run) in kinds {
-            g.bench_function(name, |b| b.iter(|| run(black_box(TURNS))));
+            // SAFETY: AVX2 and FMA were checked just above.
+            g.bench_function(name, |b| b.iter(|| unsafe { run(black_box(TURNS)) }));
         }
         g.finish();
     }
