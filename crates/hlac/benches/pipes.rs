@@ -28,11 +28,13 @@ mod x86 {
     use criterion::{Criterion, Throughput, black_box};
     use std::arch::asm;
 
-    /// Runs `turns` (at least 1) turns of eight independent `$op`s (`$reg`: `ymm` or
-    /// `xmm`) into registers 0–7, from register 8 and `$last` (register 9, zeroed, or an
-    /// immediate): the values do not matter to these instructions' speed.
-    macro_rules! eight {
-        ($name:ident, $op:literal, $reg:literal, $last:literal) => {
+    /// An `unsafe fn $name(turns)` that runs `turns` (at least 1) turns of the eight
+    /// instructions given, into registers 0–7 from registers 8 and 9 (zeroed: the values
+    /// do not matter to these instructions' speed).
+    macro_rules! turns {
+        ($(#[$doc:meta])* $name:ident, $($ins:expr),+ $(,)?) => {
+            $(#[$doc])*
+            ///
             /// # Safety
             /// The CPU must have AVX2 and FMA.
             #[inline(never)]
@@ -43,17 +45,10 @@ mod x86 {
                 // and touches no memory.
                 unsafe {
                     asm!(
-                        concat!("vpxor ", $reg, "8, ", $reg, "8, ", $reg, "8"),
-                        concat!("vpxor ", $reg, "9, ", $reg, "9, ", $reg, "9"),
+                        "vpxor ymm8, ymm8, ymm8",
+                        "vpxor ymm9, ymm9, ymm9",
                         "2:",
-                        concat!($op, " ", $reg, "0, ", $reg, "8, ", $last),
-                        concat!($op, " ", $reg, "1, ", $reg, "8, ", $last),
-                        concat!($op, " ", $reg, "2, ", $reg, "8, ", $last),
-                        concat!($op, " ", $reg, "3, ", $reg, "8, ", $last),
-                        concat!($op, " ", $reg, "4, ", $reg, "8, ", $last),
-                        concat!($op, " ", $reg, "5, ", $reg, "8, ", $last),
-                        concat!($op, " ", $reg, "6, ", $reg, "8, ", $last),
-                        concat!($op, " ", $reg, "7, ", $reg, "8, ", $last),
+                        $($ins,)+
                         "dec {n}",
                         "jnz 2b",
                         n = inout(reg) turns => _,
@@ -67,6 +62,25 @@ mod x86 {
         };
     }
 
+    /// [`turns!`] of eight independent `$op`s (`$reg`: `ymm` or `xmm`), from register 8
+    /// and `$last` (register 9, or an immediate).
+    macro_rules! eight {
+        ($name:ident, $op:literal, $reg:literal, $last:literal) => {
+            turns!(
+                /// Eight independent instructions of one kind a turn.
+                $name,
+                concat!($op, " ", $reg, "0, ", $reg, "8, ", $last),
+                concat!($op, " ", $reg, "1, ", $reg, "8, ", $last),
+                concat!($op, " ", $reg, "2, ", $reg, "8, ", $last),
+                concat!($op, " ", $reg, "3, ", $reg, "8, ", $last),
+                concat!($op, " ", $reg, "4, ", $reg, "8, ", $last),
+                concat!($op, " ", $reg, "5, ", $reg, "8, ", $last),
+                concat!($op, " ", $reg, "6, ", $reg, "8, ", $last),
+                concat!($op, " ", $reg, "7, ", $reg, "8, ", $last),
+            );
+        };
+    }
+
     eight!(maddwd_ymm, "vpmaddwd", "ymm", "ymm9");
     eight!(maddwd_xmm, "vpmaddwd", "xmm", "xmm9");
     eight!(mullw_ymm, "vpmullw", "ymm", "ymm9");
@@ -76,38 +90,19 @@ mod x86 {
     eight!(and_ymm, "vpand", "ymm", "ymm9");
     eight!(addb_ymm, "vpaddb", "ymm", "ymm9");
 
-    /// Four `vpmaddwd` and four `vfmadd231ps` a turn: as fast as the four multiplies alone
-    /// where the two kinds run on different units.
-    ///
-    /// # Safety
-    /// The CPU must have AVX2 and FMA.
-    #[inline(never)]
-    unsafe fn maddwd_with_fmadd(turns: u64) {
-        debug_assert!(turns > 0);
-        // SAFETY: as in `eight!`.
-        unsafe {
-            asm!(
-                "vpxor ymm8, ymm8, ymm8",
-                "vpxor ymm9, ymm9, ymm9",
-                "2:",
-                "vpmaddwd ymm0, ymm8, ymm9",
-                "vfmadd231ps ymm1, ymm8, ymm9",
-                "vpmaddwd ymm2, ymm8, ymm9",
-                "vfmadd231ps ymm3, ymm8, ymm9",
-                "vpmaddwd ymm4, ymm8, ymm9",
-                "vfmadd231ps ymm5, ymm8, ymm9",
-                "vpmaddwd ymm6, ymm8, ymm9",
-                "vfmadd231ps ymm7, ymm8, ymm9",
-                "dec {n}",
-                "jnz 2b",
-                n = inout(reg) turns => _,
-                out("ymm0") _, out("ymm1") _, out("ymm2") _, out("ymm3") _,
-                out("ymm4") _, out("ymm5") _, out("ymm6") _, out("ymm7") _,
-                out("ymm8") _, out("ymm9") _,
-                options(nostack, nomem),
-            );
-        }
-    }
+    turns!(
+        /// Four `vpmaddwd` and four `vfmadd231ps` a turn: as fast as the four multiplies
+        /// alone where the two kinds run on different units.
+        maddwd_with_fmadd,
+        "vpmaddwd ymm0, ymm8, ymm9",
+        "vfmadd231ps ymm1, ymm8, ymm9",
+        "vpmaddwd ymm2, ymm8, ymm9",
+        "vfmadd231ps ymm3, ymm8, ymm9",
+        "vpmaddwd ymm4, ymm8, ymm9",
+        "vfmadd231ps ymm5, ymm8, ymm9",
+        "vpmaddwd ymm6, ymm8, ymm9",
+        "vfmadd231ps ymm7, ymm8, ymm9",
+    );
 
     /// Eight dependent scalar adds a turn (`turns` at least 1): one a cycle, so adds per
     /// second = the clock.
