@@ -13,6 +13,8 @@ pub(crate) struct BitImage {
     pub(crate) height: usize,
     pub(crate) pad: usize,
     pub(crate) data: Vec<u64>,
+    /// Scratch of the AVX2 counter: the rows shifted left, then right, by the distance.
+    pub(crate) shifted: Vec<u64>,
 }
 
 impl BitImage {
@@ -365,7 +367,7 @@ pub(crate) fn counts_to_f32(kernel: Kernel, counts: &[u32], out: &mut [f32]) {
 /// Dispatches the common geometry to the chosen kernel.
 pub(crate) fn counts_64x8_with(
     kernel: Kernel,
-    bits: &BitImage,
+    bits: &mut BitImage,
     cell_height: usize,
     distance: usize,
     counts: &mut [u32],
@@ -401,7 +403,7 @@ pub(crate) fn avx2_counts(kernel: Kernel, cell_height: usize) -> bool {
 /// [`counts_64x8_with`] and then [`counts_to_f32`] give, without the second pass. Only
 /// where [`avx2_counts`] holds (asserted).
 pub(crate) fn features_64x8_avx2(
-    bits: &BitImage,
+    bits: &mut BitImage,
     cell_height: usize,
     distance: usize,
     out: &mut [f32],
@@ -472,57 +474,126 @@ mod avx2 {
         cell_height % 4 == 0 && (4..=28).contains(&cell_height)
     }
 
-    /// Per-byte popcounts: the nibble table looked up by `vpshufb`.
+    /// The nibble table of per-byte popcounts, for `vpshufb`.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn popcnt8(v: __m256i) -> __m256i {
-        let table = _mm256_setr_epi8(
+    fn nibble_table() -> __m256i {
+        _mm256_setr_epi8(
             0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2,
             3, 3, 4,
-        );
-        let low = _mm256_set1_epi8(0x0f);
-        let lo = _mm256_and_si256(v, low);
-        let hi = _mm256_and_si256(_mm256_srli_epi16::<4>(v), low);
-        _mm256_add_epi8(
-            _mm256_shuffle_epi8(table, lo),
-            _mm256_shuffle_epi8(table, hi),
         )
     }
 
-    /// Sums the four 64-bit lanes (rows) of four patterns' byte counts: lane j of the result
-    /// holds pattern j's eight byte sums (byte b = cell column b).
+    /// Sums a register's four 64-bit lanes in pairs, without crossing its 128-bit halves
+    /// (a lane-crossing permute is eight micro-ops on Zen 1): qword 0 of the result holds
+    /// lanes 0 + 2, qword 1 lanes 1 + 3.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn reduce4(c0: __m256i, c1: __m256i, c2: __m256i, c3: __m256i) -> __m256i {
-        let t01 = _mm256_add_epi8(_mm256_unpacklo_epi64(c0, c1), _mm256_unpackhi_epi64(c0, c1));
-        let t23 = _mm256_add_epi8(_mm256_unpacklo_epi64(c2, c3), _mm256_unpackhi_epi64(c2, c3));
-        _mm256_add_epi8(
-            _mm256_permute2x128_si256::<0x20>(t01, t23),
-            _mm256_permute2x128_si256::<0x31>(t01, t23),
-        )
+    fn halves(v: __m256i) -> __m128i {
+        _mm_add_epi8(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v))
     }
 
-    /// Transposes an 8×8 byte block, row j = pattern j's eight cell counts (`a` patterns
-    /// 0–3, `b` 4–7), into cell-major order: qword lanes of the results are cells 0, 1, 4, 5
-    /// (first) and 2, 3, 6, 7 (second), each holding patterns 0–7.
+    /// Two patterns' byte counts, each summed over its four row lanes: qword 0 holds
+    /// pattern `a`'s eight cell counts, qword 1 pattern `b`'s.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn transpose8x8(a: __m256i, b: __m256i) -> (__m256i, __m256i) {
-        // Within each 128-bit lane, interleave the two rows byte by byte.
-        let zip = _mm256_setr_epi8(
-            0, 8, 1, 9, 2, 10, 3, 11, 4, 12, 5, 13, 6, 14, 7, 15, 0, 8, 1, 9, 2, 10, 3, 11, 4, 12,
-            5, 13, 6, 14, 7, 15,
+    fn reduce2(a: __m256i, b: __m256i) -> __m128i {
+        let (a, b) = (halves(a), halves(b));
+        _mm_add_epi8(_mm_unpacklo_epi64(a, b), _mm_unpackhi_epi64(a, b))
+    }
+
+    /// Transposes an 8×8 byte block whose row j is pattern j's eight cell counts (two rows
+    /// to a register) into cell-major order: qword c of the results (two to a register, in
+    /// order) holds cell c's eight patterns.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn transpose8x8(r: [__m128i; 4]) -> [__m128i; 4] {
+        // Interleave a register's two rows byte by byte: word c = cell c of two patterns.
+        let zip = _mm_setr_epi8(0, 8, 1, 9, 2, 10, 3, 11, 4, 12, 5, 13, 6, 14, 7, 15);
+        let y = r.map(|v| _mm_shuffle_epi8(v, zip));
+        // Dword: a cell's four patterns; cells 0–3 in the low results, 4–7 in the high.
+        let (e0, e1) = (
+            _mm_unpacklo_epi16(y[0], y[1]),
+            _mm_unpackhi_epi16(y[0], y[1]),
         );
-        let (a, b) = (_mm256_shuffle_epi8(a, zip), _mm256_shuffle_epi8(b, zip));
-        // Word w of a 128-bit lane: cell w of two patterns. Pair rows 0/1 with 2/3, 4/5 with 6/7.
-        let c = _mm256_permute2x128_si256::<0x20>(a, b);
-        let d = _mm256_permute2x128_si256::<0x31>(a, b);
-        let e = _mm256_unpacklo_epi16(c, d);
-        let f = _mm256_unpackhi_epi16(c, d);
-        // Dword: cell of four patterns; low lanes patterns 0–3, high lanes 4–7.
-        let p = _mm256_permute2x128_si256::<0x20>(e, f);
-        let q = _mm256_permute2x128_si256::<0x31>(e, f);
-        (_mm256_unpacklo_epi32(p, q), _mm256_unpackhi_epi32(p, q))
+        let (f0, f1) = (
+            _mm_unpacklo_epi16(y[2], y[3]),
+            _mm_unpackhi_epi16(y[2], y[3]),
+        );
+        [
+            _mm_unpacklo_epi32(e0, f0),
+            _mm_unpackhi_epi32(e0, f0),
+            _mm_unpacklo_epi32(e1, f1),
+            _mm_unpackhi_epi32(e1, f1),
+        ]
+    }
+
+    /// Fills `shifted` with the image's rows shifted by `d` (pad rows included), the left
+    /// shifts first and then the right ones: bit x of a left-shifted row is pixel x - d (the
+    /// neighbour at dx = -1), of a right-shifted one pixel x + d. Shifts of 64 or more give
+    /// 0, as the portable shl/shr.
+    #[target_feature(enable = "avx2")]
+    fn shift_rows(rows: &[u64], d: usize, shifted: &mut Vec<u64>) {
+        let n = rows.len();
+        shifted.resize(2 * n, 0);
+        let (left, right) = shifted.split_at_mut(n);
+        let count = _mm_set_epi64x(0, d as i64);
+        let whole = n / 4 * 4;
+        for k in (0..whole).step_by(4) {
+            // SAFETY: words k..k + 4 lie inside `rows`, `left` and `right` (k + 4 <= n).
+            unsafe {
+                let v = _mm256_loadu_si256(rows.as_ptr().add(k).cast());
+                _mm256_storeu_si256(left.as_mut_ptr().add(k).cast(), _mm256_sll_epi64(v, count));
+                _mm256_storeu_si256(right.as_mut_ptr().add(k).cast(), _mm256_srl_epi64(v, count));
+            }
+        }
+        for k in whole..n {
+            left[k] = super::shl(rows[k], d);
+            right[k] = super::shr(rows[k], d);
+        }
+    }
+
+    /// Pattern `P`'s byte counts over `blocks` registers of four rows (byte b of lane l:
+    /// cell column b, rows l, l + 4, … of the cell). `nb[q]` points at the first row of
+    /// neighbour q = 3 (dy + 1) + (dx + 1): the neighbours are read from memory, where they
+    /// are formed once an image, rather than held in registers. `B`, when not 0, is
+    /// `blocks` known when compiling, so that the loop unrolls.
+    ///
+    /// # Safety
+    ///
+    /// `4 · blocks` rows are readable from each pointer of `nb`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn pattern<const P: usize, const B: usize>(
+        nb: &[*const u64; 9],
+        blocks: usize,
+    ) -> __m256i {
+        let [_, a, b] = PATTERN_NB[P];
+        let (table, low) = (nibble_table(), _mm256_set1_epi8(0x0f));
+        let blocks = if B == 0 { blocks } else { B };
+        let mut c = _mm256_setzero_si256();
+        for r in 0..blocks {
+            // SAFETY: the rows read are in range (the caller's contract).
+            let row = |q: usize| unsafe { _mm256_loadu_si256(nb[q].add(4 * r).cast()) };
+            let mut v = row(4);
+            // A missing neighbour repeats the reference (index 4): no AND for it.
+            if a != 4 {
+                v = _mm256_and_si256(v, row(a));
+            }
+            if b != 4 {
+                v = _mm256_and_si256(v, row(b));
+            }
+            let lo = _mm256_and_si256(v, low);
+            let hi = _mm256_and_si256(_mm256_srli_epi16::<4>(v), low);
+            c = _mm256_add_epi8(
+                c,
+                _mm256_add_epi8(
+                    _mm256_shuffle_epi8(table, lo),
+                    _mm256_shuffle_epi8(table, hi),
+                ),
+            );
+        }
+        c
     }
 
     /// The common geometry: 64-pixel rows, 8-pixel-wide cells, [`fits`] cell heights. A
@@ -530,76 +601,83 @@ mod avx2 {
     /// byte popcounts (one byte = one cell's 8 pixels) are summed in byte lanes over the
     /// cell's rows, then across the four lanes, then transposed to cell-major order.
     ///
+    /// One pattern at a time over all of a cell row's registers, with the shifted rows read
+    /// from memory (`shifted`, formed once an image): so a pattern's count is final before
+    /// the next starts, and few registers are spilled. Holding all 25 patterns' counts and
+    /// the nine neighbours at once, as this counter did before, needs about twice the 16
+    /// registers: its spills and reloads were a third of its loop's instructions, and Zen 1
+    /// stores one 128-bit half a cycle.
+    ///
     /// With `AS_F32`, each count is written as the bits of the `f32` it converts to (exact:
     /// counts are small integers), so `counts` can be a cast `f32` buffer and the features
     /// need no second pass over it.
     #[target_feature(enable = "avx2")]
     pub(super) fn counts_64x8<const AS_F32: bool>(
-        bits: &BitImage,
+        bits: &mut BitImage,
+        cell_height: usize,
+        distance: usize,
+        counts: &mut [u32],
+    ) {
+        // The paper's 8-row cells with their loops unrolled; other heights loop.
+        if cell_height == 8 {
+            counts_64x8_blocks::<AS_F32, 2>(bits, cell_height, distance, counts)
+        } else {
+            counts_64x8_blocks::<AS_F32, 0>(bits, cell_height, distance, counts)
+        }
+    }
+
+    /// [`counts_64x8`] with `B` registers of four rows to a cell row (0: from the cell
+    /// height, when running).
+    #[target_feature(enable = "avx2")]
+    fn counts_64x8_blocks<const AS_F32: bool, const B: usize>(
+        bits: &mut BitImage,
         cell_height: usize,
         distance: usize,
         counts: &mut [u32],
     ) {
         let (d, h) = (distance, cell_height);
-        let rows = &bits.data;
+        let BitImage {
+            data: rows,
+            shifted,
+            ..
+        } = bits;
         let cell_rows = bits.height / h;
         assert!(fits(h) && bits.width == 64 && bits.words == 1 && bits.pad >= d);
         assert!(rows.len() >= bits.height + 2 * bits.pad);
         assert!(counts.len() >= cell_rows * 8 * PATTERN_COUNT);
-        // Shifts of 64 or more give 0, as the portable shl/shr.
-        let shift = _mm_set_epi64x(0, d as i64);
-        let zero = _mm256_setzero_si256();
+        shift_rows(rows, d, shifted);
+        let (left, right) = shifted.split_at(rows.len());
+        let img = [left.as_ptr(), rows.as_ptr(), right.as_ptr()];
         for cy in 0..cell_rows {
-            // Padded to 28 patterns (7 registers of 4) with zeros.
-            let mut acc = [zero; PATTERN_COUNT + 3];
-            for r in 0..h / 4 {
-                let ry = cy * h + 4 * r + bits.pad;
-                // SAFETY: rows ry - d .. ry + d + 4 lie inside `rows`: ry + 3 < height + pad
-                // since h is a multiple of 4, and the image has pad >= d zero rows on each
-                // side (asserted above).
-                let (up, mid, down) = unsafe {
-                    (
-                        _mm256_loadu_si256(rows.as_ptr().add(ry - d).cast()),
-                        _mm256_loadu_si256(rows.as_ptr().add(ry).cast()),
-                        _mm256_loadu_si256(rows.as_ptr().add(ry + d).cast()),
-                    )
+            let y = cy * h + bits.pad;
+            // Neighbour q's rows: image dx = q % 3 - 1, from row y + (q / 3 - 1) · d.
+            let nb: [*const u64; 9] =
+                std::array::from_fn(|q| img[q % 3].wrapping_add(y + (q / 3) * d - d));
+            macro_rules! counts {
+                ($($p:literal),*) => {
+                    // SAFETY: rows y - d .. y + d + h of each image lie inside it: y + h <=
+                    // height + pad, and the image has pad >= d zero rows on each side
+                    // (asserted above); the shifted images have the same rows.
+                    [$(unsafe { pattern::<$p, B>(&nb, h / 4) }),*]
                 };
-                // Bit x of the neighbour at dx = -1 is pixel x - d: shift left; dx = +1 right.
-                let nb = [
-                    _mm256_sll_epi64(up, shift),
-                    up,
-                    _mm256_srl_epi64(up, shift),
-                    _mm256_sll_epi64(mid, shift),
-                    mid,
-                    _mm256_srl_epi64(mid, shift),
-                    _mm256_sll_epi64(down, shift),
-                    down,
-                    _mm256_srl_epi64(down, shift),
-                ];
-                macro_rules! step {
-                    ($p:literal) => {
-                        let [i, j, k] = PATTERN_NB[$p];
-                        let v = _mm256_and_si256(_mm256_and_si256(nb[i], nb[j]), nb[k]);
-                        acc[$p] = _mm256_add_epi8(acc[$p], popcnt8(v));
-                    };
-                }
-                super::for_each_pattern!(step);
-            }
-            let mut red = [zero; 7];
-            for (g, r) in red.iter_mut().enumerate() {
-                *r = reduce4(acc[4 * g], acc[4 * g + 1], acc[4 * g + 2], acc[4 * g + 3]);
             }
             let out = &mut counts[cy * 8 * PATTERN_COUNT..][..8 * PATTERN_COUNT];
-            // Patterns 8m..8m + 8 of the eight cells, widened to u32.
+            // Patterns 8m..8m + 8 of the eight cells, widened to u32; each group is
+            // finished before the next is counted.
+            let groups = |m: usize| match m {
+                0 => counts!(0, 1, 2, 3, 4, 5, 6, 7),
+                1 => counts!(8, 9, 10, 11, 12, 13, 14, 15),
+                _ => counts!(16, 17, 18, 19, 20, 21, 22, 23),
+            };
             for m in 0..3 {
-                let (x, y) = transpose8x8(red[2 * m], red[2 * m + 1]);
-                let cells = [
-                    (0, _mm256_castsi256_si128(x)),
-                    (2, _mm256_castsi256_si128(y)),
-                    (4, _mm256_extracti128_si256::<1>(x)),
-                    (6, _mm256_extracti128_si256::<1>(y)),
+                let c = groups(m);
+                let pairs = [
+                    reduce2(c[0], c[1]),
+                    reduce2(c[2], c[3]),
+                    reduce2(c[4], c[5]),
+                    reduce2(c[6], c[7]),
                 ];
-                for (b, v) in cells {
+                for (k, v) in transpose8x8(pairs).into_iter().enumerate() {
                     let (mut lo, mut hi) = (
                         _mm256_cvtepu8_epi32(v),
                         _mm256_cvtepu8_epi32(_mm_unpackhi_epi64(v, v)),
@@ -608,6 +686,7 @@ mod avx2 {
                         lo = _mm256_castps_si256(_mm256_cvtepi32_ps(lo));
                         hi = _mm256_castps_si256(_mm256_cvtepi32_ps(hi));
                     }
+                    let b = 2 * k;
                     let (o0, o1) = (b * PATTERN_COUNT + 8 * m, (b + 1) * PATTERN_COUNT + 8 * m);
                     // SAFETY: eight u32 at o0 and at o1, both within the cell row's 200
                     // values (o1 + 8 <= 7 · 25 + 24 < 200).
@@ -617,8 +696,11 @@ mod avx2 {
                     }
                 }
             }
-            // Pattern 24, the 25th: lane 0 of the last register.
-            let last = _mm_cvtsi128_si64(_mm256_castsi256_si128(red[6])) as u64;
+            // Pattern 24, the 25th: its four lanes summed, in the low qword.
+            let [c24] = counts!(24);
+            let last = halves(c24);
+            let last = _mm_add_epi8(last, _mm_unpackhi_epi64(last, last));
+            let last = _mm_cvtsi128_si64(last) as u64;
             for b in 0..8 {
                 let c = ((last >> (8 * b)) & 0xff) as u32;
                 out[b * PATTERN_COUNT + 24] = if AS_F32 { (c as f32).to_bits() } else { c };

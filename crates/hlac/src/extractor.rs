@@ -108,7 +108,7 @@ impl Hlac {
         Self::count_packed(
             &self.config,
             self.kernel,
-            &self.bits,
+            &mut self.bits,
             &mut self.general,
             ch,
             out,
@@ -119,7 +119,7 @@ impl Hlac {
     fn count_packed(
         config: &HlacConfig,
         kernel: Kernel,
-        bits: &BitImage,
+        bits: &mut BitImage,
         general: &mut GeneralScratch,
         cell_height: usize,
         out: &mut [u32],
@@ -153,7 +153,7 @@ impl Hlac {
         if img.width() == 64 && self.config.cols == 8 && binary::avx2_counts(self.kernel, ch) {
             // The AVX2 counter writes the features itself: no pass over the counts.
             self.bits.pack(&img, self.config.distance, self.kernel);
-            binary::features_64x8_avx2(&self.bits, ch, self.config.distance, out);
+            binary::features_64x8_avx2(&mut self.bits, ch, self.config.distance, out);
             return Ok(());
         }
         self.counts_into_scratch(img)?;
