@@ -436,8 +436,38 @@ mod avx2 {
     /// Packs every row of `img` into `bits` (already reset to its geometry).
     #[target_feature(enable = "avx2")]
     pub(super) fn pack(bits: &mut BitImage, img: &GrayView<'_>) {
+        if img.width() == 64 && bits.words == 1 {
+            return pack64(bits, img);
+        }
         for y in 0..img.height() {
             pack_row(img.row(y), bits.row_mut(y));
+        }
+    }
+
+    /// [`pack`] for 64-pixel rows, one word each: the words of the image rows are
+    /// consecutive, so one loop walks them with the source rows, without a tail per row.
+    #[target_feature(enable = "avx2")]
+    fn pack64(bits: &mut BitImage, img: &GrayView<'_>) {
+        let (h, stride) = (img.height(), img.stride());
+        let data = img.data();
+        let words = &mut bits.data[bits.pad..bits.pad + h];
+        // Rows 0..h of 64 bytes each: the view holds (h - 1) · stride + 64 bytes.
+        assert!(h == 0 || data.len() >= (h - 1) * stride + 64);
+        let zero = _mm256_setzero_si256();
+        for (y, word) in words.iter_mut().enumerate() {
+            // SAFETY: bytes y · stride .. y · stride + 64 lie inside `data` (asserted above,
+            // y < h); loadu has no alignment need.
+            let (lo, hi) = unsafe {
+                let src = data.as_ptr().add(y * stride);
+                (
+                    _mm256_loadu_si256(src.cast()),
+                    _mm256_loadu_si256(src.add(32).cast()),
+                )
+            };
+            // movemask gives the zero bytes; their complement is the pixels set.
+            let zlo = _mm256_movemask_epi8(_mm256_cmpeq_epi8(lo, zero)) as u32;
+            let zhi = _mm256_movemask_epi8(_mm256_cmpeq_epi8(hi, zero)) as u32;
+            *word = !(u64::from(zlo) | (u64::from(zhi) << 32));
         }
     }
 
