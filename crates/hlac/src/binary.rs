@@ -14,6 +14,7 @@ pub(crate) struct BitImage {
     pub(crate) pad: usize,
     pub(crate) data: Vec<u64>,
     /// Scratch of the AVX2 counter: the rows shifted left, then right, by the distance.
+    #[cfg(all(target_arch = "x86_64", hlac_avx512))]
     pub(crate) shifted: Vec<u64>,
 }
 
