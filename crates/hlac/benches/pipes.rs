@@ -8,11 +8,13 @@
 //!   core.
 //! - `vpmaddwd_with_vfmadd231ps_ymm` runs four of each a turn. It takes as long as the four
 //!   integer multiplies alone where the two kinds use different units.
+//! - `vperm2i128`, `vinserti128` and `vextracti128` move data across a register's 128-bit
+//!   halves, which costs more on CPUs whose vector units are 128 bits wide.
 //!
 //! Each measured call runs 1,000 turns, 8,000 instructions: criterion's time over 8,000 is
 //! one instruction's time when nothing else runs, and the clock's throughput (`elem/s`) is
 //! the frequency. A kernel that needs `n` instructions of one kind cannot take less than
-//! `n` times that. `docs/speed.md` ("Stop 36") reads them so.
+//! `n` times that. `docs/speed.md` ("Stop 36", "Stop 37") reads them so.
 //!
 //! On a CPU other than x86-64 this bench has nothing to run.
 
@@ -89,6 +91,21 @@ mod x86 {
     eight!(srlw_ymm, "vpsrlw", "ymm", "4");
     eight!(and_ymm, "vpand", "ymm", "ymm9");
     eight!(addb_ymm, "vpaddb", "ymm", "ymm9");
+    // Moves across the 128-bit halves, which the binary counter's lane sums once used.
+    eight!(perm2i128_ymm, "vperm2i128", "ymm", "ymm9, 0x31");
+    eight!(inserti128_ymm, "vinserti128", "ymm", "xmm9, 1");
+    turns!(
+        /// Eight independent `vextracti128` (high half) a turn.
+        extracti128_ymm,
+        "vextracti128 xmm0, ymm8, 1",
+        "vextracti128 xmm1, ymm8, 1",
+        "vextracti128 xmm2, ymm8, 1",
+        "vextracti128 xmm3, ymm8, 1",
+        "vextracti128 xmm4, ymm8, 1",
+        "vextracti128 xmm5, ymm8, 1",
+        "vextracti128 xmm6, ymm8, 1",
+        "vextracti128 xmm7, ymm8, 1",
+    );
 
     turns!(
         /// Four `vpmaddwd` and four `vfmadd231ps` a turn: as fast as the four multiplies
@@ -140,7 +157,7 @@ mod x86 {
             g.finish();
             return;
         }
-        let kinds: [Kind; 9] = [
+        let kinds: [Kind; 12] = [
             ("vpmaddwd_ymm", maddwd_ymm),
             ("vpmaddwd_xmm", maddwd_xmm),
             ("vpmullw_ymm", mullw_ymm),
@@ -150,6 +167,9 @@ mod x86 {
             ("vpsrlw_ymm", srlw_ymm),
             ("vpand_ymm", and_ymm),
             ("vpaddb_ymm", addb_ymm),
+            ("vperm2i128_ymm", perm2i128_ymm),
+            ("vinserti128_ymm", inserti128_ymm),
+            ("vextracti128_ymm", extracti128_ymm),
         ];
         for (name, run) in kinds {
             // SAFETY: AVX2 and FMA were checked just above.

@@ -515,9 +515,9 @@ mod avx2 {
         )
     }
 
-    /// Sums a register's four 64-bit lanes in pairs, without crossing its 128-bit halves
-    /// (a lane-crossing permute is eight micro-ops on Zen 1): qword 0 of the result holds
-    /// lanes 0 + 2, qword 1 lanes 1 + 3.
+    /// Sums a register's four 64-bit lanes in pairs, without a permute across its 128-bit
+    /// halves (`vperm2i128` takes about three cycles on Zen 1, `vextracti128` a fraction of
+    /// one: the pipes bench): qword 0 of the result holds lanes 0 + 2, qword 1 lanes 1 + 3.
     #[inline]
     #[target_feature(enable = "avx2")]
     fn halves(v: __m256i) -> __m128i {
@@ -636,8 +636,8 @@ mod avx2 {
     /// from memory (`shifted`, formed once an image): so a pattern's count is final before
     /// the next starts, and few registers are spilled. Holding all 25 patterns' counts and
     /// the nine neighbours at once, as this counter did before, needs about twice the 16
-    /// registers: its spills and reloads were a third of its loop's instructions, and Zen 1
-    /// stores one 128-bit half a cycle.
+    /// registers: its spills and reloads were a quarter of its loop's instructions, and
+    /// Zen 1 stores one 128-bit half a cycle.
     ///
     /// With `AS_F32`, each count is written as the bits of the `f32` it converts to (exact:
     /// counts are small integers), so `counts` can be a cast `f32` buffer and the features
