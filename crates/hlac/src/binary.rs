@@ -454,44 +454,45 @@ mod avx2 {
         let words = &mut bits.data[bits.pad..bits.pad + h];
         // Rows 0..h of 64 bytes each: the view holds (h - 1) · stride + 64 bytes.
         assert!(h == 0 || data.len() >= (h - 1) * stride + 64);
-        let zero = _mm256_setzero_si256();
         for (y, word) in words.iter_mut().enumerate() {
             // SAFETY: bytes y · stride .. y · stride + 64 lie inside `data` (asserted above,
-            // y < h); loadu has no alignment need.
-            let (lo, hi) = unsafe {
-                let src = data.as_ptr().add(y * stride);
-                (
-                    _mm256_loadu_si256(src.cast()),
-                    _mm256_loadu_si256(src.add(32).cast()),
-                )
-            };
-            // movemask gives the zero bytes; their complement is the pixels set.
-            let zlo = _mm256_movemask_epi8(_mm256_cmpeq_epi8(lo, zero)) as u32;
-            let zhi = _mm256_movemask_epi8(_mm256_cmpeq_epi8(hi, zero)) as u32;
-            *word = !(u64::from(zlo) | (u64::from(zhi) << 32));
+            // y < h).
+            *word = unsafe { word64(data.as_ptr().add(y * stride)) };
         }
     }
 
-    /// One row of bytes to bits (non-zero = 1): a 32-byte compare with zero and `vpmovmskb`
-    /// give 32 bits at once; a tail shorter than a word goes through the portable packer.
+    /// 64 bytes from `src` to a word's bits (non-zero = 1): a 32-byte compare with zero and
+    /// `vpmovmskb` give the zero bytes 32 at once; their complement is the pixels set.
+    ///
+    /// # Safety
+    ///
+    /// 64 bytes are readable from `src` (no alignment needed).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn word64(src: *const u8) -> u64 {
+        let zero = _mm256_setzero_si256();
+        // SAFETY: the caller's contract; loadu has no alignment need.
+        let (lo, hi) = unsafe {
+            (
+                _mm256_loadu_si256(src.cast()),
+                _mm256_loadu_si256(src.add(32).cast()),
+            )
+        };
+        let zlo = _mm256_movemask_epi8(_mm256_cmpeq_epi8(lo, zero)) as u32;
+        let zhi = _mm256_movemask_epi8(_mm256_cmpeq_epi8(hi, zero)) as u32;
+        !(u64::from(zlo) | (u64::from(zhi) << 32))
+    }
+
+    /// One row of bytes to bits (non-zero = 1), a word at a time ([`word64`]); a tail
+    /// shorter than a word goes through the portable packer.
     #[inline]
     #[target_feature(enable = "avx2")]
     fn pack_row(src: &[u8], dst: &mut [u64]) {
         let full = (src.len() / 64).min(dst.len());
-        let zero = _mm256_setzero_si256();
         for (k, word) in dst[..full].iter_mut().enumerate() {
             let chunk = &src[k * 64..k * 64 + 64];
-            // SAFETY: `chunk` holds 64 bytes; loadu has no alignment need.
-            let (lo, hi) = unsafe {
-                (
-                    _mm256_loadu_si256(chunk.as_ptr().cast()),
-                    _mm256_loadu_si256(chunk.as_ptr().add(32).cast()),
-                )
-            };
-            // movemask gives the zero bytes; their complement is the pixels set.
-            let zlo = _mm256_movemask_epi8(_mm256_cmpeq_epi8(lo, zero)) as u32;
-            let zhi = _mm256_movemask_epi8(_mm256_cmpeq_epi8(hi, zero)) as u32;
-            *word = u64::from(!zlo) | (u64::from(!zhi) << 32);
+            // SAFETY: `chunk` holds 64 bytes.
+            *word = unsafe { word64(chunk.as_ptr()) };
         }
         // The tail starts on a word boundary, where the portable packer starts too.
         if full * 64 < src.len() || full < dst.len() {
