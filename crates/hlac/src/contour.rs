@@ -104,6 +104,27 @@ impl Segmentation {
 /// Otsu's threshold of a histogram, with the two class means. `None` when the histogram
 /// has fewer than two distinct values.
 pub fn otsu(hist: &[u32; 256]) -> Option<(u8, f32, f32)> {
+    if let Some(two) = otsu_two_levels(hist) {
+        return Some(two);
+    }
+    otsu_scan(hist)
+}
+
+/// [`otsu`] of a histogram with exactly two non-zero bins `a < b` (a mask), without the
+/// scan: every threshold from `a` to `b − 1` splits the same way, so the lowest, `a`, wins,
+/// and the class means are `a` and `b` exactly. `None` for any other histogram.
+fn otsu_two_levels(hist: &[u32; 256]) -> Option<(u8, f32, f32)> {
+    // Counted first with a loop the compiler vectorises: most histograms leave here.
+    if hist.iter().filter(|&&h| h != 0).count() != 2 {
+        return None;
+    }
+    let a = hist.iter().position(|&h| h != 0)?;
+    let b = hist.iter().rposition(|&h| h != 0)?;
+    Some((a as u8, a as f32, b as f32))
+}
+
+/// [`otsu`] by scanning every threshold.
+fn otsu_scan(hist: &[u32; 256]) -> Option<(u8, f32, f32)> {
     let n: u64 = hist.iter().map(|&h| u64::from(h)).sum();
     let total: u64 = hist
         .iter()
@@ -142,13 +163,18 @@ pub fn otsu(hist: &[u32; 256]) -> Option<(u8, f32, f32)> {
 /// its two counters would serialise even on four tables.
 #[inline]
 pub fn histogram(img: &GrayView<'_>) -> [u32; 256] {
+    histogram_and_mask(img).0
+}
+
+/// [`histogram`], and whether the image is a mask (every pixel 0 or 255).
+fn histogram_and_mask(img: &GrayView<'_>) -> ([u32; 256], bool) {
     if let Some(high) = mask_count(img) {
         let mut hist = [0u32; 256];
         hist[255] = high;
         hist[0] = (img.width() * img.height()) as u32 - high;
-        return hist;
+        return (hist, true);
     }
-    histogram_tables(img)
+    (histogram_tables(img), false)
 }
 
 /// The number of 255 pixels when every pixel is 0 or 255; `None` (soon, for most grey
@@ -200,8 +226,12 @@ pub fn segment(img: &GrayView<'_>, min_contrast: u8) -> Segmentation {
     if img.is_empty() {
         return Segmentation::default();
     }
-    let hist = histogram(img);
-    let Some((threshold, dark_mean, bright_mean)) = otsu(&hist) else {
+    segment_by(img, &histogram(img), min_contrast)
+}
+
+/// [`segment`] of a non-empty `img` whose histogram is `hist`.
+fn segment_by(img: &GrayView<'_>, hist: &[u32; 256], min_contrast: u8) -> Segmentation {
+    let Some((threshold, dark_mean, bright_mean)) = otsu(hist) else {
         return Segmentation::default();
     };
     let (w, h) = (img.width(), img.height());
@@ -235,6 +265,34 @@ fn ensure_len<T: Copy + Default>(v: &mut Vec<T>, n: usize) {
         v.clear();
         v.resize(n, T::default());
     }
+}
+
+/// What [`ContourExtractor`] may leave out because it cannot change the output.
+#[derive(Clone, Copy, Debug)]
+struct Shortcuts {
+    /// A mask (only 0 and 255) gets no internal-edge pass.
+    masks: bool,
+    /// The image's non-zero pixels form at most one 8-connected component.
+    one_component: bool,
+}
+
+impl Shortcuts {
+    /// For any image.
+    const ANY: Self = Self {
+        masks: true,
+        one_component: false,
+    };
+    /// For a mask of at most one component.
+    const ONE_COMPONENT: Self = Self {
+        masks: true,
+        one_component: true,
+    };
+    /// None: every pass runs (the reference the shortcuts are tested against).
+    #[cfg(test)]
+    const NONE: Self = Self {
+        masks: false,
+        one_component: false,
+    };
 }
 
 /// Reusable contour extractor.
@@ -319,12 +377,35 @@ impl ContourExtractor {
         img: GrayView<'_>,
         out: &mut [u8],
     ) -> Result<Segmentation, HlacError> {
+        self.extract_as(img, out, Shortcuts::ANY)
+    }
+
+    /// [`Self::extract`] of a mask whose non-zero pixels form at most one 8-connected
+    /// component, as the segment stage's fine mask does ([`crate::mask::Masker`] keeps its
+    /// largest component and fills holes in it). The small components' pass is then left
+    /// out when the object is the non-zero class: it would drop nothing. The output is
+    /// [`Self::extract`]'s for such a mask; for another image it may keep small
+    /// components that [`Self::extract`] drops.
+    pub(crate) fn extract_one_component(
+        &mut self,
+        img: GrayView<'_>,
+        out: &mut [u8],
+    ) -> Result<Segmentation, HlacError> {
+        self.extract_as(img, out, Shortcuts::ONE_COMPONENT)
+    }
+
+    fn extract_as(
+        &mut self,
+        img: GrayView<'_>,
+        out: &mut [u8],
+        known: Shortcuts,
+    ) -> Result<Segmentation, HlacError> {
         #[cfg(target_arch = "x86_64")]
         if crate::kernel::avx2_supported() {
             // SAFETY: AVX2 was detected on this CPU just above.
-            return unsafe { self.extract_avx2(img, out) };
+            return unsafe { self.extract_avx2(img, out, known) };
         }
-        self.extract_body(img, out)
+        self.extract_body(img, out, known)
     }
 
     /// The same code compiled for AVX2.
@@ -334,8 +415,9 @@ impl ContourExtractor {
         &mut self,
         img: GrayView<'_>,
         out: &mut [u8],
+        known: Shortcuts,
     ) -> Result<Segmentation, HlacError> {
-        self.extract_body(img, out)
+        self.extract_body(img, out, known)
     }
 
     #[inline(always)]
@@ -343,6 +425,7 @@ impl ContourExtractor {
         &mut self,
         img: GrayView<'_>,
         out: &mut [u8],
+        known: Shortcuts,
     ) -> Result<Segmentation, HlacError> {
         let (w, h) = (img.width(), img.height());
         if out.len() != w * h {
@@ -361,7 +444,8 @@ impl ContourExtractor {
             self.last = Segmentation::default();
             return Ok(self.last);
         }
-        let seg = segment(&img, self.config.min_contrast);
+        let (hist, is_mask) = histogram_and_mask(&img);
+        let seg = segment_by(&img, &hist, self.config.min_contrast);
         self.last = seg;
         if !seg.found {
             self.mask.fill(0);
@@ -374,8 +458,11 @@ impl ContourExtractor {
                 *o = u8::from((v > seg.threshold) == seg.object_is_bright);
             }
         }
-        self.components
-            .keep_large(&mut self.mask, w, h, pw, pw + 1, self.config.min_component);
+        // One component is kept whole: it is the largest, and `min_component` ≤ 1.
+        if !(known.one_component && seg.object_is_bright) {
+            self.components
+                .keep_large(&mut self.mask, w, h, pw, pw + 1, self.config.min_component);
+        }
         self.mask.copy_within(pw..2 * pw, 0);
         self.mask.copy_within(h * pw..(h + 1) * pw, (h + 1) * pw);
         for y in 0..ph {
@@ -396,7 +483,9 @@ impl ContourExtractor {
                 *o = centre[x] & (all ^ 1);
             }
         }
-        if self.config.internal_edges {
+        // In a mask, a pixel whose eight neighbours are object sees one grey level in its
+        // 3×3 window, so its Sobel magnitude is 0, below any threshold: no internal edge.
+        if self.config.internal_edges && !(known.masks && is_mask) {
             self.internal_edges(&img, seg, out);
         }
         Ok(seg)
@@ -561,6 +650,93 @@ mod tests {
             }
             prop_assert_eq!(histogram(&img), want);
             prop_assert_eq!(histogram_tables(&img), want);
+        }
+
+        /// Otsu's two-level shortcut gives the scan's threshold and means, bit for bit; any
+        /// other histogram goes to the scan.
+        #[test]
+        fn otsu_of_two_levels_is_the_scans(
+            a in 0usize..255,
+            gap in 1usize..256,
+            (na, nb) in (1u32..1_000_000, 1u32..1_000_000),
+            others in proptest::collection::vec((0usize..256, 0u32..1000), 0..4),
+        ) {
+            let b = (a + gap).min(255);
+            prop_assume!(a < b);
+            let mut hist = [0u32; 256];
+            hist[a] = na;
+            hist[b] = nb;
+            prop_assert_eq!(otsu_two_levels(&hist), Some((a as u8, a as f32, b as f32)));
+            prop_assert_eq!(otsu(&hist), otsu_scan(&hist));
+            for (i, n) in others {
+                hist[i] += n;
+            }
+            prop_assert_eq!(otsu(&hist), otsu_scan(&hist));
+        }
+
+        /// The shortcuts change nothing: a mask's contour with and without its internal-edge
+        /// pass, and a one-component mask's with and without its small components' pass,
+        /// are the same contour, object mask and segmentation as with every pass; so are
+        /// grey images' (which take no shortcut).
+        #[test]
+        fn contour_shortcuts_change_nothing(
+            (w, h) in (3usize..48, 3usize..48),
+            seed: u64,
+            density in 0.2f64..0.8,
+            kind in 0u8..3,
+        ) {
+            let mut r = seed | 1;
+            let mut next = move || {
+                r ^= r << 13;
+                r ^= r >> 7;
+                r ^= r << 17;
+                (r >> 11) as f64 / (1u64 << 53) as f64
+            };
+            // Blobs: a pixel is object where it lies in one of a few random discs, with
+            // specks where it does not.
+            let discs: Vec<(f64, f64, f64)> = (0..4)
+                .map(|_| (next() * w as f64, next() * h as f64, 1.0 + next() * w as f64 / 2.0))
+                .collect();
+            let mut bits: Vec<u8> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f64, (i / w) as f64);
+                    let inside = discs
+                        .iter()
+                        .any(|&(cx, cy, r)| (x - cx).powi(2) + (y - cy).powi(2) < r * r);
+                    u8::from(inside != (next() < (1.0 - density) * 0.1))
+                })
+                .collect();
+            let config = ContourConfig::default();
+            let mut one = ContourExtractor::new(config).unwrap();
+            let mut all = ContourExtractor::new(config).unwrap();
+            let (mut got, mut want) = (vec![0u8; w * h], vec![0u8; w * h]);
+            let (mut got_mask, mut want_mask) = (vec![0u8; w * h], vec![0u8; w * h]);
+            let img: Vec<u8> = match kind {
+                // Grey: the blobs at two levels with a ramp, so edges lie inside them.
+                0 => bits
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &b)| 40 + 120 * b + ((i % w) * 90 / w) as u8)
+                    .collect(),
+                // A mask of any components.
+                1 => bits.iter().map(|&b| 0u8.wrapping_sub(b)).collect(),
+                // A mask of one component, as the segment stage leaves it.
+                _ => {
+                    let mut c = Components::default();
+                    let area = c.keep_largest(&mut bits, w, h);
+                    c.fill_holes(&mut bits, w, h, 0.1 * area as f32);
+                    bits.iter().map(|&b| 0u8.wrapping_sub(b)).collect()
+                }
+            };
+            let view = GrayView::new(&img, w, h).unwrap();
+            let known = if kind == 2 { Shortcuts::ONE_COMPONENT } else { Shortcuts::ANY };
+            let seg = one.extract_as(view, &mut got, known).unwrap();
+            let seg_all = all.extract_as(view, &mut want, Shortcuts::NONE).unwrap();
+            prop_assert_eq!(seg, seg_all);
+            prop_assert_eq!(&got, &want);
+            one.mask_into(&mut got_mask).unwrap();
+            all.mask_into(&mut want_mask).unwrap();
+            prop_assert_eq!(got_mask, want_mask);
         }
     }
 }

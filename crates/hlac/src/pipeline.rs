@@ -353,9 +353,20 @@ impl FeaturePipeline {
                 &mut self.turned,
             )?;
         }
+        self.extract_contour()
+    }
+
+    /// The contour of the working image. The segment stage's working image is its fine
+    /// mask, one component at most ([`crate::mask::Masker::sample_square`]).
+    fn extract_contour(&mut self) -> Result<(), HlacError> {
         if let Some(c) = self.contour.as_mut() {
             let s = self.config.size;
-            c.extract(GrayView::packed(&self.working, s, s), &mut self.contour_img)?;
+            let img = GrayView::packed(&self.working, s, s);
+            if self.segment.is_some() {
+                c.extract_one_component(img, &mut self.contour_img)?;
+            } else {
+                c.extract(img, &mut self.contour_img)?;
+            }
         }
         Ok(())
     }
@@ -513,10 +524,7 @@ impl FeaturePipeline {
             });
         }
         self.sample_placed(frame)?;
-        if let Some(c) = self.contour.as_mut() {
-            let s = self.config.size;
-            c.extract(GrayView::packed(&self.working, s, s), &mut self.contour_img)?;
-        }
+        self.extract_contour()?;
         self.features_of_working(out)
     }
 
