@@ -58,6 +58,8 @@ fn closed_pipe(e: &anyhow::Error) -> bool {
 
 fn run() -> Result<()> {
     let cli = Cli::parse();
+    // A misspelt limit would otherwise only warn, and leave a timing on the wrong kernels.
+    copycat_base::SimdLimit::from_env()?;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
         tracing_subscriber::EnvFilter::new(if cli.verbose { "debug" } else { "warn" })
     });

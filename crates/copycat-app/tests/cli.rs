@@ -19,6 +19,16 @@ fn copycat(args: &[&str]) -> Output {
         .expect("the binary runs")
 }
 
+/// [`copycat`] with `COPYCAT_SIMD` set to `limit`.
+fn copycat_limited(limit: &str, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_copycat"))
+        .args(args)
+        .env("COPYCAT_SIMD", limit)
+        .current_dir(root())
+        .output()
+        .expect("the binary runs")
+}
+
 fn text(out: &Output) -> (String, String) {
     (
         String::from_utf8_lossy(&out.stdout).into_owned(),
@@ -200,6 +210,34 @@ fn estimate_prints_one_row_of_22_named_angles_per_real_photo() {
         blended_differs > 0,
         "the rows are blends, not single entries"
     );
+}
+
+/// Every kernel gives the portable code's bits, so real photos' angles are the same to the
+/// last digit whichever kernels `COPYCAT_SIMD` allows; a value it does not know is refused.
+#[test]
+fn the_simd_limit_changes_no_estimate_and_a_bad_one_is_refused() {
+    let db = fixture_db();
+    let photos = root().join("fixtures/sign-digits-sample/7");
+    let args = [
+        "estimate",
+        "--db",
+        db.to_str().unwrap(),
+        photos.to_str().unwrap(),
+    ];
+    let all = copycat(&args);
+    assert!(all.status.success(), "{}", text(&all).1);
+    assert_eq!(text(&all).0.lines().count(), 25);
+    for limit in ["portable", "avx2", "avx512"] {
+        let limited = copycat_limited(limit, &args);
+        assert!(limited.status.success(), "{limit}: {}", text(&limited).1);
+        assert_eq!(text(&limited).0, text(&all).0, "COPYCAT_SIMD={limit}");
+    }
+    let bad = copycat_limited("avx3", &args);
+    assert!(!bad.status.success());
+    let (stdout, stderr) = text(&bad);
+    assert!(stdout.is_empty(), "{stdout}");
+    assert!(stderr.contains("COPYCAT_SIMD=\"avx3\""), "{stderr}");
+    assert!(stderr.contains("portable, avx2 or avx512"), "{stderr}");
 }
 
 #[test]
