@@ -5,7 +5,7 @@ use std::sync::OnceLock;
 /// Which implementation of the fast kernels runs.
 ///
 /// [`Kernel::detect`] probes the CPU once (through the workspace's one probe,
-/// `copycat_base::CpuFeatures`) and picks the best; a [`crate::Hlac`] uses it unless told
+/// `copycat_base::CpuFeatures`) and picks the fastest; a [`crate::Hlac`] uses it unless told
 /// otherwise. Every kernel gives the same binary counts. For grey images
 /// [`Kernel::Portable`] and [`Kernel::Avx2`] both sum the products of pixel values exactly
 /// in integers, so they give the same bits, and [`Kernel::Avx512`] the same values up to
@@ -38,18 +38,18 @@ impl Kernel {
     /// Every kernel, supported here or not, from the plainest to the widest.
     pub const ALL: [Kernel; 3] = [Kernel::Portable, Kernel::Avx2, Kernel::Avx512];
 
-    /// The best kernel this CPU supports (probed once per process): AVX-512, else AVX2,
-    /// else portable.
+    /// The kernel for this CPU (probed once per process): AVX2 where it is supported, else
+    /// AVX-512, else portable. AVX2 comes first even where AVX-512 is there too: on the one
+    /// CPU where both have run (a Zen 5) its binary kernel took 0.67 µs a 64×64 image to
+    /// AVX-512's 1.65, its grey kernel as long as AVX-512's, and its grey features are the
+    /// portable kernel's bits, so every x86-64 CPU with AVX2 gives the same features.
     pub fn detect() -> Kernel {
         static DETECTED: OnceLock<Kernel> = OnceLock::new();
         *DETECTED.get_or_init(|| {
-            if Kernel::Avx512.is_supported() {
-                Kernel::Avx512
-            } else if Kernel::Avx2.is_supported() {
-                Kernel::Avx2
-            } else {
-                Kernel::Portable
-            }
+            [Kernel::Avx2, Kernel::Avx512]
+                .into_iter()
+                .find(|k| k.is_supported())
+                .unwrap_or(Kernel::Portable)
         })
     }
 

@@ -387,11 +387,17 @@ proptest! {
     }
 }
 
-/// `detect` prefers AVX-512, then AVX2, then the portable kernel, among those supported.
+/// `detect` prefers AVX2, then AVX-512, then the portable kernel, among those supported.
 #[test]
-fn detect_picks_the_widest_supported() {
-    let best = Kernel::ALL.into_iter().rfind(|k| k.is_supported());
-    assert_eq!(Some(Kernel::detect()), best);
+fn detect_picks_avx2_first_then_avx512() {
+    let want = if Kernel::Avx2.is_supported() {
+        Kernel::Avx2
+    } else if Kernel::Avx512.is_supported() {
+        Kernel::Avx512
+    } else {
+        Kernel::Portable
+    };
+    assert_eq!(Kernel::detect(), want);
     assert!(Kernel::Portable.is_supported());
     let names: Vec<&str> = Kernel::ALL.iter().map(|k| k.name()).collect();
     assert_eq!(names, ["portable", "avx2", "avx512"]);
