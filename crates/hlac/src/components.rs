@@ -21,10 +21,10 @@ pub(crate) struct Components {
     /// One row's pixels as bits ([`row_bits`]).
     bits: Vec<u64>,
     /// Per row of a narrow mask, its background and the part reached from the border
-    /// ([`Components::reach_border`]), and the holes as a mask.
+    /// ([`Components::reach_border`]), and its holes.
     bg: Vec<u64>,
     reach: Vec<u64>,
-    holes: Vec<u8>,
+    holes: Vec<u64>,
 }
 
 /// The high bit of every byte of a word.
@@ -207,13 +207,27 @@ impl Components {
     /// Labels the 8-connected components of `mask` (packed, `width` × `height`, non-zero =
     /// object, or with `invert` zero = object): runs, their roots and each root's area.
     fn label(&mut self, mask: &[u8], width: usize, height: usize, invert: bool) {
+        // The row as bits once: each run's ends are then a bit search away.
+        self.label_bits(width, height, |y, bits| {
+            row_bits(&mask[y * width..][..width], invert, bits)
+        });
+    }
+
+    /// [`Self::label`] of the mask whose row `y`, as [`row_bits`] gives it (no bit set at
+    /// or past `width`), `row(y, bits)` writes into `bits`.
+    #[inline(always)]
+    fn label_bits(
+        &mut self,
+        width: usize,
+        height: usize,
+        mut row: impl FnMut(usize, &mut Vec<u64>),
+    ) {
         self.runs.clear();
         self.parent.clear();
         let mut prev = 0..0;
         let mut bits = std::mem::take(&mut self.bits);
         for y in 0..height {
-            // The row as bits once: each run's ends are then a bit search away.
-            row_bits(&mask[y * width..][..width], invert, &mut bits);
+            row(y, &mut bits);
             let first = self.runs.len();
             let mut x = next_bit(&bits, 0, true, width);
             while x < width {
@@ -300,15 +314,16 @@ impl Components {
             if !self.reach_border(mask, width, height) {
                 return 0;
             }
-            // The holes as a mask of their own, labelled as objects.
+            // The holes, one word a row (no bit past `width`: `reach` lies in `bg`),
+            // labelled as objects.
             self.holes.clear();
-            for (&bg, &reach) in self.bg.iter().zip(&self.reach) {
-                let hole = bg & !reach;
-                self.holes
-                    .extend((0..width).map(|x| ((hole >> x) & 1) as u8));
-            }
+            let rows = self.bg.iter().zip(&self.reach);
+            self.holes.extend(rows.map(|(&bg, &reach)| bg & !reach));
             let holes = std::mem::take(&mut self.holes);
-            self.label(&holes, width, height, false);
+            self.label_bits(width, height, |y, bits| {
+                bits.clear();
+                bits.push(holes[y]);
+            });
             self.holes = holes;
             let mut filled = 0;
             for i in 0..self.runs.len() {
