@@ -1196,10 +1196,17 @@ unsafe fn grey_fine_row_in<const N: usize, const CLAMP: bool>(
     }
 }
 
-/// The histogram bin of distance `s` at `k` bins per unit.
+/// The histogram bin of distance `s` at `k` bins per unit: `(s · k) as i32` clamped to
+/// 0..=255 (NaN: 0). Clamped as a float first, so that the conversion needs no saturation
+/// and a loop of bins vectorises.
 #[inline]
+// `clamp` keeps a NaN, which the conversion below must not see.
+#[allow(clippy::manual_clamp)]
 fn score_bin(s: f32, k: f32) -> usize {
-    ((s * k) as i32).clamp(0, 255) as usize
+    // `max` returns 0 for NaN; then the value is finite and in 0..=255.
+    let v = (s * k).max(0.0).min(255.0);
+    // SAFETY: `v` is finite, and its truncation (0..=255) fits an i32.
+    unsafe { v.to_int_unchecked::<i32>() as usize }
 }
 
 /// What a grey survey pixel's sum of samples gives, per sum.
@@ -1445,6 +1452,17 @@ mod tests {
     }
 
     proptest! {
+        /// A bin is the saturating conversion's, clamped: for any float, NaN and the
+        /// infinities among them.
+        #[test]
+        fn score_bins_are_the_clamped_conversion(s_bits: u32, near in -1.0f32..5.0,
+            k in prop_oneof![Just(255.0f32 / 4.0), 0.0f32..1e6, Just(f32::INFINITY)]) {
+            for s in [f32::from_bits(s_bits), near] {
+                let want = ((s * k) as i32).clamp(0, 255) as usize;
+                prop_assert_eq!(score_bin(s, k), want, "{} · {}", s, k);
+            }
+        }
+
         /// The counting walk gives the values sorting gives: the median of the border's
         /// features and the `kth` smallest distance to it, any counts, ties and floors.
         #[test]
