@@ -217,9 +217,13 @@ impl SearchScratch {
     }
 }
 
+/// Whether hit `a` (distance, entry) ranks before `b`: the nearer, then the lower entry.
+/// Written with `|` and `&`, which evaluate both sides, so that it compiles to flag
+/// arithmetic: as short-circuit `||` and `&&` it was a branch that mispredicted on about a
+/// third of the offers (callgrind's branch model).
 #[inline]
 fn better(a: (f32, u32), b: (f32, u32)) -> bool {
-    a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+    (a.0 < b.0) | ((a.0 == b.0) & (a.1 < b.1))
 }
 
 #[inline]
@@ -1397,6 +1401,34 @@ impl Index {
 mod tests {
     use super::*;
     use crate::synthetic::{Synthetic, SyntheticSpec};
+
+    mod ranking {
+        use super::super::better;
+        use proptest::prelude::*;
+
+        fn distance() -> impl Strategy<Value = f32> {
+            prop_oneof![
+                proptest::num::f32::ANY,
+                0.0f32..4.0,
+                Just(-0.0f32),
+                Just(0.0f32),
+                Just(f32::NAN)
+            ]
+        }
+
+        proptest! {
+            /// The ranking is the short-circuit one for any pair: NaN, zeros of either sign
+            /// and ties among them.
+            #[test]
+            fn better_is_the_short_circuit_ranking(
+                a in (distance(), 0u32..4),
+                b in (distance(), 0u32..4),
+            ) {
+                let want = a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
+                prop_assert_eq!(better(a, b), want);
+            }
+        }
+    }
 
     /// The beam descent with every representative's full distance (the pruned descent's
     /// reference).
