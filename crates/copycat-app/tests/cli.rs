@@ -12,21 +12,23 @@ fn fixture_db() -> PathBuf {
 }
 
 fn copycat(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_copycat"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the binary runs")
+    copycat_with(args, |c| c)
 }
 
 /// [`copycat`] with `COPYCAT_SIMD` set to `limit`.
 fn copycat_limited(limit: &str, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_copycat"))
-        .args(args)
-        .env("COPYCAT_SIMD", limit)
-        .current_dir(root())
-        .output()
-        .expect("the binary runs")
+    copycat_with(args, |c| c.env("COPYCAT_SIMD", limit))
+}
+
+/// The binary run with `args` from the workspace root, its command set up by `setup`.
+fn copycat_with(args: &[&str], setup: impl FnOnce(&mut Command) -> &mut Command) -> Output {
+    setup(
+        Command::new(env!("CARGO_BIN_EXE_copycat"))
+            .args(args)
+            .current_dir(root()),
+    )
+    .output()
+    .expect("the binary runs")
 }
 
 fn text(out: &Output) -> (String, String) {

@@ -40,9 +40,9 @@ impl Kernel {
 
     /// The kernel for this CPU (probed once per process): AVX2 where it is supported, else
     /// AVX-512, else portable. AVX2 comes first even where AVX-512 is there too: on the one
-    /// CPU where both have run (a Zen 5) its binary kernel took 0.67 µs a 64×64 image to
-    /// AVX-512's 1.65, its grey kernel as long as AVX-512's, and its grey features are the
-    /// portable kernel's bits, so every x86-64 CPU with AVX2 gives the same features.
+    /// CPU where both have run (a Zen 5; figures in `docs/speed.md`, "Stop 38") its binary
+    /// kernel was faster and its grey one as fast, and its grey features are the portable
+    /// kernel's bits, so every x86-64 CPU with AVX2 gives the same features.
     pub fn detect() -> Kernel {
         static DETECTED: OnceLock<Kernel> = OnceLock::new();
         *DETECTED.get_or_init(|| {
