@@ -17,8 +17,9 @@
 //! whose windows slide by one (unit `j` starts `j` after its group's random start): term `t`
 //! of the eight units is then one contiguous vector load, and a query costs `blocks ×
 //! dim_in` copies, `hidden × fan_in / 8` vector multiply-adds and one `(hidden + dim_in) ×
-//! dim_out` readout: 6.0 µs for 2,048 units (criterion `regressor` in copycat-eval's `frame`
-//! bench).
+//! dim_out` readout, of which the AVX2 path reads only the rows of units that are not zero
+//! (about half are: rectified); criterion `regressor` in copycat-eval's `frame` bench times
+//! it (docs/speed.md).
 
 use rayon::prelude::*;
 
@@ -104,6 +105,11 @@ pub struct RegressorScratch {
     units: Vec<f32>,
     acc: Vec<f32>,
     odd: Vec<f32>,
+    /// The readout's values (units, then inputs) side by side, for the AVX2 readout.
+    z: Vec<f32>,
+    /// The rows of `z` that are not zero, even rows then odd rows (each with room for a
+    /// vector's overrun).
+    live: [Vec<u32>; 2],
 }
 
 impl Regressor {
@@ -675,14 +681,23 @@ unsafe fn predict_avx2(p: &Regressor, x: &[f32], s: &mut RegressorScratch) {
         unsafe { units_avx2::<1>(p, sh, w, off, units, g, k) };
         g += 1;
     }
+    // The readout's values side by side, and which rows of them are not zero: a zero adds
+    // nothing (below), and about half the units are zero, so their rows are not read.
+    s.z.clear();
+    s.z.extend_from_slice(&s.units);
+    s.z.extend_from_slice(x);
+    // SAFETY: AVX2 (this function's contract).
+    unsafe { live_rows_avx2(&s.z, &mut s.live) };
     let mut out = [0f32; 8 * READOUT_GROUPS];
-    // SAFETY: the readout holds hidden + dim_in rows of 8 × groups_out values.
+    let (z, [even, odd]) = (&s.z[..], &s.live);
+    // SAFETY: the readout holds hidden + dim_in rows of 8 × groups_out values, one per value
+    // of `z`, and the live rows index `z`.
     unsafe {
         match groups_out {
-            1 => readout_avx2::<1>(p, x, &s.units, &mut out),
-            2 => readout_avx2::<2>(p, x, &s.units, &mut out),
-            3 => readout_avx2::<3>(p, x, &s.units, &mut out),
-            _ => readout_avx2::<4>(p, x, &s.units, &mut out),
+            1 => readout_avx2::<1>(p, z, even, odd, &mut out),
+            2 => readout_avx2::<2>(p, z, even, odd, &mut out),
+            3 => readout_avx2::<3>(p, z, even, odd, &mut out),
+            _ => readout_avx2::<4>(p, z, even, odd, &mut out),
         }
     }
     for (o, v) in s.acc.iter_mut().enumerate() {
@@ -729,57 +744,125 @@ unsafe fn units_avx2<const N: usize>(
     }
 }
 
-/// The readout, `G` vectors of 8 outputs, even and odd rows in separate sums, into `out`.
+/// For each byte, the positions (0–7) of its set bits, lowest first, one per byte.
+#[cfg(target_arch = "x86_64")]
+const SET_BITS: [u64; 256] = {
+    let mut t = [0u64; 256];
+    let mut m = 0;
+    while m < 256 {
+        let (mut b, mut n, mut v) = (0, 0, 0u64);
+        while b < 8 {
+            if (m >> b) & 1 == 1 {
+                v |= (b as u64) << (8 * n);
+                n += 1;
+            }
+            b += 1;
+        }
+        t[m] = v;
+        m += 1;
+    }
+    t
+};
+
+/// The indices of the values of `z` that are not zero (NaN counts as not zero), even
+/// indices into `live[0]` and odd ones into `live[1]`, each in increasing order; each list
+/// is left with its length, and room behind it for a vector's overrun.
 ///
 /// # Safety
-/// AVX2; the readout's rows are `8 × G` values.
+/// AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn live_rows_avx2(z: &[f32], live: &mut [Vec<u32>; 2]) {
+    use std::arch::x86_64::*;
+    for l in live.iter_mut() {
+        l.clear();
+        // Every index could be live; 8 more for the last vector's overrun. Written through
+        // the spare capacity and the length set at the end: nothing to clear first.
+        l.reserve(z.len() + 8);
+    }
+    let mut n = [0usize; 2];
+    let zero = _mm256_setzero_ps();
+    let blocks = z.len() / 8;
+    for b in 0..blocks {
+        // SAFETY: block b lies in `z`; each list has room for 8 past its count, which is at
+        // most the indices below 8 · b.
+        unsafe {
+            let v = _mm256_loadu_ps(z.as_ptr().add(8 * b));
+            let m = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(v, zero)) as usize;
+            let base = _mm256_set1_epi32(8 * b as i32);
+            // Lane j's index has lane j's parity (8 · b is even).
+            for (parity, bits) in [(0, m & 0x55), (1, m & 0xAA)] {
+                let at = _mm_cvtsi64_si128(SET_BITS[bits] as i64);
+                let idx = _mm256_add_epi32(_mm256_cvtepu8_epi32(at), base);
+                let list = live[parity].as_mut_ptr().add(n[parity]);
+                _mm256_storeu_si256(list.cast(), idx);
+                n[parity] += bits.count_ones() as usize;
+            }
+        }
+    }
+    for (r, &v) in z.iter().enumerate().skip(8 * blocks) {
+        if v != 0.0 || v.is_nan() {
+            // SAFETY: the count stays below the capacity (at most one per index).
+            unsafe { live[r & 1].as_mut_ptr().add(n[r & 1]).write(r as u32) };
+            n[r & 1] += 1;
+        }
+    }
+    for (l, &n) in live.iter_mut().zip(&n) {
+        // SAFETY: the first n values were written above, within the capacity.
+        unsafe { l.set_len(n) };
+    }
+}
+
+/// The readout, `G` vectors of 8 outputs, even and odd rows in separate sums, into `out`,
+/// over the rows whose value is not zero (`even`, `odd`: [`live_rows_avx2`]). A zero row
+/// would add ±0 to a sum that starts at +0 and can never become −0 (in round-to-nearest a
+/// sum is −0 only if both terms are), so leaving it out changes no bit: the sums are those
+/// of every row in order, as [`predict_body`] adds them.
+///
+/// # Safety
+/// AVX2; the readout's rows are `8 × G` values, one row per value of `z`, and `even` and
+/// `odd` index `z`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn readout_avx2<const G: usize>(
     p: &Regressor,
-    x: &[f32],
-    units: &[f32],
+    z: &[f32],
+    even: &[u32],
+    odd: &[u32],
     out: &mut [f32; 8 * READOUT_GROUPS],
 ) {
     use std::arch::x86_64::*;
     let stride = 8 * G;
     let rows = p.readout.as_ptr();
     let zero = _mm256_setzero_ps();
-    let mut even = [zero; G];
-    let mut odd = [zero; G];
-    let zs = units.iter().chain(x);
-    let mut r = 0;
-    let mut it = zs.copied();
-    // Two rows per step: the even one into `even`, the odd one into `odd`.
-    while let Some(z0) = it.next() {
-        let b0 = _mm256_set1_ps(z0);
-        for (gi, e) in even.iter_mut().enumerate() {
-            // SAFETY: row r exists (one per value of the chain).
-            unsafe {
-                let wv = _mm256_loadu_ps(rows.add(r * stride + 8 * gi));
-                *e = _mm256_add_ps(*e, _mm256_mul_ps(b0, wv));
-            }
-        }
-        r += 1;
-        let Some(z1) = it.next() else { break };
-        let b1 = _mm256_set1_ps(z1);
-        for (gi, o) in odd.iter_mut().enumerate() {
-            // SAFETY: as above.
-            unsafe {
-                let wv = _mm256_loadu_ps(rows.add(r * stride + 8 * gi));
-                *o = _mm256_add_ps(*o, _mm256_mul_ps(b1, wv));
-            }
-        }
-        r += 1;
-    }
-    for gi in 0..G {
-        // SAFETY: `out` holds READOUT_GROUPS ≥ G vectors.
+    let mut acc = [[zero; G]; 2];
+    // One row into sum `part` (0 even, 1 odd).
+    let mut add = |part: usize, r: u32| {
+        let r = r as usize;
+        // SAFETY: row r exists and z[r] too (the caller's contract).
         unsafe {
-            _mm256_storeu_ps(
-                out.as_mut_ptr().add(8 * gi),
-                _mm256_add_ps(even[gi], odd[gi]),
-            )
-        };
+            let b = _mm256_set1_ps(*z.get_unchecked(r));
+            for (gi, a) in acc[part].iter_mut().enumerate() {
+                let wv = _mm256_loadu_ps(rows.add(r * stride + 8 * gi));
+                *a = _mm256_add_ps(*a, _mm256_mul_ps(b, wv));
+            }
+        }
+    };
+    // The two sums side by side (independent chains), then the longer one's rest.
+    let both = even.len().min(odd.len());
+    for (&e, &o) in even.iter().zip(odd) {
+        add(0, e);
+        add(1, o);
+    }
+    for &e in &even[both..] {
+        add(0, e);
+    }
+    for &o in &odd[both..] {
+        add(1, o);
+    }
+    for (gi, (&e, &o)) in acc[0].iter().zip(&acc[1]).enumerate() {
+        // SAFETY: `out` holds READOUT_GROUPS ≥ G vectors.
+        unsafe { _mm256_storeu_ps(out.as_mut_ptr().add(8 * gi), _mm256_add_ps(e, o)) };
     }
 }
 
@@ -944,6 +1027,112 @@ mod tests {
         }
         let back = Regressor::from_bytes(&p.to_bytes()).unwrap();
         assert_eq!(back, p, "the layout is derived again on load");
+    }
+
+    /// Mostly zeros of both signs, else values of many sizes (subnormals too), all finite.
+    fn sparse_values(seed: u64, n: usize, zeros: u64) -> Vec<f32> {
+        (0..n)
+            .map(|i| {
+                let r = splitmix(seed ^ ((i as u64) << 8));
+                match r % 8 {
+                    z if z < zeros => 0.0,
+                    7 => -0.0,
+                    6 => f32::from_bits((r >> 40) as u32 & 0x007f_ffff),
+                    _ => ((r >> 40) as f32 / 8e6 - 1.0) * 10f32.powi((r >> 8) as i32 % 7 - 3),
+                }
+            })
+            .collect()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(96))]
+        /// The AVX2 path, whose readout skips the rows of zero units and inputs, gives the
+        /// portable path's bits (which adds every row), on grouped models with many zero
+        /// units, zero and −0 inputs, readout weights of both signs, and outputs of one to
+        /// four vectors; `dim_in` 21 leaves a tail of values past the last whole vector.
+        #[test]
+        fn the_avx2_readout_over_live_rows_gives_the_portable_bits(
+            seed in 0u64..1 << 40,
+            groups in 1usize..6,
+            blocks in 1usize..3,
+            dim_out in 1usize..33,
+            dim_in in proptest::sample::select(vec![21usize, 24]),
+        ) {
+            let fan_in = 4;
+            let hidden = 8 * groups;
+            let mut orders = Vec::new();
+            for b in 0..blocks {
+                let mut o: Vec<u32> = (0..dim_in as u32).collect();
+                for i in (1..dim_in).rev() {
+                    o.swap(i, (splitmix(seed ^ (b * 977 + i) as u64) % (i as u64 + 1)) as usize);
+                }
+                orders.extend(o);
+            }
+            let windows = (dim_in - fan_in - 6) as u64;
+            let starts: Vec<u32> = (0..hidden)
+                .map(|u| {
+                    let g = (u / 8) as u64;
+                    let at = splitmix(seed ^ (g << 20)) % windows;
+                    ((g as usize % blocks) * dim_in + at as usize + u % 8) as u32
+                })
+                .collect();
+            let stride = padded(dim_out);
+            let mut readout = sparse_values(seed ^ 3, (hidden + dim_in) * stride, 2);
+            for row in readout.chunks_exact_mut(stride) {
+                row[dim_out..].fill(0.0);
+            }
+            // Offsets mostly negative: about half the units are zero.
+            let offsets: Vec<f32> = sparse_values(seed ^ 4, hidden, 1)
+                .iter()
+                .map(|v| v - 0.5)
+                .collect();
+            let p = Regressor::from_parts(RegressorParts {
+                dim_in,
+                dim_out,
+                fan_in,
+                orders,
+                starts,
+                weights: sparse_values(seed ^ 1, hidden * fan_in, 1),
+                offsets,
+                readout,
+                bias: sparse_values(seed ^ 5, dim_out, 4),
+            })
+            .unwrap();
+            proptest::prop_assert!(!p.grouped.is_empty());
+            let mut scratch = RegressorScratch::default();
+            let mut got = vec![0f32; dim_out];
+            for q in 0..8u64 {
+                let x = sparse_values(seed ^ (q << 32), dim_in, 3);
+                p.predict_into(&x, &mut got, &mut scratch).unwrap();
+                predict_body(&p, &x, &mut scratch);
+                let want: Vec<u32> = scratch.acc[..dim_out].iter().map(|v| v.to_bits()).collect();
+                let got: Vec<u32> = got.iter().map(|v| v.to_bits()).collect();
+                proptest::prop_assert_eq!(got, want);
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn live_rows_are_the_values_not_zero_by_parity() {
+        if !avx2() {
+            return;
+        }
+        for n in [0usize, 1, 7, 8, 9, 23, 64, 70] {
+            let mut z = sparse_values(n as u64, n, 4);
+            if n > 2 {
+                z[1] = f32::NAN;
+            }
+            let mut live = [Vec::new(), Vec::new()];
+            // SAFETY: the CPU has AVX2 (checked above).
+            unsafe { live_rows_avx2(&z, &mut live) };
+            for (parity, got) in live.iter().enumerate() {
+                let want: Vec<u32> = (0..n as u32)
+                    .filter(|&r| r as usize % 2 == parity && !(z[r as usize] == 0.0))
+                    .collect();
+                assert_eq!(got, &want, "n {n}, parity {parity}");
+            }
+        }
     }
 
     #[test]
