@@ -91,6 +91,10 @@ pub struct Regressor {
     /// the eight units' weights side by side, `hidden / 8 × fan_in × 8` (derived, not
     /// stored); empty when the units are not so grouped.
     grouped: Vec<f32>,
+    /// When every weight has one magnitude (as [`Regressor::fit`] draws them: signs times
+    /// one scale), that magnitude, and `grouped`'s signs as bytes: bit `j` of byte
+    /// `g · fan_in + t` is lane `j`'s sign in term `t` of group `g` (derived, not stored).
+    signs: Option<(f32, Vec<u8>)>,
 }
 
 /// Readout row stride for `n` outputs: the next multiple of 8 (whole vector registers).
@@ -381,6 +385,25 @@ impl Regressor {
                 }
             }
         }
+        // A sign flips a product exactly (rounding is symmetric), so such a model's terms
+        // are its inputs times the one scale, signs flipped: a byte per term instead of a
+        // vector of weights (AVX2 path).
+        let signs = weights
+            .first()
+            .map(|w| w.abs())
+            .filter(|&m| !grouped.is_empty() && weights.iter().all(|w| w.abs() == m))
+            .map(|m| {
+                let bytes = grouped
+                    .chunks_exact(8)
+                    .map(|lanes| {
+                        lanes
+                            .iter()
+                            .enumerate()
+                            .fold(0u8, |b, (j, w)| b | (u8::from(w.is_sign_negative()) << j))
+                    })
+                    .collect();
+                (m, bytes)
+            });
         Ok(Self {
             dim_in,
             dim_out,
@@ -394,6 +417,7 @@ impl Regressor {
             readout,
             bias,
             grouped,
+            signs,
         })
     }
 
@@ -665,21 +689,41 @@ unsafe fn predict_avx2(p: &Regressor, x: &[f32], s: &mut RegressorScratch) {
     let groups = p.hidden / 8;
     // Bounds: `from_parts` checked that every group's windows (start + 7 + fan_in) stay in
     // their block, so every load below is inside `shuffled`, `grouped` and `offsets`.
-    let sh = s.shuffled.as_ptr();
-    let w = p.grouped.as_ptr();
     let off = p.offsets.as_ptr();
     let units = s.units.as_mut_ptr();
-    // Four groups at a time (four sums in flight, in registers), then one at a time.
-    let mut g = 0;
-    while g + 4 <= groups {
-        // SAFETY: groups g..g + 4 exist; see the bounds note above.
-        unsafe { units_avx2::<4>(p, sh, w, off, units, g, k) };
-        g += 4;
-    }
-    while g < groups {
-        // SAFETY: as above, for one group.
-        unsafe { units_avx2::<1>(p, sh, w, off, units, g, k) };
-        g += 1;
+    if let Some((scale, signs)) = &p.signs {
+        // Each input times the scale once: a term is then that product, its sign flipped
+        // where the weight is negative, the same bits as the input times the weight.
+        for v in s.shuffled.iter_mut() {
+            *v *= scale;
+        }
+        let sh = s.shuffled.as_ptr();
+        let mut g = 0;
+        while g + 4 <= groups {
+            // SAFETY: as below; `signs` holds a byte per group and term.
+            unsafe { signed_units_avx2::<4>(p, sh, signs, off, units, g, k) };
+            g += 4;
+        }
+        while g < groups {
+            // SAFETY: as above, for one group.
+            unsafe { signed_units_avx2::<1>(p, sh, signs, off, units, g, k) };
+            g += 1;
+        }
+    } else {
+        let sh = s.shuffled.as_ptr();
+        let w = p.grouped.as_ptr();
+        // Four groups at a time (four sums in flight, in registers), then one at a time.
+        let mut g = 0;
+        while g + 4 <= groups {
+            // SAFETY: groups g..g + 4 exist; see the bounds note above.
+            unsafe { units_avx2::<4>(p, sh, w, off, units, g, k) };
+            g += 4;
+        }
+        while g < groups {
+            // SAFETY: as above, for one group.
+            unsafe { units_avx2::<1>(p, sh, w, off, units, g, k) };
+            g += 1;
+        }
     }
     // The readout's values side by side, and which rows of them are not zero: a zero adds
     // nothing (below), and about half the units are zero, so their rows are not read.
@@ -731,6 +775,72 @@ unsafe fn units_avx2<const N: usize>(
                 let v = _mm256_loadu_ps(sh.add(base[q] + t));
                 let wv = _mm256_loadu_ps(w.add(((g + q) * k + t) * 8));
                 a[q] = _mm256_add_ps(a[q], _mm256_mul_ps(v, wv));
+            }
+        }
+    }
+    for (q, aq) in a.iter().enumerate() {
+        unsafe {
+            _mm256_storeu_ps(
+                units.add(8 * (g + q)),
+                _mm256_max_ps(*aq, _mm256_setzero_ps()),
+            )
+        };
+    }
+}
+
+/// For each byte, eight lanes holding the sign bit where the byte's bit of that lane is set.
+#[cfg(target_arch = "x86_64")]
+#[repr(align(32))]
+struct SignMasks([[u32; 8]; 256]);
+
+#[cfg(target_arch = "x86_64")]
+static SIGN_MASKS: SignMasks = {
+    let mut t = [[0u32; 8]; 256];
+    let mut m = 0;
+    while m < 256 {
+        let mut j = 0;
+        while j < 8 {
+            if (m >> j) & 1 == 1 {
+                t[m][j] = 0x8000_0000;
+            }
+            j += 1;
+        }
+        m += 1;
+    }
+    SignMasks(t)
+};
+
+/// [`units_avx2`] for a model whose weights are signs times one scale: `sh` holds the
+/// shuffled inputs already times the scale, and a term is that product with the sign bit
+/// flipped where the weight is negative (`signs`), the bits `units_avx2` would add.
+///
+/// # Safety
+/// AVX2; the groups exist, their windows lie inside `sh` (checked by `from_parts`), and
+/// `signs` holds `fan_in` bytes per group.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn signed_units_avx2<const N: usize>(
+    p: &Regressor,
+    sh: *const f32,
+    signs: &[u8],
+    off: *const f32,
+    units: *mut f32,
+    g: usize,
+    k: usize,
+) {
+    use std::arch::x86_64::*;
+    let base: [usize; N] = std::array::from_fn(|q| p.starts[8 * (g + q)] as usize);
+    let masks = SIGN_MASKS.0.as_ptr();
+    // SAFETY (whole body): the caller's contract; a byte indexes one of the 256 masks.
+    let mut a: [__m256; N] =
+        std::array::from_fn(|q| unsafe { _mm256_loadu_ps(off.add(8 * (g + q))) });
+    for t in 0..k {
+        for q in 0..N {
+            unsafe {
+                let v = _mm256_loadu_ps(sh.add(base[q] + t));
+                let b = *signs.get_unchecked((g + q) * k + t) as usize;
+                let m = _mm256_load_ps(masks.add(b).cast());
+                a[q] = _mm256_add_ps(a[q], _mm256_xor_ps(v, m));
             }
         }
     }
@@ -1057,6 +1167,7 @@ mod tests {
             blocks in 1usize..3,
             dim_out in 1usize..33,
             dim_in in proptest::sample::select(vec![21usize, 24]),
+            signed in proptest::bool::ANY,
         ) {
             let fan_in = 4;
             let hidden = 8 * groups;
@@ -1092,13 +1203,22 @@ mod tests {
                 fan_in,
                 orders,
                 starts,
-                weights: sparse_values(seed ^ 1, hidden * fan_in, 1),
+                weights: if signed {
+                    // Signs times one scale, as the fit draws them: the sign-byte units.
+                    let scale = sparse_values(seed ^ 6, 1, 0)[0].abs().max(1e-30);
+                    (0..hidden * fan_in)
+                        .map(|i| if splitmix(seed ^ i as u64) & 1 == 0 { scale } else { -scale })
+                        .collect()
+                } else {
+                    sparse_values(seed ^ 1, hidden * fan_in, 1)
+                },
                 offsets,
                 readout,
                 bias: sparse_values(seed ^ 5, dim_out, 4),
             })
             .unwrap();
             proptest::prop_assert!(!p.grouped.is_empty());
+            proptest::prop_assert_eq!(p.signs.is_some(), signed);
             let mut scratch = RegressorScratch::default();
             let mut got = vec![0f32; dim_out];
             for q in 0..8u64 {
