@@ -92,9 +92,11 @@ pub struct Regressor {
     /// stored); empty when the units are not so grouped.
     grouped: Vec<f32>,
     /// When every weight has one magnitude (as [`Regressor::fit`] draws them: signs times
-    /// one scale), that magnitude, and `grouped`'s signs as bytes: bit `j` of byte
-    /// `g · fan_in + t` is lane `j`'s sign in term `t` of group `g` (derived, not stored).
-    signs: Option<(f32, Vec<u8>)>,
+    /// one scale), that magnitude, and `grouped`'s signs: entry `g · fan_in + t` is the
+    /// byte offset in [`SIGN_MASKS`] of the mask of term `t` of group `g` (bit `j` of
+    /// `offset / 32` is lane `j`'s sign; an offset, so that no shift is needed per term).
+    /// Derived, not stored.
+    signs: Option<(f32, Vec<u16>)>,
 }
 
 /// Readout row stride for `n` outputs: the next multiple of 8 (whole vector registers).
@@ -386,23 +388,24 @@ impl Regressor {
             }
         }
         // A sign flips a product exactly (rounding is symmetric), so such a model's terms
-        // are its inputs times the one scale, signs flipped: a byte per term instead of a
-        // vector of weights (AVX2 path).
+        // are its inputs times the one scale, signs flipped: two bytes per term instead of
+        // a vector of weights (AVX2 path).
         let signs = weights
             .first()
             .map(|w| w.abs())
             .filter(|&m| !grouped.is_empty() && weights.iter().all(|w| w.abs() == m))
             .map(|m| {
-                let bytes = grouped
+                let offsets = grouped
                     .chunks_exact(8)
                     .map(|lanes| {
-                        lanes
+                        let bits = lanes
                             .iter()
                             .enumerate()
-                            .fold(0u8, |b, (j, w)| b | (u8::from(w.is_sign_negative()) << j))
+                            .fold(0u16, |b, (j, w)| b | (u16::from(w.is_sign_negative()) << j));
+                        bits * size_of::<[u32; 8]>() as u16
                     })
                     .collect();
-                (m, bytes)
+                (m, offsets)
             });
         Ok(Self {
             dim_in,
@@ -700,7 +703,7 @@ unsafe fn predict_avx2(p: &Regressor, x: &[f32], s: &mut RegressorScratch) {
         let sh = s.shuffled.as_ptr();
         let mut g = 0;
         while g + 4 <= groups {
-            // SAFETY: as below; `signs` holds a byte per group and term.
+            // SAFETY: as below; `signs` holds an offset per group and term.
             unsafe { signed_units_avx2::<4>(p, sh, signs, off, units, g, k) };
             g += 4;
         }
@@ -816,13 +819,13 @@ static SIGN_MASKS: SignMasks = {
 ///
 /// # Safety
 /// AVX2; the groups exist, their windows lie inside `sh` (checked by `from_parts`), and
-/// `signs` holds `fan_in` bytes per group.
+/// `signs` holds `fan_in` offsets per group, each of a mask in [`SIGN_MASKS`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn signed_units_avx2<const N: usize>(
     p: &Regressor,
     sh: *const f32,
-    signs: &[u8],
+    signs: &[u16],
     off: *const f32,
     units: *mut f32,
     g: usize,
@@ -830,16 +833,16 @@ unsafe fn signed_units_avx2<const N: usize>(
 ) {
     use std::arch::x86_64::*;
     let base: [usize; N] = std::array::from_fn(|q| p.starts[8 * (g + q)] as usize);
-    let masks = SIGN_MASKS.0.as_ptr();
-    // SAFETY (whole body): the caller's contract; a byte indexes one of the 256 masks.
+    let masks = SIGN_MASKS.0.as_ptr().cast::<u8>();
+    // SAFETY (whole body): the caller's contract; an offset is one of the 256 masks'.
     let mut a: [__m256; N] =
         std::array::from_fn(|q| unsafe { _mm256_loadu_ps(off.add(8 * (g + q))) });
     for t in 0..k {
         for q in 0..N {
             unsafe {
                 let v = _mm256_loadu_ps(sh.add(base[q] + t));
-                let b = *signs.get_unchecked((g + q) * k + t) as usize;
-                let m = _mm256_load_ps(masks.add(b).cast());
+                let at = *signs.get_unchecked((g + q) * k + t) as usize;
+                let m = _mm256_load_ps(masks.add(at).cast());
                 a[q] = _mm256_add_ps(a[q], _mm256_xor_ps(v, m));
             }
         }
