@@ -334,8 +334,9 @@ impl Projection {
     }
 }
 
-/// Outputs accumulated per block of this many, in registers.
-const BLOCK: usize = 32;
+/// Outputs accumulated per block of this many, in registers: eight AVX2 accumulators, so
+/// the default 128 outputs take two passes over a frame's non-zero features, not four.
+const BLOCK: usize = 64;
 
 /// Features gathered per pass (their non-zero ones, on the stack).
 const GATHER: usize = 512;
