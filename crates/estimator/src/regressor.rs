@@ -914,7 +914,8 @@ unsafe fn live_rows_avx2(z: &[f32], live: &mut [Vec<u32>; 2]) {
         }
     }
     for (r, &v) in z.iter().enumerate().skip(8 * blocks) {
-        if v != 0.0 || v.is_nan() {
+        // NaN is not equal to zero either: kept, as the vector compare keeps it.
+        if v != 0.0 {
             // SAFETY: the count stays below the capacity (at most one per index).
             unsafe { live[r & 1].as_mut_ptr().add(n[r & 1]).write(r as u32) };
             n[r & 1] += 1;
