@@ -112,9 +112,11 @@ pub struct RegressorScratch {
     acc: Vec<f32>,
     odd: Vec<f32>,
     /// The readout's values (units, then inputs) side by side, for the AVX2 readout.
+    #[cfg(target_arch = "x86_64")]
     z: Vec<f32>,
     /// The rows of `z` that are not zero, even rows then odd rows (each with room for a
     /// vector's overrun).
+    #[cfg(target_arch = "x86_64")]
     live: [Vec<u32>; 2],
 }
 
