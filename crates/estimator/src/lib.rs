@@ -8,6 +8,8 @@ pub mod presence;
 pub mod projection;
 pub mod regressor;
 pub mod summary;
+#[cfg(test)]
+mod test_values;
 
 pub use error::{EstimatorError, ModelError};
 pub use estimate::{

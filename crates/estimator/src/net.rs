@@ -1426,6 +1426,7 @@ fn conv_backward(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_values::sparse_values;
 
     fn tiny() -> NetShape {
         NetShape {
@@ -1911,27 +1912,12 @@ mod tests {
         }
     }
 
-    /// Mostly zeros (both signs), else values of any size, subnormals included.
-    fn sparse_values(seed: u64, n: usize) -> Vec<f32> {
-        (0..n)
-            .map(|i| {
-                let r = copycat_base::splitmix64(seed ^ (i as u64) << 8);
-                match r % 8 {
-                    0..=3 => 0.0,
-                    4 => -0.0,
-                    5 => f32::from_bits((r >> 40) as u32 & 0x007f_ffff), // subnormal
-                    _ => ((r >> 40) as f32 / 8e6 - 1.0) * 10f32.powi((r >> 8) as i32 % 7 - 3),
-                }
-            })
-            .collect()
-    }
-
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
         /// The lists hold each residue's non-zero inputs in order, then zeros only.
         #[test]
         fn live_inputs_list_the_non_zero_inputs_by_residue(seed in 0u64..1 << 40, n in 0usize..90) {
-            let input = sparse_values(seed, n);
+            let input = sparse_values(seed, n, 4);
             let mut live = LiveInputs::default();
             live.gather(&input);
             for q in 0..PARTS {
@@ -1963,7 +1949,7 @@ mod tests {
             n_out in 1usize..45,
             relu: bool,
         ) {
-            let input = sparse_values(seed, n_in);
+            let input = sparse_values(seed, n_in, 4);
             let val = |i: u64| (copycat_base::splitmix64(!seed ^ i) >> 40) as f32 / 8e6 - 1.0;
             let w: Vec<f32> = (0..n_in * n_out).map(|i| val(i as u64)).collect();
             let b: Vec<f32> = (0..n_out).map(|i| val(1 << 32 | i as u64)).collect();

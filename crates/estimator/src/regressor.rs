@@ -111,7 +111,8 @@ pub struct RegressorScratch {
     units: Vec<f32>,
     acc: Vec<f32>,
     odd: Vec<f32>,
-    /// The readout's values (units, then inputs) side by side, for the AVX2 readout.
+    /// The readout's values side by side, for the AVX2 path: the units (which it writes
+    /// here, not into `units`), then the inputs.
     #[cfg(target_arch = "x86_64")]
     z: Vec<f32>,
     /// The rows of `z` that are not zero, even rows then odd rows (each with room for a
@@ -695,46 +696,27 @@ unsafe fn predict_avx2(p: &Regressor, x: &[f32], s: &mut RegressorScratch) {
     // Bounds: `from_parts` checked that every group's windows (start + 7 + fan_in) stay in
     // their block, so every load below is inside `shuffled`, `grouped` and `offsets`.
     let off = p.offsets.as_ptr();
-    let units = s.units.as_mut_ptr();
-    if let Some((scale, signs)) = &p.signs {
-        // Each input times the scale once: a term is then that product, its sign flipped
-        // where the weight is negative, the same bits as the input times the weight.
-        for v in s.shuffled.iter_mut() {
-            *v *= scale;
+    // The units go straight into the readout's values, the inputs after them.
+    s.z.resize(p.hidden + p.dim_in, 0.0);
+    let units = s.z.as_mut_ptr();
+    // SAFETY (both arms): groups 0..groups exist; see the bounds note above.
+    match &p.signs {
+        Some((scale, signs)) => {
+            // Each input times the scale once: a term is then that product, its sign
+            // flipped where the weight is negative, the same bits as the input times the
+            // weight.
+            for v in s.shuffled.iter_mut() {
+                *v *= scale;
+            }
+            unsafe { all_units_avx2::<true>(p, &s.shuffled, &[], signs, off, units, groups, k) };
         }
-        let sh = s.shuffled.as_ptr();
-        let mut g = 0;
-        while g + 4 <= groups {
-            // SAFETY: as below; `signs` holds an offset per group and term.
-            unsafe { signed_units_avx2::<4>(p, sh, signs, off, units, g, k) };
-            g += 4;
-        }
-        while g < groups {
-            // SAFETY: as above, for one group.
-            unsafe { signed_units_avx2::<1>(p, sh, signs, off, units, g, k) };
-            g += 1;
-        }
-    } else {
-        let sh = s.shuffled.as_ptr();
-        let w = p.grouped.as_ptr();
-        // Four groups at a time (four sums in flight, in registers), then one at a time.
-        let mut g = 0;
-        while g + 4 <= groups {
-            // SAFETY: groups g..g + 4 exist; see the bounds note above.
-            unsafe { units_avx2::<4>(p, sh, w, off, units, g, k) };
-            g += 4;
-        }
-        while g < groups {
-            // SAFETY: as above, for one group.
-            unsafe { units_avx2::<1>(p, sh, w, off, units, g, k) };
-            g += 1;
-        }
+        None => unsafe {
+            all_units_avx2::<false>(p, &s.shuffled, &p.grouped, &[], off, units, groups, k)
+        },
     }
-    // The readout's values side by side, and which rows of them are not zero: a zero adds
-    // nothing (below), and about half the units are zero, so their rows are not read.
-    s.z.clear();
-    s.z.extend_from_slice(&s.units);
-    s.z.extend_from_slice(x);
+    // Which of the readout's rows are not zero: a zero adds nothing (below), and about half
+    // the units are zero, so their rows are not read.
+    s.z[p.hidden..].copy_from_slice(x);
     // SAFETY: AVX2 (this function's contract).
     unsafe { live_rows_avx2(&s.z, &mut s.live) };
     let mut out = [0f32; 8 * READOUT_GROUPS];
@@ -751,45 +733,6 @@ unsafe fn predict_avx2(p: &Regressor, x: &[f32], s: &mut RegressorScratch) {
     }
     for (o, v) in s.acc.iter_mut().enumerate() {
         *v = out[o] + p.bias.get(o).copied().unwrap_or(0.0);
-    }
-}
-
-/// Units of groups `g .. g + N` (eight per group) into `units`.
-///
-/// # Safety
-/// AVX2; the groups exist and their windows lie inside `sh` (checked by `from_parts`).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn units_avx2<const N: usize>(
-    p: &Regressor,
-    sh: *const f32,
-    w: *const f32,
-    off: *const f32,
-    units: *mut f32,
-    g: usize,
-    k: usize,
-) {
-    use std::arch::x86_64::*;
-    let base: [usize; N] = std::array::from_fn(|q| p.starts[8 * (g + q)] as usize);
-    // SAFETY (whole body): the caller's contract.
-    let mut a: [__m256; N] =
-        std::array::from_fn(|q| unsafe { _mm256_loadu_ps(off.add(8 * (g + q))) });
-    for t in 0..k {
-        for q in 0..N {
-            unsafe {
-                let v = _mm256_loadu_ps(sh.add(base[q] + t));
-                let wv = _mm256_loadu_ps(w.add(((g + q) * k + t) * 8));
-                a[q] = _mm256_add_ps(a[q], _mm256_mul_ps(v, wv));
-            }
-        }
-    }
-    for (q, aq) in a.iter().enumerate() {
-        unsafe {
-            _mm256_storeu_ps(
-                units.add(8 * (g + q)),
-                _mm256_max_ps(*aq, _mm256_setzero_ps()),
-            )
-        };
     }
 }
 
@@ -815,18 +758,54 @@ static SIGN_MASKS: SignMasks = {
     SignMasks(t)
 };
 
-/// [`units_avx2`] for a model whose weights are signs times one scale: `sh` holds the
-/// shuffled inputs already times the scale, and a term is that product with the sign bit
-/// flipped where the weight is negative (`signs`), the bits `units_avx2` would add.
+/// Every unit (`groups` groups of eight) into `units`: four groups at a time (four sums in
+/// flight, in registers), then one at a time.
 ///
 /// # Safety
-/// AVX2; the groups exist, their windows lie inside `sh` (checked by `from_parts`), and
-/// `signs` holds `fan_in` offsets per group, each of a mask in [`SIGN_MASKS`].
+/// As [`units_avx2`], for groups `0..groups`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn signed_units_avx2<const N: usize>(
+#[allow(clippy::too_many_arguments)]
+unsafe fn all_units_avx2<const SIGNED: bool>(
     p: &Regressor,
-    sh: *const f32,
+    sh: &[f32],
+    w: &[f32],
+    signs: &[u16],
+    off: *const f32,
+    units: *mut f32,
+    groups: usize,
+    k: usize,
+) {
+    let mut g = 0;
+    while g + 4 <= groups {
+        // SAFETY: groups g..g + 4 exist (the caller's contract).
+        unsafe { units_avx2::<4, SIGNED>(p, sh, w, signs, off, units, g, k) };
+        g += 4;
+    }
+    while g < groups {
+        // SAFETY: as above, for one group.
+        unsafe { units_avx2::<1, SIGNED>(p, sh, w, signs, off, units, g, k) };
+        g += 1;
+    }
+}
+
+/// Units of groups `g .. g + N` (eight per group) into `units`. Term `t` of a group is its
+/// window's input times the weights `w` (`8 · ((g + q) · k + t)` onwards), or, with
+/// `SIGNED`, for a model whose weights are signs times one scale, the input already times
+/// that scale with its sign flipped where the weight is negative (the mask at offset
+/// `signs[(g + q) · k + t]` of [`SIGN_MASKS`]): the bits the product with the weight gives,
+/// since rounding is symmetric.
+///
+/// # Safety
+/// AVX2; the groups exist and their windows lie inside `sh` (checked by `from_parts`), and
+/// `w` holds their weights (`SIGNED` off) or `signs` their offsets of masks (`SIGNED` on).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn units_avx2<const N: usize, const SIGNED: bool>(
+    p: &Regressor,
+    sh: &[f32],
+    w: &[f32],
     signs: &[u16],
     off: *const f32,
     units: *mut f32,
@@ -842,10 +821,14 @@ unsafe fn signed_units_avx2<const N: usize>(
     for t in 0..k {
         for q in 0..N {
             unsafe {
-                let v = _mm256_loadu_ps(sh.add(base[q] + t));
-                let at = *signs.get_unchecked((g + q) * k + t) as usize;
-                let m = _mm256_load_ps(masks.add(at).cast());
-                a[q] = _mm256_add_ps(a[q], _mm256_xor_ps(v, m));
+                let v = _mm256_loadu_ps(sh.as_ptr().add(base[q] + t));
+                let term = if SIGNED {
+                    let at = *signs.get_unchecked((g + q) * k + t) as usize;
+                    _mm256_xor_ps(v, _mm256_load_ps(masks.add(at).cast()))
+                } else {
+                    _mm256_mul_ps(v, _mm256_loadu_ps(w.as_ptr().add(((g + q) * k + t) * 8)))
+                };
+                a[q] = _mm256_add_ps(a[q], term);
             }
         }
     }
@@ -989,6 +972,7 @@ const READOUT_GROUPS: usize = 4;
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_values::sparse_values;
 
     /// A test model's shape (the fit rows are the builder's business, not `fit`'s).
     fn config(hidden: usize, fan_in: usize, ridge: f64) -> RegressorConfig {
@@ -1143,21 +1127,6 @@ mod tests {
         }
         let back = Regressor::from_bytes(&p.to_bytes()).unwrap();
         assert_eq!(back, p, "the layout is derived again on load");
-    }
-
-    /// Mostly zeros of both signs, else values of many sizes (subnormals too), all finite.
-    fn sparse_values(seed: u64, n: usize, zeros: u64) -> Vec<f32> {
-        (0..n)
-            .map(|i| {
-                let r = splitmix(seed ^ ((i as u64) << 8));
-                match r % 8 {
-                    z if z < zeros => 0.0,
-                    7 => -0.0,
-                    6 => f32::from_bits((r >> 40) as u32 & 0x007f_ffff),
-                    _ => ((r >> 40) as f32 / 8e6 - 1.0) * 10f32.powi((r >> 8) as i32 % 7 - 3),
-                }
-            })
-            .collect()
     }
 
     proptest::proptest! {
